@@ -1,0 +1,25 @@
+//! What an agent sends: one `AgentStep` per tick (read by the broker, and by the world when
+//! there is no broker), and `Hello` while it waits to join.
+
+use crate::geom::Action;
+use crate::ids::Tick;
+use serde::{Deserialize, Serialize};
+
+/// `AgentStep(t)`: the agent's action for tick `t` and its outgoing radio frames.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AgentStep {
+    /// The tick this step answers.
+    pub tick: Tick,
+    /// The chosen action (Eq. 8.16).
+    pub action: Action,
+    /// Encoded [`crate::frame::RadioFrame`]s, each with its own versioned header, so the
+    /// medium can judge and drop each one on its own.
+    pub frames: Vec<Vec<u8>>,
+}
+
+/// A process announcing itself; resent until it is taken into the run.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Hello {
+    /// The operating-system process id of the sender, for logs.
+    pub pid: u32,
+}

@@ -1,0 +1,46 @@
+//! What the medium tells the world when it has closed a tick.
+
+use crate::geom::Action;
+use crate::ids::{AgentId, Tick};
+use serde::{Deserialize, Serialize};
+
+/// The action of one agent whose step the broker received in time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Taken {
+    /// The agent.
+    pub agent: AgentId,
+    /// Its action.
+    pub action: Action,
+}
+
+/// Why a frame was not delivered to one receiver.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum DropReason {
+    /// Lost by the channel model.
+    Loss,
+    /// The receiver was out of range.
+    Range,
+    /// The sender's airtime queue was full.
+    Queue,
+    /// The frame could not be decoded (truncated, foreign magic or version, unknown sender).
+    Malformed,
+}
+
+/// `MediumDone(t)`: all `Inbox(t+1)` are published. Carries the actions of the agents whose
+/// steps arrived in time, so the world applies exactly the steps whose frames the medium
+/// carried: the two can never disagree about who took part.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MediumDone {
+    /// The tick closed.
+    pub tick: Tick,
+    /// The steps taken in time, ascending by agent.
+    pub taken: Vec<Taken>,
+    /// Frames sent in this tick.
+    pub frames_sent: u32,
+    /// Frame deliveries (one per receiver) made for this tick.
+    pub frames_delivered: u32,
+    /// Frame deliveries dropped, by reason.
+    pub frames_dropped: Vec<(DropReason, u32)>,
+    /// Bytes of frames sent in this tick.
+    pub bytes_sent: u64,
+}

@@ -1,0 +1,281 @@
+//! The scenario: every setting of a run, read from TOML, overridden by command-line flags,
+//! then validated. `ScenarioFile`-style leniency is avoided: unknown keys are errors, and
+//! every value is checked by [`Scenario::validate`], whose error names the field and value.
+
+use crate::geom::Pos;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use thiserror::Error;
+
+/// The robots' decision rule, selected per run with `--policy`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PolicyKind {
+    /// Uniform over the free neighbours (and stay when boxed in).
+    Random,
+    /// Breadth-first search through known free cells to the nearest cell believed dirty.
+    Frontier,
+}
+
+impl PolicyKind {
+    /// Every policy, in the order reports list them.
+    pub const ALL: [PolicyKind; 2] = [PolicyKind::Random, PolicyKind::Frontier];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyKind::Random => "random",
+            PolicyKind::Frontier => "frontier",
+        }
+    }
+}
+
+impl fmt::Display for PolicyKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for PolicyKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        PolicyKind::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = PolicyKind::ALL.iter().map(|p| p.name()).collect();
+                format!("unknown policy `{s}`; expected one of {}", names.join(", "))
+            })
+    }
+}
+
+/// The wireless medium model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MediumKind {
+    /// Every frame delivered to every other agent one tick later, nothing lost.
+    Ideal,
+}
+
+/// The `[medium]` table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MediumConfig {
+    /// The model.
+    pub kind: MediumKind,
+}
+
+impl Default for MediumConfig {
+    fn default() -> Self {
+        MediumConfig {
+            kind: MediumKind::Ideal,
+        }
+    }
+}
+
+/// Every setting of a run. Field docs give the TOML key (the same name) and the flag.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Free text naming the scenario.
+    pub name: String,
+    /// The seed of every random choice (`--seed`).
+    pub seed: u64,
+    /// Number of robots (`--agents`), 1..=1024.
+    pub agents: u16,
+    /// The robots' policy (`--policy`).
+    pub policy: PolicyKind,
+    /// The floor: `"default"` for the embedded office floor, or a MovingAI `.map` path (`--map`).
+    pub map: String,
+    /// Probability that a dirt reading is wrong, Eq. 8.18–8.19 (`--pe`), in [0, 1].
+    pub pe: f64,
+    /// The run stops after this many ticks at the latest (`--max-ticks`), ≥ 1.
+    pub max_ticks: u64,
+    /// The run stops at this fraction of clean reachable cells (`--target-coverage`), in (0, 1].
+    pub target_coverage: f64,
+    /// Start cells `[[x, y], ...]`, one per agent; empty means seeded random distinct cells.
+    pub starts: Vec<[i32; 2]>,
+    /// How long the world and broker wait for a tick's steps (`--tick-deadline-ms`), ≥ 1.
+    pub tick_deadline_ms: u32,
+    /// Agents send a position beacon every this many ticks; 0 turns beacons off.
+    pub beacon_period: u32,
+    /// The medium.
+    pub medium: MediumConfig,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            name: "default".into(),
+            seed: 1,
+            agents: 8,
+            policy: PolicyKind::Frontier,
+            map: "default".into(),
+            pe: 0.0,
+            max_ticks: 20_000,
+            target_coverage: 1.0,
+            starts: Vec::new(),
+            tick_deadline_ms: 2_000,
+            beacon_period: 10,
+            medium: MediumConfig::default(),
+        }
+    }
+}
+
+/// A value that is out of its range. `field` is the TOML key.
+#[derive(Debug, Error, PartialEq, Eq)]
+#[error("{field} = {value}: {reason}")]
+pub struct FieldError {
+    /// The TOML key (the flag is `--` plus the key with `-` for `_`).
+    pub field: &'static str,
+    /// The offending value as written.
+    pub value: String,
+    /// What it must be.
+    pub reason: String,
+}
+
+/// Why a scenario could not be read.
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    /// Not TOML, or a key or type the schema does not know; the message carries line and column.
+    #[error("{origin}: {message}")]
+    Parse {
+        /// The file (or "embedded default scenario").
+        origin: String,
+        /// The parser's message, with line and column.
+        message: String,
+    },
+    /// A value out of range.
+    #[error("{origin}: {error}")]
+    Field {
+        /// The file, or the flag that set it.
+        origin: String,
+        /// The field and value.
+        error: FieldError,
+    },
+}
+
+fn bad(field: &'static str, value: impl fmt::Display, reason: &str) -> FieldError {
+    FieldError {
+        field,
+        value: value.to_string(),
+        reason: reason.to_string(),
+    }
+}
+
+impl Scenario {
+    /// Parses TOML; `origin` names the source in errors. Does not validate.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })
+    }
+
+    /// The fully resolved scenario as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scenario always serialises")
+    }
+
+    /// The explicit start cells as positions.
+    pub fn start_cells(&self) -> Vec<Pos> {
+        self.starts.iter().map(|[x, y]| Pos::new(*x, *y)).collect()
+    }
+
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        if !(1..=1024).contains(&self.agents) {
+            return Err(bad("agents", self.agents, "must be within 1..=1024"));
+        }
+        if !(0.0..=1.0).contains(&self.pe) {
+            return Err(bad("pe", self.pe, "must be a probability within [0, 1]"));
+        }
+        if self.max_ticks == 0 {
+            return Err(bad("max_ticks", self.max_ticks, "must be at least 1"));
+        }
+        if !(self.target_coverage > 0.0 && self.target_coverage <= 1.0) {
+            return Err(bad(
+                "target_coverage",
+                self.target_coverage,
+                "must be within (0, 1]",
+            ));
+        }
+        if self.tick_deadline_ms == 0 {
+            return Err(bad("tick_deadline_ms", 0, "must be at least 1"));
+        }
+        if !self.starts.is_empty() && self.starts.len() != self.agents as usize {
+            return Err(bad(
+                "starts",
+                format!("{} cells", self.starts.len()),
+                &format!("must list exactly one cell per agent ({})", self.agents),
+            ));
+        }
+        if self.map.trim().is_empty() {
+            return Err(bad("map", "\"\"", "must be \"default\" or a path"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_scenario_is_valid_and_round_trips_through_toml() {
+        let sut = Scenario::default();
+        sut.validate().unwrap();
+        let back = Scenario::from_toml(&sut.to_toml(), "test").unwrap();
+        assert_eq!(back, sut);
+    }
+
+    #[test]
+    fn a_partial_file_takes_defaults_for_the_rest() {
+        let sut = Scenario::from_toml("agents = 3\npolicy = \"random\"\n", "t.toml").unwrap();
+        assert_eq!(sut.agents, 3);
+        assert_eq!(sut.policy, PolicyKind::Random);
+        assert_eq!(sut.seed, Scenario::default().seed);
+    }
+
+    #[test]
+    fn unknown_keys_and_wrong_types_name_the_line() {
+        let err = Scenario::from_toml("agents = 3\nagnets = 4\n", "t.toml").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("t.toml") && msg.contains("agnets") && msg.contains("line 2"), "{msg}");
+        let err = Scenario::from_toml("agents = -3\n", "t.toml").unwrap_err();
+        assert!(err.to_string().contains("-3"), "{err}");
+    }
+
+    #[test]
+    fn out_of_range_values_name_field_and_value() {
+        let sut = Scenario {
+            pe: 1.5,
+            ..Scenario::default()
+        };
+        let err = sut.validate().unwrap_err();
+        assert_eq!(err.field, "pe");
+        assert_eq!(err.value, "1.5");
+        let sut = Scenario {
+            agents: 0,
+            ..Scenario::default()
+        };
+        assert_eq!(sut.validate().unwrap_err().field, "agents");
+        let sut = Scenario {
+            target_coverage: 0.0,
+            ..Scenario::default()
+        };
+        assert_eq!(sut.validate().unwrap_err().field, "target_coverage");
+        let sut = Scenario {
+            starts: vec![[1, 1]],
+            ..Scenario::default()
+        };
+        assert_eq!(sut.validate().unwrap_err().field, "starts");
+    }
+
+    #[test]
+    fn policy_names_parse_and_unknown_ones_list_the_choices() {
+        assert_eq!("frontier".parse::<PolicyKind>(), Ok(PolicyKind::Frontier));
+        let err = "greedy".parse::<PolicyKind>().unwrap_err();
+        assert!(err.contains("greedy") && err.contains("random"));
+    }
+}

@@ -1,0 +1,56 @@
+//! Every iceoryx2 service and node name of a run, in one place.
+
+use crate::ids::AgentId;
+
+/// Agents → broker (and world): `AgentStep` and `Hello` (pub/sub).
+pub const STEPS: &str = "robowire/steps";
+/// World → broker: `TickStart` and `Shutdown` (pub/sub).
+pub const WORLD_TO_BROKER: &str = "robowire/world-to-broker";
+/// Broker → world: `MediumDone` and `Hello` (pub/sub).
+pub const BROKER_TO_WORLD: &str = "robowire/broker-to-world";
+/// Wakes the world (event).
+pub const WORLD_WAKE: &str = "robowire/world/wake";
+/// Wakes the broker (event).
+pub const BROKER_WAKE: &str = "robowire/broker/wake";
+
+/// World → agent: `Observation` and `Shutdown` (pub/sub).
+pub fn observations(agent: AgentId) -> String {
+    format!("robowire/agent/{agent}/observations")
+}
+
+/// Broker → agent: `Inbox` (pub/sub).
+pub fn inbox(agent: AgentId) -> String {
+    format!("robowire/agent/{agent}/inbox")
+}
+
+/// Wakes one agent (event).
+pub fn agent_wake(agent: AgentId) -> String {
+    format!("robowire/agent/{agent}/wake")
+}
+
+/// The node name of the world process.
+pub const WORLD_NODE: &str = "world";
+/// The node name of the broker process.
+pub const BROKER_NODE: &str = "broker";
+
+/// The node name of an agent process.
+pub fn agent_node(agent: AgentId) -> String {
+    format!("agent-{agent}")
+}
+
+/// The agent id of an agent node name, if it is one.
+pub fn agent_of_node(name: &str) -> Option<AgentId> {
+    name.strip_prefix("agent-")?.parse().ok().map(AgentId)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn agent_node_names_round_trip() {
+        assert_eq!(agent_of_node(&agent_node(AgentId(17))), Some(AgentId(17)));
+        assert_eq!(agent_of_node("world"), None);
+        assert_eq!(agent_of_node("agent-x"), None);
+    }
+}

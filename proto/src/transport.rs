@@ -1,0 +1,577 @@
+//! The thin typed layer over iceoryx2: domains, nodes, publishers and subscribers of encoded
+//! [`Envelope`]s, and event wake-ups. This is the only module of the workspace that names
+//! `iceoryx2`; the process shells of `world`, `agent` and `broker` use it and nothing else.
+//!
+//! Guarantees it gives its users:
+//! - **isolation**: a [`Domain`] sets iceoryx2's file prefix and root path, so two domains never
+//!   share a resource, and [`Domain::remove_leftovers`] deletes what a domain left behind;
+//! - **no silent loss**: services are created without safe overflow; a sample that does not
+//!   fit a subscriber's buffer is counted, logged as an error and reported by [`Outlet::send`];
+//! - **no spinning**: [`Bell::sleep`] blocks on an iceoryx2 WaitSet with a finite timeout, so a
+//!   lost wake-up costs at most one timeout and never a hang.
+
+use crate::codec::{self, DecodeError, Envelope};
+use iceoryx2::node::NodeView;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use std::path::{Path as StdPath, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use thiserror::Error;
+
+type Ipc = ipc::Service;
+
+/// A failure of the transport, with the service or node it concerns.
+#[derive(Debug, Error)]
+pub enum TransportError {
+    /// The domain name is not usable as a file prefix.
+    #[error("domain `{0}`: use 1 to 48 characters of a-z, A-Z, 0-9, '-' and '_'")]
+    BadDomain(String),
+    /// The node could not be created.
+    #[error("cannot create node `{name}` in domain `{domain}`: {detail}")]
+    NodeCreate {
+        /// The node name.
+        name: String,
+        /// The domain.
+        domain: String,
+        /// iceoryx2's error.
+        detail: String,
+    },
+    /// A service or port could not be opened or created.
+    #[error("service `{service}`: {detail}")]
+    Service {
+        /// The service name.
+        service: String,
+        /// What failed.
+        detail: String,
+    },
+    /// A sample could not be sent (or not to every subscriber).
+    #[error("send on `{service}` failed: {detail}")]
+    Send {
+        /// The service name.
+        service: String,
+        /// What failed.
+        detail: String,
+    },
+    /// Receiving failed.
+    #[error("receive on `{service}` failed: {detail}")]
+    Receive {
+        /// The service name.
+        service: String,
+        /// What failed.
+        detail: String,
+    },
+    /// Waiting failed.
+    #[error("wait failed: {0}")]
+    Wait(String),
+    /// Listing the domain's nodes failed.
+    #[error("listing nodes failed: {0}")]
+    List(String),
+}
+
+/// An isolated iceoryx2 domain: every resource of a run carries its prefix and lives under its
+/// root path.
+#[derive(Clone, Debug)]
+pub struct Domain {
+    name: String,
+    config: Config,
+}
+
+/// The directory under which every domain's root path lives.
+pub const ROOT_BASE: &str = "/tmp/iceoryx2/robowire";
+
+impl Domain {
+    /// A domain of this name; errors when the name is not a safe file prefix.
+    pub fn new(name: &str) -> Result<Domain, TransportError> {
+        let ok = !name.is_empty()
+            && name.len() <= 48
+            && name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+        if !ok {
+            return Err(TransportError::BadDomain(name.to_string()));
+        }
+        let mut config = Config::default();
+        let prefix = format!("rw_{name}_");
+        config.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|_| TransportError::BadDomain(name.to_string()))?;
+        let root = format!("{ROOT_BASE}/{name}/");
+        config.global.set_root_path(
+            &Path::new(root.as_bytes()).map_err(|_| TransportError::BadDomain(name.to_string()))?,
+        );
+        Ok(Domain {
+            name: name.to_string(),
+            config,
+        })
+    }
+
+    /// A fresh domain name, unique on this machine: `tag-<pid>-<nanoseconds>`.
+    pub fn unique_name(tag: &str) -> String {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() % 1_000_000_000_000)
+            .unwrap_or(0);
+        format!("{tag}-{}-{nanos}", std::process::id())
+    }
+
+    /// The domain's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The file prefix of every shared-memory object of the domain.
+    pub fn prefix(&self) -> String {
+        format!("rw_{}_", self.name)
+    }
+
+    /// The domain's root directory (node and service records, event sockets).
+    pub fn root(&self) -> PathBuf {
+        PathBuf::from(format!("{ROOT_BASE}/{}", self.name))
+    }
+
+    /// Every file or directory the domain owns right now: `/dev/shm/<prefix>*`, and the root
+    /// directory if it exists.
+    pub fn leftovers(&self) -> Vec<PathBuf> {
+        let prefix = self.prefix();
+        let mut found: Vec<PathBuf> = std::fs::read_dir("/dev/shm")
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+            .map(|e| e.path())
+            .collect();
+        let root = self.root();
+        if root.exists() {
+            found.push(root);
+        }
+        found.sort();
+        found
+    }
+
+    /// Deletes every leftover of the domain (run it only when no process of the domain is alive).
+    /// Returns how many entries it removed.
+    pub fn remove_leftovers(&self) -> std::io::Result<usize> {
+        let mut removed = 0;
+        for path in self.leftovers() {
+            let result = if path.is_dir() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
+            match result {
+                Ok(()) => removed += 1,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(removed)
+    }
+}
+
+/// The shape of a publish-subscribe service. Everyone who opens a service passes the same
+/// shape, so `open_or_create` never fails on mismatched limits.
+#[derive(Clone, Copy, Debug)]
+pub struct Shape {
+    /// Publishers at most.
+    pub publishers: usize,
+    /// Subscribers at most.
+    pub subscribers: usize,
+    /// Nodes at most.
+    pub nodes: usize,
+    /// Samples a subscriber queues per publisher.
+    pub buffer: usize,
+}
+
+impl Shape {
+    /// A service with one writer (world or broker) and one reader per agent, for `agents` agents:
+    /// room for a restarted agent's ports beside its dead predecessor's until those are removed.
+    pub fn one_to_one() -> Shape {
+        Shape {
+            publishers: 2,
+            subscribers: 4,
+            nodes: 8,
+            buffer: 16,
+        }
+    }
+
+    /// The steps service: every agent publishes, broker and world read.
+    pub fn many_to_few(agents: usize) -> Shape {
+        Shape {
+            publishers: 2 * agents + 8,
+            subscribers: 4,
+            nodes: 2 * agents + 12,
+            buffer: 16,
+        }
+    }
+}
+
+/// One process's presence in a domain: an iceoryx2 node and the ports it opens.
+pub struct Endpoint {
+    node: Node<Ipc>,
+    domain: Domain,
+    undeliverable: Arc<AtomicU64>,
+}
+
+/// Whether a peer process's node is there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PeerState {
+    /// Its node is alive.
+    Alive,
+    /// Its process died; its stale resources were removed just now.
+    Dead,
+    /// No node of that name.
+    Absent,
+}
+
+impl Endpoint {
+    /// Creates the node `name` in `domain`. The node handles SIGINT and SIGTERM: a waiting
+    /// [`Bell::sleep`] then returns [`Wake::Terminate`].
+    pub fn create(domain: &Domain, name: &str) -> Result<Endpoint, TransportError> {
+        let err = |detail: String| TransportError::NodeCreate {
+            name: name.to_string(),
+            domain: domain.name.clone(),
+            detail,
+        };
+        let node_name = NodeName::new(name).map_err(|e| err(format!("{e:?}")))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&domain.config)
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<Ipc>()
+            .map_err(|e| err(format!("{e:?}")))?;
+        Ok(Endpoint {
+            node,
+            domain: domain.clone(),
+            undeliverable: Arc::new(AtomicU64::new(0)),
+        })
+    }
+
+    /// Samples that could not be delivered because a subscriber's queue was full, so far.
+    pub fn undeliverable(&self) -> u64 {
+        self.undeliverable.load(Ordering::Relaxed)
+    }
+
+    fn service_name(service: &str) -> Result<ServiceName, TransportError> {
+        ServiceName::new(service).map_err(|e| TransportError::Service {
+            service: service.to_string(),
+            detail: format!("bad name: {e:?}"),
+        })
+    }
+
+    fn pubsub(
+        &self,
+        service: &str,
+        shape: Shape,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], ()>, TransportError>
+    {
+        self.node
+            .service_builder(&Self::service_name(service)?)
+            .publish_subscribe::<[u8]>()
+            .enable_safe_overflow(false)
+            .max_publishers(shape.publishers)
+            .max_subscribers(shape.subscribers)
+            .max_nodes(shape.nodes)
+            .subscriber_max_buffer_size(shape.buffer)
+            .history_size(0)
+            .open_or_create()
+            .map_err(|e| TransportError::Service {
+                service: service.to_string(),
+                detail: format!("open or create: {e:?}"),
+            })
+    }
+
+    /// A publisher of envelopes on `service`.
+    pub fn outlet(&self, service: &str, shape: Shape) -> Result<Outlet, TransportError> {
+        let factory = self.pubsub(service, shape)?;
+        let counter = self.undeliverable.clone();
+        let name = service.to_string();
+        let publisher = factory
+            .publisher_builder()
+            .initial_max_slice_len(4096)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .set_backpressure_handler(move |info: &BackpressureInfo| {
+                counter.fetch_add(1, Ordering::Relaxed);
+                tracing::error!(
+                    service = %name,
+                    receiver_port = info.receiver_port_id,
+                    "subscriber_queue_full"
+                );
+                BackpressureAction::DiscardDataAndFail
+            })
+            .create()
+            .map_err(|e| TransportError::Service {
+                service: service.to_string(),
+                detail: format!("publisher: {e:?}"),
+            })?;
+        Ok(Outlet {
+            publisher,
+            service: service.to_string(),
+            buf: Vec::with_capacity(4096),
+        })
+    }
+
+    /// A subscriber of envelopes on `service`.
+    pub fn inlet(&self, service: &str, shape: Shape) -> Result<Inlet, TransportError> {
+        let factory = self.pubsub(service, shape)?;
+        let subscriber = factory
+            .subscriber_builder()
+            .buffer_size(shape.buffer)
+            .create()
+            .map_err(|e| TransportError::Service {
+                service: service.to_string(),
+                detail: format!("subscriber: {e:?}"),
+            })?;
+        Ok(Inlet {
+            subscriber,
+            service: service.to_string(),
+        })
+    }
+
+    fn event(
+        &self,
+        service: &str,
+        peers: usize,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, TransportError> {
+        self.node
+            .service_builder(&Self::service_name(service)?)
+            .event()
+            .max_notifiers(peers)
+            .max_listeners(4)
+            .max_nodes(peers + 4)
+            .open_or_create()
+            .map_err(|e| TransportError::Service {
+                service: service.to_string(),
+                detail: format!("open or create event: {e:?}"),
+            })
+    }
+
+    /// The listening side of the wake-up event `service`; `peers` bounds its notifiers.
+    pub fn bell(&self, service: &str, peers: usize) -> Result<Bell, TransportError> {
+        let listener = self
+            .event(service, peers)?
+            .listener_builder()
+            .create()
+            .map_err(|e| TransportError::Service {
+                service: service.to_string(),
+                detail: format!("listener: {e:?}"),
+            })?;
+        Ok(Bell { listener })
+    }
+
+    /// The notifying side of the wake-up event `service`.
+    pub fn ringer(&self, service: &str, peers: usize) -> Result<Ringer, TransportError> {
+        let notifier = self
+            .event(service, peers)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| TransportError::Service {
+                service: service.to_string(),
+                detail: format!("notifier: {e:?}"),
+            })?;
+        Ok(Ringer {
+            notifier,
+            service: service.to_string(),
+        })
+    }
+
+    /// The state of every node of the domain by name. Dead nodes' stale resources (their ports,
+    /// shared memory) are removed on the way, so a dead process never blocks a service.
+    pub fn peers(&self) -> Result<Vec<(String, PeerState)>, TransportError> {
+        let mut found = Vec::new();
+        let mut dead = Vec::new();
+        Node::<Ipc>::list(&self.domain.config, |state| {
+            match state {
+                NodeState::Alive(view) => {
+                    if let Some(d) = view.details() {
+                        found.push((d.name().to_string(), PeerState::Alive));
+                    }
+                }
+                NodeState::Dead(view) => {
+                    if let Some(d) = view.details() {
+                        found.push((d.name().to_string(), PeerState::Dead));
+                    }
+                    dead.push(view);
+                }
+                NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| TransportError::List(format!("{e:?}")))?;
+        for view in dead {
+            if let Err(e) = view.try_remove_stale_resources() {
+                tracing::debug!(error = ?e, "stale_resources_not_removed");
+            }
+        }
+        Ok(found)
+    }
+
+    /// The state of the node called `name` (alive wins over a dead predecessor of that name).
+    pub fn peer(&self, name: &str) -> Result<PeerState, TransportError> {
+        let mut state = PeerState::Absent;
+        for (n, s) in self.peers()? {
+            if n == name && (state != PeerState::Alive) {
+                state = s;
+            }
+        }
+        Ok(state)
+    }
+}
+
+/// A publisher of encoded envelopes.
+pub struct Outlet {
+    publisher: iceoryx2::port::publisher::Publisher<Ipc, [u8], ()>,
+    service: String,
+    buf: Vec<u8>,
+}
+
+impl Outlet {
+    /// Encodes and sends `envelope` to every subscriber. An error means at least one subscriber
+    /// did not get it (its queue was full, which is logged, or the connection broke).
+    pub fn send(&mut self, envelope: &Envelope) -> Result<usize, TransportError> {
+        codec::encode(envelope, &mut self.buf);
+        self.send_bytes_buffered()
+    }
+
+    /// Sends raw bytes as they are (for tests that feed foreign or corrupt data).
+    pub fn send_raw(&mut self, bytes: &[u8]) -> Result<usize, TransportError> {
+        self.buf.clear();
+        self.buf.extend_from_slice(bytes);
+        self.send_bytes_buffered()
+    }
+
+    fn send_bytes_buffered(&mut self) -> Result<usize, TransportError> {
+        let err = |detail: String| TransportError::Send {
+            service: self.service.clone(),
+            detail,
+        };
+        let sample = self
+            .publisher
+            .loan_slice_uninit(self.buf.len())
+            .map_err(|e| err(format!("loan of {} bytes: {e:?}", self.buf.len())))?;
+        let sample = sample.write_from_slice(&self.buf);
+        sample.send().map_err(|e| err(format!("{e:?}")))
+    }
+}
+
+/// A subscriber of encoded envelopes.
+pub struct Inlet {
+    subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, [u8], ()>,
+    service: String,
+}
+
+impl Inlet {
+    /// Receives one sample, if any, and decodes it. The outer error is the transport's; the
+    /// inner one says why the bytes did not decode (the sample is consumed either way).
+    pub fn receive(&self) -> Result<Option<Result<Envelope, DecodeError>>, TransportError> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => Ok(Some(codec::decode(sample.payload()))),
+            Ok(None) => Ok(None),
+            Err(e) => Err(TransportError::Receive {
+                service: self.service.clone(),
+                detail: format!("{e:?}"),
+            }),
+        }
+    }
+
+    /// The service name, for logs.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+}
+
+/// What ended a [`Bell::sleep`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wake {
+    /// A notification arrived.
+    Notified,
+    /// The timeout passed.
+    Timeout,
+    /// SIGTERM or SIGINT: the process should stop.
+    Terminate,
+}
+
+/// The listening side of a wake-up event.
+pub struct Bell {
+    listener: iceoryx2::port::listener::Listener<Ipc>,
+}
+
+impl Bell {
+    /// Runs `body` with a [`Sleeper`] that blocks on this bell through an iceoryx2 WaitSet.
+    pub fn with_sleeper<R>(
+        &self,
+        body: impl FnOnce(&Sleeper<'_>) -> R,
+    ) -> Result<R, TransportError> {
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<Ipc>()
+            .map_err(|e| TransportError::Wait(format!("waitset: {e:?}")))?;
+        let _guard = waitset
+            .attach_notification(&self.listener)
+            .map_err(|e| TransportError::Wait(format!("attach: {e:?}")))?;
+        Ok(body(&Sleeper {
+            waitset: &waitset,
+            listener: &self.listener,
+        }))
+    }
+}
+
+/// Blocks on one bell; see [`Bell::with_sleeper`].
+pub struct Sleeper<'a> {
+    waitset: &'a WaitSet<Ipc>,
+    listener: &'a iceoryx2::port::listener::Listener<Ipc>,
+}
+
+impl Sleeper<'_> {
+    /// Blocks until a notification, the timeout, or a termination signal. Pending notifications
+    /// are consumed, so the next sleep blocks again.
+    pub fn sleep(&self, timeout: Duration) -> Result<Wake, TransportError> {
+        let mut notified = false;
+        let result = self
+            .waitset
+            .wait_and_process_once_with_timeout(
+                |_| {
+                    notified = true;
+                    CallbackProgression::Continue
+                },
+                timeout,
+            )
+            .map_err(|e| TransportError::Wait(format!("{e:?}")))?;
+        if notified {
+            self.listener
+                .try_wait(|_| {})
+                .map_err(|e| TransportError::Wait(format!("drain: {e:?}")))?;
+        }
+        Ok(match result {
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => Wake::Terminate,
+            _ if notified => Wake::Notified,
+            _ => Wake::Timeout,
+        })
+    }
+}
+
+/// The notifying side of a wake-up event.
+pub struct Ringer {
+    notifier: iceoryx2::port::notifier::Notifier<Ipc>,
+    service: String,
+}
+
+impl Ringer {
+    /// Wakes every listener of the event.
+    pub fn ring(&self) -> Result<(), TransportError> {
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|e| TransportError::Send {
+                service: self.service.clone(),
+                detail: format!("notify: {e:?}"),
+            })
+    }
+}
+
+/// True when `path` is inside the base directory of every domain's root.
+pub fn is_domain_path(path: &StdPath) -> bool {
+    path.starts_with(ROOT_BASE)
+}
