@@ -1,0 +1,703 @@
+//! The world core: ground truth of one run as a deterministic state machine with no I/O.
+//!
+//! A tick `t` goes: [`World::observe`] gives every live agent its `Observation(t)`; the agents
+//! answer with actions; [`World::step`] cleans the cell each robot stands on (so the start
+//! cells are cleaned in tick 1), resolves the moves, advances to `t + 1` and reports coverage.
+//! Each robot cleans at most one cell per tick, so 100 % coverage needs at least
+//! `ceil(free / agents)` ticks.
+
+use crate::map::Grid;
+use crate::noise;
+use rand::seq::index::sample;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use robowire_proto::geom::{Action, Pos};
+use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::world_to_agent::{Blocker, Neighbour, Observation, Outcome};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use thiserror::Error;
+
+/// What a world needs besides its grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorldConfig {
+    /// Number of robots.
+    pub agents: u16,
+    /// Seed of start cells and sensing noise.
+    pub seed: u64,
+    /// Probability that a dirt reading is wrong (Eq. 8.18–8.19).
+    pub pe: f64,
+    /// Explicit start cells (one per agent), or empty for seeded random distinct free cells.
+    pub starts: Vec<Pos>,
+    /// Fraction of clean reachable cells at which the run ends.
+    pub target_coverage: f64,
+    /// The last tick played at most.
+    pub max_ticks: u64,
+}
+
+/// Why a world cannot be set up.
+#[derive(Debug, Error, PartialEq, Eq)]
+pub enum WorldConfigError {
+    /// More robots than free cells.
+    #[error("{agents} agents do not fit on {free} free cells")]
+    TooManyAgents {
+        /// Agents asked for.
+        agents: u16,
+        /// Free cells of the map.
+        free: usize,
+    },
+    /// A given start cell is blocked or outside the map.
+    #[error("start cell {pos} of agent {agent} is not a free cell of the map")]
+    StartNotFree {
+        /// The agent.
+        agent: AgentId,
+        /// The cell.
+        pos: Pos,
+    },
+    /// Two agents were given the same start cell.
+    #[error("agents {first} and {second} are both given start cell {pos}")]
+    StartTaken {
+        /// The first agent.
+        first: AgentId,
+        /// The second agent.
+        second: AgentId,
+        /// The cell.
+        pos: Pos,
+    },
+    /// The number of start cells is not the number of agents.
+    #[error("{given} start cells for {agents} agents")]
+    StartCount {
+        /// Cells given.
+        given: usize,
+        /// Agents.
+        agents: u16,
+    },
+}
+
+/// Why a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EndReason {
+    /// Coverage reached the target.
+    Covered,
+    /// The tick limit was reached first.
+    MaxTicks,
+    /// No agent is left alive.
+    NoAgents,
+}
+
+#[derive(Clone, Debug)]
+struct Robot {
+    pos: Pos,
+    alive: bool,
+    last: Option<Outcome>,
+}
+
+/// What one tick did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepReport {
+    /// The tick played.
+    pub tick: Tick,
+    /// Cells cleaned in this tick.
+    pub cleaned: usize,
+    /// Clean reachable cells after the tick.
+    pub clean: usize,
+    /// `clean / reachable`.
+    pub coverage: f64,
+    /// Agents whose step was missing (late) in this tick.
+    pub late: usize,
+    /// Set when the run is over after this tick.
+    pub end: Option<EndReason>,
+}
+
+/// The figures of a finished (or stopped) run that both engines must agree on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WorldOutcome {
+    /// Reachable free cells (the coverage denominator).
+    pub free_cells: usize,
+    /// Ticks played.
+    pub ticks: u64,
+    /// First tick with at least ceil(0.95 · free_cells) clean cells.
+    pub ticks_to_95: Option<u64>,
+    /// First tick with every reachable cell clean.
+    pub ticks_to_100: Option<u64>,
+    /// Fraction clean at the end.
+    pub coverage: f64,
+    /// Steps that missed their tick's deadline.
+    pub late_steps: u64,
+    /// Agents that died during the run.
+    pub dead_agents: u64,
+    /// Why the run ended (`None` while it goes on).
+    pub end: Option<EndReason>,
+    /// Hex SHA-256 (first 16 bytes) of every tick's `(tick, agent, pose, action)` sequence.
+    pub trace_digest: String,
+}
+
+/// The ground truth of a run.
+pub struct World {
+    grid: Grid,
+    dirty: Vec<bool>,
+    reachable: Vec<bool>,
+    reachable_count: usize,
+    clean: usize,
+    robots: Vec<Robot>,
+    tick: Tick,
+    seed: u64,
+    pe: f64,
+    target: usize,
+    max_ticks: u64,
+    ticks_to_95: Option<u64>,
+    ticks_to_100: Option<u64>,
+    late_steps: u64,
+    dead_agents: u64,
+    end: Option<EndReason>,
+    digest: Sha256,
+}
+
+/// Clean cells needed for a coverage fraction: `ceil(fraction · total)`, robust to the binary
+/// representation of fractions like 0.95.
+pub fn cells_for(fraction: f64, total: usize) -> usize {
+    let exact = fraction * total as f64;
+    let rounded = exact.round();
+    let cells = if (exact - rounded).abs() < 1e-9 { rounded } else { exact.ceil() };
+    (cells as usize).min(total)
+}
+
+impl World {
+    /// Sets up the world: all free cells dirty, robots on their start cells, tick 1 next.
+    pub fn new(grid: Grid, cfg: &WorldConfig) -> Result<World, WorldConfigError> {
+        let free = grid.free_cells();
+        if cfg.agents as usize > free {
+            return Err(WorldConfigError::TooManyAgents {
+                agents: cfg.agents,
+                free,
+            });
+        }
+        let starts = if cfg.starts.is_empty() {
+            let free_idx: Vec<usize> = (0..grid.len()).filter(|i| grid.is_free(grid.pos(*i))).collect();
+            let mut rng = ChaCha8Rng::seed_from_u64(noise::mix(cfg.seed ^ 0x5741_5254));
+            sample(&mut rng, free_idx.len(), cfg.agents as usize)
+                .into_iter()
+                .map(|k| grid.pos(free_idx[k]))
+                .collect::<Vec<_>>()
+        } else {
+            if cfg.starts.len() != cfg.agents as usize {
+                return Err(WorldConfigError::StartCount {
+                    given: cfg.starts.len(),
+                    agents: cfg.agents,
+                });
+            }
+            for (i, p) in cfg.starts.iter().enumerate() {
+                if !grid.is_free(*p) {
+                    return Err(WorldConfigError::StartNotFree {
+                        agent: AgentId(i as u16),
+                        pos: *p,
+                    });
+                }
+                if let Some(j) = cfg.starts[..i].iter().position(|q| q == p) {
+                    return Err(WorldConfigError::StartTaken {
+                        first: AgentId(j as u16),
+                        second: AgentId(i as u16),
+                        pos: *p,
+                    });
+                }
+            }
+            cfg.starts.clone()
+        };
+        let (label, _) = grid.components();
+        let mut reachable = vec![false; grid.len()];
+        let start_labels: Vec<u32> = starts.iter().map(|p| label[grid.index(*p).expect("free")]).collect();
+        for (i, l) in label.iter().enumerate() {
+            reachable[i] = *l != u32::MAX && start_labels.contains(l);
+        }
+        let reachable_count = reachable.iter().filter(|r| **r).count();
+        let dirty = (0..grid.len()).map(|i| grid.is_free(grid.pos(i))).collect();
+        Ok(World {
+            target: cells_for(cfg.target_coverage, reachable_count).max(1),
+            grid,
+            dirty,
+            reachable,
+            reachable_count,
+            clean: 0,
+            robots: starts
+                .into_iter()
+                .map(|pos| Robot {
+                    pos,
+                    alive: true,
+                    last: None,
+                })
+                .collect(),
+            tick: Tick(1),
+            seed: cfg.seed,
+            pe: cfg.pe,
+            max_ticks: cfg.max_ticks,
+            ticks_to_95: None,
+            ticks_to_100: None,
+            late_steps: 0,
+            dead_agents: 0,
+            end: None,
+            digest: Sha256::new(),
+        })
+    }
+
+    /// The tick about to be played.
+    pub fn tick(&self) -> Tick {
+        self.tick
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// Number of robots (alive or not).
+    pub fn agents(&self) -> usize {
+        self.robots.len()
+    }
+
+    /// The true cell of `agent`.
+    pub fn pose(&self, agent: AgentId) -> Pos {
+        self.robots[agent.index()].pos
+    }
+
+    /// Whether `agent` takes part in ticks.
+    pub fn is_alive(&self, agent: AgentId) -> bool {
+        self.robots[agent.index()].alive
+    }
+
+    /// The agents taking part, ascending.
+    pub fn live(&self) -> Vec<AgentId> {
+        (0..self.robots.len() as u16)
+            .map(AgentId)
+            .filter(|a| self.is_alive(*a))
+            .collect()
+    }
+
+    /// Marks `agent` dead: it stays where it is, as an obstacle, and takes no further part.
+    pub fn mark_dead(&mut self, agent: AgentId) {
+        let r = &mut self.robots[agent.index()];
+        if r.alive {
+            r.alive = false;
+            self.dead_agents += 1;
+        }
+    }
+
+    /// Takes a restarted `agent` back in, from where its robot stands.
+    pub fn rejoin(&mut self, agent: AgentId) {
+        let r = &mut self.robots[agent.index()];
+        r.alive = true;
+        r.last = None;
+    }
+
+    /// Whether the cell is dirty (truth).
+    pub fn is_dirty(&self, p: Pos) -> bool {
+        self.grid.index(p).is_some_and(|i| self.dirty[i])
+    }
+
+    fn robot_at(&self, p: Pos) -> Option<AgentId> {
+        self.robots.iter().position(|r| r.pos == p).map(|i| AgentId(i as u16))
+    }
+
+    /// A dirt reading of cell `p` by `agent` in the current tick: the truth, flipped with
+    /// probability `pe` (Eq. 8.18: P(read dirty | dirty) = 1 − pe; Eq. 8.19: P(read dirty |
+    /// clean) = pe). `slot` tells the readings of one observation apart.
+    fn read_dirt(&self, agent: AgentId, slot: u64, p: Pos) -> bool {
+        let truth = self.is_dirty(p);
+        let flip = self.pe > 0.0 && noise::unit(self.seed, self.tick.0, agent.0 as u64, slot) < self.pe;
+        truth != flip
+    }
+
+    /// `Observation(t)` of `agent`. Pure: the same world, agent and tick give the same reading.
+    pub fn observe(&self, agent: AgentId, broker_alive: bool) -> Observation {
+        let r = &self.robots[agent.index()];
+        let mut neighbours = [Neighbour {
+            blocked: true,
+            robot: None,
+            dirty: false,
+        }; 4];
+        for (k, a) in Action::MOVES.into_iter().enumerate() {
+            let p = r.pos.step(a);
+            let blocked = !self.grid.is_free(p);
+            neighbours[k] = Neighbour {
+                blocked,
+                robot: if blocked { None } else { self.robot_at(p) },
+                dirty: !blocked && self.read_dirt(agent, k as u64 + 1, p),
+            };
+        }
+        Observation {
+            tick: self.tick,
+            here_dirty: self.read_dirt(agent, 0, r.pos),
+            neighbours,
+            last: r.last,
+            broker_alive,
+        }
+    }
+
+    /// Plays the current tick. `actions` holds one entry per live agent: `Some(action)`, or
+    /// `None` when its step missed the deadline (it stays and is counted late). Agents not
+    /// listed stay too. Returns what the tick did; after the run has ended it does nothing.
+    pub fn step(&mut self, actions: &[(AgentId, Option<Action>)]) -> StepReport {
+        let t = self.tick;
+        let n = self.robots.len();
+        let mut want: Vec<Option<Action>> = vec![None; n];
+        let mut late = vec![false; n];
+        for (a, act) in actions {
+            if self.robots[a.index()].alive {
+                match act {
+                    Some(x) => want[a.index()] = Some(*x),
+                    None => late[a.index()] = true,
+                }
+            }
+        }
+        // Cleaning: every live robot cleans the cell it stood on during the tick.
+        let mut cleaned = 0;
+        let mut cleaned_by = vec![false; n];
+        for (i, r) in self.robots.iter().enumerate() {
+            if !r.alive {
+                continue;
+            }
+            let c = self.grid.index(r.pos).expect("robots stand on cells");
+            if self.dirty[c] {
+                self.dirty[c] = false;
+                cleaned_by[i] = true;
+                if self.reachable[c] {
+                    cleaned += 1;
+                }
+            }
+        }
+        self.clean += cleaned;
+        let moves: Vec<Action> = want.iter().map(|w| w.unwrap_or(Action::Stay)).collect();
+        let blockers = resolve_moves(&self.grid, &self.robots.iter().map(|r| r.pos).collect::<Vec<_>>(), &moves);
+        for i in 0..n {
+            if !self.robots[i].alive {
+                continue;
+            }
+            let applied = moves[i];
+            let p = self.robots[i].pos;
+            let code = if late[i] { 0xff } else { applied.code() };
+            self.digest.update(t.0.to_le_bytes());
+            self.digest.update((i as u16).to_le_bytes());
+            self.digest.update(p.x.to_le_bytes());
+            self.digest.update(p.y.to_le_bytes());
+            self.digest.update([code]);
+            let blocker = if late[i] { Some(Blocker::Late) } else { blockers[i] };
+            let moved = applied != Action::Stay && blocker.is_none();
+            if moved {
+                self.robots[i].pos = p.step(applied);
+            }
+            self.robots[i].last = Some(Outcome {
+                action: applied,
+                moved,
+                blocker,
+                cleaned: cleaned_by[i],
+            });
+        }
+        let late_count = late.iter().filter(|l| **l).count();
+        self.late_steps += late_count as u64;
+        if self.ticks_to_95.is_none() && self.clean >= cells_for(0.95, self.reachable_count) {
+            self.ticks_to_95 = Some(t.0);
+        }
+        if self.ticks_to_100.is_none() && self.clean >= self.reachable_count {
+            self.ticks_to_100 = Some(t.0);
+        }
+        self.end = if self.clean >= self.target {
+            Some(EndReason::Covered)
+        } else if t.0 >= self.max_ticks {
+            Some(EndReason::MaxTicks)
+        } else if self.robots.iter().all(|r| !r.alive) {
+            Some(EndReason::NoAgents)
+        } else {
+            None
+        };
+        self.tick = t.next();
+        StepReport {
+            tick: t,
+            cleaned,
+            clean: self.clean,
+            coverage: self.coverage(),
+            late: late_count,
+            end: self.end,
+        }
+    }
+
+    /// Fraction of reachable cells clean now.
+    pub fn coverage(&self) -> f64 {
+        self.clean as f64 / self.reachable_count as f64
+    }
+
+    /// Ends the run early (for a world that must stop, e.g. when all agents died between ticks).
+    pub fn end_now(&mut self, reason: EndReason) {
+        self.end = Some(reason);
+    }
+
+    /// Why the run ended, if it did.
+    pub fn end(&self) -> Option<EndReason> {
+        self.end
+    }
+
+    /// The figures both engines agree on.
+    pub fn outcome(&self) -> WorldOutcome {
+        let d = self.digest.clone().finalize();
+        WorldOutcome {
+            free_cells: self.reachable_count,
+            ticks: self.tick.0 - 1,
+            ticks_to_95: self.ticks_to_95,
+            ticks_to_100: self.ticks_to_100,
+            coverage: self.coverage(),
+            late_steps: self.late_steps,
+            dead_agents: self.dead_agents,
+            end: self.end,
+            trace_digest: d[..16].iter().map(|b| format!("{b:02x}")).collect(),
+        }
+    }
+}
+
+/// Resolves simultaneous moves. `moves[i]` is robot `i`'s action (stay for dead, late or idle
+/// robots). Rules, applied until nothing changes:
+/// 1. a move into an obstacle or off the map is blocked by the obstacle;
+/// 2. two robots asking for one cell: the lower id wins, the others are blocked by it;
+/// 3. two robots asking for each other's cells would swap through each other: both blocked;
+/// 4. a move into a cell whose robot does not leave it is blocked by that robot.
+///
+/// Moves along a chain or around a cycle of three or more robots all succeed. Returns each
+/// robot's blocker (`None` for a robot that moves or stays by choice).
+pub fn resolve_moves(grid: &Grid, pos: &[Pos], moves: &[Action]) -> Vec<Option<Blocker>> {
+    let n = pos.len();
+    let mut blocked: Vec<Option<Blocker>> = vec![None; n];
+    let target: Vec<Pos> = (0..n).map(|i| pos[i].step(moves[i])).collect();
+    let moving = |i: usize, blocked: &[Option<Blocker>]| moves[i] != Action::Stay && blocked[i].is_none();
+    for i in 0..n {
+        if moves[i] != Action::Stay && !grid.is_free(target[i]) {
+            blocked[i] = Some(Blocker::Obstacle);
+        }
+    }
+    for i in 0..n {
+        if !moving(i, &blocked) {
+            continue;
+        }
+        if let Some(w) = (0..i).find(|&j| moving(j, &blocked) && target[j] == target[i]) {
+            blocked[i] = Some(Blocker::Robot(AgentId(w as u16)));
+        }
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            if moves[i] != Action::Stay
+                && moves[j] != Action::Stay
+                && target[i] == pos[j]
+                && target[j] == pos[i]
+            {
+                blocked[i] = Some(Blocker::Robot(AgentId(j as u16)));
+                blocked[j] = Some(Blocker::Robot(AgentId(i as u16)));
+            }
+        }
+    }
+    loop {
+        let mut changed = false;
+        for i in 0..n {
+            if !moving(i, &blocked) {
+                continue;
+            }
+            if let Some(j) = (0..n).find(|&j| j != i && pos[j] == target[i]) {
+                if !moving(j, &blocked) {
+                    blocked[i] = Some(Blocker::Robot(AgentId(j as u16)));
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            return blocked;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const A0: AgentId = AgentId(0);
+    const A1: AgentId = AgentId(1);
+
+    fn corridor() -> Grid {
+        Grid::from_rows(&["@@@@@@", "@....@", "@.@..@", "@@@@@@"]).unwrap()
+    }
+
+    fn cfg(starts: Vec<Pos>) -> WorldConfig {
+        WorldConfig {
+            agents: starts.len() as u16,
+            seed: 3,
+            pe: 0.0,
+            starts,
+            target_coverage: 1.0,
+            max_ticks: 100,
+        }
+    }
+
+    #[test]
+    fn moves_into_obstacles_are_blocked() {
+        let g = corridor();
+        let sut = resolve_moves(&g, &[Pos::new(1, 1)], &[Action::Forward]);
+        assert_eq!(sut, vec![Some(Blocker::Obstacle)]);
+        let sut = resolve_moves(&g, &[Pos::new(1, 1)], &[Action::Right]);
+        assert_eq!(sut, vec![None]);
+    }
+
+    #[test]
+    fn two_robots_wanting_one_cell_the_lower_id_wins() {
+        let g = corridor();
+        // (1,1) → right → (2,1) ; (3,1) → left → (2,1)
+        let sut = resolve_moves(&g, &[Pos::new(1, 1), Pos::new(3, 1)], &[Action::Right, Action::Left]);
+        assert_eq!(sut, vec![None, Some(Blocker::Robot(A0))]);
+        let sut = resolve_moves(&g, &[Pos::new(3, 1), Pos::new(1, 1)], &[Action::Left, Action::Right]);
+        assert_eq!(sut, vec![None, Some(Blocker::Robot(A0))]);
+    }
+
+    #[test]
+    fn robots_never_swap_through_each_other() {
+        let g = corridor();
+        let sut = resolve_moves(&g, &[Pos::new(1, 1), Pos::new(2, 1)], &[Action::Right, Action::Left]);
+        assert_eq!(sut, vec![Some(Blocker::Robot(A1)), Some(Blocker::Robot(A0))]);
+    }
+
+    #[test]
+    fn a_train_of_robots_moves_together_but_stops_behind_a_staying_one() {
+        let g = corridor();
+        let pos = [Pos::new(1, 1), Pos::new(2, 1), Pos::new(3, 1)];
+        let sut = resolve_moves(&g, &pos, &[Action::Right, Action::Right, Action::Right]);
+        assert_eq!(sut, vec![None, None, None]);
+        let sut = resolve_moves(&g, &pos, &[Action::Right, Action::Right, Action::Stay]);
+        assert_eq!(sut, vec![Some(Blocker::Robot(A1)), Some(Blocker::Robot(AgentId(2))), None]);
+    }
+
+    #[test]
+    fn a_cycle_of_four_rotates() {
+        let g = Grid::from_rows(&["..", ".."]).unwrap();
+        let pos = [Pos::new(0, 0), Pos::new(1, 0), Pos::new(1, 1), Pos::new(0, 1)];
+        let sut = resolve_moves(&g, &pos, &[Action::Right, Action::Back, Action::Left, Action::Forward]);
+        assert_eq!(sut, vec![None; 4]);
+    }
+
+    #[test]
+    fn start_cells_are_cleaned_in_tick_one_and_coverage_counts_reachable_cells() {
+        // Seven free cells, all connected through the top row.
+        let g = corridor();
+        let mut sut = World::new(g, &cfg(vec![Pos::new(1, 1)])).unwrap();
+        assert_eq!(sut.outcome().free_cells, 7);
+        let r = sut.step(&[(A0, Some(Action::Right))]);
+        assert_eq!((r.tick, r.cleaned, r.clean), (Tick(1), 1, 1));
+        assert_eq!(sut.pose(A0), Pos::new(2, 1));
+        let obs = sut.observe(A0, true);
+        assert_eq!(obs.tick, Tick(2));
+        assert_eq!(
+            obs.last,
+            Some(Outcome { action: Action::Right, moved: true, blocker: None, cleaned: true })
+        );
+        assert!(!obs.neighbours[2].blocked && !obs.neighbours[2].dirty, "the start cell is clean");
+        assert!(obs.here_dirty);
+    }
+
+    #[test]
+    fn disconnected_cells_are_left_out_of_coverage() {
+        let g = Grid::from_rows(&["...@..", "...@.."]).unwrap();
+        let sut = World::new(g, &cfg(vec![Pos::new(0, 0)])).unwrap();
+        assert_eq!(sut.outcome().free_cells, 6);
+    }
+
+    #[test]
+    fn the_run_ends_at_full_coverage_and_never_before_the_lower_bound() {
+        let g = Grid::from_rows(&["...", "..."]).unwrap();
+        let mut sut = World::new(g, &cfg(vec![Pos::new(0, 0), Pos::new(2, 1)])).unwrap();
+        // a boustrophedon by hand: robot 0 sweeps the top row, robot 1 the bottom row
+        let plan = [
+            [Action::Right, Action::Left],
+            [Action::Right, Action::Left],
+            [Action::Stay, Action::Stay],
+        ];
+        let mut last = None;
+        for p in plan {
+            last = Some(sut.step(&[(A0, Some(p[0])), (A1, Some(p[1]))]));
+        }
+        let r = last.unwrap();
+        assert_eq!(r.end, Some(EndReason::Covered));
+        let o = sut.outcome();
+        assert_eq!(o.ticks_to_100, Some(3));
+        assert_eq!(o.ticks_to_100.unwrap(), (6u64).div_ceil(2));
+    }
+
+    #[test]
+    fn a_late_agent_stays_and_is_counted() {
+        let g = corridor();
+        let mut sut = World::new(g, &cfg(vec![Pos::new(1, 1)])).unwrap();
+        let r = sut.step(&[(A0, None)]);
+        assert_eq!(r.late, 1);
+        assert_eq!(sut.pose(A0), Pos::new(1, 1));
+        assert_eq!(sut.observe(A0, true).last.unwrap().blocker, Some(Blocker::Late));
+        assert_eq!(sut.outcome().late_steps, 1);
+    }
+
+    #[test]
+    fn sensing_noise_flips_readings_with_probability_pe() {
+        // Eq. 8.18–8.19 with pe = 0.2: over 20 000 readings of a dirty neighbour, the share read
+        // clean is 0.2 ± 3σ, σ = sqrt(0.2 · 0.8 / 20000) = 0.0028. A wrong rule (0.1 or 0.3) fails.
+        let g = Grid::from_rows(&["...."]).unwrap();
+        let mut c = cfg(vec![Pos::new(0, 0)]);
+        c.pe = 0.2;
+        c.max_ticks = u64::MAX;
+        let mut sut = World::new(g, &c).unwrap();
+        let n = 20_000;
+        let mut read_clean = 0;
+        let mut read_dirty_when_clean = 0;
+        for _ in 0..n {
+            let obs = sut.observe(A0, true);
+            if !obs.neighbours[3].dirty {
+                read_clean += 1; // the east neighbour (1,0) stays dirty: the robot never moves
+            }
+            if obs.here_dirty {
+                read_dirty_when_clean += 1; // (0,0) is clean from tick 2 on
+            }
+            sut.step(&[(A0, Some(Action::Stay))]);
+        }
+        let share = read_clean as f64 / n as f64;
+        assert!((share - 0.2).abs() < 0.0085, "{share}");
+        let share = (read_dirty_when_clean - 1) as f64 / (n - 1) as f64;
+        assert!((share - 0.2).abs() < 0.0085, "{share}");
+    }
+
+    #[test]
+    fn seeded_start_cells_are_distinct_free_and_reproducible() {
+        let g = Grid::default_floor();
+        let c = WorldConfig { agents: 64, starts: vec![], ..cfg(vec![]) };
+        let a = World::new(g.clone(), &c).unwrap();
+        let b = World::new(g.clone(), &c).unwrap();
+        let pa: Vec<Pos> = (0..64).map(|i| a.pose(AgentId(i))).collect();
+        let pb: Vec<Pos> = (0..64).map(|i| b.pose(AgentId(i))).collect();
+        assert_eq!(pa, pb);
+        let mut sorted = pa.clone();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(sorted.len(), 64);
+        assert!(pa.iter().all(|p| g.is_free(*p)));
+    }
+
+    #[test]
+    fn bad_start_cells_are_refused() {
+        let g = corridor();
+        assert!(matches!(
+            World::new(g.clone(), &cfg(vec![Pos::new(0, 0)])),
+            Err(WorldConfigError::StartNotFree { .. })
+        ));
+        assert!(matches!(
+            World::new(g.clone(), &cfg(vec![Pos::new(1, 1), Pos::new(1, 1)])),
+            Err(WorldConfigError::StartTaken { .. })
+        ));
+        let c = WorldConfig { agents: 50, starts: vec![], ..cfg(vec![]) };
+        assert!(matches!(World::new(g, &c), Err(WorldConfigError::TooManyAgents { .. })));
+    }
+
+    #[test]
+    fn cells_for_rounds_up_but_not_past_exact_products() {
+        assert_eq!(cells_for(0.95, 6760), 6422);
+        assert_eq!(cells_for(0.95, 100), 95);
+        assert_eq!(cells_for(0.95, 101), 96);
+        assert_eq!(cells_for(1.0, 7), 7);
+    }
+}
