@@ -1,0 +1,308 @@
+//! The agent's private reference: an occupancy grid whose origin (0, 0) is the agent's start
+//! cell, growing as it explores, with a dirt belief per known free cell. The agent knows no map
+//! and no absolute position; everything here is in its own frame.
+
+use robowire_proto::geom::{Action, Pos};
+use robowire_proto::world_to_agent::Observation;
+
+/// What the agent knows of one cell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Known {
+    /// Never sensed.
+    #[default]
+    Unknown,
+    /// Sensed free.
+    Free,
+    /// Sensed blocked (obstacle or the edge of the map).
+    Obstacle,
+}
+
+/// Log-odds of the prior belief that a newly seen cell is dirty: ln(0.9 / 0.1).
+const PRIOR_LOG_ODDS: f32 = 2.197_224_5;
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Cell {
+    known: Known,
+    /// The agent stood on it (and so cleaned it).
+    visited: bool,
+    /// Log-odds that the cell is dirty, from readings (Eq. 8.18–8.19 as the sensor model).
+    dirty_log_odds: f32,
+}
+
+/// The private occupancy grid with dirt beliefs. Indexing is dense: the grid is a rectangle
+/// that doubles when a cell outside it is written.
+#[derive(Clone, Debug)]
+pub struct Belief {
+    min: Pos,
+    width: usize,
+    height: usize,
+    cells: Vec<Cell>,
+    /// Evidence of one reading, `ln((1 − pe) / pe)`; infinite when readings are exact.
+    weight: f32,
+    prior: f32,
+    known_free: usize,
+}
+
+impl Belief {
+    /// An empty belief for readings with error probability `pe`. Known cells start believed
+    /// dirty (every cell is dirty at t = 0) with prior probability 0.9.
+    pub fn new(pe: f64) -> Belief {
+        let weight = if pe <= 0.0 {
+            f32::INFINITY
+        } else if pe >= 0.5 {
+            0.0
+        } else {
+            ((1.0 - pe) / pe).ln() as f32
+        };
+        let mut b = Belief {
+            min: Pos::new(-8, -8),
+            width: 17,
+            height: 17,
+            cells: vec![Cell::default(); 17 * 17],
+            weight,
+            prior: PRIOR_LOG_ODDS,
+            known_free: 0,
+        };
+        b.mark_free(Pos::new(0, 0));
+        b
+    }
+
+    fn index(&self, p: Pos) -> Option<usize> {
+        let x = p.x - self.min.x;
+        let y = p.y - self.min.y;
+        (x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height)
+            .then(|| y as usize * self.width + x as usize)
+    }
+
+    fn cell(&self, p: Pos) -> Cell {
+        self.index(p).map(|i| self.cells[i]).unwrap_or_default()
+    }
+
+    fn grow_to(&mut self, p: Pos) {
+        if self.index(p).is_some() {
+            return;
+        }
+        let mut min = self.min;
+        let mut w = self.width as i32;
+        let mut h = self.height as i32;
+        while p.x < min.x || p.x >= min.x + w {
+            if p.x < min.x {
+                min.x -= w;
+            }
+            w *= 2;
+        }
+        while p.y < min.y || p.y >= min.y + h {
+            if p.y < min.y {
+                min.y -= h;
+            }
+            h *= 2;
+        }
+        let mut cells = vec![Cell::default(); (w * h) as usize];
+        for y in 0..self.height {
+            for x in 0..self.width {
+                let old = self.cells[y * self.width + x];
+                let nx = x as i32 + self.min.x - min.x;
+                let ny = y as i32 + self.min.y - min.y;
+                cells[(ny * w + nx) as usize] = old;
+            }
+        }
+        self.min = min;
+        self.width = w as usize;
+        self.height = h as usize;
+        self.cells = cells;
+    }
+
+    fn cell_mut(&mut self, p: Pos) -> &mut Cell {
+        self.grow_to(p);
+        let i = self.index(p).expect("grown");
+        &mut self.cells[i]
+    }
+
+    fn mark_free(&mut self, p: Pos) {
+        let prior = self.prior;
+        let c = self.cell_mut(p);
+        if c.known != Known::Free {
+            if c.known == Known::Unknown {
+                c.dirty_log_odds = prior;
+            }
+            c.known = Known::Free;
+            self.known_free += 1;
+        }
+    }
+
+    /// What is known of `p`.
+    pub fn known(&self, p: Pos) -> Known {
+        self.cell(p).known
+    }
+
+    /// Known free.
+    pub fn is_free(&self, p: Pos) -> bool {
+        self.known(p) == Known::Free
+    }
+
+    /// The agent stood on `p`.
+    pub fn visited(&self, p: Pos) -> bool {
+        self.cell(p).visited
+    }
+
+    /// Known free cells.
+    pub fn known_free(&self) -> usize {
+        self.known_free
+    }
+
+    /// The bounding rectangle of the storage: `(min corner, width, height)`.
+    pub fn bounds(&self) -> (Pos, usize, usize) {
+        (self.min, self.width, self.height)
+    }
+
+    /// Believed dirty: known free, not cleaned by the agent itself, and more likely dirty than
+    /// clean given the readings.
+    pub fn believed_dirty(&self, p: Pos) -> bool {
+        let c = self.cell(p);
+        c.known == Known::Free && !c.visited && c.dirty_log_odds > 0.0
+    }
+
+    /// The posterior probability that `p` is dirty (0 for cells the agent cleaned).
+    pub fn p_dirty(&self, p: Pos) -> f64 {
+        let c = self.cell(p);
+        if c.known != Known::Free || c.visited {
+            return 0.0;
+        }
+        1.0 / (1.0 + (-(c.dirty_log_odds as f64)).exp())
+    }
+
+    /// Records that the agent stood on `p` for a tick and so cleaned it.
+    pub fn mark_cleaned(&mut self, p: Pos) {
+        self.mark_free(p);
+        let c = self.cell_mut(p);
+        c.visited = true;
+        c.dirty_log_odds = f32::NEG_INFINITY;
+    }
+
+    /// Records one dirt reading of a free cell: the log-odds move by `±ln((1 − pe)/pe)`, kept
+    /// within two readings' worth of evidence so a cell read dirty long ago can be seen cleaned
+    /// by a peer after a few clean readings. With exact readings (`pe = 0`) the last reading wins.
+    pub fn read(&mut self, p: Pos, dirty: bool) {
+        self.mark_free(p);
+        let w = self.weight;
+        let prior = self.prior;
+        let c = self.cell_mut(p);
+        if c.visited {
+            return;
+        }
+        if w.is_infinite() {
+            c.dirty_log_odds = if dirty { prior } else { f32::NEG_INFINITY };
+        } else {
+            let bound = 2.0 * w + prior;
+            let v = c.dirty_log_odds + if dirty { w } else { -w };
+            c.dirty_log_odds = v.clamp(-bound, bound);
+        }
+    }
+
+    /// Records a cell seen blocked.
+    pub fn mark_obstacle(&mut self, p: Pos) {
+        let c = self.cell_mut(p);
+        let was_free = c.known == Known::Free;
+        c.known = Known::Obstacle;
+        if was_free {
+            self.known_free -= 1;
+        }
+    }
+
+    /// Folds one observation in, taken while standing at `pos`.
+    pub fn observe(&mut self, pos: Pos, obs: &Observation) {
+        self.read(pos, obs.here_dirty);
+        for (k, a) in Action::MOVES.into_iter().enumerate() {
+            let n = obs.neighbours[k];
+            let p = pos.step(a);
+            if n.blocked {
+                self.mark_obstacle(p);
+            } else {
+                self.read(p, n.dirty);
+            }
+        }
+    }
+
+    /// Calls `f` for every known free cell.
+    pub fn for_each_free(&self, mut f: impl FnMut(Pos)) {
+        for y in 0..self.height {
+            for x in 0..self.width {
+                if self.cells[y * self.width + x].known == Known::Free {
+                    f(Pos::new(x as i32 + self.min.x, y as i32 + self.min.y));
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use robowire_proto::world_to_agent::Neighbour;
+    use robowire_proto::ids::Tick;
+
+    fn obs(dirty: [bool; 4], blocked: [bool; 4]) -> Observation {
+        let mut neighbours = [Neighbour { blocked: false, robot: None, dirty: false }; 4];
+        for k in 0..4 {
+            neighbours[k] = Neighbour { blocked: blocked[k], robot: None, dirty: dirty[k] && !blocked[k] };
+        }
+        Observation { tick: Tick(1), here_dirty: true, neighbours, last: None, broker_alive: true }
+    }
+
+    #[test]
+    fn the_start_cell_is_the_origin_and_the_grid_grows_in_every_direction() {
+        let mut sut = Belief::new(0.0);
+        assert!(sut.is_free(Pos::new(0, 0)));
+        sut.read(Pos::new(-40, 3), true);
+        sut.read(Pos::new(25, -70), true);
+        sut.mark_obstacle(Pos::new(100, 100));
+        assert!(sut.is_free(Pos::new(-40, 3)) && sut.is_free(Pos::new(25, -70)));
+        assert!(sut.is_free(Pos::new(0, 0)), "growing keeps what was known");
+        assert_eq!(sut.known(Pos::new(100, 100)), Known::Obstacle);
+        assert_eq!(sut.known(Pos::new(99, 100)), Known::Unknown);
+        assert_eq!(sut.known_free(), 3);
+    }
+
+    #[test]
+    fn an_observation_marks_neighbours_in_the_agents_own_frame() {
+        let mut sut = Belief::new(0.0);
+        sut.observe(Pos::new(2, 1), &obs([true, false, true, false], [false, false, false, true]));
+        assert!(sut.believed_dirty(Pos::new(2, 0)), "forward = north");
+        assert!(sut.is_free(Pos::new(2, 2)) && !sut.believed_dirty(Pos::new(2, 2)));
+        assert!(sut.believed_dirty(Pos::new(1, 1)));
+        assert_eq!(sut.known(Pos::new(3, 1)), Known::Obstacle);
+    }
+
+    #[test]
+    fn cleaned_cells_stay_clean_whatever_is_read() {
+        let mut sut = Belief::new(0.1);
+        sut.mark_cleaned(Pos::new(0, 0));
+        sut.read(Pos::new(0, 0), true);
+        assert!(!sut.believed_dirty(Pos::new(0, 0)));
+        assert_eq!(sut.p_dirty(Pos::new(0, 0)), 0.0);
+    }
+
+    #[test]
+    fn noisy_readings_accumulate_as_log_odds() {
+        // pe = 0.1: one reading is worth ln 9 = 2.197; the prior is ln 9 too.
+        let mut sut = Belief::new(0.1);
+        let p = Pos::new(1, 0);
+        sut.read(p, false); // prior ln 9 plus one clean reading: log-odds 0, p = 0.5
+        assert!((sut.p_dirty(p) - 0.5).abs() < 1e-5);
+        sut.read(p, false); // −ln 9: p = 0.1
+        assert!(!sut.believed_dirty(p));
+        assert!((sut.p_dirty(p) - 0.1).abs() < 1e-5);
+        sut.read(p, true);
+        sut.read(p, true); // +ln 9: p = 0.9
+        assert!(sut.believed_dirty(p));
+        assert!((sut.p_dirty(p) - 0.9).abs() < 1e-5);
+        for _ in 0..10 {
+            sut.read(p, true);
+        }
+        // capped at 2·ln 9 + ln 9 = ln 729: three clean readings bring it back to 0
+        for _ in 0..3 {
+            sut.read(p, false);
+        }
+        assert!(!sut.believed_dirty(p));
+    }
+}

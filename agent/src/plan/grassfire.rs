@@ -1,0 +1,269 @@
+//! The grassfire algorithm (the book's Fig. 8.10): a breadth-first wavefront from the robot's
+//! cell over the known free cells of its private map, numbering each cell with its distance in
+//! moves, until it reaches the nearest cells that satisfy a goal test; then the path is
+//! reconstructed backwards from the chosen goal, always stepping to a neighbour whose number is
+//! one smaller (ties at random), until the robot's cell.
+//!
+//! Scratch buffers are kept between searches and stamped per search, so a search costs only the
+//! cells it touches.
+
+use crate::belief::Belief;
+use rand::seq::SliceRandom;
+use rand::Rng;
+use robowire_proto::geom::{Action, Pos};
+use std::collections::VecDeque;
+
+/// A reusable wavefront search.
+#[derive(Clone, Debug, Default)]
+pub struct Grassfire {
+    min: Pos,
+    width: usize,
+    height: usize,
+    dist: Vec<u32>,
+    stamp: Vec<u32>,
+    generation: u32,
+    queue: VecDeque<usize>,
+    source: Pos,
+}
+
+impl Grassfire {
+    /// An empty search.
+    pub fn new() -> Grassfire {
+        Grassfire::default()
+    }
+
+    fn index(&self, p: Pos) -> Option<usize> {
+        let x = p.x - self.min.x;
+        let y = p.y - self.min.y;
+        (x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height)
+            .then(|| y as usize * self.width + x as usize)
+    }
+
+    fn pos(&self, i: usize) -> Pos {
+        Pos::new(
+            (i % self.width) as i32 + self.min.x,
+            (i / self.width) as i32 + self.min.y,
+        )
+    }
+
+    fn reset(&mut self, belief: &Belief, source: Pos) {
+        let (min, w, h) = belief.bounds();
+        if (min, w, h) != (self.min, self.width, self.height) {
+            self.min = min;
+            self.width = w;
+            self.height = h;
+            self.dist = vec![0; w * h];
+            self.stamp = vec![0; w * h];
+            self.generation = 0;
+        }
+        self.generation = self.generation.wrapping_add(1);
+        if self.generation == 0 {
+            self.stamp.iter_mut().for_each(|s| *s = 0);
+            self.generation = 1;
+        }
+        self.queue.clear();
+        self.source = source;
+    }
+
+    /// Distance of `p` from the source in the last search, if the wavefront reached it.
+    pub fn distance(&self, p: Pos) -> Option<u32> {
+        self.index(p)
+            .filter(|i| self.stamp[*i] == self.generation)
+            .map(|i| self.dist[i])
+    }
+
+    /// Spreads the wavefront from `source` through cells for which `passable` holds (the source
+    /// itself always counts) and returns every cell at the smallest distance for which `is_goal`
+    /// holds, in scan order; empty when no goal is reachable. The wave stops after that layer.
+    /// With `is_goal` always false it numbers the whole reachable area.
+    pub fn search(
+        &mut self,
+        belief: &Belief,
+        source: Pos,
+        passable: impl Fn(Pos) -> bool,
+        is_goal: impl Fn(Pos) -> bool,
+    ) -> Vec<Pos> {
+        self.reset(belief, source);
+        let Some(s) = self.index(source) else {
+            return Vec::new();
+        };
+        let g = self.generation;
+        self.stamp[s] = g;
+        self.dist[s] = 0;
+        self.queue.push_back(s);
+        let mut goals = Vec::new();
+        let mut goal_dist = u32::MAX;
+        while let Some(i) = self.queue.pop_front() {
+            let d = self.dist[i];
+            if d > goal_dist {
+                break;
+            }
+            let p = self.pos(i);
+            if d > 0 && is_goal(p) {
+                goal_dist = d;
+                goals.push(p);
+                continue;
+            }
+            if d == goal_dist {
+                continue;
+            }
+            for a in Action::MOVES {
+                let n = p.step(a);
+                if let Some(j) = self.index(n) {
+                    if self.stamp[j] != g && passable(n) {
+                        self.stamp[j] = g;
+                        self.dist[j] = d + 1;
+                        self.queue.push_back(j);
+                    }
+                }
+            }
+        }
+        goals
+    }
+
+    /// The path from the source (excluded) to `goal` (included), reconstructed backwards from
+    /// the goal by stepping each time to a neighbour numbered one less, ties at random. Empty
+    /// when the last search did not reach `goal`.
+    pub fn path_to(&self, goal: Pos, rng: &mut impl Rng) -> Vec<Pos> {
+        let Some(mut d) = self.distance(goal) else {
+            return Vec::new();
+        };
+        let mut path = vec![goal];
+        let mut at = goal;
+        let mut options = Vec::with_capacity(4);
+        while d > 0 {
+            options.clear();
+            for a in Action::MOVES {
+                let n = at.step(a);
+                if self.distance(n) == Some(d - 1) {
+                    options.push(n);
+                }
+            }
+            at = *options.choose(rng).expect("a numbered cell has a smaller neighbour");
+            d -= 1;
+            path.push(at);
+        }
+        path.pop(); // the source
+        path.reverse();
+        path
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// A hand-drawn map in the agent's frame: `#` obstacle, `.` free, `G` free goal, `S` source.
+    fn belief(rows: &[&str]) -> (Belief, Pos, Vec<Pos>) {
+        let mut b = Belief::new(0.0);
+        let mut source = Pos::new(0, 0);
+        let mut goals = Vec::new();
+        for (y, r) in rows.iter().enumerate() {
+            for (x, c) in r.chars().enumerate() {
+                let p = Pos::new(x as i32, y as i32);
+                match c {
+                    '#' => b.mark_obstacle(p),
+                    '.' | 'G' | 'S' => {
+                        b.read(p, c == 'G');
+                        if c == 'G' {
+                            goals.push(p);
+                        }
+                        if c == 'S' {
+                            source = p;
+                        }
+                    }
+                    _ => unreachable!(),
+                }
+            }
+        }
+        (b, source, goals)
+    }
+
+    #[test]
+    fn the_wavefront_numbers_cells_by_moves_around_walls() {
+        // Like Fig. 8.10: the wall forces a detour, so the goal behind it is 6 moves away
+        // although it is 2 cells from the source.
+        let (b, s, _) = belief(&[
+            "S#G",
+            ".#.",
+            "...",
+        ]);
+        let mut sut = Grassfire::new();
+        let goals = sut.search(&b, s, |p| b.is_free(p), |p| b.believed_dirty(p));
+        assert_eq!(goals, vec![Pos::new(2, 0)]);
+        assert_eq!(sut.distance(Pos::new(0, 1)), Some(1));
+        assert_eq!(sut.distance(Pos::new(0, 2)), Some(2));
+        assert_eq!(sut.distance(Pos::new(1, 2)), Some(3));
+        assert_eq!(sut.distance(Pos::new(2, 2)), Some(4));
+        assert_eq!(sut.distance(Pos::new(2, 1)), Some(5));
+        assert_eq!(sut.distance(Pos::new(2, 0)), Some(6));
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let path = sut.path_to(Pos::new(2, 0), &mut rng);
+        assert_eq!(
+            path,
+            vec![
+                Pos::new(0, 1),
+                Pos::new(0, 2),
+                Pos::new(1, 2),
+                Pos::new(2, 2),
+                Pos::new(2, 1),
+                Pos::new(2, 0)
+            ]
+        );
+    }
+
+    #[test]
+    fn with_two_goals_the_nearer_wins_and_equal_ones_are_all_returned() {
+        let (b, s, _) = belief(&[
+            "G....",
+            ".....",
+            "..S..",
+            ".....",
+            "....G",
+        ]);
+        let mut sut = Grassfire::new();
+        let goals = sut.search(&b, s, |p| b.is_free(p), |p| b.believed_dirty(p));
+        assert_eq!(goals, vec![Pos::new(0, 0), Pos::new(4, 4)], "both 4 moves away");
+        let (b, s, _) = belief(&[
+            "G....",
+            ".....",
+            "...S.",
+            ".....",
+            "....G",
+        ]);
+        let goals = sut.search(&b, s, |p| b.is_free(p), |p| b.believed_dirty(p));
+        assert_eq!(goals, vec![Pos::new(4, 4)], "3 moves against 5");
+    }
+
+    #[test]
+    fn reconstructed_paths_descend_one_step_at_a_time_and_break_ties_at_random() {
+        let (b, s, _) = belief(&["S...", "....", "...G"]);
+        let mut sut = Grassfire::new();
+        let goals = sut.search(&b, s, |p| b.is_free(p), |p| b.believed_dirty(p));
+        let mut seen = std::collections::HashSet::new();
+        for seed in 0..20 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let path = sut.path_to(goals[0], &mut rng);
+            assert_eq!(path.len(), 5);
+            let mut prev = s;
+            for (k, p) in path.iter().enumerate() {
+                assert_eq!(prev.manhattan(*p), 1);
+                assert_eq!(sut.distance(*p), Some(k as u32 + 1));
+                prev = *p;
+            }
+            seen.insert(path);
+        }
+        assert!(seen.len() > 1, "ties are broken at random");
+    }
+
+    #[test]
+    fn an_unreachable_goal_gives_nothing() {
+        let (b, s, _) = belief(&["S#G"]);
+        let mut sut = Grassfire::new();
+        assert!(sut.search(&b, s, |p| b.is_free(p), |p| b.believed_dirty(p)).is_empty());
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        assert!(sut.path_to(Pos::new(2, 0), &mut rng).is_empty());
+    }
+}

@@ -1,0 +1,3 @@
+//! Planners over the agent's private map.
+
+pub mod grassfire;

@@ -1,0 +1,90 @@
+//! Decision rules. Each policy is a pure module: it sees a [`View`] of the agent's private
+//! knowledge and returns a [`Decision`]; no clock, no I/O. The book's learning policies
+//! (Q-learning, fixed depth and conditional exhaustive planning) plug in here beside the
+//! baselines, through [`make`].
+
+mod frontier;
+mod random;
+
+pub use frontier::Frontier;
+pub use random::RandomWalk;
+
+use crate::belief::Belief;
+use rand_chacha::ChaCha8Rng;
+use robowire_proto::geom::{Action, Pos};
+use robowire_proto::ids::Tick;
+use robowire_proto::scenario::PolicyKind;
+use robowire_proto::world_to_agent::Observation;
+
+/// What a policy may look at: the agent's own knowledge, in its own frame.
+pub struct View<'a> {
+    /// The current tick.
+    pub tick: Tick,
+    /// The agent's cell in its private frame (it cleans this cell during the tick).
+    pub pos: Pos,
+    /// The private map with dirt beliefs, with this tick's observation folded in.
+    pub belief: &'a Belief,
+    /// This tick's observation (neighbours, robots next to it, last outcome).
+    pub obs: &'a Observation,
+}
+
+impl View<'_> {
+    /// Whether a robot stands on the neighbour cell reached by `action`.
+    pub fn robot_towards(&self, action: Action) -> bool {
+        Action::MOVES
+            .iter()
+            .position(|a| *a == action)
+            .is_some_and(|k| self.obs.neighbours[k].robot.is_some())
+    }
+
+    /// The neighbour cell `p` holds a robot right now.
+    pub fn robot_at(&self, p: Pos) -> bool {
+        Action::between(self.pos, p).is_some_and(|a| a != Action::Stay && self.robot_towards(a))
+    }
+
+    /// Moves into free neighbour cells without a robot.
+    pub fn open_moves(&self) -> Vec<Action> {
+        Action::MOVES
+            .into_iter()
+            .enumerate()
+            .filter(|(k, _)| {
+                let n = self.obs.neighbours[*k];
+                !n.blocked && n.robot.is_none()
+            })
+            .map(|(_, a)| a)
+            .collect()
+    }
+}
+
+/// A policy's answer for one tick.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Decision {
+    /// The action.
+    pub action: Action,
+    /// The cell it is heading for, if any (sent in beacons).
+    pub goal: Option<Pos>,
+}
+
+impl Decision {
+    /// Staying, with no goal: what an agent does when it believes nothing is left to clean.
+    pub const IDLE: Decision = Decision {
+        action: Action::Stay,
+        goal: None,
+    };
+}
+
+/// A decision rule.
+pub trait Policy: Send {
+    /// The policy's name, as `--policy` spells it.
+    fn name(&self) -> &'static str;
+    /// Chooses this tick's action.
+    fn decide(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Decision;
+}
+
+/// The policy of a kind, with its default parameters.
+pub fn make(kind: PolicyKind) -> Box<dyn Policy> {
+    match kind {
+        PolicyKind::Random => Box::new(RandomWalk),
+        PolicyKind::Frontier => Box::new(Frontier::new()),
+    }
+}
