@@ -1,0 +1,47 @@
+//! Channel models: which receiver gets which frame, and when. A model sees each frame's sender,
+//! receiver and the true poses, and decides deterministically from the run's seed.
+
+use robowire_proto::broker_to_world::DropReason;
+use robowire_proto::geom::Pos;
+use robowire_proto::ids::AgentId;
+
+/// One frame on its way from `from` to `to`, as a model judges it.
+#[derive(Clone, Copy, Debug)]
+pub struct Link {
+    /// The sender.
+    pub from: AgentId,
+    /// Its true cell.
+    pub from_pos: Pos,
+    /// The receiver.
+    pub to: AgentId,
+    /// Its true cell.
+    pub to_pos: Pos,
+    /// The frame's length in bytes.
+    pub bytes: usize,
+}
+
+/// A channel model.
+pub trait Medium: Send {
+    /// The model's name, as `--medium` spells it.
+    fn name(&self) -> &'static str;
+    /// `Ok(())` to deliver the frame on this link, or why it is dropped.
+    fn judge(&mut self, link: &Link) -> Result<(), DropReason>;
+    /// Ticks between sending and reading (≥ 1).
+    fn latency(&self) -> u64 {
+        1
+    }
+}
+
+/// `ideal`: every frame reaches every other agent one tick later.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Ideal;
+
+impl Medium for Ideal {
+    fn name(&self) -> &'static str {
+        "ideal"
+    }
+
+    fn judge(&mut self, _link: &Link) -> Result<(), DropReason> {
+        Ok(())
+    }
+}
