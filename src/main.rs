@@ -1,1 +1,60 @@
-fn main() {}
+//! `robowire`: the one binary of the runtime. `run` launches a whole experiment; `world`,
+//! `broker` and `agent` are the process entry points (the launcher starts them, and so can a
+//! user, by hand, in separate terminals with the same `--domain`); `map` inspects floors;
+//! `bench` measures the runtime on this machine.
+
+mod bench;
+mod cmd;
+mod engine;
+mod launcher;
+mod logging;
+mod scenario_args;
+mod summary;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// robowire: multi-robot experiments with one process per robot over iceoryx2.
+#[derive(Parser, Debug)]
+#[command(name = "robowire", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run an experiment: world, broker and N agents as processes (or --in-process)
+    Run(cmd::run::RunCmd),
+    /// The world process (ground truth and clock)
+    World(cmd::nodes::WorldCmd),
+    /// The broker process (the wireless medium)
+    Broker(cmd::nodes::BrokerCmd),
+    /// One agent process (a robot)
+    Agent(cmd::nodes::AgentCmd),
+    /// Inspect floors (MovingAI .map files)
+    Map(cmd::map::MapCmd),
+    /// Measure the runtime on this machine
+    Bench(bench::BenchCmd),
+}
+
+/// Exit codes: 0 done (target coverage reached), 1 error, 2 bad usage (clap), 3 the run ended
+/// without reaching the target coverage, 130 interrupted.
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(c) => c.execute(),
+        Command::World(c) => c.execute(),
+        Command::Broker(c) => c.execute(),
+        Command::Agent(c) => c.execute(),
+        Command::Map(c) => c.execute(),
+        Command::Bench(c) => c.execute(),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -238,15 +238,29 @@ impl Belief {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use robowire_proto::world_to_agent::Neighbour;
     use robowire_proto::ids::Tick;
+    use robowire_proto::world_to_agent::Neighbour;
 
     fn obs(dirty: [bool; 4], blocked: [bool; 4]) -> Observation {
-        let mut neighbours = [Neighbour { blocked: false, robot: None, dirty: false }; 4];
+        let mut neighbours = [Neighbour {
+            blocked: false,
+            robot: None,
+            dirty: false,
+        }; 4];
         for k in 0..4 {
-            neighbours[k] = Neighbour { blocked: blocked[k], robot: None, dirty: dirty[k] && !blocked[k] };
+            neighbours[k] = Neighbour {
+                blocked: blocked[k],
+                robot: None,
+                dirty: dirty[k] && !blocked[k],
+            };
         }
-        Observation { tick: Tick(1), here_dirty: true, neighbours, last: None, broker_alive: true }
+        Observation {
+            tick: Tick(1),
+            here_dirty: true,
+            neighbours,
+            last: None,
+            broker_alive: true,
+        }
     }
 
     #[test]
@@ -266,7 +280,10 @@ mod tests {
     #[test]
     fn an_observation_marks_neighbours_in_the_agents_own_frame() {
         let mut sut = Belief::new(0.0);
-        sut.observe(Pos::new(2, 1), &obs([true, false, true, false], [false, false, false, true]));
+        sut.observe(
+            Pos::new(2, 1),
+            &obs([true, false, true, false], [false, false, false, true]),
+        );
         assert!(sut.believed_dirty(Pos::new(2, 0)), "forward = north");
         assert!(sut.is_free(Pos::new(2, 2)) && !sut.believed_dirty(Pos::new(2, 2)));
         assert!(sut.believed_dirty(Pos::new(1, 1)));

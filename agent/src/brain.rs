@@ -31,6 +31,19 @@ pub struct AgentConfig {
     pub beacon_period: u32,
 }
 
+impl AgentConfig {
+    /// Agent `id`'s part of a scenario.
+    pub fn from_scenario(s: &robowire_proto::scenario::Scenario, id: AgentId) -> AgentConfig {
+        AgentConfig {
+            id,
+            policy: s.policy,
+            seed: s.seed,
+            pe: s.pe,
+            beacon_period: s.beacon_period,
+        }
+    }
+}
+
 /// The last beacon heard from a peer (in the peer's own frame).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PeerSeen {

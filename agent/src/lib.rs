@@ -21,5 +21,6 @@
 
 pub mod belief;
 pub mod brain;
+pub mod node;
 pub mod plan;
 pub mod policy;

@@ -5,24 +5,11 @@
 use crate::medium::{Link, Medium};
 use robowire_proto::agent_to_broker::AgentStep;
 use robowire_proto::broker_to_agent::{Delivered, Inbox};
-use robowire_proto::broker_to_world::{DropReason, MediumDone, Taken};
+use robowire_proto::broker_to_world::{DropReason, MediumDone, MediumTotals, Taken};
 use robowire_proto::codec;
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::BTreeMap;
-
-/// Totals over a run.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct MediumTotals {
-    /// Frames sent.
-    pub frames_sent: u64,
-    /// Deliveries made (one per receiver).
-    pub frames_delivered: u64,
-    /// Deliveries dropped, by reason.
-    pub frames_dropped: BTreeMap<DropReason, u64>,
-    /// Bytes of frames sent.
-    pub bytes_sent: u64,
-}
 
 /// What the broker publishes when it closes a tick.
 #[derive(Clone, Debug, PartialEq)]
@@ -108,7 +95,13 @@ impl Broker {
                                 });
                         }
                         Err(reason) => {
-                            tracing::debug!(tick = t.0, from = from.0, to = to.0, ?reason, "frame_dropped");
+                            tracing::debug!(
+                                tick = t.0,
+                                from = from.0,
+                                to = to.0,
+                                ?reason,
+                                "frame_dropped"
+                            );
                             *dropped.entry(reason).or_default() += 1;
                         }
                     }
@@ -139,29 +132,22 @@ impl Broker {
                 )
             })
             .collect();
-        self.totals.frames_sent += sent as u64;
-        self.totals.frames_delivered += delivered as u64;
-        self.totals.bytes_sent += bytes;
-        for (r, n) in &dropped {
-            *self.totals.frames_dropped.entry(*r).or_default() += *n as u64;
-        }
-        Closed {
-            inboxes,
-            done: MediumDone {
-                tick: t,
-                taken: taken
-                    .iter()
-                    .map(|(a, s)| Taken {
-                        agent: *a,
-                        action: s.action,
-                    })
-                    .collect(),
-                frames_sent: sent,
-                frames_delivered: delivered,
-                frames_dropped: dropped.into_iter().collect(),
-                bytes_sent: bytes,
-            },
-        }
+        let done = MediumDone {
+            tick: t,
+            taken: taken
+                .iter()
+                .map(|(a, s)| Taken {
+                    agent: *a,
+                    action: s.action,
+                })
+                .collect(),
+            frames_sent: sent,
+            frames_delivered: delivered,
+            frames_dropped: dropped.into_iter().collect(),
+            bytes_sent: bytes,
+        };
+        self.totals.add(&done);
+        Closed { inboxes, done }
     }
 }
 
@@ -178,8 +164,15 @@ mod tests {
 
     fn beacon(from: AgentId, t: u64) -> Vec<u8> {
         codec::encode_frame(&RadioFrame {
-            header: FrameHeader { sender: from, tick: Tick(t), seq: 0 },
-            body: FrameBody::Beacon(Beacon { pos: Pos::new(1, 1), goal: None }),
+            header: FrameHeader {
+                sender: from,
+                tick: Tick(t),
+                seq: 0,
+            },
+            body: FrameBody::Beacon(Beacon {
+                pos: Pos::new(1, 1),
+                goal: None,
+            }),
         })
     }
 
@@ -193,7 +186,11 @@ mod tests {
     }
 
     fn step(t: u64, frames: Vec<Vec<u8>>) -> AgentStep {
-        AgentStep { tick: Tick(t), action: Action::Right, frames }
+        AgentStep {
+            tick: Tick(t),
+            action: Action::Right,
+            frames,
+        }
     }
 
     #[test]
@@ -206,11 +203,23 @@ mod tests {
             assert_eq!(inbox.tick, Tick(6));
             assert_eq!(inbox.frames.len(), usize::from(*a != A1), "agent {a}");
         }
-        assert_eq!(closed.done.taken, vec![
-            Taken { agent: A0, action: Action::Right },
-            Taken { agent: A1, action: Action::Right },
-        ]);
-        assert_eq!((closed.done.frames_sent, closed.done.frames_delivered), (1, 2));
+        assert_eq!(
+            closed.done.taken,
+            vec![
+                Taken {
+                    agent: A0,
+                    action: Action::Right
+                },
+                Taken {
+                    agent: A1,
+                    action: Action::Right
+                },
+            ]
+        );
+        assert_eq!(
+            (closed.done.frames_sent, closed.done.frames_delivered),
+            (1, 2)
+        );
     }
 
     #[test]
@@ -218,7 +227,10 @@ mod tests {
         let mut sut = Broker::new(Box::new(Ideal));
         let mut truncated = beacon(A0, 1);
         truncated.truncate(5);
-        let steps = vec![(A0, step(1, vec![truncated, beacon(A2, 1), b"junk!!!".to_vec()]))];
+        let steps = vec![(
+            A0,
+            step(1, vec![truncated, beacon(A2, 1), b"junk!!!".to_vec()]),
+        )];
         let closed = sut.step(&start(1, &[A0, A1]), &steps);
         assert_eq!(closed.done.frames_dropped, vec![(DropReason::Malformed, 3)]);
         assert!(closed.inboxes.iter().all(|(_, i)| i.frames.is_empty()));
@@ -228,7 +240,11 @@ mod tests {
     #[test]
     fn steps_of_other_ticks_or_agents_not_live_are_ignored() {
         let mut sut = Broker::new(Box::new(Ideal));
-        let steps = vec![(A0, step(4, vec![])), (A2, step(5, vec![])), (A1, step(5, vec![]))];
+        let steps = vec![
+            (A0, step(4, vec![])),
+            (A2, step(5, vec![])),
+            (A1, step(5, vec![])),
+        ];
         let closed = sut.step(&start(5, &[A0, A1]), &steps);
         assert_eq!(closed.done.taken.len(), 1);
         assert_eq!(closed.done.taken[0].agent, A1);

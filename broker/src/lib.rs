@@ -16,3 +16,4 @@
 
 pub mod core;
 pub mod medium;
+pub mod node;

@@ -3,6 +3,7 @@
 use crate::geom::Action;
 use crate::ids::{AgentId, Tick};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// The action of one agent whose step the broker received in time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -43,4 +44,29 @@ pub struct MediumDone {
     pub frames_dropped: Vec<(DropReason, u32)>,
     /// Bytes of frames sent in this tick.
     pub bytes_sent: u64,
+}
+
+/// Frame counts summed over a run.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MediumTotals {
+    /// Frames sent.
+    pub frames_sent: u64,
+    /// Deliveries made (one per receiver).
+    pub frames_delivered: u64,
+    /// Deliveries dropped, by reason.
+    pub frames_dropped: BTreeMap<DropReason, u64>,
+    /// Bytes of frames sent.
+    pub bytes_sent: u64,
+}
+
+impl MediumTotals {
+    /// Adds one closed tick's counts.
+    pub fn add(&mut self, done: &MediumDone) {
+        self.frames_sent += done.frames_sent as u64;
+        self.frames_delivered += done.frames_delivered as u64;
+        self.bytes_sent += done.bytes_sent;
+        for (r, n) in &done.frames_dropped {
+            *self.frames_dropped.entry(*r).or_default() += *n as u64;
+        }
+    }
 }

@@ -231,7 +231,10 @@ mod tests {
         ));
         let mut foreign = buf.clone();
         foreign[0] = b'X';
-        assert!(matches!(decode(&foreign), Err(DecodeError::BadMagic { .. })));
+        assert!(matches!(
+            decode(&foreign),
+            Err(DecodeError::BadMagic { .. })
+        ));
         let mut other = buf.clone();
         other[4] = 99;
         assert_eq!(decode(&other), Err(DecodeError::BadVersion { found: 99 }));

@@ -6,7 +6,9 @@ use std::fmt;
 
 /// A grid cell: `x` is the column (growing east), `y` the row (growing south). In the world
 /// it is absolute; in an agent it is relative to the agent's start cell.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default,
+)]
 pub struct Pos {
     /// Column.
     pub x: i32,

@@ -241,7 +241,10 @@ mod tests {
     fn unknown_keys_and_wrong_types_name_the_line() {
         let err = Scenario::from_toml("agents = 3\nagnets = 4\n", "t.toml").unwrap_err();
         let msg = err.to_string();
-        assert!(msg.contains("t.toml") && msg.contains("agnets") && msg.contains("line 2"), "{msg}");
+        assert!(
+            msg.contains("t.toml") && msg.contains("agnets") && msg.contains("line 2"),
+            "{msg}"
+        );
         let err = Scenario::from_toml("agents = -3\n", "t.toml").unwrap_err();
         assert!(err.to_string().contains("-3"), "{err}");
     }

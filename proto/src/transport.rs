@@ -131,6 +131,37 @@ impl Domain {
         PathBuf::from(format!("{ROOT_BASE}/{}", self.name))
     }
 
+    /// The state of every node of the domain by name, without creating a node. Dead nodes'
+    /// stale resources (ports, shared memory) are removed on the way.
+    pub fn nodes(&self) -> Result<Vec<(String, PeerState)>, TransportError> {
+        let mut found = Vec::new();
+        let mut dead = Vec::new();
+        Node::<Ipc>::list(&self.config, |state| {
+            match state {
+                NodeState::Alive(view) => {
+                    if let Some(d) = view.details() {
+                        found.push((d.name().to_string(), PeerState::Alive));
+                    }
+                }
+                NodeState::Dead(view) => {
+                    if let Some(d) = view.details() {
+                        found.push((d.name().to_string(), PeerState::Dead));
+                    }
+                    dead.push(view);
+                }
+                NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| TransportError::List(format!("{e:?}")))?;
+        for view in dead {
+            if let Err(e) = view.try_remove_stale_resources() {
+                tracing::debug!(error = ?e, "stale_resources_not_removed");
+            }
+        }
+        Ok(found)
+    }
+
     /// Every file or directory the domain owns right now: `/dev/shm/<prefix>*`, and the root
     /// directory if it exists.
     pub fn leftovers(&self) -> Vec<PathBuf> {
@@ -264,8 +295,10 @@ impl Endpoint {
         &self,
         service: &str,
         shape: Shape,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], ()>, TransportError>
-    {
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], ()>,
+        TransportError,
+    > {
         self.node
             .service_builder(&Self::service_name(service)?)
             .publish_subscribe::<[u8]>()
@@ -380,32 +413,7 @@ impl Endpoint {
     /// The state of every node of the domain by name. Dead nodes' stale resources (their ports,
     /// shared memory) are removed on the way, so a dead process never blocks a service.
     pub fn peers(&self) -> Result<Vec<(String, PeerState)>, TransportError> {
-        let mut found = Vec::new();
-        let mut dead = Vec::new();
-        Node::<Ipc>::list(&self.domain.config, |state| {
-            match state {
-                NodeState::Alive(view) => {
-                    if let Some(d) = view.details() {
-                        found.push((d.name().to_string(), PeerState::Alive));
-                    }
-                }
-                NodeState::Dead(view) => {
-                    if let Some(d) = view.details() {
-                        found.push((d.name().to_string(), PeerState::Dead));
-                    }
-                    dead.push(view);
-                }
-                NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
-            }
-            CallbackProgression::Continue
-        })
-        .map_err(|e| TransportError::List(format!("{e:?}")))?;
-        for view in dead {
-            if let Err(e) = view.try_remove_stale_resources() {
-                tracing::debug!(error = ?e, "stale_resources_not_removed");
-            }
-        }
-        Ok(found)
+        self.domain.nodes()
     }
 
     /// The state of the node called `name` (alive wins over a dead predecessor of that name).

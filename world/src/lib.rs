@@ -23,5 +23,6 @@
 //! ```
 
 pub mod map;
+pub mod node;
 pub mod noise;
 pub mod sim;

@@ -59,7 +59,12 @@ impl fmt::Display for MapStats {
         write!(
             f,
             "width {}\nheight {}\nfree {}\nobstacles {}\ncomponents {}\nlargest_component {}",
-            self.width, self.height, self.free, self.obstacles, self.components, self.largest_component
+            self.width,
+            self.height,
+            self.free,
+            self.obstacles,
+            self.components,
+            self.largest_component
         )
     }
 }
@@ -92,6 +97,16 @@ impl Grid {
         Grid::parse(DEFAULT_FLOOR, "<embedded default>").expect("the embedded floor parses")
     }
 
+    /// The floor a scenario's `map` names: `"default"` is the embedded floor, anything else a
+    /// path to a MovingAI file.
+    pub fn load_named(name: &str) -> Result<Grid, MapError> {
+        if name == "default" {
+            Ok(Grid::default_floor())
+        } else {
+            Grid::load(Path::new(name))
+        }
+    }
+
     /// Reads a `.map` file.
     pub fn load(path: &Path) -> Result<Grid, MapError> {
         let file = path.display().to_string();
@@ -112,7 +127,10 @@ impl Grid {
             column,
             message,
         };
-        let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
         let mut header = |key: &str| -> Result<(usize, String), MapError> {
             let (n, l) = lines
                 .next()
@@ -138,7 +156,11 @@ impl Grid {
         let mut number = |key: &str| -> Result<usize, MapError> {
             let (n, v) = header(key)?;
             let value: usize = v.parse().map_err(|_| {
-                err(n, key.len() + 2, format!("expected a whole number after `{key}`, found `{v}`"))
+                err(
+                    n,
+                    key.len() + 2,
+                    format!("expected a whole number after `{key}`, found `{v}`"),
+                )
             })?;
             if value == 0 || value > MAX_SIDE {
                 return Err(err(
@@ -164,14 +186,21 @@ impl Grid {
                 if l.trim().is_empty() {
                     continue;
                 }
-                return Err(err(n, 1, format!("more than the {height} rows the header declares")));
+                return Err(err(
+                    n,
+                    1,
+                    format!("more than the {height} rows the header declares"),
+                ));
             }
             let len = l.chars().count();
             if len != width {
                 return Err(err(
                     n,
                     len.min(width) + 1,
-                    format!("row {} has {len} cells, the header declares width {width}", row + 1),
+                    format!(
+                        "row {} has {len} cells, the header declares width {width}",
+                        row + 1
+                    ),
                 ));
             }
             for (c, ch) in l.chars().enumerate() {
@@ -208,7 +237,11 @@ impl Grid {
         );
         for y in 0..self.height {
             for x in 0..self.width {
-                s.push(if self.blocked[y * self.width + x] { '@' } else { '.' });
+                s.push(if self.blocked[y * self.width + x] {
+                    '@'
+                } else {
+                    '.'
+                });
             }
             s.push('\n');
         }
@@ -317,7 +350,11 @@ mod tests {
     fn a_small_map_parses_with_every_cell_kind_and_writes_back() {
         let text = "type octile\nheight 2\nwidth 4\nmap\n.GS@\nOTW.\n";
         let sut = Grid::parse(text, "t.map").unwrap();
-        assert!(sut.is_free(Pos::new(0, 0)) && sut.is_free(Pos::new(1, 0)) && sut.is_free(Pos::new(2, 0)));
+        assert!(
+            sut.is_free(Pos::new(0, 0))
+                && sut.is_free(Pos::new(1, 0))
+                && sut.is_free(Pos::new(2, 0))
+        );
         assert!(!sut.is_free(Pos::new(3, 0)) && !sut.is_free(Pos::new(0, 1)));
         assert!(!sut.is_free(Pos::new(-1, 0)) && !sut.is_free(Pos::new(4, 1)));
         assert_eq!(sut.stats().free, 4);

@@ -159,8 +159,26 @@ pub struct World {
 pub fn cells_for(fraction: f64, total: usize) -> usize {
     let exact = fraction * total as f64;
     let rounded = exact.round();
-    let cells = if (exact - rounded).abs() < 1e-9 { rounded } else { exact.ceil() };
+    let cells = if (exact - rounded).abs() < 1e-9 {
+        rounded
+    } else {
+        exact.ceil()
+    };
     (cells as usize).min(total)
+}
+
+impl WorldConfig {
+    /// The world's part of a scenario.
+    pub fn from_scenario(s: &robowire_proto::scenario::Scenario) -> WorldConfig {
+        WorldConfig {
+            agents: s.agents,
+            seed: s.seed,
+            pe: s.pe,
+            starts: s.start_cells(),
+            target_coverage: s.target_coverage,
+            max_ticks: s.max_ticks,
+        }
+    }
 }
 
 impl World {
@@ -174,7 +192,9 @@ impl World {
             });
         }
         let starts = if cfg.starts.is_empty() {
-            let free_idx: Vec<usize> = (0..grid.len()).filter(|i| grid.is_free(grid.pos(*i))).collect();
+            let free_idx: Vec<usize> = (0..grid.len())
+                .filter(|i| grid.is_free(grid.pos(*i)))
+                .collect();
             let mut rng = ChaCha8Rng::seed_from_u64(noise::mix(cfg.seed ^ 0x5741_5254));
             sample(&mut rng, free_idx.len(), cfg.agents as usize)
                 .into_iter()
@@ -206,7 +226,10 @@ impl World {
         };
         let (label, _) = grid.components();
         let mut reachable = vec![false; grid.len()];
-        let start_labels: Vec<u32> = starts.iter().map(|p| label[grid.index(*p).expect("free")]).collect();
+        let start_labels: Vec<u32> = starts
+            .iter()
+            .map(|p| label[grid.index(*p).expect("free")])
+            .collect();
         for (i, l) in label.iter().enumerate() {
             reachable[i] = *l != u32::MAX && start_labels.contains(l);
         }
@@ -295,7 +318,10 @@ impl World {
     }
 
     fn robot_at(&self, p: Pos) -> Option<AgentId> {
-        self.robots.iter().position(|r| r.pos == p).map(|i| AgentId(i as u16))
+        self.robots
+            .iter()
+            .position(|r| r.pos == p)
+            .map(|i| AgentId(i as u16))
     }
 
     /// A dirt reading of cell `p` by `agent` in the current tick: the truth, flipped with
@@ -303,7 +329,8 @@ impl World {
     /// clean) = pe). `slot` tells the readings of one observation apart.
     fn read_dirt(&self, agent: AgentId, slot: u64, p: Pos) -> bool {
         let truth = self.is_dirty(p);
-        let flip = self.pe > 0.0 && noise::unit(self.seed, self.tick.0, agent.0 as u64, slot) < self.pe;
+        let flip =
+            self.pe > 0.0 && noise::unit(self.seed, self.tick.0, agent.0 as u64, slot) < self.pe;
         truth != flip
     }
 
@@ -367,7 +394,11 @@ impl World {
         }
         self.clean += cleaned;
         let moves: Vec<Action> = want.iter().map(|w| w.unwrap_or(Action::Stay)).collect();
-        let blockers = resolve_moves(&self.grid, &self.robots.iter().map(|r| r.pos).collect::<Vec<_>>(), &moves);
+        let blockers = resolve_moves(
+            &self.grid,
+            &self.robots.iter().map(|r| r.pos).collect::<Vec<_>>(),
+            &moves,
+        );
         for i in 0..n {
             if !self.robots[i].alive {
                 continue;
@@ -380,7 +411,11 @@ impl World {
             self.digest.update(p.x.to_le_bytes());
             self.digest.update(p.y.to_le_bytes());
             self.digest.update([code]);
-            let blocker = if late[i] { Some(Blocker::Late) } else { blockers[i] };
+            let blocker = if late[i] {
+                Some(Blocker::Late)
+            } else {
+                blockers[i]
+            };
             let moved = applied != Action::Stay && blocker.is_none();
             if moved {
                 self.robots[i].pos = p.step(applied);
@@ -465,7 +500,8 @@ pub fn resolve_moves(grid: &Grid, pos: &[Pos], moves: &[Action]) -> Vec<Option<B
     let n = pos.len();
     let mut blocked: Vec<Option<Blocker>> = vec![None; n];
     let target: Vec<Pos> = (0..n).map(|i| pos[i].step(moves[i])).collect();
-    let moving = |i: usize, blocked: &[Option<Blocker>]| moves[i] != Action::Stay && blocked[i].is_none();
+    let moving =
+        |i: usize, blocked: &[Option<Blocker>]| moves[i] != Action::Stay && blocked[i].is_none();
     for i in 0..n {
         if moves[i] != Action::Stay && !grid.is_free(target[i]) {
             blocked[i] = Some(Blocker::Obstacle);
@@ -545,17 +581,32 @@ mod tests {
     fn two_robots_wanting_one_cell_the_lower_id_wins() {
         let g = corridor();
         // (1,1) → right → (2,1) ; (3,1) → left → (2,1)
-        let sut = resolve_moves(&g, &[Pos::new(1, 1), Pos::new(3, 1)], &[Action::Right, Action::Left]);
+        let sut = resolve_moves(
+            &g,
+            &[Pos::new(1, 1), Pos::new(3, 1)],
+            &[Action::Right, Action::Left],
+        );
         assert_eq!(sut, vec![None, Some(Blocker::Robot(A0))]);
-        let sut = resolve_moves(&g, &[Pos::new(3, 1), Pos::new(1, 1)], &[Action::Left, Action::Right]);
+        let sut = resolve_moves(
+            &g,
+            &[Pos::new(3, 1), Pos::new(1, 1)],
+            &[Action::Left, Action::Right],
+        );
         assert_eq!(sut, vec![None, Some(Blocker::Robot(A0))]);
     }
 
     #[test]
     fn robots_never_swap_through_each_other() {
         let g = corridor();
-        let sut = resolve_moves(&g, &[Pos::new(1, 1), Pos::new(2, 1)], &[Action::Right, Action::Left]);
-        assert_eq!(sut, vec![Some(Blocker::Robot(A1)), Some(Blocker::Robot(A0))]);
+        let sut = resolve_moves(
+            &g,
+            &[Pos::new(1, 1), Pos::new(2, 1)],
+            &[Action::Right, Action::Left],
+        );
+        assert_eq!(
+            sut,
+            vec![Some(Blocker::Robot(A1)), Some(Blocker::Robot(A0))]
+        );
     }
 
     #[test]
@@ -565,14 +616,30 @@ mod tests {
         let sut = resolve_moves(&g, &pos, &[Action::Right, Action::Right, Action::Right]);
         assert_eq!(sut, vec![None, None, None]);
         let sut = resolve_moves(&g, &pos, &[Action::Right, Action::Right, Action::Stay]);
-        assert_eq!(sut, vec![Some(Blocker::Robot(A1)), Some(Blocker::Robot(AgentId(2))), None]);
+        assert_eq!(
+            sut,
+            vec![
+                Some(Blocker::Robot(A1)),
+                Some(Blocker::Robot(AgentId(2))),
+                None
+            ]
+        );
     }
 
     #[test]
     fn a_cycle_of_four_rotates() {
         let g = Grid::from_rows(&["..", ".."]).unwrap();
-        let pos = [Pos::new(0, 0), Pos::new(1, 0), Pos::new(1, 1), Pos::new(0, 1)];
-        let sut = resolve_moves(&g, &pos, &[Action::Right, Action::Back, Action::Left, Action::Forward]);
+        let pos = [
+            Pos::new(0, 0),
+            Pos::new(1, 0),
+            Pos::new(1, 1),
+            Pos::new(0, 1),
+        ];
+        let sut = resolve_moves(
+            &g,
+            &pos,
+            &[Action::Right, Action::Back, Action::Left, Action::Forward],
+        );
         assert_eq!(sut, vec![None; 4]);
     }
 
@@ -589,9 +656,17 @@ mod tests {
         assert_eq!(obs.tick, Tick(2));
         assert_eq!(
             obs.last,
-            Some(Outcome { action: Action::Right, moved: true, blocker: None, cleaned: true })
+            Some(Outcome {
+                action: Action::Right,
+                moved: true,
+                blocker: None,
+                cleaned: true
+            })
         );
-        assert!(!obs.neighbours[2].blocked && !obs.neighbours[2].dirty, "the start cell is clean");
+        assert!(
+            !obs.neighbours[2].blocked && !obs.neighbours[2].dirty,
+            "the start cell is clean"
+        );
         assert!(obs.here_dirty);
     }
 
@@ -630,7 +705,10 @@ mod tests {
         let r = sut.step(&[(A0, None)]);
         assert_eq!(r.late, 1);
         assert_eq!(sut.pose(A0), Pos::new(1, 1));
-        assert_eq!(sut.observe(A0, true).last.unwrap().blocker, Some(Blocker::Late));
+        assert_eq!(
+            sut.observe(A0, true).last.unwrap().blocker,
+            Some(Blocker::Late)
+        );
         assert_eq!(sut.outcome().late_steps, 1);
     }
 
@@ -665,7 +743,11 @@ mod tests {
     #[test]
     fn seeded_start_cells_are_distinct_free_and_reproducible() {
         let g = Grid::default_floor();
-        let c = WorldConfig { agents: 64, starts: vec![], ..cfg(vec![]) };
+        let c = WorldConfig {
+            agents: 64,
+            starts: vec![],
+            ..cfg(vec![])
+        };
         let a = World::new(g.clone(), &c).unwrap();
         let b = World::new(g.clone(), &c).unwrap();
         let pa: Vec<Pos> = (0..64).map(|i| a.pose(AgentId(i))).collect();
@@ -689,8 +771,15 @@ mod tests {
             World::new(g.clone(), &cfg(vec![Pos::new(1, 1), Pos::new(1, 1)])),
             Err(WorldConfigError::StartTaken { .. })
         ));
-        let c = WorldConfig { agents: 50, starts: vec![], ..cfg(vec![]) };
-        assert!(matches!(World::new(g, &c), Err(WorldConfigError::TooManyAgents { .. })));
+        let c = WorldConfig {
+            agents: 50,
+            starts: vec![],
+            ..cfg(vec![])
+        };
+        assert!(matches!(
+            World::new(g, &c),
+            Err(WorldConfigError::TooManyAgents { .. })
+        ));
     }
 
     #[test]

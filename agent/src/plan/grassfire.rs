@@ -139,7 +139,9 @@ impl Grassfire {
                     options.push(n);
                 }
             }
-            at = *options.choose(rng).expect("a numbered cell has a smaller neighbour");
+            at = *options
+                .choose(rng)
+                .expect("a numbered cell has a smaller neighbour");
             d -= 1;
             path.push(at);
         }
@@ -185,11 +187,7 @@ mod tests {
     fn the_wavefront_numbers_cells_by_moves_around_walls() {
         // Like Fig. 8.10: the wall forces a detour, so the goal behind it is 6 moves away
         // although it is 2 cells from the source.
-        let (b, s, _) = belief(&[
-            "S#G",
-            ".#.",
-            "...",
-        ]);
+        let (b, s, _) = belief(&["S#G", ".#.", "..."]);
         let mut sut = Grassfire::new();
         let goals = sut.search(&b, s, |p| b.is_free(p), |p| b.believed_dirty(p));
         assert_eq!(goals, vec![Pos::new(2, 0)]);
@@ -216,23 +214,15 @@ mod tests {
 
     #[test]
     fn with_two_goals_the_nearer_wins_and_equal_ones_are_all_returned() {
-        let (b, s, _) = belief(&[
-            "G....",
-            ".....",
-            "..S..",
-            ".....",
-            "....G",
-        ]);
+        let (b, s, _) = belief(&["G....", ".....", "..S..", ".....", "....G"]);
         let mut sut = Grassfire::new();
         let goals = sut.search(&b, s, |p| b.is_free(p), |p| b.believed_dirty(p));
-        assert_eq!(goals, vec![Pos::new(0, 0), Pos::new(4, 4)], "both 4 moves away");
-        let (b, s, _) = belief(&[
-            "G....",
-            ".....",
-            "...S.",
-            ".....",
-            "....G",
-        ]);
+        assert_eq!(
+            goals,
+            vec![Pos::new(0, 0), Pos::new(4, 4)],
+            "both 4 moves away"
+        );
+        let (b, s, _) = belief(&["G....", ".....", "...S.", ".....", "....G"]);
         let goals = sut.search(&b, s, |p| b.is_free(p), |p| b.believed_dirty(p));
         assert_eq!(goals, vec![Pos::new(4, 4)], "3 moves against 5");
     }
@@ -262,7 +252,9 @@ mod tests {
     fn an_unreachable_goal_gives_nothing() {
         let (b, s, _) = belief(&["S#G"]);
         let mut sut = Grassfire::new();
-        assert!(sut.search(&b, s, |p| b.is_free(p), |p| b.believed_dirty(p)).is_empty());
+        assert!(sut
+            .search(&b, s, |p| b.is_free(p), |p| b.believed_dirty(p))
+            .is_empty());
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         assert!(sut.path_to(Pos::new(2, 0), &mut rng).is_empty());
     }

@@ -62,7 +62,10 @@ impl Policy for Frontier {
         if self.blocked_by_robot >= 2 && rng.gen_bool(0.5) {
             self.path.clear();
             if let Some(a) = view.open_moves().choose(rng).copied() {
-                return Decision { action: a, goal: self.goal };
+                return Decision {
+                    action: a,
+                    goal: self.goal,
+                };
             }
         }
         let usable = match (self.goal, self.path.front()) {

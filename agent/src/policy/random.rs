@@ -15,7 +15,11 @@ impl Policy for RandomWalk {
     }
 
     fn decide(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Decision {
-        let action = view.open_moves().choose(rng).copied().unwrap_or(Action::Stay);
+        let action = view
+            .open_moves()
+            .choose(rng)
+            .copied()
+            .unwrap_or(Action::Stay);
         Decision { action, goal: None }
     }
 }

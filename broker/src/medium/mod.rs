@@ -4,6 +4,7 @@
 use robowire_proto::broker_to_world::DropReason;
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::AgentId;
+use robowire_proto::scenario::{MediumConfig, MediumKind};
 
 /// One frame on its way from `from` to `to`, as a model judges it.
 #[derive(Clone, Copy, Debug)]
@@ -43,5 +44,12 @@ impl Medium for Ideal {
 
     fn judge(&mut self, _link: &Link) -> Result<(), DropReason> {
         Ok(())
+    }
+}
+
+/// The model a scenario's `[medium]` table names, seeded with the run's seed.
+pub fn from_config(cfg: &MediumConfig, _seed: u64) -> Box<dyn Medium> {
+    match cfg.kind {
+        MediumKind::Ideal => Box::new(Ideal),
     }
 }

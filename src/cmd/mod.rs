@@ -1,0 +1,5 @@
+//! One module per subcommand; each parses its flags and calls a library's `run`.
+
+pub mod map;
+pub mod nodes;
+pub mod run;

@@ -1,0 +1,138 @@
+//! `robowire world | broker | agent`: the process entry points.
+
+use crate::logging;
+use crate::scenario_args::ScenarioArgs;
+use anyhow::{Context, Result};
+use clap::Args;
+use robowire_agent::node::{self as agent_node, AgentNodeConfig};
+use robowire_broker::node::{self as broker_node, BrokerNodeConfig};
+use robowire_proto::ids::AgentId;
+use robowire_proto::transport::Domain;
+use robowire_world::node::{self as world_node, WorldNodeConfig, AGENT_WAKE_PEERS};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// Flags every process shares.
+#[derive(Args, Debug, Clone)]
+pub struct ProcessArgs {
+    /// iceoryx2 domain: processes of one run share it, different runs never see each other
+    #[arg(long)]
+    pub domain: String,
+    /// Write the JSON-lines tracing log here [default: readable lines on stderr]
+    #[arg(long, value_name = "FILE")]
+    pub log: Option<PathBuf>,
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+}
+
+impl ProcessArgs {
+    fn setup(
+        &self,
+    ) -> Result<(
+        robowire_proto::scenario::Scenario,
+        robowire_world::map::Grid,
+        Domain,
+    )> {
+        logging::init(self.log.as_deref(), "info")?;
+        let (s, grid) = self.scenario.resolve()?;
+        let domain =
+            Domain::new(&self.domain).with_context(|| format!("--domain {}", self.domain))?;
+        Ok((s, grid, domain))
+    }
+}
+
+/// `robowire world`
+#[derive(Args, Debug)]
+pub struct WorldCmd {
+    #[command(flatten)]
+    common: ProcessArgs,
+    /// Write the world's result (JSON) here [default: print it on stdout]
+    #[arg(long, value_name = "FILE")]
+    result: Option<PathBuf>,
+    /// Print a JSON progress line on stdout every this many ms (0: never)
+    #[arg(long, default_value_t = 0)]
+    progress_ms: u64,
+    /// Seconds to wait for every agent (and the broker) to join
+    #[arg(long, default_value_t = 30)]
+    startup_timeout_s: u64,
+}
+
+impl WorldCmd {
+    /// Runs the world process.
+    pub fn execute(self) -> Result<ExitCode> {
+        let (scenario, grid, domain) = self.common.setup()?;
+        let cfg = WorldNodeConfig {
+            scenario,
+            domain,
+            startup_timeout: Duration::from_secs(self.startup_timeout_s),
+            progress_every: (self.progress_ms > 0).then(|| Duration::from_millis(self.progress_ms)),
+        };
+        let result = world_node::run(&cfg, grid)?;
+        let json = serde_json::to_string_pretty(&result)?;
+        match &self.result {
+            Some(path) => std::fs::write(path, json)
+                .with_context(|| format!("--result {}", path.display()))?,
+            None => println!("{json}"),
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+/// `robowire broker`
+#[derive(Args, Debug)]
+pub struct BrokerCmd {
+    #[command(flatten)]
+    common: ProcessArgs,
+}
+
+impl BrokerCmd {
+    /// Runs the broker process.
+    pub fn execute(self) -> Result<ExitCode> {
+        let (scenario, _, domain) = self.common.setup()?;
+        let wake_peers = world_node::wake_peers(scenario.agents as usize);
+        broker_node::run(&BrokerNodeConfig {
+            scenario,
+            domain,
+            wake_peers,
+        })?;
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+/// `robowire agent`
+#[derive(Args, Debug)]
+pub struct AgentCmd {
+    /// This agent's id, 0..agents
+    #[arg(long)]
+    id: u16,
+    /// Fault injection: abort this process (no cleanup, like a crash) at this tick
+    #[arg(long, value_name = "TICK")]
+    crash_at_tick: Option<u64>,
+    #[command(flatten)]
+    common: ProcessArgs,
+}
+
+impl AgentCmd {
+    /// Runs one agent process.
+    pub fn execute(self) -> Result<ExitCode> {
+        let (scenario, _, domain) = self.common.setup()?;
+        if self.id >= scenario.agents {
+            anyhow::bail!(
+                "--id {}: must be below --agents {}",
+                self.id,
+                scenario.agents
+            );
+        }
+        let wake_peers = world_node::wake_peers(scenario.agents as usize);
+        agent_node::run(&AgentNodeConfig {
+            scenario,
+            domain,
+            id: AgentId(self.id),
+            wake_peers,
+            own_wake_peers: AGENT_WAKE_PEERS,
+            crash_at_tick: self.crash_at_tick,
+        })?;
+        Ok(ExitCode::SUCCESS)
+    }
+}

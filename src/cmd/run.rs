@@ -1,0 +1,186 @@
+//! `robowire run`: one experiment, with its run folder.
+
+use crate::engine;
+use crate::launcher::{self, Launch};
+use crate::logging;
+use crate::scenario_args::ScenarioArgs;
+use crate::summary::Summary;
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use robowire_proto::transport::Domain;
+use robowire_world::node::WorldResult;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// `robowire run`
+#[derive(Args, Debug)]
+pub struct RunCmd {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Run folder [default: runs/<UTC time>-<seed>]
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// iceoryx2 domain of the run's processes [default: a fresh unique name]
+    #[arg(long)]
+    domain: Option<String>,
+    /// Run the same cores in this one process (no iceoryx2), for sweeps and tests
+    #[arg(long)]
+    in_process: bool,
+    /// Fault injection: SIGKILL agent ID once the world reaches TICK (repeatable), e.g. 3@200
+    #[arg(long, value_name = "ID@TICK", value_parser = parse_kill)]
+    kill_agent: Vec<(u16, u64)>,
+    /// Seconds the world waits for every process to join
+    #[arg(long, default_value_t = 30)]
+    startup_timeout_s: u64,
+    /// Print only the summary (no progress)
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn parse_kill(s: &str) -> Result<(u16, u64), String> {
+    let (a, t) = s
+        .split_once('@')
+        .ok_or_else(|| format!("`{s}`: expected ID@TICK, e.g. 3@200"))?;
+    let a = a
+        .parse()
+        .map_err(|_| format!("`{s}`: `{a}` is not an agent id"))?;
+    let t = t
+        .parse()
+        .map_err(|_| format!("`{s}`: `{t}` is not a tick"))?;
+    Ok((a, t))
+}
+
+struct Display {
+    bar: Option<ProgressBar>,
+    last_line: Instant,
+    quiet: bool,
+}
+
+impl Display {
+    fn new(quiet: bool, max_ticks: u64) -> Display {
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let b = ProgressBar::new(max_ticks);
+            b.set_style(
+                ProgressStyle::with_template("{spinner} [{elapsed_precise}] tick {pos} {msg}")
+                    .expect("valid template"),
+            );
+            b
+        });
+        Display {
+            bar,
+            last_line: Instant::now(),
+            quiet,
+        }
+    }
+
+    fn update(&mut self, tick: u64, coverage: f64, live: u64) {
+        if let Some(b) = &self.bar {
+            b.set_position(tick);
+            b.set_message(format!(
+                "coverage {:.1} %  live agents {live}",
+                100.0 * coverage
+            ));
+        } else if !self.quiet && self.last_line.elapsed() >= Duration::from_secs(1) {
+            self.last_line = Instant::now();
+            eprintln!(
+                "tick {tick}  coverage {:.1} %  live agents {live}",
+                100.0 * coverage
+            );
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+impl RunCmd {
+    /// Runs the experiment.
+    pub fn execute(self) -> Result<ExitCode> {
+        let (s, grid) = self.scenario.resolve()?;
+        if let Some((a, _)) = self.kill_agent.iter().find(|(a, _)| *a >= s.agents) {
+            bail!(
+                "--kill-agent {a}@..: there is no agent {a} among {} agents",
+                s.agents
+            );
+        }
+        let run_dir = self
+            .out
+            .clone()
+            .unwrap_or_else(|| launcher::default_run_dir(s.seed));
+        std::fs::create_dir_all(&run_dir).with_context(|| {
+            format!("--out {}: cannot create the run folder", run_dir.display())
+        })?;
+        std::fs::write(run_dir.join("scenario.toml"), s.to_toml())
+            .with_context(|| format!("cannot write {}", run_dir.join("scenario.toml").display()))?;
+        logging::init(Some(&run_dir.join("launcher.jsonl")), "info")?;
+        let stop = Arc::new(AtomicBool::new(false));
+        signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())?;
+        signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
+        let mut display = Display::new(self.quiet, s.max_ticks);
+        let (result, wall, engine_name): (WorldResult, f64, &str) = if self.in_process {
+            let started = Instant::now();
+            let mut last = Instant::now();
+            let r = engine::run(&s, grid, |rep| {
+                if last.elapsed() >= Duration::from_millis(100) || rep.end.is_some() {
+                    last = Instant::now();
+                    display.update(rep.tick.0, rep.coverage, s.agents as u64);
+                }
+            })?;
+            (r, started.elapsed().as_secs_f64(), "in-process")
+        } else {
+            let domain_name = self
+                .domain
+                .clone()
+                .unwrap_or_else(|| Domain::unique_name("run"));
+            let domain =
+                Domain::new(&domain_name).with_context(|| format!("--domain {domain_name}"))?;
+            let finished = launcher::launch(
+                &Launch {
+                    run_dir: &run_dir,
+                    domain,
+                    agents: s.agents,
+                    kill: self.kill_agent.clone(),
+                    stop: stop.clone(),
+                    startup_timeout_s: self.startup_timeout_s,
+                },
+                |p| display.update(p.tick, p.coverage, p.live),
+            )?;
+            if finished.interrupted {
+                display.finish();
+                eprintln!(
+                    "interrupted: children stopped, shared memory removed; run folder {}",
+                    run_dir.display()
+                );
+                return Ok(ExitCode::from(130));
+            }
+            let path = run_dir.join("world.result.json");
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            let r: WorldResult = serde_json::from_str(&text)
+                .with_context(|| format!("{} is corrupt", path.display()))?;
+            (r, finished.wall_seconds, "process")
+        };
+        display.finish();
+        let summary = Summary::new(&s, &result, wall, engine_name);
+        let path = run_dir.join("summary.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        if stop.load(Ordering::Relaxed) {
+            return Ok(ExitCode::from(130));
+        }
+        println!("run folder  {}\n{}", run_dir.display(), summary.render());
+        Ok(if summary.end.as_deref() == Some("covered") {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(3)
+        })
+    }
+}

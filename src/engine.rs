@@ -1,0 +1,79 @@
+//! The in-process twin: the very same world, broker and agent cores as the processes, driven
+//! in one thread through the same tick protocol. With the same scenario it produces the same
+//! per-tick trace as a multi-process run, bit for bit.
+
+use robowire_agent::brain::{Agent, AgentConfig};
+use robowire_broker::core::Broker;
+use robowire_broker::medium;
+use robowire_proto::broker_to_agent::Inbox;
+use robowire_proto::broker_to_world::MediumTotals;
+use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::scenario::Scenario;
+use robowire_proto::world_to_broker::TickStart;
+use robowire_world::map::Grid;
+use robowire_world::node::WorldResult;
+use robowire_world::sim::{StepReport, World, WorldConfig, WorldConfigError};
+
+/// Runs a whole scenario in this thread. `progress` sees every tick's report.
+pub fn run(
+    s: &Scenario,
+    grid: Grid,
+    mut progress: impl FnMut(&StepReport),
+) -> Result<WorldResult, WorldConfigError> {
+    let mut world = World::new(grid, &WorldConfig::from_scenario(s))?;
+    let mut broker = Broker::new(medium::from_config(&s.medium, s.seed));
+    let mut agents: Vec<Agent> = (0..s.agents)
+        .map(|i| Agent::new(AgentConfig::from_scenario(s, AgentId(i))))
+        .collect();
+    let mut inboxes: Vec<Inbox> = (0..s.agents)
+        .map(|_| Inbox {
+            tick: Tick(1),
+            frames: Vec::new(),
+        })
+        .collect();
+    let mut medium_totals = MediumTotals::default();
+    while world.end().is_none() {
+        let t = world.tick();
+        let live = world.live();
+        let start = TickStart {
+            tick: t,
+            poses: live.iter().map(|a| world.pose(*a)).collect(),
+            live: live.clone(),
+            deadline_ms: s.tick_deadline_ms,
+        };
+        let steps: Vec<_> = live
+            .iter()
+            .map(|a| {
+                let obs = world.observe(*a, true);
+                let inbox = std::mem::take(&mut inboxes[a.index()]);
+                (*a, agents[a.index()].step(&obs, &inbox))
+            })
+            .collect();
+        let closed = broker.step(&start, &steps);
+        medium_totals.add(&closed.done);
+        for (a, inbox) in closed.inboxes {
+            inboxes[a.index()] = inbox;
+        }
+        let actions: Vec<_> = live
+            .iter()
+            .map(|a| {
+                let act = closed
+                    .done
+                    .taken
+                    .iter()
+                    .find(|x| x.agent == *a)
+                    .map(|x| x.action);
+                (*a, act)
+            })
+            .collect();
+        let report = world.step(&actions);
+        progress(&report);
+    }
+    Ok(WorldResult {
+        outcome: world.outcome(),
+        medium: medium_totals,
+        brokerless_ticks: 0,
+        undeliverable: 0,
+        malformed_messages: 0,
+    })
+}

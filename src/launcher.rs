@@ -1,0 +1,328 @@
+//! `robowire run` without `--in-process`: spawns the world, the broker and N agents as child
+//! processes of this binary in a fresh iceoryx2 domain, shows progress, forwards Ctrl-C, and
+//! cleans the domain's shared memory whatever happens.
+
+use anyhow::{bail, Context, Result};
+use robowire_proto::transport::{Domain, PeerState};
+use std::io::{BufRead, BufReader};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// A progress report from the world.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Progress {
+    /// The last tick played.
+    pub tick: u64,
+    /// Coverage after it.
+    pub coverage: f64,
+    /// Live agents.
+    pub live: u64,
+}
+
+/// What the launcher needs.
+pub struct Launch<'a> {
+    /// The run folder (holds `scenario.toml`; logs go here).
+    pub run_dir: &'a Path,
+    /// The domain.
+    pub domain: Domain,
+    /// Agents.
+    pub agents: u16,
+    /// `(agent, tick)`: SIGKILL that agent once the world reports that tick (fault injection).
+    pub kill: Vec<(u16, u64)>,
+    /// Set by SIGINT/SIGTERM handlers.
+    pub stop: Arc<AtomicBool>,
+    /// How long the world waits for everyone to join.
+    pub startup_timeout_s: u64,
+}
+
+struct Proc {
+    name: String,
+    child: Child,
+    status: Option<ExitStatus>,
+}
+
+impl Proc {
+    fn poll(&mut self) -> Option<ExitStatus> {
+        if self.status.is_none() {
+            self.status = self.child.try_wait().ok().flatten();
+        }
+        self.status
+    }
+
+    fn signal(&mut self, sig: i32) {
+        if self.poll().is_none() {
+            // SAFETY: kill(2) on our own child's pid; the worst case is ESRCH.
+            unsafe {
+                libc::kill(self.child.id() as i32, sig);
+            }
+        }
+    }
+}
+
+fn spawn(
+    exe: &Path,
+    name: &str,
+    args: &[String],
+    stdout: Stdio,
+    stderr_file: &Path,
+) -> Result<Proc> {
+    let stderr = std::fs::File::create(stderr_file)
+        .with_context(|| format!("cannot create {}", stderr_file.display()))?;
+    let mut cmd = Command::new(exe);
+    cmd.args(args)
+        .stdin(Stdio::null())
+        .stdout(stdout)
+        .stderr(stderr);
+    // SAFETY: prctl in the forked child before exec; async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            // If the launcher dies, the children are told to stop (and clean up after themselves).
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            Ok(())
+        });
+    }
+    let child = cmd
+        .spawn()
+        .with_context(|| format!("cannot start the {name} process ({})", exe.display()))?;
+    Ok(Proc {
+        name: name.to_string(),
+        child,
+        status: None,
+    })
+}
+
+/// The outcome of the processes.
+pub struct Finished {
+    /// Seconds from the world's first progress to its exit.
+    pub wall_seconds: f64,
+    /// The world's exit status.
+    pub world_ok: bool,
+    /// Leftover entries of the domain removed after the run.
+    pub leftovers_removed: usize,
+    /// Interrupted by SIGINT/SIGTERM.
+    pub interrupted: bool,
+}
+
+/// Spawns and supervises the processes; `on_progress` sees each progress line of the world.
+pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<Finished> {
+    let busy: Vec<String> = l
+        .domain
+        .nodes()
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|(_, s)| *s == PeerState::Alive)
+        .map(|(n, _)| n)
+        .collect();
+    if !busy.is_empty() {
+        bail!(
+            "--domain {}: already in use by live processes ({}); pick another domain",
+            l.domain.name(),
+            busy.join(", ")
+        );
+    }
+    l.domain
+        .remove_leftovers()
+        .with_context(|| format!("cannot clean stale files of domain {}", l.domain.name()))?;
+    let exe = std::env::current_exe().context("cannot find this executable")?;
+    let scenario = l.run_dir.join("scenario.toml");
+    let common = |log: &str| -> Vec<String> {
+        vec![
+            "--scenario".into(),
+            scenario.display().to_string(),
+            "--domain".into(),
+            l.domain.name().to_string(),
+            "--log".into(),
+            l.run_dir.join(log).display().to_string(),
+        ]
+    };
+    let mut procs: Vec<Proc> = Vec::new();
+    let result = (|| -> Result<Finished> {
+        let mut world_args = vec!["world".to_string()];
+        world_args.extend(common("world.jsonl"));
+        world_args.extend([
+            "--result".into(),
+            l.run_dir.join("world.result.json").display().to_string(),
+            "--progress-ms".into(),
+            "100".into(),
+            "--startup-timeout-s".into(),
+            l.startup_timeout_s.to_string(),
+        ]);
+        let mut world = spawn(
+            &exe,
+            "world",
+            &world_args,
+            Stdio::piped(),
+            &l.run_dir.join("world.stderr"),
+        )?;
+        let stdout = world.child.stdout.take().expect("piped");
+        procs.push(world);
+        let mut broker_args = vec!["broker".to_string()];
+        broker_args.extend(common("broker.jsonl"));
+        procs.push(spawn(
+            &exe,
+            "broker",
+            &broker_args,
+            Stdio::null(),
+            &l.run_dir.join("broker.stderr"),
+        )?);
+        for i in 0..l.agents {
+            let mut args = vec!["agent".to_string(), "--id".into(), i.to_string()];
+            args.extend(common(&format!("agent-{i}.jsonl")));
+            procs.push(spawn(
+                &exe,
+                &format!("agent-{i}"),
+                &args,
+                Stdio::null(),
+                &l.run_dir.join(format!("agent-{i}.stderr")),
+            )?);
+        }
+        let (tx, rx) = mpsc::channel::<Progress>();
+        let reader = std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) {
+                    let p = Progress {
+                        tick: v["tick"].as_u64().unwrap_or(0),
+                        coverage: v["coverage"].as_f64().unwrap_or(0.0),
+                        live: v["live"].as_u64().unwrap_or(0),
+                    };
+                    if tx.send(p).is_err() {
+                        return;
+                    }
+                }
+            }
+        });
+        let mut first_progress: Option<Instant> = None;
+        let mut kills = l.kill.clone();
+        let mut interrupted = false;
+        loop {
+            match rx.recv_timeout(Duration::from_millis(50)) {
+                Ok(p) => {
+                    first_progress.get_or_insert_with(Instant::now);
+                    kills.retain(|(agent, tick)| {
+                        if p.tick >= *tick {
+                            if let Some(proc) = procs
+                                .iter_mut()
+                                .find(|x| x.name == format!("agent-{agent}"))
+                            {
+                                tracing::warn!(agent, tick = p.tick, "sigkill_injected");
+                                proc.signal(libc::SIGKILL);
+                            }
+                            false
+                        } else {
+                            true
+                        }
+                    });
+                    on_progress(p);
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+            }
+            if l.stop.load(Ordering::Relaxed) && !interrupted {
+                interrupted = true;
+                for p in procs.iter_mut() {
+                    p.signal(libc::SIGTERM);
+                }
+            }
+            if procs[0].poll().is_some() {
+                break;
+            }
+        }
+        let wall = first_progress.map_or(0.0, |t| t.elapsed().as_secs_f64());
+        let _ = reader.join();
+        let world_ok = procs[0].status.is_some_and(|s| s.success());
+        // The world told everyone to shut down; give them a moment, then insist.
+        let grace = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < grace && procs.iter_mut().any(|p| p.poll().is_none()) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        for p in procs.iter_mut() {
+            p.signal(libc::SIGTERM);
+        }
+        let grace = Instant::now() + Duration::from_secs(2);
+        while Instant::now() < grace && procs.iter_mut().any(|p| p.poll().is_none()) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Ok(Finished {
+            wall_seconds: wall,
+            world_ok,
+            leftovers_removed: 0,
+            interrupted,
+        })
+    })();
+    // Whatever happened: no child outlives the launcher, and the domain leaves nothing behind.
+    for p in procs.iter_mut() {
+        p.signal(libc::SIGKILL);
+        let _ = p.child.wait();
+    }
+    let removed = l.domain.remove_leftovers().unwrap_or(0);
+    let mut finished = result?;
+    finished.leftovers_removed = removed;
+    if !finished.world_ok && !finished.interrupted {
+        let err = std::fs::read_to_string(l.run_dir.join("world.stderr")).unwrap_or_default();
+        bail!(
+            "the world process failed{}",
+            if err.trim().is_empty() {
+                String::new()
+            } else {
+                format!(":\n{}", err.trim())
+            }
+        );
+    }
+    Ok(finished)
+}
+
+/// The default run folder: `runs/<UTC time>-<seed>`, made unique with a suffix if needed.
+pub fn default_run_dir(seed: u64) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let (y, m, d) = civil_from_days((secs / 86_400) as i64);
+    let s = secs % 86_400;
+    let base = format!(
+        "runs/{y:04}{m:02}{d:02}-{:02}{:02}{:02}-{seed}",
+        s / 3600,
+        (s / 60) % 60,
+        s % 60
+    );
+    let mut dir = PathBuf::from(&base);
+    let mut k = 1;
+    while dir.exists() {
+        dir = PathBuf::from(format!("{base}.{k}"));
+        k += 1;
+    }
+    dir
+}
+
+/// Days since 1970-01-01 to (year, month, day), proleptic Gregorian (H. Hinnant's algorithm).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (if m <= 2 { y + 1 } else { y }, m, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn civil_dates_are_right_around_leap_years() {
+        assert_eq!(civil_from_days(0), (1970, 1, 1));
+        assert_eq!(civil_from_days(19_782), (2024, 2, 29));
+        assert_eq!(civil_from_days(20_800), (2026, 12, 13));
+    }
+}

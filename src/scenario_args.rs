@@ -1,0 +1,147 @@
+//! The scenario flags every subcommand shares, and their resolution: the embedded default (or
+//! `--scenario FILE`), then each flag on top, then validation whose errors name the flag or the
+//! file and the value.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use robowire_proto::scenario::{PolicyKind, Scenario};
+use robowire_world::map::Grid;
+use std::path::{Path, PathBuf};
+
+/// The embedded default scenario.
+pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/default.toml");
+
+/// Flags that override the scenario.
+#[derive(Args, Clone, Debug, Default)]
+pub struct ScenarioArgs {
+    /// Scenario TOML file [default: the embedded default scenario]
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Floor: "default" (the embedded office floor) or a MovingAI .map file
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<String>,
+    /// Number of robots, 1..=1024 [scenario default: 8]
+    #[arg(long, allow_negative_numbers = true)]
+    pub agents: Option<i64>,
+    /// Robot policy: random or frontier [scenario default: frontier]
+    #[arg(long)]
+    pub policy: Option<PolicyKind>,
+    /// Seed of every random choice [scenario default: 1]
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Probability that a dirt reading is wrong, Eq. 8.18-8.19, in [0, 1] [scenario default: 0]
+    #[arg(long, allow_negative_numbers = true)]
+    pub pe: Option<f64>,
+    /// Stop after this many ticks at the latest [scenario default: 20000]
+    #[arg(long, allow_negative_numbers = true)]
+    pub max_ticks: Option<i64>,
+    /// Stop at this fraction of clean cells, in (0, 1] [scenario default: 1]
+    #[arg(long, allow_negative_numbers = true)]
+    pub target_coverage: Option<f64>,
+    /// How long world and broker wait for a tick's steps, in ms [scenario default: 2000]
+    #[arg(long, allow_negative_numbers = true)]
+    pub tick_deadline_ms: Option<i64>,
+    /// Agents send a position beacon every this many ticks, 0 = never [scenario default: 10]
+    #[arg(long, allow_negative_numbers = true)]
+    pub beacon_period: Option<i64>,
+}
+
+fn int_flag<T: TryFrom<i64>>(flag: &str, v: i64, range: &str) -> Result<T> {
+    T::try_from(v).map_err(|_| anyhow::anyhow!("--{flag} {v}: must be within {range}"))
+}
+
+impl ScenarioArgs {
+    /// The resolved, validated scenario, and the grid it names.
+    pub fn resolve(&self) -> Result<(Scenario, Grid)> {
+        let (mut s, origin, base_dir) = match &self.scenario {
+            Some(path) => {
+                let text = std::fs::read_to_string(path).with_context(|| {
+                    format!("--scenario {}: cannot read the file", path.display())
+                })?;
+                let origin = path.display().to_string();
+                let s = Scenario::from_toml(&text, &origin)?;
+                let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+                (s, origin, dir)
+            }
+            None => (
+                Scenario::from_toml(DEFAULT_SCENARIO, "embedded default scenario")?,
+                "embedded default scenario".to_string(),
+                PathBuf::new(),
+            ),
+        };
+        let mut from_flag: Vec<&'static str> = Vec::new();
+        let mut map_from_flag = false;
+        if let Some(m) = &self.map {
+            s.map = m.clone();
+            map_from_flag = true;
+        }
+        if let Some(v) = self.agents {
+            s.agents = int_flag("agents", v, "1..=1024")?;
+            from_flag.push("agents");
+        }
+        if let Some(v) = self.policy {
+            s.policy = v;
+        }
+        if let Some(v) = self.seed {
+            s.seed = v;
+        }
+        if let Some(v) = self.pe {
+            s.pe = v;
+            from_flag.push("pe");
+        }
+        if let Some(v) = self.max_ticks {
+            s.max_ticks = int_flag("max-ticks", v, "1..")?;
+            from_flag.push("max_ticks");
+        }
+        if let Some(v) = self.target_coverage {
+            s.target_coverage = v;
+            from_flag.push("target_coverage");
+        }
+        if let Some(v) = self.tick_deadline_ms {
+            s.tick_deadline_ms = int_flag("tick-deadline-ms", v, "1..=4294967295")?;
+            from_flag.push("tick_deadline_ms");
+        }
+        if let Some(v) = self.beacon_period {
+            s.beacon_period = int_flag("beacon-period", v, "0..=4294967295")?;
+            from_flag.push("beacon_period");
+        }
+        if let Err(e) = s.validate() {
+            if from_flag.contains(&e.field) {
+                bail!("--{} {}: {}", e.field.replace('_', "-"), e.value, e.reason);
+            }
+            bail!("{origin}: {e}");
+        }
+        if s.map != "default" {
+            let p = Path::new(&s.map);
+            let p = if p.is_relative() && !map_from_flag {
+                base_dir.join(p)
+            } else {
+                p.to_path_buf()
+            };
+            let shown = if map_from_flag {
+                format!("--map {}", s.map)
+            } else {
+                format!("{origin}: map = {:?}", s.map)
+            };
+            let p = p
+                .canonicalize()
+                .with_context(|| format!("{shown}: no such map file ({})", p.display()))?;
+            s.map = p.display().to_string();
+        }
+        let grid = Grid::load_named(&s.map)?;
+        let stats = grid.stats();
+        if stats.components > 1 {
+            tracing::warn!(map = %s.map, components = stats.components, "map_not_connected");
+            eprintln!(
+                "warning: {} has {} separate free areas; coverage counts the cells reachable from the start cells",
+                s.map, stats.components
+            );
+        }
+        robowire_world::sim::World::new(
+            grid.clone(),
+            &robowire_world::sim::WorldConfig::from_scenario(&s),
+        )
+        .with_context(|| format!("{origin}: the scenario does not fit the map {}", s.map))?;
+        Ok((s, grid))
+    }
+}

@@ -1,0 +1,153 @@
+//! `summary.json`: the figures of one run. Both engines produce it from the same values, so a
+//! multi-process run and its in-process twin differ only in `wall_seconds` and `engine`.
+
+use robowire_proto::scenario::Scenario;
+use robowire_world::node::WorldResult;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The run's figures. Keys are stable; analysis scripts rely on them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Robots.
+    pub agents: u16,
+    /// Their policy.
+    pub policy: String,
+    /// The seed.
+    pub seed: u64,
+    /// The floor ("default" or the map file's path).
+    pub map: String,
+    /// Reading error probability.
+    pub pe: f64,
+    /// Reachable free cells.
+    pub free_cells: usize,
+    /// ceil(free_cells / agents): no run can be faster.
+    pub lower_bound: u64,
+    /// First tick with at least 95 % clean.
+    pub ticks_to_95: Option<u64>,
+    /// First tick with 100 % clean.
+    pub ticks_to_100: Option<u64>,
+    /// Fraction clean at the end.
+    pub coverage: f64,
+    /// Ticks played.
+    pub ticks: u64,
+    /// Why the run ended.
+    pub end: Option<String>,
+    /// Steps that missed their deadline.
+    pub late_steps: u64,
+    /// Agents that died.
+    pub dead_agents: u64,
+    /// Wall-clock seconds of the run (start-up excluded).
+    pub wall_seconds: f64,
+    /// "process" or "in-process".
+    pub engine: String,
+    /// Hash of every tick's (agent, pose, action).
+    pub trace_digest: String,
+    /// The medium model.
+    pub medium: String,
+    /// Radio frames sent.
+    pub frames_sent: u64,
+    /// Frame deliveries made.
+    pub frames_delivered: u64,
+    /// Frame deliveries dropped, by reason.
+    pub frames_dropped: BTreeMap<String, u64>,
+    /// Bytes of frames sent.
+    pub bytes_sent: u64,
+    /// Ticks played without a broker.
+    pub brokerless_ticks: u64,
+    /// Samples that did not fit a queue (should be 0).
+    pub undeliverable: u64,
+    /// Messages that did not decode.
+    pub malformed_messages: u64,
+}
+
+impl Summary {
+    /// Assembles the summary.
+    pub fn new(s: &Scenario, r: &WorldResult, wall_seconds: f64, engine: &str) -> Summary {
+        let o = &r.outcome;
+        Summary {
+            agents: s.agents,
+            policy: s.policy.name().to_string(),
+            seed: s.seed,
+            map: s.map.clone(),
+            pe: s.pe,
+            free_cells: o.free_cells,
+            lower_bound: (o.free_cells as u64).div_ceil(s.agents as u64),
+            ticks_to_95: o.ticks_to_95,
+            ticks_to_100: o.ticks_to_100,
+            coverage: o.coverage,
+            ticks: o.ticks,
+            end: o.end.map(|e| {
+                serde_json::to_value(e)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_string))
+                    .unwrap_or_default()
+            }),
+            late_steps: o.late_steps,
+            dead_agents: o.dead_agents,
+            wall_seconds,
+            engine: engine.to_string(),
+            trace_digest: o.trace_digest.clone(),
+            medium: format!("{:?}", s.medium.kind).to_lowercase(),
+            frames_sent: r.medium.frames_sent,
+            frames_delivered: r.medium.frames_delivered,
+            frames_dropped: r
+                .medium
+                .frames_dropped
+                .iter()
+                .map(|(k, v)| (format!("{k:?}").to_lowercase(), *v))
+                .collect(),
+            bytes_sent: r.medium.bytes_sent,
+            brokerless_ticks: r.brokerless_ticks,
+            undeliverable: r.undeliverable,
+            malformed_messages: r.malformed_messages,
+        }
+    }
+
+    /// A short human-readable report.
+    pub fn render(&self) -> String {
+        let ticks_to =
+            |v: Option<u64>| v.map_or("not reached".to_string(), |t| format!("{t} ticks"));
+        let ratio = self.ticks_to_100.map_or(String::new(), |t| {
+            format!(
+                ", {:.2}× the lower bound",
+                t as f64 / self.lower_bound as f64
+            )
+        });
+        format!(
+            "engine      {engine}, {agents} agents, policy {policy}, seed {seed}, pe {pe}\n\
+             floor       {map} ({free} free cells, lower bound {lb} ticks)\n\
+             to 95 %     {t95}\n\
+             to 100 %    {t100}{ratio}\n\
+             coverage    {cov:.2} % after {ticks} ticks ({end})\n\
+             faults      {late} late steps, {dead} dead agents, {bl} ticks without broker\n\
+             radio       {medium}: {sent} frames sent, {deliv} delivered, {dropped} dropped, {bytes} bytes\n\
+             wall        {wall:.2} s ({rate:.0} ticks/s)\n\
+             digest      {digest}",
+            engine = self.engine,
+            agents = self.agents,
+            policy = self.policy,
+            seed = self.seed,
+            pe = self.pe,
+            map = self.map,
+            free = self.free_cells,
+            lb = self.lower_bound,
+            t95 = ticks_to(self.ticks_to_95),
+            t100 = ticks_to(self.ticks_to_100),
+            cov = 100.0 * self.coverage,
+            ticks = self.ticks,
+            end = self.end.as_deref().unwrap_or("stopped"),
+            late = self.late_steps,
+            dead = self.dead_agents,
+            bl = self.brokerless_ticks,
+            medium = self.medium,
+            sent = self.frames_sent,
+            deliv = self.frames_delivered,
+            dropped = self.frames_dropped.values().sum::<u64>(),
+            bytes = self.bytes_sent,
+            wall = self.wall_seconds,
+            rate = self.ticks as f64 / self.wall_seconds.max(1e-9),
+            digest = self.trace_digest,
+        )
+    }
+}

@@ -1,0 +1,484 @@
+//! The world's process shell: moves the world core's values through iceoryx2 following the
+//! tick protocol, waits on wake-ups, handles deadlines, dead agents and a dead broker.
+//!
+//! Per tick `t`: publish `TickStart(t)` to the broker, then each live agent's `Observation(t)`
+//! with a wake-up; sleep until the broker's `MediumDone(t)` (which carries the actions of the
+//! steps it took in time) or, without a broker, until every live agent's step arrived or the
+//! deadline passed; then play the tick. While waiting, every timeout re-checks the domain's
+//! nodes: a dead agent is dropped from the live set (and the broker told), a dead broker turns
+//! the run broker-less (agents then wake the world directly).
+
+use crate::map::Grid;
+use crate::sim::{StepReport, World, WorldConfig, WorldConfigError, WorldOutcome};
+use robowire_proto::broker_to_world::MediumTotals;
+use robowire_proto::codec::{Envelope, Message, Origin};
+use robowire_proto::geom::Action;
+use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::scenario::Scenario;
+use robowire_proto::services;
+use robowire_proto::transport::{
+    Domain, Endpoint, Inlet, Outlet, PeerState, Ringer, Shape, Sleeper, TransportError, Wake,
+};
+use robowire_proto::world_to_broker::TickStart;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Write;
+use std::time::{Duration, Instant};
+use thiserror::Error;
+use tracing::{debug, info, info_span, warn};
+
+/// How often a waiting process re-checks its subscribers and its peers.
+pub const POLL: Duration = Duration::from_millis(20);
+
+/// What the world process needs.
+#[derive(Clone, Debug)]
+pub struct WorldNodeConfig {
+    /// The resolved scenario.
+    pub scenario: Scenario,
+    /// The domain.
+    pub domain: Domain,
+    /// How long to wait for every agent (and the broker) to say hello.
+    pub startup_timeout: Duration,
+    /// Print one JSON progress line per this interval to stdout (for the launcher).
+    pub progress_every: Option<Duration>,
+}
+
+/// Why the world process failed.
+#[derive(Debug, Error)]
+pub enum WorldNodeError {
+    /// iceoryx2 failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The scenario does not fit the map.
+    #[error(transparent)]
+    Config(#[from] WorldConfigError),
+    /// Not every agent said hello in time.
+    #[error("agents {missing:?} did not join within {timeout:?}")]
+    Startup {
+        /// The agents that never said hello.
+        missing: Vec<u16>,
+        /// How long the world waited.
+        timeout: Duration,
+    },
+    /// SIGINT or SIGTERM.
+    #[error("stopped by a termination signal at tick {0}")]
+    Terminated(u64),
+}
+
+/// What the world process reports at the end (written to the run folder as JSON).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WorldResult {
+    /// The figures both engines agree on.
+    pub outcome: WorldOutcome,
+    /// Frame counts from the broker's `MediumDone`s.
+    pub medium: MediumTotals,
+    /// Ticks played without a broker.
+    pub brokerless_ticks: u64,
+    /// Samples that could not be delivered because a queue was full (should be 0).
+    pub undeliverable: u64,
+    /// Messages that did not decode.
+    pub malformed_messages: u64,
+}
+
+struct Ports {
+    observations: Vec<Outlet>,
+    agent_wake: Vec<Ringer>,
+    steps: Inlet,
+    to_broker: Outlet,
+    from_broker: Inlet,
+    broker_wake: Ringer,
+}
+
+/// Notifier bound of the world's and broker's wake-up events for `agents` agents.
+pub fn wake_peers(agents: usize) -> usize {
+    2 * agents + 8
+}
+
+/// Notifier bound of an agent's wake-up event.
+pub const AGENT_WAKE_PEERS: usize = 4;
+
+struct Run<'a> {
+    ep: Endpoint,
+    ports: Ports,
+    world: World,
+    cfg: &'a WorldNodeConfig,
+    seq: u32,
+    broker_alive: bool,
+    medium: MediumTotals,
+    brokerless_ticks: u64,
+    malformed: u64,
+    joins: BTreeSet<AgentId>,
+    last_peer_check: Instant,
+}
+
+/// Runs the world process until the run ends. Returns what it reports.
+pub fn run(cfg: &WorldNodeConfig, grid: Grid) -> Result<WorldResult, WorldNodeError> {
+    let s = &cfg.scenario;
+    let world = World::new(grid, &WorldConfig::from_scenario(s))?;
+    let n = s.agents as usize;
+    let ep = Endpoint::create(&cfg.domain, services::WORLD_NODE)?;
+    let ids = || (0..n as u16).map(AgentId);
+    let ports = Ports {
+        observations: ids()
+            .map(|a| ep.outlet(&services::observations(a), Shape::one_to_one()))
+            .collect::<Result<_, _>>()?,
+        agent_wake: ids()
+            .map(|a| ep.ringer(&services::agent_wake(a), AGENT_WAKE_PEERS))
+            .collect::<Result<_, _>>()?,
+        steps: ep.inlet(services::STEPS, Shape::many_to_few(n))?,
+        to_broker: ep.outlet(services::WORLD_TO_BROKER, Shape::one_to_one())?,
+        from_broker: ep.inlet(services::BROKER_TO_WORLD, Shape::one_to_one())?,
+        broker_wake: ep.ringer(services::BROKER_WAKE, wake_peers(n))?,
+    };
+    let bell = ep.bell(services::WORLD_WAKE, wake_peers(n))?;
+    let mut run = Run {
+        ep,
+        ports,
+        world,
+        cfg,
+        seq: 0,
+        broker_alive: false,
+        medium: MediumTotals::default(),
+        brokerless_ticks: 0,
+        malformed: 0,
+        joins: BTreeSet::new(),
+        last_peer_check: Instant::now(),
+    };
+    let result = bell.with_sleeper(|sleeper| run.main(sleeper))?;
+    let reason = match &result {
+        Ok(_) => "run over".to_string(),
+        Err(e) => e.to_string(),
+    };
+    run.shutdown(&reason);
+    result?;
+    Ok(WorldResult {
+        outcome: run.world.outcome(),
+        medium: run.medium,
+        brokerless_ticks: run.brokerless_ticks,
+        undeliverable: run.ep.undeliverable(),
+        malformed_messages: run.malformed,
+    })
+}
+
+impl Run<'_> {
+    fn envelope(&mut self, tick: Tick, body: Message) -> Envelope {
+        self.seq = self.seq.wrapping_add(1);
+        Envelope {
+            from: Origin::World,
+            tick,
+            seq: self.seq,
+            body,
+        }
+    }
+
+    fn send_logged(outlet: &mut Outlet, env: &Envelope) {
+        if let Err(e) = outlet.send(env) {
+            warn!(error = %e, "send_failed");
+        }
+    }
+
+    fn main(&mut self, sleeper: &Sleeper<'_>) -> Result<(), WorldNodeError> {
+        self.startup(sleeper)?;
+        let mut last_progress = Instant::now();
+        let started = Instant::now();
+        loop {
+            let t = self.world.tick();
+            let report = {
+                let _span = info_span!("tick", tick = t.0).entered();
+                self.play(sleeper, t)?
+            };
+            debug!(
+                tick = t.0,
+                clean = report.clean,
+                coverage = report.coverage,
+                late = report.late,
+                "tick_done"
+            );
+            let due = self
+                .cfg
+                .progress_every
+                .is_some_and(|every| last_progress.elapsed() >= every);
+            if due || report.end.is_some() {
+                last_progress = Instant::now();
+                let rate = t.0 as f64 / started.elapsed().as_secs_f64().max(1e-9);
+                info!(
+                    tick = t.0,
+                    coverage = report.coverage,
+                    ticks_per_second = rate,
+                    "progress"
+                );
+                if self.cfg.progress_every.is_some() {
+                    let mut out = std::io::stdout().lock();
+                    let _ = writeln!(
+                        out,
+                        "{{\"tick\":{},\"coverage\":{},\"live\":{}}}",
+                        t.0,
+                        report.coverage,
+                        self.world.live().len()
+                    );
+                    let _ = out.flush();
+                }
+            }
+            if let Some(end) = report.end {
+                info!(tick = t.0, ?end, coverage = report.coverage, "run_ended");
+                return Ok(());
+            }
+        }
+    }
+
+    fn startup(&mut self, sleeper: &Sleeper<'_>) -> Result<(), WorldNodeError> {
+        let n = self.world.agents();
+        let deadline = Instant::now() + self.cfg.startup_timeout;
+        let mut joined = BTreeSet::new();
+        loop {
+            self.drain_steps(Tick(0), &mut BTreeMap::new(), &BTreeSet::new());
+            joined.extend(std::mem::take(&mut self.joins));
+            self.drain_broker(Tick(0), &mut None);
+            if joined.len() == n && self.broker_alive {
+                break;
+            }
+            if Instant::now() >= deadline {
+                if joined.len() < n {
+                    let missing = (0..n as u16)
+                        .filter(|a| !joined.contains(&AgentId(*a)))
+                        .collect();
+                    return Err(WorldNodeError::Startup {
+                        missing,
+                        timeout: self.cfg.startup_timeout,
+                    });
+                }
+                warn!("no broker joined: running without a medium");
+                break;
+            }
+            if sleeper.sleep(POLL)? == Wake::Terminate {
+                return Err(WorldNodeError::Terminated(0));
+            }
+        }
+        info!(agents = n, broker = self.broker_alive, "all_joined");
+        Ok(())
+    }
+
+    /// Reads every pending step; keeps those of `t` from `live` agents, notes hellos of agents
+    /// that are not live (joins).
+    fn drain_steps(
+        &mut self,
+        t: Tick,
+        actions: &mut BTreeMap<AgentId, Action>,
+        live: &BTreeSet<AgentId>,
+    ) {
+        loop {
+            match self.ports.steps.receive() {
+                Ok(Some(Ok(env))) => match (env.from, env.body) {
+                    (Origin::Agent(a), Message::Step(step))
+                        if step.tick == t && live.contains(&a) =>
+                    {
+                        actions.insert(a, step.action);
+                    }
+                    (Origin::Agent(a), Message::Hello(h)) => {
+                        if (a.index()) < self.world.agents() && !live.contains(&a) {
+                            if self.joins.insert(a) {
+                                info!(agent = a.0, pid = h.pid, "agent_hello");
+                            }
+                        }
+                    }
+                    _ => {}
+                },
+                Ok(Some(Err(e))) => {
+                    self.malformed += 1;
+                    warn!(service = services::STEPS, error = %e, "malformed_message");
+                }
+                Ok(None) => return,
+                Err(e) => {
+                    warn!(error = %e, "receive_failed");
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Reads every pending broker message; returns when `MediumDone(t)` is among them.
+    fn drain_broker(&mut self, t: Tick, done: &mut Option<Vec<(AgentId, Action)>>) {
+        loop {
+            match self.ports.from_broker.receive() {
+                Ok(Some(Ok(env))) => match env.body {
+                    Message::Hello(h) => {
+                        if !self.broker_alive {
+                            info!(pid = h.pid, "broker_hello");
+                        }
+                        self.broker_alive = true;
+                    }
+                    Message::MediumDone(d) if d.tick == t => {
+                        self.medium.add(&d);
+                        *done = Some(d.taken.iter().map(|x| (x.agent, x.action)).collect());
+                    }
+                    _ => {}
+                },
+                Ok(Some(Err(e))) => {
+                    self.malformed += 1;
+                    warn!(service = services::BROKER_TO_WORLD, error = %e, "malformed_message");
+                }
+                Ok(None) => return,
+                Err(e) => {
+                    warn!(error = %e, "receive_failed");
+                    return;
+                }
+            }
+        }
+    }
+
+    fn tick_start(&mut self, t: Tick, live: &BTreeSet<AgentId>) {
+        let live: Vec<AgentId> = live.iter().copied().collect();
+        let poses = live.iter().map(|a| self.world.pose(*a)).collect();
+        let env = self.envelope(
+            t,
+            Message::TickStart(TickStart {
+                tick: t,
+                live,
+                poses,
+                deadline_ms: self.cfg.scenario.tick_deadline_ms,
+            }),
+        );
+        Self::send_logged(&mut self.ports.to_broker, &env);
+    }
+
+    /// Re-checks the domain's nodes: drops dead agents from `live` (telling the broker) and
+    /// notices a dead broker. Returns true when something changed.
+    fn check_peers(&mut self, t: Tick, live: &mut BTreeSet<AgentId>) -> bool {
+        self.last_peer_check = Instant::now();
+        let peers = match self.ep.peers() {
+            Ok(p) => p,
+            Err(e) => {
+                warn!(error = %e, "peer_check_failed");
+                return false;
+            }
+        };
+        let state = |name: &str| {
+            let mut st = PeerState::Absent;
+            for (n, s) in &peers {
+                if n == name && st != PeerState::Alive {
+                    st = *s;
+                }
+            }
+            st
+        };
+        let mut changed = false;
+        for a in live.clone() {
+            if state(&services::agent_node(a)) != PeerState::Alive {
+                warn!(agent = a.0, tick = t.0, "agent_dead");
+                self.world.mark_dead(a);
+                live.remove(&a);
+                changed = true;
+            }
+        }
+        if self.broker_alive && state(services::BROKER_NODE) != PeerState::Alive {
+            warn!(tick = t.0, "broker_dead: continuing without a medium");
+            self.broker_alive = false;
+            changed = true;
+        } else if changed && self.broker_alive {
+            self.tick_start(t, live);
+            if let Err(e) = self.ports.broker_wake.ring() {
+                warn!(error = %e, "ring_failed");
+            }
+        }
+        changed
+    }
+
+    fn play(&mut self, sleeper: &Sleeper<'_>, t: Tick) -> Result<StepReport, WorldNodeError> {
+        // Rejoins: a restarted agent said hello while its robot was counted dead.
+        for a in std::mem::take(&mut self.joins) {
+            if !self.world.is_alive(a) {
+                info!(agent = a.0, tick = t.0, "agent_rejoined");
+                self.world.rejoin(a);
+            }
+        }
+        let mut live: BTreeSet<AgentId> = self.world.live().into_iter().collect();
+        let with_broker = self.broker_alive;
+        if with_broker {
+            self.tick_start(t, &live);
+        }
+        for a in &live {
+            let obs = self.world.observe(*a, with_broker);
+            let env = self.envelope(t, Message::Observation(obs));
+            Self::send_logged(&mut self.ports.observations[a.index()], &env);
+            if let Err(e) = self.ports.agent_wake[a.index()].ring() {
+                warn!(agent = a.0, error = %e, "ring_failed");
+            }
+        }
+        let deadline_ms = self.cfg.scenario.tick_deadline_ms as u64;
+        let started = Instant::now();
+        // The broker closes the tick after its deadline; allow it as long again to report.
+        let broker_deadline = started + Duration::from_millis(2 * deadline_ms);
+        let own_deadline = started + Duration::from_millis(deadline_ms);
+        let mut actions: BTreeMap<AgentId, Action> = BTreeMap::new();
+        loop {
+            if self.broker_alive && with_broker {
+                let mut done = None;
+                self.drain_broker(t, &mut done);
+                self.drain_steps(Tick(u64::MAX), &mut BTreeMap::new(), &live);
+                if let Some(taken) = done {
+                    actions = taken
+                        .into_iter()
+                        .filter(|(a, _)| live.contains(a))
+                        .collect();
+                    break;
+                }
+                if Instant::now() >= broker_deadline {
+                    warn!(tick = t.0, "broker_silent: closing the tick without it");
+                    self.broker_alive = false;
+                }
+            }
+            if !(self.broker_alive && with_broker) {
+                self.drain_steps(t, &mut actions, &live);
+                if actions.len() == live.len() || Instant::now() >= own_deadline {
+                    break;
+                }
+            }
+            let wake = sleeper.sleep(POLL)?;
+            if wake == Wake::Terminate {
+                return Err(WorldNodeError::Terminated(t.0));
+            }
+            // Only a tick that takes long makes the world look at its peers: a fast tick never
+            // pays for listing the domain's nodes.
+            if started.elapsed() >= POLL && self.last_peer_check.elapsed() >= POLL {
+                self.check_peers(t, &mut live);
+                if live.is_empty() {
+                    break;
+                }
+            }
+        }
+        if !with_broker || !self.broker_alive {
+            self.brokerless_ticks += 1;
+        }
+        let mut entries: Vec<(AgentId, Option<Action>)> =
+            live.iter().map(|a| (*a, actions.get(a).copied())).collect();
+        entries.sort_by_key(|(a, _)| *a);
+        for (a, act) in &entries {
+            if act.is_none() {
+                warn!(agent = a.0, tick = t.0, "agent_late");
+            }
+        }
+        Ok(self.world.step(&entries))
+    }
+
+    fn shutdown(&mut self, reason: &str) {
+        let t = self.world.tick();
+        for a in 0..self.world.agents() {
+            let env = self.envelope(
+                t,
+                Message::Shutdown {
+                    reason: reason.to_string(),
+                },
+            );
+            let _ = self.ports.observations[a].send(&env);
+            let _ = self.ports.agent_wake[a].ring();
+        }
+        let env = self.envelope(
+            t,
+            Message::Shutdown {
+                reason: reason.to_string(),
+            },
+        );
+        let _ = self.ports.to_broker.send(&env);
+        let _ = self.ports.broker_wake.ring();
+    }
+}
