@@ -32,8 +32,8 @@ pub struct Launch<'a> {
     pub domain: Domain,
     /// Agents.
     pub agents: u16,
-    /// `(agent, tick)`: SIGKILL that agent once the world reports that tick (fault injection).
-    pub kill: Vec<(u16, u64)>,
+    /// `(process, tick)`: SIGKILL that process once the world reports that tick (fault injection).
+    pub kill: Vec<(String, u64)>,
     /// Set by SIGINT/SIGTERM handlers.
     pub stop: Arc<AtomicBool>,
     /// How long the world waits for everyone to join.
@@ -203,13 +203,10 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
             match rx.recv_timeout(Duration::from_millis(50)) {
                 Ok(p) => {
                     first_progress.get_or_insert_with(Instant::now);
-                    kills.retain(|(agent, tick)| {
+                    kills.retain(|(name, tick)| {
                         if p.tick >= *tick {
-                            if let Some(proc) = procs
-                                .iter_mut()
-                                .find(|x| x.name == format!("agent-{agent}"))
-                            {
-                                tracing::warn!(agent, tick = p.tick, "sigkill_injected");
+                            if let Some(proc) = procs.iter_mut().find(|x| x.name == *name) {
+                                tracing::warn!(process = %name, tick = p.tick, "sigkill_injected");
                                 proc.signal(libc::SIGKILL);
                             }
                             false

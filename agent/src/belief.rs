@@ -162,6 +162,15 @@ impl Belief {
         c.known == Known::Free && !c.visited && c.dirty_log_odds > 0.0
     }
 
+    /// A frontier cell: known free with at least one never-sensed 4-neighbour. Standing on it
+    /// (or next to the unknown cell) reveals more of the floor.
+    pub fn is_frontier(&self, p: Pos) -> bool {
+        self.is_free(p)
+            && robowire_proto::geom::Action::MOVES
+                .iter()
+                .any(|a| self.known(p.step(*a)) == Known::Unknown)
+    }
+
     /// The posterior probability that `p` is dirty (0 for cells the agent cleaned).
     pub fn p_dirty(&self, p: Pos) -> f64 {
         let c = self.cell(p);
@@ -288,6 +297,15 @@ mod tests {
         assert!(sut.is_free(Pos::new(2, 2)) && !sut.believed_dirty(Pos::new(2, 2)));
         assert!(sut.believed_dirty(Pos::new(1, 1)));
         assert_eq!(sut.known(Pos::new(3, 1)), Known::Obstacle);
+    }
+
+    #[test]
+    fn frontier_cells_are_known_free_cells_next_to_unknown_ones() {
+        let mut sut = Belief::new(0.0);
+        sut.observe(Pos::new(0, 0), &obs([false; 4], [false, true, true, true]));
+        assert!(sut.is_frontier(Pos::new(0, -1)), "north neighbour borders the unknown");
+        assert!(!sut.is_frontier(Pos::new(0, 0)), "every neighbour of the start is sensed");
+        assert!(!sut.is_frontier(Pos::new(1, 0)), "an obstacle is no frontier");
     }
 
     #[test]

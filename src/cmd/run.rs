@@ -31,9 +31,10 @@ pub struct RunCmd {
     /// Run the same cores in this one process (no iceoryx2), for sweeps and tests
     #[arg(long)]
     in_process: bool,
-    /// Fault injection: SIGKILL agent ID once the world reaches TICK (repeatable), e.g. 3@200
-    #[arg(long, value_name = "ID@TICK", value_parser = parse_kill)]
-    kill_agent: Vec<(u16, u64)>,
+    /// Fault injection: SIGKILL a process once the world reaches TICK (repeatable), e.g.
+    /// agent-3@200 or broker@500
+    #[arg(long, value_name = "NAME@TICK", value_parser = parse_kill)]
+    kill: Vec<(String, u64)>,
     /// Seconds the world waits for every process to join
     #[arg(long, default_value_t = 30)]
     startup_timeout_s: u64,
@@ -42,17 +43,16 @@ pub struct RunCmd {
     quiet: bool,
 }
 
-fn parse_kill(s: &str) -> Result<(u16, u64), String> {
-    let (a, t) = s
+fn parse_kill(s: &str) -> Result<(String, u64), String> {
+    let (name, t) = s
         .split_once('@')
-        .ok_or_else(|| format!("`{s}`: expected ID@TICK, e.g. 3@200"))?;
-    let a = a
-        .parse()
-        .map_err(|_| format!("`{s}`: `{a}` is not an agent id"))?;
-    let t = t
-        .parse()
-        .map_err(|_| format!("`{s}`: `{t}` is not a tick"))?;
-    Ok((a, t))
+        .ok_or_else(|| format!("`{s}`: expected NAME@TICK, e.g. agent-3@200 or broker@500"))?;
+    let ok = name == "broker" || robowire_proto::services::agent_of_node(name).is_some();
+    if !ok {
+        return Err(format!("`{s}`: `{name}` is neither `broker` nor `agent-<id>`"));
+    }
+    let t = t.parse().map_err(|_| format!("`{s}`: `{t}` is not a tick"))?;
+    Ok((name.to_string(), t))
 }
 
 struct Display {
@@ -105,11 +105,10 @@ impl RunCmd {
     /// Runs the experiment.
     pub fn execute(self) -> Result<ExitCode> {
         let (s, grid) = self.scenario.resolve()?;
-        if let Some((a, _)) = self.kill_agent.iter().find(|(a, _)| *a >= s.agents) {
-            bail!(
-                "--kill-agent {a}@..: there is no agent {a} among {} agents",
-                s.agents
-            );
+        for (name, _) in &self.kill {
+            if let Some(a) = robowire_proto::services::agent_of_node(name).filter(|a| a.0 >= s.agents) {
+                bail!("--kill {name}@..: there is no agent {a} among {} agents", s.agents);
+            }
         }
         let run_dir = self
             .out
@@ -147,7 +146,7 @@ impl RunCmd {
                     run_dir: &run_dir,
                     domain,
                     agents: s.agents,
-                    kill: self.kill_agent.clone(),
+                    kill: self.kill.clone(),
                     stop: stop.clone(),
                     startup_timeout_s: self.startup_timeout_s,
                 },

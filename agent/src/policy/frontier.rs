@@ -1,7 +1,9 @@
 //! `frontier`: nearest-frontier exploration, the classic baseline. A breadth-first search
-//! through known free cells finds the nearest cell believed dirty (ties at random); the agent
-//! follows the path there and searches again when it arrives, when the goal is no longer
-//! believed dirty, or when its way is blocked.
+//! through known free cells finds the nearest cell believed dirty (ties at random); when none
+//! is reachable, the nearest frontier cell bordering the unknown (so an area whose boundary a
+//! peer already cleaned is still explored). The agent follows the path there and searches
+//! again when it arrives, when the goal is no longer worth it, or when its way is blocked.
+//! With nothing left to visit it stays (the book's termination, step 3).
 
 use super::{Decision, Policy, View};
 use crate::plan::grassfire::Grassfire;
@@ -11,6 +13,11 @@ use rand_chacha::ChaCha8Rng;
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::world_to_agent::Blocker;
 use std::collections::VecDeque;
+
+/// A goal of the frontier explorer: believed dirty, or on the frontier of the known map.
+pub fn worth_visiting(b: &crate::belief::Belief, p: Pos) -> bool {
+    b.believed_dirty(p) || b.is_frontier(p)
+}
 
 /// Nearest-frontier exploration with a cached path.
 #[derive(Clone, Debug, Default)]
@@ -31,12 +38,15 @@ impl Frontier {
         self.path.clear();
         self.goal = None;
         let b = view.belief;
-        let goals = self.fire.search(
-            b,
-            view.pos,
-            |p| b.is_free(p) && !view.robot_at(p),
-            |p| p != view.pos && b.believed_dirty(p),
-        );
+        let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
+        let mut goals = self
+            .fire
+            .search(b, view.pos, passable, |p| p != view.pos && b.believed_dirty(p));
+        if goals.is_empty() {
+            goals = self
+                .fire
+                .search(b, view.pos, passable, |p| p != view.pos && b.is_frontier(p));
+        }
         if let Some(goal) = goals.choose(rng).copied() {
             self.goal = Some(goal);
             self.path = self.fire.path_to(goal, rng).into();
@@ -70,7 +80,7 @@ impl Policy for Frontier {
         }
         let usable = match (self.goal, self.path.front()) {
             (Some(goal), Some(next)) => {
-                b.believed_dirty(goal)
+                worth_visiting(b, goal)
                     && view.pos.manhattan(*next) == 1
                     && b.is_free(*next)
                     && !view.robot_at(*next)
