@@ -181,6 +181,13 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
                 &l.run_dir.join(format!("agent-{i}.stderr")),
             )?);
         }
+        tracing::info!(
+            run_dir = %l.run_dir.display(),
+            domain = l.domain.name(),
+            agents = l.agents,
+            pids = ?procs.iter().map(|p| (p.name.clone(), p.child.id())).collect::<Vec<_>>(),
+            "processes_started"
+        );
         let (tx, rx) = mpsc::channel::<Progress>();
         let reader = std::thread::spawn(move || {
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
@@ -259,6 +266,10 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
         let _ = p.child.wait();
     }
     let removed = l.domain.remove_leftovers().unwrap_or(0);
+    for p in &procs {
+        tracing::info!(process = %p.name, status = ?p.status, "process_exited");
+    }
+    tracing::info!(domain = l.domain.name(), removed, "domain_cleaned");
     let mut finished = result?;
     finished.leftovers_removed = removed;
     if !finished.world_ok && !finished.interrupted {

@@ -303,9 +303,18 @@ mod tests {
     fn frontier_cells_are_known_free_cells_next_to_unknown_ones() {
         let mut sut = Belief::new(0.0);
         sut.observe(Pos::new(0, 0), &obs([false; 4], [false, true, true, true]));
-        assert!(sut.is_frontier(Pos::new(0, -1)), "north neighbour borders the unknown");
-        assert!(!sut.is_frontier(Pos::new(0, 0)), "every neighbour of the start is sensed");
-        assert!(!sut.is_frontier(Pos::new(1, 0)), "an obstacle is no frontier");
+        assert!(
+            sut.is_frontier(Pos::new(0, -1)),
+            "north neighbour borders the unknown"
+        );
+        assert!(
+            !sut.is_frontier(Pos::new(0, 0)),
+            "every neighbour of the start is sensed"
+        );
+        assert!(
+            !sut.is_frontier(Pos::new(1, 0)),
+            "an obstacle is no frontier"
+        );
     }
 
     #[test]

@@ -49,9 +49,13 @@ fn parse_kill(s: &str) -> Result<(String, u64), String> {
         .ok_or_else(|| format!("`{s}`: expected NAME@TICK, e.g. agent-3@200 or broker@500"))?;
     let ok = name == "broker" || robowire_proto::services::agent_of_node(name).is_some();
     if !ok {
-        return Err(format!("`{s}`: `{name}` is neither `broker` nor `agent-<id>`"));
+        return Err(format!(
+            "`{s}`: `{name}` is neither `broker` nor `agent-<id>`"
+        ));
     }
-    let t = t.parse().map_err(|_| format!("`{s}`: `{t}` is not a tick"))?;
+    let t = t
+        .parse()
+        .map_err(|_| format!("`{s}`: `{t}` is not a tick"))?;
     Ok((name.to_string(), t))
 }
 
@@ -106,8 +110,13 @@ impl RunCmd {
     pub fn execute(self) -> Result<ExitCode> {
         let (s, grid) = self.scenario.resolve()?;
         for (name, _) in &self.kill {
-            if let Some(a) = robowire_proto::services::agent_of_node(name).filter(|a| a.0 >= s.agents) {
-                bail!("--kill {name}@..: there is no agent {a} among {} agents", s.agents);
+            if let Some(a) =
+                robowire_proto::services::agent_of_node(name).filter(|a| a.0 >= s.agents)
+            {
+                bail!(
+                    "--kill {name}@..: there is no agent {a} among {} agents",
+                    s.agents
+                );
             }
         }
         let run_dir = self

@@ -296,7 +296,8 @@ impl World {
             .collect()
     }
 
-    /// Marks `agent` dead: it stays where it is, as an obstacle, and takes no further part.
+    /// Marks `agent` dead: its robot is taken off the floor (it blocks no one, and the cell it
+    /// stood on can still be cleaned by the others) and takes no further part.
     pub fn mark_dead(&mut self, agent: AgentId) {
         let r = &mut self.robots[agent.index()];
         if r.alive {
@@ -305,9 +306,33 @@ impl World {
         }
     }
 
-    /// Takes a restarted `agent` back in, from where its robot stands.
+    /// Takes a restarted `agent` back in: its robot is put back on the cell it left, or, when a
+    /// live robot stands there now, on the nearest free cell without one.
     pub fn rejoin(&mut self, agent: AgentId) {
+        let from = self.robots[agent.index()].pos;
+        let mut place = from;
+        if self.robot_at(from).is_some() {
+            let mut seen = vec![false; self.grid.len()];
+            let mut queue = std::collections::VecDeque::from([from]);
+            seen[self.grid.index(from).expect("on the grid")] = true;
+            while let Some(p) = queue.pop_front() {
+                if self.robot_at(p).is_none() {
+                    place = p;
+                    break;
+                }
+                for a in Action::MOVES {
+                    let n = p.step(a);
+                    if let Some(i) = self.grid.index(n).filter(|_| self.grid.is_free(n)) {
+                        if !seen[i] {
+                            seen[i] = true;
+                            queue.push_back(n);
+                        }
+                    }
+                }
+            }
+        }
         let r = &mut self.robots[agent.index()];
+        r.pos = place;
         r.alive = true;
         r.last = None;
     }
@@ -317,10 +342,11 @@ impl World {
         self.grid.index(p).is_some_and(|i| self.dirty[i])
     }
 
+    /// The live robot standing on `p` (dead robots are off the floor).
     fn robot_at(&self, p: Pos) -> Option<AgentId> {
         self.robots
             .iter()
-            .position(|r| r.pos == p)
+            .position(|r| r.alive && r.pos == p)
             .map(|i| AgentId(i as u16))
     }
 
@@ -394,11 +420,9 @@ impl World {
         }
         self.clean += cleaned;
         let moves: Vec<Action> = want.iter().map(|w| w.unwrap_or(Action::Stay)).collect();
-        let blockers = resolve_moves(
-            &self.grid,
-            &self.robots.iter().map(|r| r.pos).collect::<Vec<_>>(),
-            &moves,
-        );
+        let pos: Vec<Pos> = self.robots.iter().map(|r| r.pos).collect();
+        let present: Vec<bool> = self.robots.iter().map(|r| r.alive).collect();
+        let blockers = resolve_moves(&self.grid, &pos, &present, &moves);
         for i in 0..n {
             if !self.robots[i].alive {
                 continue;
@@ -487,8 +511,9 @@ impl World {
     }
 }
 
-/// Resolves simultaneous moves. `moves[i]` is robot `i`'s action (stay for dead, late or idle
-/// robots). Rules, applied until nothing changes:
+/// Resolves simultaneous moves. `moves[i]` is robot `i`'s action (stay for late or idle
+/// robots); robots with `present[i] == false` are off the floor and block no one. Rules,
+/// applied until nothing changes:
 /// 1. a move into an obstacle or off the map is blocked by the obstacle;
 /// 2. two robots asking for one cell: the lower id wins, the others are blocked by it;
 /// 3. two robots asking for each other's cells would swap through each other: both blocked;
@@ -496,7 +521,12 @@ impl World {
 ///
 /// Moves along a chain or around a cycle of three or more robots all succeed. Returns each
 /// robot's blocker (`None` for a robot that moves or stays by choice).
-pub fn resolve_moves(grid: &Grid, pos: &[Pos], moves: &[Action]) -> Vec<Option<Blocker>> {
+pub fn resolve_moves(
+    grid: &Grid,
+    pos: &[Pos],
+    present: &[bool],
+    moves: &[Action],
+) -> Vec<Option<Blocker>> {
     let n = pos.len();
     let mut blocked: Vec<Option<Blocker>> = vec![None; n];
     let target: Vec<Pos> = (0..n).map(|i| pos[i].step(moves[i])).collect();
@@ -533,7 +563,7 @@ pub fn resolve_moves(grid: &Grid, pos: &[Pos], moves: &[Action]) -> Vec<Option<B
             if !moving(i, &blocked) {
                 continue;
             }
-            if let Some(j) = (0..n).find(|&j| j != i && pos[j] == target[i]) {
+            if let Some(j) = (0..n).find(|&j| j != i && present[j] && pos[j] == target[i]) {
                 if !moving(j, &blocked) {
                     blocked[i] = Some(Blocker::Robot(AgentId(j as u16)));
                     changed = true;
@@ -571,9 +601,9 @@ mod tests {
     #[test]
     fn moves_into_obstacles_are_blocked() {
         let g = corridor();
-        let sut = resolve_moves(&g, &[Pos::new(1, 1)], &[Action::Forward]);
+        let sut = resolve_moves(&g, &[Pos::new(1, 1)], &[true], &[Action::Forward]);
         assert_eq!(sut, vec![Some(Blocker::Obstacle)]);
-        let sut = resolve_moves(&g, &[Pos::new(1, 1)], &[Action::Right]);
+        let sut = resolve_moves(&g, &[Pos::new(1, 1)], &[true], &[Action::Right]);
         assert_eq!(sut, vec![None]);
     }
 
@@ -584,12 +614,14 @@ mod tests {
         let sut = resolve_moves(
             &g,
             &[Pos::new(1, 1), Pos::new(3, 1)],
+            &[true; 2],
             &[Action::Right, Action::Left],
         );
         assert_eq!(sut, vec![None, Some(Blocker::Robot(A0))]);
         let sut = resolve_moves(
             &g,
             &[Pos::new(3, 1), Pos::new(1, 1)],
+            &[true; 2],
             &[Action::Left, Action::Right],
         );
         assert_eq!(sut, vec![None, Some(Blocker::Robot(A0))]);
@@ -601,6 +633,7 @@ mod tests {
         let sut = resolve_moves(
             &g,
             &[Pos::new(1, 1), Pos::new(2, 1)],
+            &[true; 2],
             &[Action::Right, Action::Left],
         );
         assert_eq!(
@@ -613,9 +646,19 @@ mod tests {
     fn a_train_of_robots_moves_together_but_stops_behind_a_staying_one() {
         let g = corridor();
         let pos = [Pos::new(1, 1), Pos::new(2, 1), Pos::new(3, 1)];
-        let sut = resolve_moves(&g, &pos, &[Action::Right, Action::Right, Action::Right]);
+        let sut = resolve_moves(
+            &g,
+            &pos,
+            &[true; 3],
+            &[Action::Right, Action::Right, Action::Right],
+        );
         assert_eq!(sut, vec![None, None, None]);
-        let sut = resolve_moves(&g, &pos, &[Action::Right, Action::Right, Action::Stay]);
+        let sut = resolve_moves(
+            &g,
+            &pos,
+            &[true; 3],
+            &[Action::Right, Action::Right, Action::Stay],
+        );
         assert_eq!(
             sut,
             vec![
@@ -623,6 +666,17 @@ mod tests {
                 Some(Blocker::Robot(AgentId(2))),
                 None
             ]
+        );
+        let sut = resolve_moves(
+            &g,
+            &pos,
+            &[true, true, false],
+            &[Action::Right, Action::Right, Action::Stay],
+        );
+        assert_eq!(
+            sut,
+            vec![None, None, None],
+            "a robot off the floor blocks no one"
         );
     }
 
@@ -638,6 +692,7 @@ mod tests {
         let sut = resolve_moves(
             &g,
             &pos,
+            &[true; 4],
             &[Action::Right, Action::Back, Action::Left, Action::Forward],
         );
         assert_eq!(sut, vec![None; 4]);
@@ -710,6 +765,29 @@ mod tests {
             Some(Blocker::Late)
         );
         assert_eq!(sut.outcome().late_steps, 1);
+    }
+
+    #[test]
+    fn a_dead_robot_leaves_the_floor_and_a_rejoining_one_finds_a_free_cell() {
+        let g = corridor();
+        let mut sut = World::new(g, &cfg(vec![Pos::new(1, 1), Pos::new(2, 1)])).unwrap();
+        sut.mark_dead(A1);
+        assert_eq!(
+            sut.observe(A0, true).neighbours[3].robot,
+            None,
+            "no body to see"
+        );
+        sut.step(&[(A0, Some(Action::Right))]);
+        assert_eq!(
+            sut.pose(A0),
+            Pos::new(2, 1),
+            "moved onto the dead robot's cell"
+        );
+        sut.rejoin(A1);
+        assert!(sut.is_alive(A1));
+        assert_ne!(sut.pose(A1), Pos::new(2, 1));
+        assert_eq!(sut.pose(A1).manhattan(Pos::new(2, 1)), 1);
+        assert_eq!(sut.outcome().dead_agents, 1);
     }
 
     #[test]

@@ -39,9 +39,9 @@ impl Frontier {
         self.goal = None;
         let b = view.belief;
         let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
-        let mut goals = self
-            .fire
-            .search(b, view.pos, passable, |p| p != view.pos && b.believed_dirty(p));
+        let mut goals = self.fire.search(b, view.pos, passable, |p| {
+            p != view.pos && b.believed_dirty(p)
+        });
         if goals.is_empty() {
             goals = self
                 .fire

@@ -1,0 +1,157 @@
+//! Bad input on the command line and in files: a clear error naming the value, non-zero exit,
+//! nothing started. And `robowire map stats`.
+
+use crate::util::*;
+
+fn fails_naming(args: &[&str], needles: &[&str]) {
+    let o = robowire(args);
+    assert!(!o.status.success(), "{args:?} should fail\n{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    for n in needles {
+        assert!(
+            err.contains(n),
+            "{args:?}: error does not name `{n}`:\n{err}"
+        );
+    }
+}
+
+#[test]
+fn bad_flags_exit_non_zero_naming_the_value() {
+    fails_naming(
+        &["run", "--in-process", "--agents", "-3"],
+        &["--agents", "-3"],
+    );
+    fails_naming(
+        &["run", "--in-process", "--agents", "0"],
+        &["--agents", "0"],
+    );
+    fails_naming(&["run", "--in-process", "--pe", "1.5"], &["--pe", "1.5"]);
+    fails_naming(&["run", "--in-process", "--pe", "-0.1"], &["--pe", "-0.1"]);
+    fails_naming(
+        &["run", "--in-process", "--target-coverage", "2"],
+        &["--target-coverage", "2"],
+    );
+    fails_naming(
+        &["run", "--in-process", "--max-ticks", "0"],
+        &["--max-ticks", "0"],
+    );
+    fails_naming(&["run", "--in-process", "--policy", "greedy"], &["greedy"]);
+    fails_naming(
+        &["run", "--in-process", "--map", "/nonexistent/floor.map"],
+        &["/nonexistent/floor.map"],
+    );
+    fails_naming(
+        &["run", "--kill", "agent-9@10", "--agents", "2"],
+        &["agent-9"],
+    );
+    fails_naming(&["run", "--domain", "bad/domain"], &["bad/domain"]);
+    fails_naming(
+        &["agent", "--id", "9", "--agents", "2", "--domain", "x"],
+        &["--id 9"],
+    );
+}
+
+#[test]
+fn bad_scenario_files_name_file_line_and_value() {
+    let dir = TempDir::new("scen");
+    let write = |name: &str, body: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, body).unwrap();
+        p.display().to_string()
+    };
+    let p = write("neg.toml", "agents = -3\n");
+    fails_naming(
+        &["run", "--in-process", "--scenario", &p],
+        &["neg.toml", "-3", "line 1"],
+    );
+    let p = write("pe.toml", "seed = 4\npe = 2.0\n");
+    fails_naming(
+        &["run", "--in-process", "--scenario", &p],
+        &["pe.toml", "pe = 2"],
+    );
+    let p = write("typo.toml", "seed = 4\nagnets = 3\n");
+    fails_naming(
+        &["run", "--in-process", "--scenario", &p],
+        &["typo.toml", "agnets", "line 2"],
+    );
+    let p = write("notoml.toml", "this is not toml\n");
+    fails_naming(&["run", "--in-process", "--scenario", &p], &["notoml.toml"]);
+    fails_naming(
+        &["run", "--in-process", "--scenario", "/nonexistent/s.toml"],
+        &["/nonexistent/s.toml"],
+    );
+    let p = write("map.toml", "map = \"missing.map\"\n");
+    fails_naming(
+        &["run", "--in-process", "--scenario", &p],
+        &["map.toml", "missing.map"],
+    );
+    let p = write("starts.toml", "agents = 2\nstarts = [[0, 0], [1, 1]]\n");
+    fails_naming(
+        &["run", "--in-process", "--scenario", &p],
+        &["starts.toml", "(0, 0)"],
+    );
+}
+
+#[test]
+fn a_malformed_map_names_file_line_and_column() {
+    let dir = TempDir::new("map");
+    let p = dir.join("bad.map");
+    std::fs::write(&p, "type octile\nheight 2\nwidth 3\nmap\n...\n.x.\n").unwrap();
+    let ps = p.display().to_string();
+    fails_naming(
+        &["run", "--in-process", "--map", &ps],
+        &["bad.map:6:2", "`x`"],
+    );
+    fails_naming(&["map", "stats", &ps], &["bad.map:6:2"]);
+}
+
+#[test]
+fn map_stats_describes_the_default_floor_and_files() {
+    let o = robowire(&["map", "stats"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for line in [
+        "width 163",
+        "height 49",
+        "free 6760",
+        "obstacles 1227",
+        "components 1",
+    ] {
+        assert!(out.contains(line), "missing `{line}` in\n{out}");
+    }
+    let dir = TempDir::new("stats");
+    let p = dir.join("two.map");
+    std::fs::write(&p, "type octile\nheight 1\nwidth 5\nmap\n..@..\n").unwrap();
+    let o = robowire(&["map", "stats", &p.display().to_string()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("free 4") && out.contains("components 2"),
+        "{out}"
+    );
+}
+
+#[test]
+fn a_disconnected_map_is_accepted_with_a_warning_and_counts_reachable_cells() {
+    let dir = TempDir::new("disc");
+    let p = dir.join("two.map");
+    std::fs::write(
+        &p,
+        "type octile\nheight 3\nwidth 7\nmap\n...@...\n...@...\n...@...\n",
+    )
+    .unwrap();
+    let out = dir.join("r").display().to_string();
+    let o = robowire(&[
+        "run",
+        "-q",
+        "--in-process",
+        "--map",
+        &p.display().to_string(),
+        "--agents",
+        "1",
+        "--out",
+        &out,
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("warning"));
+    assert_eq!(summary(std::path::Path::new(&out))["free_cells"], 9);
+}

@@ -1,0 +1,280 @@
+//! Multi-process runs: completion, determinism against the in-process twin, faults, isolation.
+
+use crate::util::*;
+use robowire_proto::codec::{self, Envelope, Message, Origin};
+use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::services;
+use robowire_proto::transport::{Endpoint, Shape};
+use std::time::{Duration, Instant};
+
+fn run_in(
+    dir: &TempDir,
+    name: &str,
+    domain: Option<&TestDomain>,
+    extra: &[&str],
+) -> (std::process::Output, std::path::PathBuf) {
+    let out = dir.join(name);
+    let out_s = out.display().to_string();
+    let mut args = vec!["run", "--quiet", "--out", out_s.as_str()];
+    if let Some(d) = domain {
+        args.extend(["--domain", d.name.as_str()]);
+    }
+    args.extend_from_slice(extra);
+    (robowire(&args), out)
+}
+
+#[test]
+fn eight_agent_processes_clean_the_default_floor_and_match_the_in_process_twin() {
+    let dir = TempDir::new("eight");
+    let d1 = TestDomain::new("eight-a");
+    let d2 = TestDomain::new("eight-b");
+    let (o, a) = run_in(&dir, "a", Some(&d1), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let (o, b) = run_in(&dir, "b", Some(&d2), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let (o, c) = run_in(&dir, "c", None, &["--in-process"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let sa = summary(&a);
+    assert_eq!(sa["agents"], 8);
+    assert_eq!(sa["engine"], "process");
+    assert_eq!(sa["free_cells"], 6760);
+    assert_eq!(sa["lower_bound"], 845);
+    assert_eq!(sa["coverage"], 1.0);
+    let t100 = sa["ticks_to_100"].as_u64().expect("reached 100 %");
+    assert!(t100 >= 845, "ticks_to_100 {t100} below the lower bound");
+    assert!(sa["ticks_to_95"].as_u64().unwrap() <= t100);
+    assert_eq!(sa["late_steps"], 0);
+    assert_eq!(sa["dead_agents"], 0);
+    assert_eq!(sa["undeliverable"], 0, "no sample may be lost");
+    assert!(
+        sa["frames_delivered"].as_u64().unwrap() > 0,
+        "beacons travel end to end"
+    );
+    assert_eq!(summary(&c)["engine"], "in-process");
+    assert_eq!(
+        comparable(sa.clone()),
+        comparable(summary(&b)),
+        "the same run twice"
+    );
+    assert_eq!(
+        comparable(sa),
+        comparable(summary(&c)),
+        "processes and in-process twin"
+    );
+    // The run folder: resolved scenario, one JSON-lines log per process.
+    assert!(std::fs::read_to_string(a.join("scenario.toml"))
+        .unwrap()
+        .contains("agents = 8"));
+    for name in ["world", "broker", "agent-0", "agent-7", "launcher"] {
+        let log = std::fs::read_to_string(a.join(format!("{name}.jsonl"))).unwrap();
+        assert!(!log.is_empty(), "{name}.jsonl is empty");
+        for line in log.lines() {
+            let v: serde_json::Value =
+                serde_json::from_str(line).unwrap_or_else(|e| panic!("{name}: {e}: {line}"));
+            assert!(v["fields"]["message"].is_string());
+        }
+    }
+    let agent_log = std::fs::read_to_string(a.join("agent-3.jsonl")).unwrap();
+    assert!(
+        agent_log.contains("\"agent_id\":3"),
+        "agent spans carry the id"
+    );
+    assert!(d1.leftovers().is_empty(), "leftovers: {:?}", d1.leftovers());
+    assert!(d2.leftovers().is_empty(), "leftovers: {:?}", d2.leftovers());
+}
+
+#[test]
+fn a_sigkilled_agent_is_dropped_and_the_others_finish_the_floor() {
+    let dir = TempDir::new("kill");
+    let d = TestDomain::new("kill");
+    let (o, out) = run_in(&dir, "k", Some(&d), &["--kill", "agent-3@200"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out);
+    assert_eq!(s["dead_agents"], 1);
+    assert_eq!(s["coverage"], 1.0);
+    assert!(s["ticks_to_100"].as_u64().unwrap() >= s["lower_bound"].as_u64().unwrap());
+    let world = std::fs::read_to_string(out.join("world.jsonl")).unwrap();
+    assert!(world.contains("agent_dead"));
+    assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+}
+
+#[test]
+fn a_crashed_agent_that_aborts_without_cleanup_is_dropped_too() {
+    // The world started by hand, the broker and two agents, one of which aborts at tick 50.
+    let dir = TempDir::new("crash");
+    let d = TestDomain::new("crash");
+    let map = dir.join("small.map");
+    write_small_map(&map);
+    let map = map.display().to_string();
+    let common = [
+        "--domain",
+        d.name.as_str(),
+        "--map",
+        map.as_str(),
+        "--agents",
+        "2",
+    ];
+    let with = |extra: &[&str]| -> Vec<String> {
+        extra
+            .iter()
+            .chain(common.iter())
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let args = |v: &Vec<String>| v.iter().map(String::as_str).collect::<Vec<_>>().join(" ");
+    let world_args = with(&["world", "--startup-timeout-s", "60"]);
+    let w: Vec<&str> = world_args.iter().map(String::as_str).collect();
+    let world = ChildGuard::spawn(&w);
+    let broker_args = with(&["broker"]);
+    let _broker = ChildGuard::spawn(&broker_args.iter().map(String::as_str).collect::<Vec<_>>());
+    let a0 = with(&["agent", "--id", "0"]);
+    let _a0 = ChildGuard::spawn(&a0.iter().map(String::as_str).collect::<Vec<_>>());
+    let a1 = with(&["agent", "--id", "1", "--crash-at-tick", "50"]);
+    let _a1 = ChildGuard::spawn(&a1.iter().map(String::as_str).collect::<Vec<_>>());
+    let o = world.wait(Duration::from_secs(120));
+    assert!(o.status.success(), "{} ({})", text(&o), args(&world_args));
+    let result: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(result["outcome"]["dead_agents"], 1);
+    assert_eq!(result["outcome"]["coverage"], 1.0);
+}
+
+#[test]
+fn a_killed_broker_degrades_to_no_medium_and_the_run_finishes() {
+    let dir = TempDir::new("broker");
+    let d = TestDomain::new("broker");
+    let (o, out) = run_in(&dir, "b", Some(&d), &["--kill", "broker@300"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out);
+    assert_eq!(s["coverage"], 1.0);
+    assert!(s["brokerless_ticks"].as_u64().unwrap() > 0);
+    assert_eq!(s["dead_agents"], 0);
+    assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+}
+
+#[test]
+fn two_runs_at_once_in_different_domains_do_not_interfere() {
+    let dir = TempDir::new("two");
+    let (da, db) = (TestDomain::new("two-a"), TestDomain::new("two-b"));
+    let (pa, pb) = (
+        dir.join("a").display().to_string(),
+        dir.join("b").display().to_string(),
+    );
+    let a = ChildGuard::spawn(&[
+        "run", "-q", "--out", &pa, "--domain", &da.name, "--agents", "4", "--seed", "5",
+    ]);
+    let b = ChildGuard::spawn(&[
+        "run", "-q", "--out", &pb, "--domain", &db.name, "--agents", "6", "--seed", "6",
+    ]);
+    let (oa, ob) = (
+        a.wait(Duration::from_secs(240)),
+        b.wait(Duration::from_secs(240)),
+    );
+    assert!(oa.status.success(), "{}", text(&oa));
+    assert!(ob.status.success(), "{}", text(&ob));
+    for (out, agents, seed) in [(&pa, "4", "5"), (&pb, "6", "6")] {
+        let twin = dir.join(&format!("twin-{agents}"));
+        let tw = twin.display().to_string();
+        let o = robowire(&[
+            "run",
+            "-q",
+            "--in-process",
+            "--out",
+            &tw,
+            "--agents",
+            agents,
+            "--seed",
+            seed,
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        assert_eq!(
+            comparable(summary(std::path::Path::new(out))),
+            comparable(summary(&twin))
+        );
+    }
+    assert!(da.leftovers().is_empty() && db.leftovers().is_empty());
+}
+
+#[test]
+fn a_busy_domain_is_refused() {
+    let d = TestDomain::new("busy");
+    let squatter = Endpoint::create(&d.domain(), "squatter").unwrap();
+    let dir = TempDir::new("busy");
+    let (o, _) = run_in(&dir, "x", Some(&d), &["--agents", "1"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(&d.name) && err.contains("in use"), "{err}");
+    drop(squatter);
+}
+
+#[test]
+fn foreign_and_corrupt_messages_are_counted_and_change_nothing() {
+    let dir = TempDir::new("garbage");
+    let d = TestDomain::new("garbage");
+    let out = dir.join("g");
+    let out_s = out.display().to_string();
+    let run = ChildGuard::spawn(&["run", "-q", "--out", &out_s, "--domain", &d.name]);
+    // Join the domain as an intruder and throw garbage at the steps service while the run goes.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut sent = 0;
+    let mut intruder = None;
+    // Wait for the world's node, so the launcher's busy-domain check has passed.
+    while Instant::now() < deadline {
+        let nodes = d.domain().nodes().unwrap_or_default();
+        if nodes.iter().any(|(n, _)| n == services::WORLD_NODE) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    while Instant::now() < deadline && sent < 30 {
+        if intruder.is_none() {
+            intruder = Endpoint::create(&d.domain(), "intruder")
+                .ok()
+                .and_then(|ep| {
+                    ep.outlet(services::STEPS, Shape::many_to_few(8))
+                        .ok()
+                        .map(|o| (ep, o))
+                });
+        }
+        if let Some((_, outlet)) = intruder.as_mut() {
+            let mut wrong_version = Vec::new();
+            codec::encode(
+                &Envelope {
+                    from: Origin::Agent(AgentId(0)),
+                    tick: Tick(1),
+                    seq: 0,
+                    body: Message::Shutdown { reason: "x".into() },
+                },
+                &mut wrong_version,
+            );
+            wrong_version[4] = 0xee;
+            for bytes in [&b"not robowire at all"[..], &b"RW"[..], &wrong_version[..]] {
+                if outlet.send_raw(bytes).is_ok() {
+                    sent += 1;
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    drop(intruder);
+    let o = run.wait(Duration::from_secs(240));
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out);
+    assert!(
+        s["malformed_messages"].as_u64().unwrap() > 0,
+        "the world saw and counted the garbage"
+    );
+    let twin = dir.join("twin");
+    let tw = twin.display().to_string();
+    let o = robowire(&["run", "-q", "--in-process", "--out", &tw]);
+    assert!(o.status.success());
+    assert_eq!(
+        s["trace_digest"],
+        summary(&twin)["trace_digest"],
+        "garbage changed nothing"
+    );
+    let world = std::fs::read_to_string(out.join("world.jsonl")).unwrap();
+    assert!(
+        world.contains("malformed_message") && world.contains("wire version"),
+        "logged with its reason"
+    );
+}

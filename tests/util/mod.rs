@@ -1,0 +1,169 @@
+//! Helpers for the multi-process tests: unique domains and folders, a watchdog for children,
+//! and guards that clean up processes and shared memory even when a test fails.
+
+#![allow(dead_code)]
+
+use robowire_proto::transport::Domain;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+static NEXT: AtomicUsize = AtomicUsize::new(0);
+
+/// The robowire binary under test.
+pub fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_robowire")
+}
+
+/// A temporary folder removed on drop.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(tag: &str) -> TempDir {
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let p =
+            std::env::temp_dir().join(format!("robowire-test-{}-{n}-{tag}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        TempDir(p)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+
+    pub fn join(&self, s: &str) -> PathBuf {
+        self.0.join(s)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A unique iceoryx2 domain whose leftovers are removed on drop (after a failed test too).
+pub struct TestDomain {
+    pub name: String,
+}
+
+impl TestDomain {
+    pub fn new(tag: &str) -> TestDomain {
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        TestDomain {
+            name: format!("t{}-{n}-{tag}", std::process::id()),
+        }
+    }
+
+    pub fn domain(&self) -> Domain {
+        Domain::new(&self.name).unwrap()
+    }
+
+    pub fn leftovers(&self) -> Vec<PathBuf> {
+        self.domain().leftovers()
+    }
+}
+
+impl Drop for TestDomain {
+    fn drop(&mut self) {
+        let _ = self.domain().remove_leftovers();
+    }
+}
+
+/// A child process that is killed on drop, so a failing test never leaves processes behind
+/// (the launcher's own children get SIGTERM from the kernel when it dies).
+pub struct ChildGuard(pub Option<Child>);
+
+impl ChildGuard {
+    pub fn spawn(args: &[&str]) -> ChildGuard {
+        let child = Command::new(bin())
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("robowire starts");
+        ChildGuard(Some(child))
+    }
+
+    /// Waits for the child under a watchdog; panics (and kills it) past `limit`.
+    pub fn wait(mut self, limit: Duration) -> Output {
+        let child = self.0.as_mut().unwrap();
+        let deadline = Instant::now() + limit;
+        loop {
+            if child.try_wait().unwrap().is_some() {
+                return self.0.take().unwrap().wait_with_output().unwrap();
+            }
+            if Instant::now() > deadline {
+                panic!("robowire did not finish within {limit:?}");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Runs robowire to completion under a watchdog.
+pub fn robowire(args: &[&str]) -> Output {
+    ChildGuard::spawn(args).wait(Duration::from_secs(240))
+}
+
+pub fn text(o: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+pub fn summary(dir: &Path) -> Value {
+    let p = dir.join("summary.json");
+    serde_json::from_str(
+        &std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
+    )
+    .unwrap()
+}
+
+/// The summary without the keys that legitimately differ between engines and runs.
+pub fn comparable(mut v: Value) -> Value {
+    let m = v.as_object_mut().unwrap();
+    m.remove("wall_seconds");
+    m.remove("engine");
+    v
+}
+
+/// Writes a small map: an office of two rooms joined by a door.
+pub fn write_small_map(path: &Path) {
+    let rows = [
+        "@@@@@@@@@@@@@@@@@@@@",
+        "@........@.........@",
+        "@........@.........@",
+        "@..@@....@....@@...@",
+        "@..............@...@",
+        "@........@.........@",
+        "@........@.........@",
+        "@@@@@@@@@@@@@@@@@@@@",
+    ];
+    let mut s = format!(
+        "type octile\nheight {}\nwidth {}\nmap\n",
+        rows.len(),
+        rows[0].len()
+    );
+    for r in rows {
+        s.push_str(r);
+        s.push('\n');
+    }
+    std::fs::write(path, s).unwrap();
+}
