@@ -165,7 +165,7 @@ impl Agent {
         };
         self.last = self.policy.decide(&view, &mut self.rng);
         let mut frames = Vec::new();
-        if self.cfg.beacon_period > 0 && obs.tick.0 % self.cfg.beacon_period as u64 == 0 {
+        if self.cfg.beacon_period > 0 && obs.tick.0.is_multiple_of(self.cfg.beacon_period as u64) {
             frames.push(codec::encode_frame(&RadioFrame {
                 header: FrameHeader {
                     sender: self.cfg.id,

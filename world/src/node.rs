@@ -274,12 +274,12 @@ impl Run<'_> {
                     {
                         actions.insert(a, step.action);
                     }
-                    (Origin::Agent(a), Message::Hello(h)) => {
-                        if (a.index()) < self.world.agents() && !live.contains(&a) {
-                            if self.joins.insert(a) {
-                                info!(agent = a.0, pid = h.pid, "agent_hello");
-                            }
-                        }
+                    (Origin::Agent(a), Message::Hello(h))
+                        if a.index() < self.world.agents()
+                            && !live.contains(&a)
+                            && self.joins.insert(a) =>
+                    {
+                        info!(agent = a.0, pid = h.pid, "agent_hello");
                     }
                     _ => {}
                 },
