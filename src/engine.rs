@@ -32,6 +32,7 @@ pub fn run(
         })
         .collect();
     let mut medium_totals = MediumTotals::default();
+    let started = std::time::Instant::now();
     while world.end().is_none() {
         let t = world.tick();
         let live = world.live();
@@ -75,5 +76,6 @@ pub fn run(
         brokerless_ticks: 0,
         undeliverable: 0,
         malformed_messages: 0,
+        wall_seconds: started.elapsed().as_secs_f64(),
     })
 }

@@ -44,14 +44,58 @@ struct Proc {
     name: String,
     child: Child,
     status: Option<ExitStatus>,
+    peak_rss_kib: u64,
+}
+
+/// One child process as `processes.json` records it.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct ProcessRecord {
+    /// `world`, `broker` or `agent-<id>`.
+    pub name: String,
+    /// Its pid.
+    pub pid: u32,
+    /// Exit code, if it exited.
+    pub exit_code: Option<i32>,
+    /// The signal that ended it, if any.
+    pub signal: Option<i32>,
+    /// Peak resident set size (`ru_maxrss`), KiB.
+    pub peak_rss_kib: u64,
 }
 
 impl Proc {
+    /// Reaps the child if it exited, recording its peak RSS (wait4 gives what waitpid does not).
     fn poll(&mut self) -> Option<ExitStatus> {
+        use std::os::unix::process::ExitStatusExt;
         if self.status.is_none() {
-            self.status = self.child.try_wait().ok().flatten();
+            let mut status = 0;
+            // SAFETY: an all-zero rusage is a valid value to be overwritten by wait4.
+            let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+            // SAFETY: wait4 on our own child's pid with valid pointers.
+            let r = unsafe {
+                libc::wait4(
+                    self.child.id() as i32,
+                    &mut status,
+                    libc::WNOHANG,
+                    &mut usage,
+                )
+            };
+            if r == self.child.id() as i32 {
+                self.status = Some(ExitStatus::from_raw(status));
+                self.peak_rss_kib = usage.ru_maxrss as u64;
+            }
         }
         self.status
+    }
+
+    fn record(&self) -> ProcessRecord {
+        use std::os::unix::process::ExitStatusExt;
+        ProcessRecord {
+            name: self.name.clone(),
+            pid: self.child.id(),
+            exit_code: self.status.and_then(|s| s.code()),
+            signal: self.status.and_then(|s| s.signal()),
+            peak_rss_kib: self.peak_rss_kib,
+        }
     }
 
     fn signal(&mut self, sig: i32) {
@@ -93,13 +137,12 @@ fn spawn(
         name: name.to_string(),
         child,
         status: None,
+        peak_rss_kib: 0,
     })
 }
 
 /// The outcome of the processes.
 pub struct Finished {
-    /// Seconds from the world's first progress to its exit.
-    pub wall_seconds: f64,
     /// The world's exit status.
     pub world_ok: bool,
     /// Leftover entries of the domain removed after the run.
@@ -203,13 +246,11 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
                 }
             }
         });
-        let mut first_progress: Option<Instant> = None;
         let mut kills = l.kill.clone();
         let mut interrupted = false;
         loop {
             match rx.recv_timeout(Duration::from_millis(50)) {
                 Ok(p) => {
-                    first_progress.get_or_insert_with(Instant::now);
                     kills.retain(|(name, tick)| {
                         if p.tick >= *tick {
                             if let Some(proc) = procs.iter_mut().find(|x| x.name == *name) {
@@ -238,7 +279,6 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
                 break;
             }
         }
-        let wall = first_progress.map_or(0.0, |t| t.elapsed().as_secs_f64());
         let _ = reader.join();
         let world_ok = procs[0].status.is_some_and(|s| s.success());
         // The world told everyone to shut down; give them a moment, then insist.
@@ -254,7 +294,6 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
             std::thread::sleep(Duration::from_millis(20));
         }
         Ok(Finished {
-            wall_seconds: wall,
             world_ok,
             leftovers_removed: 0,
             interrupted,
@@ -263,8 +302,15 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
     // Whatever happened: no child outlives the launcher, and the domain leaves nothing behind.
     for p in procs.iter_mut() {
         p.signal(libc::SIGKILL);
-        let _ = p.child.wait();
+        while p.poll().is_none() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
     }
+    let records: Vec<ProcessRecord> = procs.iter().map(Proc::record).collect();
+    let _ = std::fs::write(
+        l.run_dir.join("processes.json"),
+        serde_json::to_string_pretty(&records).unwrap_or_default() + "\n",
+    );
     let removed = l.domain.remove_leftovers().unwrap_or(0);
     for p in &procs {
         tracing::info!(process = %p.name, status = ?p.status, "process_exited");

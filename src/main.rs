@@ -36,6 +36,9 @@ enum Command {
     Map(cmd::map::MapCmd),
     /// Measure the runtime on this machine
     Bench(bench::BenchCmd),
+    /// One side of a benchmark (started by `robowire bench`)
+    #[command(hide = true)]
+    BenchNode(bench::BenchNodeCmd),
 }
 
 /// Exit codes: 0 done (target coverage reached), 1 error, 2 bad usage (clap), 3 the run ended
@@ -49,6 +52,7 @@ fn main() -> ExitCode {
         Command::Agent(c) => c.execute(),
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),
+        Command::BenchNode(c) => c.execute(),
     };
     match result {
         Ok(code) => code,

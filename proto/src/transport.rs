@@ -27,7 +27,10 @@ type Ipc = ipc::Service;
 #[derive(Debug, Error)]
 pub enum TransportError {
     /// The domain name is not usable as a file prefix.
-    #[error("domain `{0}`: use 1 to 48 characters of a-z, A-Z, 0-9, '-' and '_'")]
+    #[error(
+        "domain `{0}`: use 1 to {MAX_DOMAIN_LEN} characters of a-z, A-Z, 0-9, '-' and '_' \
+         (iceoryx2's event sockets carry the name twice in a path of at most 107 bytes)"
+    )]
     BadDomain(String),
     /// The node could not be created.
     #[error("cannot create node `{name}` in domain `{domain}`: {detail}")]
@@ -80,13 +83,17 @@ pub struct Domain {
 }
 
 /// The directory under which every domain's root path lives.
-pub const ROOT_BASE: &str = "/tmp/iceoryx2/robowire";
+pub const ROOT_BASE: &str = "/tmp/iceoryx2/rw";
+
+/// The longest domain name: an event socket's path is `ROOT_BASE/<name>/rw_<name>_<39-digit
+/// id>.event`, 67 + 2 · len bytes, and a Unix socket path holds at most 107.
+pub const MAX_DOMAIN_LEN: usize = 20;
 
 impl Domain {
     /// A domain of this name; errors when the name is not a safe file prefix.
     pub fn new(name: &str) -> Result<Domain, TransportError> {
         let ok = !name.is_empty()
-            && name.len() <= 48
+            && name.len() <= MAX_DOMAIN_LEN
             && name
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
@@ -107,13 +114,19 @@ impl Domain {
         })
     }
 
-    /// A fresh domain name, unique on this machine: `tag-<pid>-<nanoseconds>`.
+    /// A fresh domain name, unique on this machine: `tag` (cut to 4 characters), then the pid
+    /// and the clock in base 36, at most 20 characters in all.
     pub fn unique_name(tag: &str) -> String {
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos() % 1_000_000_000_000)
+            .map(|d| d.as_nanos() as u64)
             .unwrap_or(0);
-        format!("{tag}-{}-{nanos}", std::process::id())
+        let tag: String = tag.chars().take(4).collect();
+        format!(
+            "{tag}-{}-{}",
+            base36(std::process::id() as u64),
+            base36(nanos % 36u64.pow(8))
+        )
     }
 
     /// The domain's name.
@@ -199,6 +212,20 @@ impl Domain {
         }
         Ok(removed)
     }
+}
+
+fn base36(mut v: u64) -> String {
+    let digits = b"0123456789abcdefghijklmnopqrstuvwxyz";
+    let mut out = Vec::new();
+    loop {
+        out.push(digits[(v % 36) as usize]);
+        v /= 36;
+        if v == 0 {
+            break;
+        }
+    }
+    out.reverse();
+    String::from_utf8(out).expect("ascii")
 }
 
 /// The shape of a publish-subscribe service. Everyone who opens a service passes the same
@@ -582,4 +609,34 @@ impl Ringer {
 /// True when `path` is inside the base directory of every domain's root.
 pub fn is_domain_path(path: &StdPath) -> bool {
     path.starts_with(ROOT_BASE)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn generated_domain_names_are_valid_and_distinct() {
+        let a = Domain::unique_name("run");
+        std::thread::sleep(std::time::Duration::from_millis(1));
+        let b = Domain::unique_name("run");
+        assert_ne!(a, b);
+        assert!(a.len() <= MAX_DOMAIN_LEN, "{a}");
+        Domain::new(&a).unwrap();
+    }
+
+    #[test]
+    fn unsafe_or_too_long_domain_names_are_refused() {
+        for bad in [
+            "",
+            "a/b",
+            "a b",
+            "x".repeat(MAX_DOMAIN_LEN + 1).as_str(),
+            "..",
+            "é",
+        ] {
+            assert!(Domain::new(bad).is_err(), "{bad:?}");
+        }
+        assert!(Domain::new(&"x".repeat(MAX_DOMAIN_LEN)).is_ok());
+    }
 }

@@ -133,8 +133,7 @@ impl RunCmd {
         signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())?;
         signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
         let mut display = Display::new(self.quiet, s.max_ticks);
-        let (result, wall, engine_name): (WorldResult, f64, &str) = if self.in_process {
-            let started = Instant::now();
+        let (result, engine_name): (WorldResult, &str) = if self.in_process {
             let mut last = Instant::now();
             let r = engine::run(&s, grid, |rep| {
                 if last.elapsed() >= Duration::from_millis(100) || rep.end.is_some() {
@@ -142,7 +141,7 @@ impl RunCmd {
                     display.update(rep.tick.0, rep.coverage, s.agents as u64);
                 }
             })?;
-            (r, started.elapsed().as_secs_f64(), "in-process")
+            (r, "in-process")
         } else {
             let domain_name = self
                 .domain
@@ -174,10 +173,10 @@ impl RunCmd {
                 .with_context(|| format!("cannot read {}", path.display()))?;
             let r: WorldResult = serde_json::from_str(&text)
                 .with_context(|| format!("{} is corrupt", path.display()))?;
-            (r, finished.wall_seconds, "process")
+            (r, "process")
         };
         display.finish();
-        let summary = Summary::new(&s, &result, wall, engine_name);
+        let summary = Summary::new(&s, &result, result.wall_seconds, engine_name);
         let path = run_dir.join("summary.json");
         std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
             .with_context(|| format!("cannot write {}", path.display()))?;

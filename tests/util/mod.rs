@@ -53,8 +53,13 @@ pub struct TestDomain {
 impl TestDomain {
     pub fn new(tag: &str) -> TestDomain {
         let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let tag: String = tag
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric())
+            .take(5)
+            .collect();
         TestDomain {
-            name: format!("t{}-{n}-{tag}", std::process::id()),
+            name: format!("t{}-{n}{tag}", std::process::id()),
         }
     }
 

@@ -78,6 +78,9 @@ pub struct WorldResult {
     pub undeliverable: u64,
     /// Messages that did not decode.
     pub malformed_messages: u64,
+    /// Seconds from the first tick to the end of the last (start-up excluded).
+    #[serde(default)]
+    pub wall_seconds: f64,
 }
 
 struct Ports {
@@ -144,7 +147,8 @@ pub fn run(cfg: &WorldNodeConfig, grid: Grid) -> Result<WorldResult, WorldNodeEr
         joins: BTreeSet::new(),
         last_peer_check: Instant::now(),
     };
-    let result = bell.with_sleeper(|sleeper| run.main(sleeper))?;
+    let mut wall_seconds = 0.0;
+    let result = bell.with_sleeper(|sleeper| run.main(sleeper, &mut wall_seconds))?;
     let reason = match &result {
         Ok(_) => "run over".to_string(),
         Err(e) => e.to_string(),
@@ -157,6 +161,7 @@ pub fn run(cfg: &WorldNodeConfig, grid: Grid) -> Result<WorldResult, WorldNodeEr
         brokerless_ticks: run.brokerless_ticks,
         undeliverable: run.ep.undeliverable(),
         malformed_messages: run.malformed,
+        wall_seconds,
     })
 }
 
@@ -177,11 +182,12 @@ impl Run<'_> {
         }
     }
 
-    fn main(&mut self, sleeper: &Sleeper<'_>) -> Result<(), WorldNodeError> {
+    fn main(&mut self, sleeper: &Sleeper<'_>, wall: &mut f64) -> Result<(), WorldNodeError> {
         self.startup(sleeper)?;
         let mut last_progress = Instant::now();
         let started = Instant::now();
         loop {
+            *wall = started.elapsed().as_secs_f64();
             let t = self.world.tick();
             let report = {
                 let _span = info_span!("tick", tick = t.0).entered();
@@ -220,6 +226,7 @@ impl Run<'_> {
                 }
             }
             if let Some(end) = report.end {
+                *wall = started.elapsed().as_secs_f64();
                 info!(tick = t.0, ?end, coverage = report.coverage, "run_ended");
                 return Ok(());
             }

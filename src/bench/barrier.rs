@@ -1,0 +1,291 @@
+//! The bare lockstep barrier: the same processes, services, messages and wake-ups as a real
+//! run — world → `TickStart` + `Observation` + ring each agent; agent → `AgentStep` + ring the
+//! broker; broker → `Inbox` for each agent + `MediumDone` + ring the world — but no work: no
+//! world model, no planning, no channel model. Its tick rate is the floor the protocol can
+//! reach on this machine.
+
+use anyhow::{bail, Result};
+use robowire_proto::agent_to_broker::{AgentStep, Hello};
+use robowire_proto::broker_to_agent::Inbox;
+use robowire_proto::broker_to_world::MediumDone;
+use robowire_proto::codec::{Envelope, Message, Origin};
+use robowire_proto::geom::{Action, Pos};
+use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::services;
+use robowire_proto::transport::{Domain, Endpoint, Shape, Wake};
+use robowire_proto::world_to_agent::{Neighbour, Observation};
+use robowire_proto::world_to_broker::TickStart;
+use robowire_world::node::{wake_peers, AGENT_WAKE_PEERS};
+use std::time::{Duration, Instant};
+
+const POLL: Duration = Duration::from_millis(20);
+
+fn env(from: Origin, tick: u64, body: Message) -> Envelope {
+    Envelope {
+        from,
+        tick: Tick(tick),
+        seq: 0,
+        body,
+    }
+}
+
+/// A minimal observation, the size of a real one.
+pub fn dummy_observation(t: u64) -> Observation {
+    let n = Neighbour {
+        blocked: false,
+        robot: None,
+        dirty: true,
+    };
+    Observation {
+        tick: Tick(t),
+        here_dirty: true,
+        neighbours: [n; 4],
+        last: None,
+        broker_alive: true,
+    }
+}
+
+/// The world side: plays `ticks` ticks and returns the tick rate.
+pub fn world(domain: &Domain, agents: usize, ticks: u64) -> Result<f64> {
+    let ep = Endpoint::create(domain, services::WORLD_NODE)?;
+    let ids = || (0..agents as u16).map(AgentId);
+    let mut obs: Vec<_> = ids()
+        .map(|a| ep.outlet(&services::observations(a), Shape::one_to_one()))
+        .collect::<Result<_, _>>()?;
+    let rings: Vec<_> = ids()
+        .map(|a| ep.ringer(&services::agent_wake(a), AGENT_WAKE_PEERS))
+        .collect::<Result<_, _>>()?;
+    let steps = ep.inlet(services::STEPS, Shape::many_to_few(agents))?;
+    let mut to_broker = ep.outlet(services::WORLD_TO_BROKER, Shape::one_to_one())?;
+    let from_broker = ep.inlet(services::BROKER_TO_WORLD, Shape::one_to_one())?;
+    let broker_wake = ep.ringer(services::BROKER_WAKE, wake_peers(agents))?;
+    let bell = ep.bell(services::WORLD_WAKE, wake_peers(agents))?;
+    bell.with_sleeper(|sleeper| -> Result<f64> {
+        let mut joined = std::collections::BTreeSet::new();
+        let mut broker = false;
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while joined.len() < agents || !broker {
+            while let Some(m) = steps.receive()? {
+                if let Ok(Envelope {
+                    from: Origin::Agent(a),
+                    body: Message::Hello(_),
+                    ..
+                }) = m
+                {
+                    joined.insert(a);
+                }
+            }
+            while let Some(m) = from_broker.receive()? {
+                if let Ok(Envelope {
+                    body: Message::Hello(_),
+                    ..
+                }) = m
+                {
+                    broker = true;
+                }
+            }
+            if Instant::now() > deadline {
+                bail!(
+                    "barrier: only {} agents and broker={broker} joined",
+                    joined.len()
+                );
+            }
+            sleeper.sleep(POLL)?;
+        }
+        let live: Vec<AgentId> = ids().collect();
+        let poses = vec![Pos::new(0, 0); agents];
+        let started = Instant::now();
+        for t in 1..=ticks {
+            let start = TickStart {
+                tick: Tick(t),
+                live: live.clone(),
+                poses: poses.clone(),
+                deadline_ms: 2000,
+            };
+            to_broker.send(&env(Origin::World, t, Message::TickStart(start)))?;
+            for (o, r) in obs.iter_mut().zip(&rings) {
+                o.send(&env(
+                    Origin::World,
+                    t,
+                    Message::Observation(dummy_observation(t)),
+                ))?;
+                r.ring()?;
+            }
+            'wait: loop {
+                while let Some(m) = from_broker.receive()? {
+                    if let Ok(Envelope {
+                        body: Message::MediumDone(d),
+                        ..
+                    }) = m
+                    {
+                        if d.tick == Tick(t) {
+                            break 'wait;
+                        }
+                    }
+                }
+                while steps.receive()?.is_some() {}
+                if sleeper.sleep(POLL)? == Wake::Terminate {
+                    bail!("terminated");
+                }
+            }
+        }
+        let rate = ticks as f64 / started.elapsed().as_secs_f64();
+        let bye = Message::Shutdown {
+            reason: "bench over".into(),
+        };
+        for (o, r) in obs.iter_mut().zip(&rings) {
+            let _ = o.send(&env(Origin::World, 0, bye.clone()));
+            let _ = r.ring();
+        }
+        let _ = to_broker.send(&env(Origin::World, 0, bye));
+        let _ = broker_wake.ring();
+        Ok(rate)
+    })?
+}
+
+/// The broker side.
+pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
+    let ep = Endpoint::create(domain, services::BROKER_NODE)?;
+    let steps = ep.inlet(services::STEPS, Shape::many_to_few(agents))?;
+    let from_world = ep.inlet(services::WORLD_TO_BROKER, Shape::one_to_one())?;
+    let mut to_world = ep.outlet(services::BROKER_TO_WORLD, Shape::one_to_one())?;
+    let mut inboxes: Vec<_> = (0..agents as u16)
+        .map(|a| ep.outlet(&services::inbox(AgentId(a)), Shape::one_to_one()))
+        .collect::<Result<_, _>>()?;
+    let world_wake = ep.ringer(services::WORLD_WAKE, wake_peers(agents))?;
+    let bell = ep.bell(services::BROKER_WAKE, wake_peers(agents))?;
+    bell.with_sleeper(|sleeper| -> Result<()> {
+        let mut current = 0u64;
+        let mut got = 0usize;
+        let mut ahead = 0usize;
+        let mut joined = false;
+        let mut last_hello = Instant::now() - Duration::from_secs(1);
+        loop {
+            if !joined && last_hello.elapsed() > Duration::from_millis(100) {
+                last_hello = Instant::now();
+                to_world.send(&env(
+                    Origin::Broker,
+                    0,
+                    Message::Hello(Hello {
+                        pid: std::process::id(),
+                    }),
+                ))?;
+                world_wake.ring()?;
+            }
+            while let Some(m) = from_world.receive()? {
+                match m {
+                    Ok(Envelope {
+                        body: Message::TickStart(s),
+                        ..
+                    }) => {
+                        joined = true;
+                        current = s.tick.0;
+                        got = ahead;
+                        ahead = 0;
+                    }
+                    Ok(Envelope {
+                        body: Message::Shutdown { .. },
+                        ..
+                    }) => return Ok(()),
+                    _ => {}
+                }
+            }
+            while let Some(m) = steps.receive()? {
+                if let Ok(Envelope {
+                    body: Message::Step(s),
+                    ..
+                }) = m
+                {
+                    if s.tick.0 == current {
+                        got += 1;
+                    } else if s.tick.0 > current {
+                        ahead += 1;
+                    }
+                }
+            }
+            if current > 0 && got == agents {
+                for (a, o) in inboxes.iter_mut().enumerate() {
+                    let inbox = Inbox {
+                        tick: Tick(current + 1),
+                        frames: Vec::new(),
+                    };
+                    o.send(&env(Origin::Broker, current, Message::Inbox(inbox)))?;
+                    let _ = a;
+                }
+                let done = MediumDone {
+                    tick: Tick(current),
+                    taken: Vec::new(),
+                    frames_sent: 0,
+                    frames_delivered: 0,
+                    frames_dropped: Vec::new(),
+                    bytes_sent: 0,
+                };
+                to_world.send(&env(Origin::Broker, current, Message::MediumDone(done)))?;
+                world_wake.ring()?;
+                got = 0;
+                continue;
+            }
+            if sleeper.sleep(POLL)? == Wake::Terminate {
+                return Ok(());
+            }
+        }
+    })?
+}
+
+/// One agent side.
+pub fn agent(domain: &Domain, agents: usize, id: AgentId) -> Result<()> {
+    let ep = Endpoint::create(domain, &services::agent_node(id))?;
+    let obs = ep.inlet(&services::observations(id), Shape::one_to_one())?;
+    let inbox = ep.inlet(&services::inbox(id), Shape::one_to_one())?;
+    let mut steps = ep.outlet(services::STEPS, Shape::many_to_few(agents))?;
+    let broker_wake = ep.ringer(services::BROKER_WAKE, wake_peers(agents))?;
+    let world_wake = ep.ringer(services::WORLD_WAKE, wake_peers(agents))?;
+    let bell = ep.bell(&services::agent_wake(id), AGENT_WAKE_PEERS)?;
+    let me = Origin::Agent(id);
+    bell.with_sleeper(|sleeper| -> Result<()> {
+        let mut joined = false;
+        let mut last_hello = Instant::now() - Duration::from_secs(1);
+        loop {
+            if !joined && last_hello.elapsed() > Duration::from_millis(100) {
+                last_hello = Instant::now();
+                steps.send(&env(
+                    me,
+                    0,
+                    Message::Hello(Hello {
+                        pid: std::process::id(),
+                    }),
+                ))?;
+                world_wake.ring()?;
+            }
+            let mut latest = None;
+            while let Some(m) = obs.receive()? {
+                match m {
+                    Ok(Envelope {
+                        body: Message::Observation(o),
+                        ..
+                    }) => latest = Some(o.tick),
+                    Ok(Envelope {
+                        body: Message::Shutdown { .. },
+                        ..
+                    }) => return Ok(()),
+                    _ => {}
+                }
+            }
+            if let Some(t) = latest {
+                joined = true;
+                while inbox.receive()?.is_some() {}
+                let step = AgentStep {
+                    tick: t,
+                    action: Action::Stay,
+                    frames: Vec::new(),
+                };
+                steps.send(&env(me, t.0, Message::Step(step)))?;
+                broker_wake.ring()?;
+                continue;
+            }
+            if sleeper.sleep(POLL)? == Wake::Terminate {
+                return Ok(());
+            }
+        }
+    })?
+}
