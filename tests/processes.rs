@@ -212,7 +212,11 @@ fn foreign_and_corrupt_messages_are_counted_and_change_nothing() {
     let d = TestDomain::new("garbage");
     let out = dir.join("g");
     let out_s = out.display().to_string();
-    let run = ChildGuard::spawn(&["run", "-q", "--out", &out_s, "--domain", &d.name]);
+    // A random walk for a fixed 4000 ticks: long enough for the garbage to arrive mid-run.
+    let flags = ["--policy", "random", "--max-ticks", "4000"];
+    let mut args = vec!["run", "-q", "--out", &out_s, "--domain", &d.name];
+    args.extend(flags);
+    let run = ChildGuard::spawn(&args);
     // Join the domain as an intruder and throw garbage at the steps service while the run goes.
     let deadline = Instant::now() + Duration::from_secs(60);
     let mut sent = 0;
@@ -248,7 +252,8 @@ fn foreign_and_corrupt_messages_are_counted_and_change_nothing() {
             );
             wrong_version[4] = 0xee;
             for bytes in [&b"not robowire at all"[..], &b"RW"[..], &wrong_version[..]] {
-                if outlet.send_raw(bytes).is_ok() {
+                // Count only garbage that reached both readers of the service (world and broker).
+                if outlet.send_raw(bytes).is_ok_and(|receivers| receivers >= 2) {
                     sent += 1;
                 }
             }
@@ -257,7 +262,7 @@ fn foreign_and_corrupt_messages_are_counted_and_change_nothing() {
     }
     drop(intruder);
     let o = run.wait(Duration::from_secs(240));
-    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     let s = summary(&out);
     assert!(
         s["malformed_messages"].as_u64().unwrap() > 0,
@@ -265,8 +270,14 @@ fn foreign_and_corrupt_messages_are_counted_and_change_nothing() {
     );
     let twin = dir.join("twin");
     let tw = twin.display().to_string();
-    let o = robowire(&["run", "-q", "--in-process", "--out", &tw]);
-    assert!(o.status.success());
+    let mut args = vec!["run", "-q", "--in-process", "--out", &tw];
+    args.extend(flags);
+    let o = robowire(&args);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "4000 ticks of random walk do not clean the floor"
+    );
     assert_eq!(
         s["trace_digest"],
         summary(&twin)["trace_digest"],

@@ -7,21 +7,68 @@
 //!   share a resource, and [`Domain::remove_leftovers`] deletes what a domain left behind;
 //! - **no silent loss**: services are created without safe overflow; a sample that does not
 //!   fit a subscriber's buffer is counted, logged as an error and reported by [`Outlet::send`];
-//! - **no spinning**: [`Bell::sleep`] blocks on an iceoryx2 WaitSet with a finite timeout, so a
-//!   lost wake-up costs at most one timeout and never a hang.
+//! - **no spinning**: [`Sleeper::sleep`] blocks on an iceoryx2 event listener with a finite
+//!   timeout, so a lost wake-up costs at most one timeout and never a hang.
 
 use crate::codec::{self, DecodeError, Envelope};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
+use iceoryx2_bb_posix::signal::SignalHandler;
 use std::path::{Path as StdPath, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use thiserror::Error;
 
-type Ipc = ipc::Service;
+/// iceoryx2's `ipc::Service` with one change: events wake through a POSIX semaphore in shared
+/// memory (iceoryx2's `SemaphoreShmCountingBitSet` trigger: `sem_post` / `sem_wait`, a futex
+/// wake and wait) instead of a Unix datagram socket. A wake-up then costs one system call on
+/// each side instead of `epoll_wait` + `recvfrom` + `fcntl` on the listener and `sendto` on the
+/// notifier (see the bench figures in the README). Everything else (shared memory, connections,
+/// node monitoring) is exactly `ipc::Service`'s.
+///
+/// Only the trigger's *blocking* wait is used: its timed wait (on the monotonic clock) is an
+/// adaptive poll — 10 000 `sched_yield`s, then 100 µs and 10 ms sleeps — which would burn the
+/// cores 64 agents need. The finite timeout every wait must have comes from a [`Bell`]'s timer
+/// thread instead, which rings the bell every [`TIMER_PERIOD`] under [`TIMER_EVENT`].
+#[derive(Debug, Clone)]
+pub struct Ipc {}
+
+mod fast_ipc {
+    use super::Ipc;
+    use core::fmt::Debug;
+    use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
+    use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+    use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
+    use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
+    use iceoryx2_cal::*;
+
+    impl iceoryx2::service::Service for Ipc {
+        type StaticStorage = static_storage::recommended::Ipc;
+        type ConfigSerializer = serialize::recommended::Recommended;
+        type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::PersistentIpc<T>;
+        type Bag = bag::recommended::Recommended;
+        type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::Ipc<T>;
+        type ServiceNameHasher = hash::recommended::Recommended;
+        type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
+        type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
+        type Connection = zero_copy_connection::recommended::Ipc;
+        type Event = event::implementations::SemaphoreShmCountingBitSet;
+        type Monitoring = monitoring::recommended::Ipc;
+        type Reactor = reactor::recommended::Ipc;
+        type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
+            arc_sync_policy::single_threaded::SingleThreaded<T>;
+        type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::Ipc<KeyType>;
+        type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
+        type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+    }
+
+    impl iceoryx2::service::internal::ServiceInternal<Ipc> for Ipc {}
+}
 
 /// A failure of the transport, with the service or node it concerns.
 #[derive(Debug, Error)]
@@ -81,6 +128,12 @@ pub struct Domain {
     name: String,
     config: Config,
 }
+
+/// How often a bell's timer rings: the longest any [`Sleeper::sleep`] blocks.
+pub const TIMER_PERIOD: Duration = Duration::from_millis(20);
+
+/// The event id of a timer's ring (real notifications use the default id 0).
+pub const TIMER_EVENT: usize = 1;
 
 /// The directory under which every domain's root path lives.
 pub const ROOT_BASE: &str = "/tmp/iceoryx2/rw";
@@ -400,7 +453,8 @@ impl Endpoint {
             .event()
             .max_notifiers(peers)
             .max_listeners(4)
-            .max_nodes(peers + 4)
+            .max_nodes(peers + 8)
+            .event_id_max_value(TIMER_EVENT)
             .open_or_create()
             .map_err(|e| TransportError::Service {
                 service: service.to_string(),
@@ -418,7 +472,13 @@ impl Endpoint {
                 service: service.to_string(),
                 detail: format!("listener: {e:?}"),
             })?;
-        Ok(Bell { listener })
+        Ok(Bell {
+            listener,
+            domain: self.domain.clone(),
+            service: service.to_string(),
+            peers,
+            node: self.node.name().to_string(),
+        })
     }
 
     /// The notifying side of the wake-up event `service`.
@@ -531,58 +591,105 @@ pub enum Wake {
 /// The listening side of a wake-up event.
 pub struct Bell {
     listener: iceoryx2::port::listener::Listener<Ipc>,
+    domain: Domain,
+    service: String,
+    peers: usize,
+    node: String,
 }
 
 impl Bell {
-    /// Runs `body` with a [`Sleeper`] that blocks on this bell through an iceoryx2 WaitSet.
+    /// Runs `body` with a [`Sleeper`] that blocks on this bell. A timer thread (with a node of
+    /// its own, `<node>.timer`) rings the bell every [`TIMER_PERIOD`] while `body` runs, so no
+    /// sleep blocks longer than that.
     pub fn with_sleeper<R>(
         &self,
         body: impl FnOnce(&Sleeper<'_>) -> R,
     ) -> Result<R, TransportError> {
-        let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
-            .create::<Ipc>()
-            .map_err(|e| TransportError::Wait(format!("waitset: {e:?}")))?;
-        let _guard = waitset
-            .attach_notification(&self.listener)
-            .map_err(|e| TransportError::Wait(format!("attach: {e:?}")))?;
-        Ok(body(&Sleeper {
-            waitset: &waitset,
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let timer = {
+            let stop = stop.clone();
+            let domain = self.domain.clone();
+            let service = self.service.clone();
+            let peers = self.peers;
+            let name = format!("{}.timer", self.node);
+            std::thread::Builder::new()
+                .name("bell-timer".into())
+                .spawn(move || {
+                    let setup = || -> Result<_, TransportError> {
+                        let ep = Endpoint::create(&domain, &name)?;
+                        let ringer = ep.ringer(&service, peers)?;
+                        Ok((ep, ringer))
+                    };
+                    let (_ep, ringer) = match setup() {
+                        Ok(x) => {
+                            let _ = ready_tx.send(Ok(()));
+                            x
+                        }
+                        Err(e) => {
+                            let _ = ready_tx.send(Err(e));
+                            return;
+                        }
+                    };
+                    while !stop.load(Ordering::Relaxed) {
+                        std::thread::sleep(TIMER_PERIOD);
+                        let _ = ringer
+                            .notifier
+                            .notify_with_custom_event_id(EventId::new(TIMER_EVENT));
+                    }
+                })
+                .map_err(|e| TransportError::Wait(format!("timer thread: {e}")))?
+        };
+        ready_rx
+            .recv()
+            .map_err(|_| TransportError::Wait("timer thread died".into()))??;
+        let result = body(&Sleeper {
             listener: &self.listener,
-        }))
+        });
+        stop.store(true, Ordering::Relaxed);
+        let _ = timer.join();
+        Ok(result)
     }
 }
 
 /// Blocks on one bell; see [`Bell::with_sleeper`].
 pub struct Sleeper<'a> {
-    waitset: &'a WaitSet<Ipc>,
     listener: &'a iceoryx2::port::listener::Listener<Ipc>,
 }
 
 impl Sleeper<'_> {
-    /// Blocks until a notification, the timeout, or a termination signal. Pending notifications
-    /// are consumed, so the next sleep blocks again.
+    /// Blocks (in `sem_wait`) until a notification, the bell's timer, or a termination signal
+    /// (SIGINT or SIGTERM, recorded by iceoryx2's handler, which the node installed). All
+    /// pending notifications are consumed, so the next sleep blocks again. The timeout is
+    /// `min(timeout, TIMER_PERIOD)` rounded up to the timer's next ring; a wait broken by any
+    /// other signal counts as a timeout. Either way the caller re-checks its subscribers.
     pub fn sleep(&self, timeout: Duration) -> Result<Wake, TransportError> {
-        let mut notified = false;
-        let result = self
-            .waitset
-            .wait_and_process_once_with_timeout(
-                |_| {
-                    notified = true;
-                    CallbackProgression::Continue
-                },
-                timeout,
-            )
-            .map_err(|e| TransportError::Wait(format!("{e:?}")))?;
-        if notified {
-            self.listener
-                .try_wait(|_| {})
-                .map_err(|e| TransportError::Wait(format!("drain: {e:?}")))?;
+        use iceoryx2::port::listener::ListenerWaitError;
+        let _ = timeout;
+        if SignalHandler::termination_requested() {
+            return Ok(Wake::Terminate);
         }
-        Ok(match result {
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => Wake::Terminate,
-            _ if notified => Wake::Notified,
-            _ => Wake::Timeout,
+        let mut real = false;
+        let mut on_event = |a: iceoryx2::port::EventActivation| {
+            if a.id.as_value() != TIMER_EVENT {
+                real = true;
+            }
+        };
+        let result = self.listener.try_wait(&mut on_event);
+        let result = match result {
+            Ok(0) => self.listener.blocking_wait(&mut on_event),
+            other => other,
+        };
+        match result {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(TransportError::Wait(format!("{e:?}"))),
+        }
+        Ok(if SignalHandler::termination_requested() {
+            Wake::Terminate
+        } else if real {
+            Wake::Notified
+        } else {
+            Wake::Timeout
         })
     }
 }
@@ -614,6 +721,91 @@ pub fn is_domain_path(path: &StdPath) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use crate::codec::{Message, Origin};
+    use crate::ids::Tick;
+
+    struct Scratch(Domain);
+    impl Drop for Scratch {
+        fn drop(&mut self) {
+            let _ = self.0.remove_leftovers();
+        }
+    }
+
+    fn scratch(tag: &str) -> Scratch {
+        Scratch(Domain::new(&Domain::unique_name(tag)).unwrap())
+    }
+
+    fn hello(seq: u32) -> Envelope {
+        Envelope {
+            from: Origin::World,
+            tick: Tick(1),
+            seq,
+            body: Message::Hello(crate::agent_to_broker::Hello { pid: 1 }),
+        }
+    }
+
+    #[test]
+    fn a_bell_wakes_on_a_ring_and_on_its_timer() {
+        let d = scratch("bell");
+        {
+            let ep = Endpoint::create(&d.0, "sut").unwrap();
+            let bell = ep.bell("test/wake", 4).unwrap();
+            let ringer = ep.ringer("test/wake", 4).unwrap();
+            bell.with_sleeper(|s| {
+                assert_eq!(
+                    s.sleep(TIMER_PERIOD).unwrap(),
+                    Wake::Timeout,
+                    "the timer ends a sleep"
+                );
+                ringer.ring().unwrap();
+                assert_eq!(s.sleep(TIMER_PERIOD).unwrap(), Wake::Notified);
+                ringer.ring().unwrap();
+                ringer.ring().unwrap();
+                assert_eq!(
+                    s.sleep(TIMER_PERIOD).unwrap(),
+                    Wake::Notified,
+                    "rings coalesce"
+                );
+            })
+            .unwrap();
+        }
+        assert!(
+            d.0.nodes().unwrap().is_empty(),
+            "the timer's node is gone too"
+        );
+    }
+
+    #[test]
+    fn samples_arrive_in_order_and_a_full_queue_is_an_error_that_is_counted() {
+        let d = scratch("queue");
+        let ep = Endpoint::create(&d.0, "sut").unwrap();
+        let shape = Shape {
+            publishers: 2,
+            subscribers: 2,
+            nodes: 4,
+            buffer: 4,
+        };
+        let mut out = ep.outlet("test/queue", shape).unwrap();
+        let inlet = ep.inlet("test/queue", shape).unwrap();
+        for k in 0..4 {
+            assert_eq!(out.send(&hello(k)).unwrap(), 1);
+        }
+        assert!(out.send(&hello(4)).is_err(), "a fifth sample does not fit");
+        assert_eq!(ep.undeliverable(), 1);
+        for k in 0..4 {
+            assert_eq!(inlet.receive().unwrap().unwrap().unwrap().seq, k);
+        }
+        assert!(
+            inlet.receive().unwrap().is_none(),
+            "nothing was overwritten or invented"
+        );
+        out.send_raw(b"garbage").unwrap();
+        assert!(
+            inlet.receive().unwrap().unwrap().is_err(),
+            "garbage decodes to an error"
+        );
+    }
 
     #[test]
     fn generated_domain_names_are_valid_and_distinct() {

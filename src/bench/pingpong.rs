@@ -44,7 +44,11 @@ pub fn side_a(domain: &Domain, iters: usize) -> Result<(f64, f64)> {
         std::thread::sleep(Duration::from_millis(50));
         let _ = sleeper.sleep(Duration::from_millis(1))?;
         let mut rtts = Vec::with_capacity(iters);
+        let deadline = Instant::now() + Duration::from_secs(120);
         for _ in 0..iters {
+            if Instant::now() > deadline {
+                bail!("ping-pong took over two minutes");
+            }
             let t0 = Instant::now();
             ping.ring()?;
             loop {
@@ -67,9 +71,14 @@ pub fn side_b(domain: &Domain, stop_after: Duration) -> Result<()> {
     let pong = ep.ringer(PONG, 4)?;
     let bell = ep.bell(PING, 4)?;
     bell.with_sleeper(|sleeper| -> Result<()> {
+        let mut last_ping = Instant::now();
         loop {
             match sleeper.sleep(stop_after)? {
-                Wake::Notified => pong.ring()?,
+                Wake::Notified => {
+                    last_ping = Instant::now();
+                    pong.ring()?
+                }
+                Wake::Timeout if last_ping.elapsed() < stop_after => {}
                 _ => return Ok(()),
             }
         }

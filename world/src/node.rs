@@ -98,7 +98,7 @@ pub fn wake_peers(agents: usize) -> usize {
 }
 
 /// Notifier bound of an agent's wake-up event.
-pub const AGENT_WAKE_PEERS: usize = 4;
+pub const AGENT_WAKE_PEERS: usize = 6;
 
 struct Run<'a> {
     ep: Endpoint,
