@@ -23,7 +23,7 @@ pub struct ScenarioArgs {
     /// Number of robots, 1..=1024 [scenario default: 8]
     #[arg(long, allow_negative_numbers = true)]
     pub agents: Option<i64>,
-    /// Robot policy: random or frontier [scenario default: frontier]
+    /// Robot policy: tidy, frontier, q, q-fdp, q-cep or random [scenario default: tidy]
     #[arg(long)]
     pub policy: Option<PolicyKind>,
     /// Seed of every random choice [scenario default: 1]
@@ -44,6 +44,15 @@ pub struct ScenarioArgs {
     /// Agents send a position beacon every this many ticks, 0 = never [scenario default: 10]
     #[arg(long, allow_negative_numbers = true)]
     pub beacon_period: Option<i64>,
+    /// Fixed depth planning's window d, Eq. 8.23 (q-fdp) [scenario default: 3]
+    #[arg(long, allow_negative_numbers = true)]
+    pub fdp_depth: Option<i64>,
+    /// Smallest block size A of conditional exhaustive planning (q-cep) [scenario default: 4]
+    #[arg(long, allow_negative_numbers = true)]
+    pub cep_a: Option<i64>,
+    /// Largest block size B of conditional exhaustive planning (q-cep) [scenario default: 40]
+    #[arg(long, allow_negative_numbers = true)]
+    pub cep_b: Option<i64>,
 }
 
 fn int_flag<T: TryFrom<i64>>(flag: &str, v: i64, range: &str) -> Result<T> {
@@ -104,6 +113,18 @@ impl ScenarioArgs {
         if let Some(v) = self.beacon_period {
             s.beacon_period = int_flag("beacon-period", v, "0..=4294967295")?;
             from_flag.push("beacon_period");
+        }
+        if let Some(v) = self.fdp_depth {
+            s.fdp_depth = int_flag("fdp-depth", v, "1..=4294967295")?;
+            from_flag.push("fdp_depth");
+        }
+        if let Some(v) = self.cep_a {
+            s.cep_a = int_flag("cep-a", v, "1..=4294967295")?;
+            from_flag.push("cep_a");
+        }
+        if let Some(v) = self.cep_b {
+            s.cep_b = int_flag("cep-b", v, "1..=4294967295")?;
+            from_flag.push("cep_b");
         }
         if let Err(e) = s.validate() {
             if from_flag.contains(&e.field) {

@@ -29,6 +29,8 @@ pub struct AgentConfig {
     pub pe: f64,
     /// Send a beacon every this many ticks (0: never).
     pub beacon_period: u32,
+    /// The policy's parameters.
+    pub params: policy::PolicyParams,
 }
 
 impl AgentConfig {
@@ -40,6 +42,7 @@ impl AgentConfig {
             seed: s.seed,
             pe: s.pe,
             beacon_period: s.beacon_period,
+            params: policy::PolicyParams::from_scenario(s),
         }
     }
 }
@@ -88,7 +91,7 @@ impl Agent {
         Agent {
             belief: Belief::new(cfg.pe),
             pos: Pos::new(0, 0),
-            policy: policy::make(cfg.policy),
+            policy: policy::make(cfg.policy, &cfg.params),
             rng: ChaCha8Rng::seed_from_u64(agent_seed(cfg.seed, cfg.id)),
             seq: 0,
             last: Decision::IDLE,

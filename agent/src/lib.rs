@@ -11,7 +11,8 @@
 //! use robowire_proto::broker_to_agent::Inbox;
 //! use robowire_proto::world_to_agent::{Neighbour, Observation};
 //! let mut agent = Agent::new(AgentConfig { id: AgentId(0), policy: PolicyKind::Frontier,
-//!                                          seed: 1, pe: 0.0, beacon_period: 0 });
+//!                                          seed: 1, pe: 0.0, beacon_period: 0,
+//!                                          params: Default::default() });
 //! let free = Neighbour { blocked: false, robot: None, dirty: true };
 //! let obs = Observation { tick: Tick(1), here_dirty: true, neighbours: [free; 4],
 //!                         last: None, broker_alive: false };
@@ -21,6 +22,7 @@
 
 pub mod belief;
 pub mod brain;
+pub mod learn;
 pub mod node;
 pub mod plan;
 pub mod policy;

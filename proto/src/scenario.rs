@@ -15,17 +15,37 @@ pub enum PolicyKind {
     Random,
     /// Breadth-first search through known free cells to the nearest cell believed dirty.
     Frontier,
+    /// Tabular Q-learning with ε-greedy selection (Eq. 8.15–8.22).
+    Q,
+    /// Q-learning with fixed depth planning (Sec. 8.3.3).
+    QFdp,
+    /// Q-learning with conditional exhaustive planning and a learned block size (Sec. 8.3.4).
+    QCep,
+    /// robowire's own: nearest-dirty exploration that takes the most enclosed of equally near
+    /// cells, so it sweeps along walls and leaves no holes behind.
+    Tidy,
 }
 
 impl PolicyKind {
     /// Every policy, in the order reports list them.
-    pub const ALL: [PolicyKind; 2] = [PolicyKind::Random, PolicyKind::Frontier];
+    pub const ALL: [PolicyKind; 6] = [
+        PolicyKind::Random,
+        PolicyKind::Frontier,
+        PolicyKind::Q,
+        PolicyKind::QFdp,
+        PolicyKind::QCep,
+        PolicyKind::Tidy,
+    ];
 
     /// The name used on the command line and in files.
     pub fn name(self) -> &'static str {
         match self {
             PolicyKind::Random => "random",
             PolicyKind::Frontier => "frontier",
+            PolicyKind::Q => "q",
+            PolicyKind::QFdp => "q-fdp",
+            PolicyKind::QCep => "q-cep",
+            PolicyKind::Tidy => "tidy",
         }
     }
 }
@@ -46,6 +66,37 @@ impl std::str::FromStr for PolicyKind {
                 let names: Vec<_> = PolicyKind::ALL.iter().map(|p| p.name()).collect();
                 format!("unknown policy `{s}`; expected one of {}", names.join(", "))
             })
+    }
+}
+
+/// The `[learning]` table: Q-learning's parameters (defaults as the book's Fig. 8.11).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearningConfig {
+    /// Exploration probability ε (Eq. 8.21), in [0, 1].
+    pub epsilon: f64,
+    /// Learning rate α (Eq. 8.20), in (0, 1].
+    pub alpha: f64,
+    /// Discount γ, in [0, 1).
+    pub gamma: f64,
+    /// Reward of a cell believed dirty, R+ = Rgood − E1 (Eq. 8.17).
+    pub r_plus: f64,
+    /// Reward of a cell believed clean, R− = −E1 (Eq. 8.17), below 0.
+    pub r_minus: f64,
+    /// Value of a state-action pair not yet seen.
+    pub q0: f64,
+}
+
+impl Default for LearningConfig {
+    fn default() -> Self {
+        LearningConfig {
+            epsilon: 0.1,
+            alpha: 0.1,
+            gamma: 0.9,
+            r_plus: 1.0,
+            r_minus: -0.5,
+            q0: 1.0,
+        }
     }
 }
 
@@ -99,6 +150,14 @@ pub struct Scenario {
     pub tick_deadline_ms: u32,
     /// Agents send a position beacon every this many ticks; 0 turns beacons off.
     pub beacon_period: u32,
+    /// Fixed depth planning's window d (Eq. 8.23, `--fdp-depth`), ≥ 1.
+    pub fdp_depth: u32,
+    /// Smallest block size A of conditional exhaustive planning (`--cep-a`), ≥ 1.
+    pub cep_a: u32,
+    /// Largest block size B of conditional exhaustive planning (`--cep-b`), ≥ A.
+    pub cep_b: u32,
+    /// Q-learning's parameters.
+    pub learning: LearningConfig,
     /// The medium.
     pub medium: MediumConfig,
 }
@@ -109,7 +168,7 @@ impl Default for Scenario {
             name: "default".into(),
             seed: 1,
             agents: 8,
-            policy: PolicyKind::Frontier,
+            policy: PolicyKind::Tidy,
             map: "default".into(),
             pe: 0.0,
             max_ticks: 20_000,
@@ -117,6 +176,10 @@ impl Default for Scenario {
             starts: Vec::new(),
             tick_deadline_ms: 2_000,
             beacon_period: 10,
+            fdp_depth: 3,
+            cep_a: 4,
+            cep_b: 40,
+            learning: LearningConfig::default(),
             medium: MediumConfig::default(),
         }
     }
@@ -210,6 +273,43 @@ impl Scenario {
                 &format!("must list exactly one cell per agent ({})", self.agents),
             ));
         }
+        if self.fdp_depth == 0 {
+            return Err(bad("fdp_depth", 0, "must be at least 1"));
+        }
+        if self.cep_a == 0 {
+            return Err(bad("cep_a", 0, "must be at least 1"));
+        }
+        if self.cep_b < self.cep_a {
+            return Err(bad(
+                "cep_b",
+                self.cep_b,
+                &format!("must be at least cep_a ({})", self.cep_a),
+            ));
+        }
+        let l = &self.learning;
+        if !(0.0..=1.0).contains(&l.epsilon) {
+            return Err(bad("learning.epsilon", l.epsilon, "must be within [0, 1]"));
+        }
+        if !(l.alpha > 0.0 && l.alpha <= 1.0) {
+            return Err(bad("learning.alpha", l.alpha, "must be within (0, 1]"));
+        }
+        if !(0.0..1.0).contains(&l.gamma) {
+            return Err(bad("learning.gamma", l.gamma, "must be within [0, 1)"));
+        }
+        if !(l.r_minus < 0.0 && l.r_minus.is_finite()) {
+            return Err(bad(
+                "learning.r_minus",
+                l.r_minus,
+                "must be below 0 (R− = −E1)",
+            ));
+        }
+        if !(l.r_plus > l.r_minus && l.r_plus.is_finite() && l.q0.is_finite()) {
+            return Err(bad(
+                "learning.r_plus",
+                l.r_plus,
+                "must be finite and above r_minus",
+            ));
+        }
         if self.map.trim().is_empty() {
             return Err(bad("map", "\"\"", "must be \"default\" or a path"));
         }
@@ -273,11 +373,23 @@ mod tests {
             ..Scenario::default()
         };
         assert_eq!(sut.validate().unwrap_err().field, "starts");
+        let sut = Scenario {
+            cep_a: 10,
+            cep_b: 5,
+            ..Scenario::default()
+        };
+        assert_eq!(sut.validate().unwrap_err().field, "cep_b");
+        let mut sut = Scenario::default();
+        sut.learning.gamma = 1.0;
+        assert_eq!(sut.validate().unwrap_err().field, "learning.gamma");
     }
 
     #[test]
     fn policy_names_parse_and_unknown_ones_list_the_choices() {
         assert_eq!("frontier".parse::<PolicyKind>(), Ok(PolicyKind::Frontier));
+        for p in PolicyKind::ALL {
+            assert_eq!(p.name().parse::<PolicyKind>(), Ok(p));
+        }
         let err = "greedy".parse::<PolicyKind>().unwrap_err();
         assert!(err.contains("greedy") && err.contains("random"));
     }

@@ -112,6 +112,9 @@ pub fn world(domain: &Domain, agents: usize, ticks: u64) -> Result<f64> {
                 r.ring()?;
             }
             'wait: loop {
+                // The world reads (and drops) the steps, as the real one does every tick, so
+                // its queue never fills.
+                while steps.receive()?.is_some() {}
                 while let Some(m) = from_broker.receive()? {
                     if let Ok(Envelope {
                         body: Message::MediumDone(d),
@@ -123,7 +126,6 @@ pub fn world(domain: &Domain, agents: usize, ticks: u64) -> Result<f64> {
                         }
                     }
                 }
-                while steps.receive()?.is_some() {}
                 if sleeper.sleep(POLL)? == Wake::Terminate {
                     bail!("terminated");
                 }

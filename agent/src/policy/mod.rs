@@ -3,11 +3,19 @@
 //! (Q-learning, fixed depth and conditional exhaustive planning) plug in here beside the
 //! baselines, through [`make`].
 
+mod cep;
+mod fdp;
 mod frontier;
+mod qlearn;
 mod random;
+mod tidy;
 
+pub use cep::Exhaustive;
+pub use fdp::{nearest_positive_within, FixedDepth};
 pub use frontier::Frontier;
+pub use qlearn::{action_set, QLearner, QPolicy};
 pub use random::RandomWalk;
+pub use tidy::Tidy;
 
 use crate::belief::Belief;
 use rand_chacha::ChaCha8Rng;
@@ -81,10 +89,50 @@ pub trait Policy: Send {
     fn decide(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Decision;
 }
 
-/// The policy of a kind, with its default parameters.
-pub fn make(kind: PolicyKind) -> Box<dyn Policy> {
+/// The parameters policies take from the scenario.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PolicyParams {
+    /// Q-learning's parameters.
+    pub q: crate::learn::qlearning::QParams,
+    /// FDP's window d.
+    pub fdp_depth: u32,
+    /// CEP's block sizes A..=B.
+    pub cep_range: (u32, u32),
+}
+
+impl PolicyParams {
+    /// A scenario's policy parameters.
+    pub fn from_scenario(s: &robowire_proto::scenario::Scenario) -> PolicyParams {
+        let l = &s.learning;
+        PolicyParams {
+            q: crate::learn::qlearning::QParams {
+                epsilon: l.epsilon,
+                alpha: l.alpha,
+                gamma: l.gamma,
+                r_plus: l.r_plus,
+                r_minus: l.r_minus,
+                q0: l.q0,
+            },
+            fdp_depth: s.fdp_depth,
+            cep_range: (s.cep_a, s.cep_b),
+        }
+    }
+}
+
+impl Default for PolicyParams {
+    fn default() -> Self {
+        PolicyParams::from_scenario(&robowire_proto::scenario::Scenario::default())
+    }
+}
+
+/// The policy of a kind.
+pub fn make(kind: PolicyKind, p: &PolicyParams) -> Box<dyn Policy> {
     match kind {
         PolicyKind::Random => Box::new(RandomWalk),
         PolicyKind::Frontier => Box::new(Frontier::new()),
+        PolicyKind::Q => Box::new(QPolicy::new(p.q)),
+        PolicyKind::QFdp => Box::new(FixedDepth::new(p.q, p.fdp_depth)),
+        PolicyKind::QCep => Box::new(Exhaustive::new(p.q, p.cep_range.0, p.cep_range.1)),
+        PolicyKind::Tidy => Box::new(Tidy::new()),
     }
 }

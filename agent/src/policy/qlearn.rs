@@ -1,0 +1,126 @@
+//! `q`: tabular Q-learning with ε-greedy selection (the book's Eq. 8.15–8.22), and the
+//! bookkeeping the planning policies (`q-fdp`, `q-cep`) share with it: they plan some steps,
+//! but every step taken still updates the Q-table.
+
+use super::{Decision, View};
+use crate::learn::qlearning::{QParams, QTable};
+use rand_chacha::ChaCha8Rng;
+use robowire_proto::geom::{Action, Pos};
+
+/// The action set `A(b)` of Eq. 8.16: stay, and the moves into known free neighbour cells
+/// that no robot holds right now.
+pub fn action_set(view: &View<'_>) -> Vec<Action> {
+    let mut a = vec![Action::Stay];
+    for m in Action::MOVES {
+        let p = view.pos.step(m);
+        if view.belief.is_free(p) && !view.robot_at(p) {
+            a.push(m);
+        }
+    }
+    a
+}
+
+/// Whether the agent's reward map still holds a positive cell (one believed dirty other than
+/// the cell it stands on). Every known free cell was sensed from a reachable neighbour, so a
+/// positive cell is a reachable one.
+pub fn has_positive(view: &View<'_>) -> bool {
+    let b = view.belief;
+    if Action::MOVES
+        .iter()
+        .any(|a| b.believed_dirty(view.pos.step(*a)))
+    {
+        return true;
+    }
+    let mut any = false;
+    b.for_each_free(|p| any |= p != view.pos && b.believed_dirty(p));
+    any
+}
+
+/// Q-learning state of one agent.
+#[derive(Clone, Debug)]
+pub struct QLearner {
+    /// The parameters.
+    pub params: QParams,
+    /// The table.
+    pub table: QTable,
+    pending: Option<(Pos, Action, f64)>,
+}
+
+impl QLearner {
+    /// A learner with these parameters and an empty table.
+    pub fn new(params: QParams) -> QLearner {
+        QLearner {
+            table: QTable::new(params.q0),
+            params,
+            pending: None,
+        }
+    }
+
+    /// Folds in the outcome of the previous step: `Q(b, a)` is updated with the reward
+    /// recorded when it was chosen and the state `b'` the agent is in now.
+    pub fn learn(&mut self, view: &View<'_>) {
+        if let Some((b, a, r)) = self.pending.take() {
+            let actions = action_set(view);
+            self.table.update(
+                b,
+                a,
+                r,
+                view.pos,
+                &actions,
+                self.params.alpha,
+                self.params.gamma,
+            );
+        }
+    }
+
+    /// Records the step about to be taken, with its reward from the reward map (Eq. 8.17):
+    /// entering a cell believed dirty earns R+, anything else (a clean cell, staying on the
+    /// cell being cleaned now) R−.
+    pub fn commit(&mut self, view: &View<'_>, action: Action) -> Decision {
+        let target = view.pos.step(action);
+        let r = self
+            .params
+            .reward(action != Action::Stay && view.belief.believed_dirty(target));
+        self.pending = Some((view.pos, action, r));
+        Decision { action, goal: None }
+    }
+
+    /// The ε-greedy step (Eq. 8.21) over `A(b)`.
+    pub fn choose(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Decision {
+        let actions = action_set(view);
+        let a = self
+            .table
+            .select(view.pos, &actions, self.params.epsilon, rng);
+        self.commit(view, a)
+    }
+}
+
+/// The `q` policy.
+#[derive(Clone, Debug)]
+pub struct QPolicy {
+    learner: QLearner,
+}
+
+impl QPolicy {
+    /// Q-learning with these parameters.
+    pub fn new(params: QParams) -> QPolicy {
+        QPolicy {
+            learner: QLearner::new(params),
+        }
+    }
+}
+
+impl super::Policy for QPolicy {
+    fn name(&self) -> &'static str {
+        "q"
+    }
+
+    fn decide(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Decision {
+        self.learner.learn(view);
+        // Step 3 of the book's procedure: with no positive cell left in its reward map, stop.
+        if !has_positive(view) {
+            return self.learner.commit(view, Action::Stay);
+        }
+        self.learner.choose(view, rng)
+    }
+}
