@@ -6,6 +6,7 @@
 mod bench;
 mod cmd;
 mod engine;
+mod figure;
 mod launcher;
 mod logging;
 mod scenario_args;
@@ -32,6 +33,8 @@ enum Command {
     Broker(cmd::nodes::BrokerCmd),
     /// One agent process (a robot)
     Agent(cmd::nodes::AgentCmd),
+    /// Run a grid of policies x agents x seeds x pe in-process; write sweep.csv and figures
+    Sweep(cmd::sweep::SweepCmd),
     /// Inspect floors (MovingAI .map files)
     Map(cmd::map::MapCmd),
     /// Measure the runtime on this machine
@@ -50,6 +53,7 @@ fn main() -> ExitCode {
         Command::World(c) => c.execute(),
         Command::Broker(c) => c.execute(),
         Command::Agent(c) => c.execute(),
+        Command::Sweep(c) => c.execute(),
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),
         Command::BenchNode(c) => c.execute(),

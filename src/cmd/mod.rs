@@ -3,3 +3,4 @@
 pub mod map;
 pub mod nodes;
 pub mod run;
+pub mod sweep;

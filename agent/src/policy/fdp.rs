@@ -75,3 +75,98 @@ impl Policy for FixedDepth {
         self.learner.choose(view, rng)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::belief::Belief;
+    use rand::SeedableRng;
+    use robowire_proto::ids::Tick;
+    use robowire_proto::world_to_agent::{Neighbour, Observation};
+
+    fn obs() -> Observation {
+        let n = Neighbour {
+            blocked: false,
+            robot: None,
+            dirty: false,
+        };
+        Observation {
+            tick: Tick(1),
+            here_dirty: false,
+            neighbours: [n; 4],
+            last: None,
+            broker_alive: false,
+        }
+    }
+
+    /// A 7 × 3 room, all read clean, with positive cells at (−2, 0) and (2, 0), both 2 moves
+    /// from the agent at (0, 0), and (0, 4) outside the window d = 3 (md = 4).
+    fn room() -> Belief {
+        let mut b = Belief::new(0.0);
+        for x in -3..=3 {
+            for y in -1..=1 {
+                b.read(Pos::new(x, y), false);
+            }
+        }
+        b.read(Pos::new(0, 2), false);
+        b.read(Pos::new(0, 3), false);
+        b.read(Pos::new(0, 4), true);
+        b.read(Pos::new(-2, 0), true);
+        b.read(Pos::new(2, 0), true);
+        b
+    }
+
+    #[test]
+    fn fdp_steps_towards_the_nearest_positive_cell_with_ties_split_evenly() {
+        let b = room();
+        let o = obs();
+        let view = View {
+            tick: Tick(1),
+            pos: Pos::new(0, 0),
+            belief: &b,
+            obs: &o,
+        };
+        let mut sut = FixedDepth::new(QParams::default(), 3);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let n = 4000;
+        let mut left = 0;
+        for _ in 0..n {
+            let (a, goal) = sut
+                .planned_step(&view, &mut rng)
+                .expect("two cells within d = 3");
+            match a {
+                Action::Left => {
+                    assert_eq!(goal, Pos::new(-2, 0));
+                    left += 1;
+                }
+                Action::Right => assert_eq!(goal, Pos::new(2, 0)),
+                other => panic!("stepped {other:?}, away from both nearest cells"),
+            }
+        }
+        // Even ties: the share of left is 0.5 ± 3σ, σ = sqrt(0.25 / 4000) = 0.0079.
+        let share = left as f64 / n as f64;
+        assert!((share - 0.5).abs() < 0.024, "{share}");
+    }
+
+    #[test]
+    fn fdp_ignores_cells_beyond_the_window_and_falls_back_to_q_learning() {
+        let mut b = room();
+        b.read(Pos::new(-2, 0), false);
+        b.read(Pos::new(2, 0), false);
+        let o = obs();
+        let view = View {
+            tick: Tick(1),
+            pos: Pos::new(0, 0),
+            belief: &b,
+            obs: &o,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        assert!(FixedDepth::new(QParams::default(), 3)
+            .planned_step(&view, &mut rng)
+            .is_none());
+        let (a, goal) = FixedDepth::new(QParams::default(), 4)
+            .planned_step(&view, &mut rng)
+            .unwrap();
+        assert_eq!((a, goal), (Action::Back, Pos::new(0, 4)));
+    }
+}
