@@ -1,0 +1,160 @@
+//! The book's robots and ours: every policy finishes the floor with 4 agents, in-process and
+//! as processes, and a fixed seed gives a fixed trace (a regression guard: update the expected
+//! digests only on purpose, when behaviour is meant to change).
+
+use crate::util::*;
+use std::path::Path;
+
+/// The floor each policy is tested on: the default floor where a run takes seconds, a small
+/// two-room map for the policies whose end phase is a random walk.
+fn floor_for(policy: &str, dir: &TempDir) -> Option<String> {
+    match policy {
+        "tidy" | "frontier" | "q-cep" => None,
+        _ => {
+            let p = dir.join("small.map");
+            write_small_map(&p);
+            Some(p.display().to_string())
+        }
+    }
+}
+
+fn run_policy(
+    policy: &str,
+    in_process: bool,
+    dir: &TempDir,
+    domain: Option<&TestDomain>,
+) -> serde_json::Value {
+    let out = dir.join(&format!("{policy}-{in_process}"));
+    let out_s = out.display().to_string();
+    let map = floor_for(policy, dir);
+    let mut args = vec![
+        "run",
+        "-q",
+        "--policy",
+        policy,
+        "--agents",
+        "4",
+        "--seed",
+        "3",
+        "--max-ticks",
+        "60000",
+        "--out",
+        &out_s,
+    ];
+    if let Some(m) = &map {
+        args.extend(["--map", m.as_str()]);
+    }
+    if in_process {
+        args.push("--in-process");
+    }
+    if let Some(d) = domain {
+        args.extend(["--domain", d.name.as_str()]);
+    }
+    let o = robowire(&args);
+    assert!(o.status.success(), "{policy}: {}", text(&o));
+    summary(Path::new(&out))
+}
+
+fn finishes(policy: &str) {
+    let dir = TempDir::new(policy);
+    let d = TestDomain::new(policy);
+    let a = run_policy(policy, true, &dir, None);
+    let b = run_policy(policy, false, &dir, Some(&d));
+    for s in [&a, &b] {
+        assert_eq!(s["coverage"], 1.0, "{policy}");
+        assert!(s["ticks_to_100"].as_u64().unwrap() >= s["lower_bound"].as_u64().unwrap());
+    }
+    assert_eq!(
+        comparable(a),
+        comparable(b),
+        "{policy}: processes and in-process twin differ"
+    );
+    assert!(d.leftovers().is_empty());
+}
+
+#[test]
+fn tidy_finishes_with_four_agents() {
+    finishes("tidy");
+}
+
+#[test]
+fn frontier_finishes_with_four_agents() {
+    finishes("frontier");
+}
+
+#[test]
+fn q_cep_finishes_with_four_agents() {
+    finishes("q-cep");
+}
+
+#[test]
+fn q_finishes_with_four_agents() {
+    finishes("q");
+}
+
+#[test]
+fn q_fdp_finishes_with_four_agents() {
+    finishes("q-fdp");
+}
+
+#[test]
+fn random_finishes_with_four_agents() {
+    finishes("random");
+}
+
+#[test]
+fn a_fixed_seed_gives_a_fixed_trace_for_every_policy() {
+    let expected = [
+        ("tidy", "4a93049014181c21b30a7a4bc0a55c16"),
+        ("frontier", "bc47c4780b52008bbdc2b8a8bdba36e6"),
+        ("q", "527b6496ec7590b3d3a54936095cfbbe"),
+        ("q-fdp", "560f90c9ee75147d64b5f3e2f39622ef"),
+        ("q-cep", "e8fc62bda0036fba62a3eae98bfb0bcb"),
+        ("random", "3ae6bc4c7c53a554094dc4e2a211c724"),
+    ];
+    let dir = TempDir::new("digest");
+    let map = dir.join("small.map");
+    write_small_map(&map);
+    let map = map.display().to_string();
+    let mut got = Vec::new();
+    for (policy, _) in expected {
+        let out = dir.join(policy).display().to_string();
+        let o = robowire(&[
+            "run",
+            "-q",
+            "--in-process",
+            "--map",
+            &map,
+            "--agents",
+            "3",
+            "--seed",
+            "7",
+            "--pe",
+            "0.1",
+            "--policy",
+            policy,
+            "--max-ticks",
+            "3000",
+            "--out",
+            &out,
+        ]);
+        assert!(
+            o.status.code() == Some(0) || o.status.code() == Some(3),
+            "{}",
+            text(&o)
+        );
+        got.push((
+            policy,
+            summary(Path::new(&out))["trace_digest"]
+                .as_str()
+                .unwrap()
+                .to_string(),
+        ));
+    }
+    for ((policy, want), (_, have)) in expected.iter().zip(&got) {
+        assert_eq!(
+            want, have,
+            "{policy}: behaviour changed (all digests: {got:?})"
+        );
+    }
+}
