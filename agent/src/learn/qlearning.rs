@@ -94,9 +94,9 @@ impl QTable {
         reward: f64,
         b2: Pos,
         actions2: &[Action],
-        alpha: f64,
-        gamma: f64,
+        p: &QParams,
     ) -> f64 {
+        let (alpha, gamma) = (p.alpha, p.gamma);
         let old = self.get(b, a);
         let target = reward + gamma * self.max(b2, actions2);
         let new = old + alpha * (target - old);
@@ -160,8 +160,7 @@ mod tests {
             p.reward(true),
             B2,
             &[Action::Stay, Action::Left],
-            p.alpha,
-            p.gamma,
+            &p,
         );
         assert!((sut.get(B, Action::Right) - 1.18).abs() < 1e-12);
         assert!((delta - 0.18).abs() < 1e-12);
@@ -172,8 +171,7 @@ mod tests {
             p.reward(false),
             B2,
             &[Action::Stay, Action::Left],
-            p.alpha,
-            p.gamma,
+            &p,
         );
         assert!((sut.get(B, Action::Right) - 1.192).abs() < 1e-12);
     }

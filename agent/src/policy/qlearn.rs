@@ -61,15 +61,7 @@ impl QLearner {
     pub fn learn(&mut self, view: &View<'_>) {
         if let Some((b, a, r)) = self.pending.take() {
             let actions = action_set(view);
-            self.table.update(
-                b,
-                a,
-                r,
-                view.pos,
-                &actions,
-                self.params.alpha,
-                self.params.gamma,
-            );
+            self.table.update(b, a, r, view.pos, &actions, &self.params);
         }
     }
 
