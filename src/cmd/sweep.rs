@@ -119,7 +119,7 @@ impl SweepCmd {
                         let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
                         results.lock().expect("no worker panics")[i] = Some(Run { summary, curve });
                         let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                        if d % 10 == 0 || d == total {
+                        if d.is_multiple_of(10) || d == total {
                             eprintln!("sweep: {d}/{total}");
                         }
                     }
