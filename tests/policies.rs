@@ -105,11 +105,11 @@ fn random_finishes_with_four_agents() {
 #[test]
 fn a_fixed_seed_gives_a_fixed_trace_for_every_policy() {
     let expected = [
-        ("tidy", "4a93049014181c21b30a7a4bc0a55c16"),
-        ("frontier", "bc47c4780b52008bbdc2b8a8bdba36e6"),
-        ("q", "527b6496ec7590b3d3a54936095cfbbe"),
-        ("q-fdp", "560f90c9ee75147d64b5f3e2f39622ef"),
-        ("q-cep", "e8fc62bda0036fba62a3eae98bfb0bcb"),
+        ("tidy", "07216babcce32602e472d54349e78ba0"),
+        ("frontier", "246c45e44be3ead1885140228cfcb6f9"),
+        ("q", "2552c36ce866a69e350e76f0f9321f0f"),
+        ("q-fdp", "a932eff4351541a4e841b80d4e01d100"),
+        ("q-cep", "1a32015b7cf2deb319c4454245a782db"),
         ("random", "3ae6bc4c7c53a554094dc4e2a211c724"),
     ];
     let dir = TempDir::new("digest");

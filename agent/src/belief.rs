@@ -155,11 +155,18 @@ impl Belief {
         (self.min, self.width, self.height)
     }
 
-    /// Believed dirty: known free, not cleaned by the agent itself, and more likely dirty than
-    /// clean given the readings.
+    /// Believed dirty: known free, not cleaned by the agent itself, and not more likely clean
+    /// than dirty given the readings. An even posterior (the prior and one clean reading
+    /// cancel out) still counts as dirty: with noisy readings, dropping such a cell would leave
+    /// it dirty for good, while visiting it costs a few ticks at most.
     pub fn believed_dirty(&self, p: Pos) -> bool {
         let c = self.cell(p);
-        c.known == Known::Free && !c.visited && c.dirty_log_odds > 0.0
+        c.known == Known::Free && !c.visited && c.dirty_log_odds > -1e-3
+    }
+
+    /// Readings are noisy (pe > 0), so a cell read clean may still be dirty.
+    pub fn noisy(&self) -> bool {
+        self.weight.is_finite()
     }
 
     /// A frontier cell: known free with at least one never-sensed 4-neighbour. Standing on it
@@ -333,6 +340,10 @@ mod tests {
         let p = Pos::new(1, 0);
         sut.read(p, false); // prior ln 9 plus one clean reading: log-odds 0, p = 0.5
         assert!((sut.p_dirty(p) - 0.5).abs() < 1e-5);
+        assert!(
+            sut.believed_dirty(p),
+            "an even posterior still counts as dirty"
+        );
         sut.read(p, false); // −ln 9: p = 0.1
         assert!(!sut.believed_dirty(p));
         assert!((sut.p_dirty(p) - 0.1).abs() < 1e-5);

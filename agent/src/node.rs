@@ -12,13 +12,11 @@ use robowire_proto::services;
 use robowire_proto::transport::{Domain, Endpoint, PeerState, Shape, TransportError, Wake};
 use robowire_proto::world_to_agent::Observation;
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 use thiserror::Error;
 use tracing::{debug, info, info_span, warn};
 
-const POLL: Duration = Duration::from_millis(20);
-const HELLO_EVERY: Duration = Duration::from_millis(100);
-const WORLD_CHECK_EVERY: Duration = Duration::from_millis(1000);
+use robowire_proto::services::{HELLO_EVERY, POLL, WORLD_CHECK_EVERY};
 
 /// What an agent process needs.
 #[derive(Clone, Debug)]

@@ -18,9 +18,7 @@ use std::time::{Duration, Instant};
 use thiserror::Error;
 use tracing::{debug, info, info_span, warn};
 
-const POLL: Duration = Duration::from_millis(20);
-const HELLO_EVERY: Duration = Duration::from_millis(100);
-const WORLD_CHECK_EVERY: Duration = Duration::from_millis(1000);
+use robowire_proto::services::{HELLO_EVERY, POLL, WORLD_CHECK_EVERY};
 
 /// What the broker process needs.
 #[derive(Clone, Debug)]

@@ -1,6 +1,14 @@
 //! Every iceoryx2 service and node name of a run, in one place.
 
 use crate::ids::AgentId;
+use std::time::Duration;
+
+/// How often a waiting process re-checks its subscribers and (when a tick drags) its peers.
+pub const POLL: Duration = Duration::from_millis(20);
+/// How often a process says hello while it waits to be taken into the run.
+pub const HELLO_EVERY: Duration = Duration::from_millis(100);
+/// How often an idle broker or agent checks that the world is still there.
+pub const WORLD_CHECK_EVERY: Duration = Duration::from_millis(1000);
 
 /// Agents → broker (and world): `AgentStep` and `Hello` (pub/sub).
 pub const STEPS: &str = "robowire/steps";

@@ -27,8 +27,7 @@ use std::time::{Duration, Instant};
 use thiserror::Error;
 use tracing::{debug, info, info_span, warn};
 
-/// How often a waiting process re-checks its subscribers and its peers.
-pub const POLL: Duration = Duration::from_millis(20);
+pub use robowire_proto::services::POLL;
 
 /// What the world process needs.
 #[derive(Clone, Debug)]

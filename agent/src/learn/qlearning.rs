@@ -8,46 +8,18 @@ use rand::Rng;
 use robowire_proto::geom::{Action, Pos};
 use std::collections::HashMap;
 
-/// The parameters of Q-learning, with the defaults of the book's Fig. 8.11.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct QParams {
-    /// Exploration probability ε of Eq. 8.21.
-    pub epsilon: f64,
-    /// Learning rate α of Eq. 8.20.
-    pub alpha: f64,
-    /// Discount γ.
-    pub gamma: f64,
-    /// Reward of entering a cell believed dirty, R+ = Rgood − E1 (Eq. 8.17).
-    pub r_plus: f64,
-    /// Reward of entering a cell believed clean, R− = −E1 (Eq. 8.17).
-    pub r_minus: f64,
-    /// Value of a pair not yet in the table.
-    pub q0: f64,
-}
+/// The parameters of Q-learning: the scenario's `[learning]` table (ε, α, γ, R+, R−, Q0),
+/// whose defaults are those of the book's Fig. 8.11.
+pub use robowire_proto::scenario::LearningConfig as QParams;
 
-impl Default for QParams {
-    fn default() -> Self {
-        QParams {
-            epsilon: 0.1,
-            alpha: 0.1,
-            gamma: 0.9,
-            r_plus: 1.0,
-            r_minus: -0.5,
-            q0: 1.0,
-        }
-    }
-}
-
-impl QParams {
-    /// The reward of Eq. 8.17 for a cell the agent's reward map says is dirty or not. The
-    /// map's readings are wrong with probability `pe` (Eq. 8.18–8.19); the reward follows the
-    /// map, not the truth, exactly as the book's agent sees it.
-    pub fn reward(&self, believed_dirty: bool) -> f64 {
-        if believed_dirty {
-            self.r_plus
-        } else {
-            self.r_minus
-        }
+/// The reward of Eq. 8.17 for a cell the agent's reward map says is dirty or not: R+ =
+/// Rgood − E1, or R− = −E1. The map's readings are wrong with probability `pe` (Eq. 8.18–8.19);
+/// the reward follows the map, not the truth, exactly as the book's agent sees it.
+pub fn reward(p: &QParams, believed_dirty: bool) -> f64 {
+    if believed_dirty {
+        p.r_plus
+    } else {
+        p.r_minus
     }
 }
 
@@ -157,7 +129,7 @@ mod tests {
         let delta = sut.update(
             B,
             Action::Right,
-            p.reward(true),
+            reward(&p, true),
             B2,
             &[Action::Stay, Action::Left],
             &p,
@@ -168,7 +140,7 @@ mod tests {
         sut.update(
             B,
             Action::Right,
-            p.reward(false),
+            reward(&p, false),
             B2,
             &[Action::Stay, Action::Left],
             &p,

@@ -83,7 +83,7 @@ impl Policy for Exhaustive {
 
     fn decide(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Decision {
         self.learner.learn(view);
-        let p = self.learner.params;
+        let p = self.learner.params.clone();
         if let Some(o) = view.obs.last {
             // The step just taken earned R+ when it cleaned a new cell, R− otherwise.
             let r = if o.cleaned { p.r_plus } else { p.r_minus };

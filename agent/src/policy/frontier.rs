@@ -5,14 +5,11 @@
 //! again when it arrives, when the goal is no longer worth it, or when its way is blocked.
 //! With nothing left to visit it stays (the book's termination, step 3).
 
+use super::route::Route;
 use super::{Decision, Policy, View};
-use crate::plan::grassfire::Grassfire;
 use rand::seq::SliceRandom;
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use robowire_proto::geom::{Action, Pos};
-use robowire_proto::world_to_agent::Blocker;
-use std::collections::VecDeque;
+use robowire_proto::geom::Pos;
 
 /// A goal of the frontier explorer: believed dirty, or on the frontier of the known map.
 pub fn worth_visiting(b: &crate::belief::Belief, p: Pos) -> bool {
@@ -22,10 +19,7 @@ pub fn worth_visiting(b: &crate::belief::Belief, p: Pos) -> bool {
 /// Nearest-frontier exploration with a cached path.
 #[derive(Clone, Debug, Default)]
 pub struct Frontier {
-    fire: Grassfire,
-    path: VecDeque<Pos>,
-    goal: Option<Pos>,
-    blocked_by_robot: u32,
+    route: Route,
 }
 
 impl Frontier {
@@ -35,22 +29,16 @@ impl Frontier {
     }
 
     fn replan(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) {
-        self.path.clear();
-        self.goal = None;
         let b = view.belief;
+        let here = view.pos;
         let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
-        let mut goals = self.fire.search(b, view.pos, passable, |p| {
-            p != view.pos && b.believed_dirty(p)
-        });
+        let fire = &mut self.route.fire;
+        let mut goals = fire.search(b, here, passable, |p| p != here && b.believed_dirty(p));
         if goals.is_empty() {
-            goals = self
-                .fire
-                .search(b, view.pos, passable, |p| p != view.pos && b.is_frontier(p));
+            goals = fire.search(b, here, passable, |p| p != here && b.is_frontier(p));
         }
-        if let Some(goal) = goals.choose(rng).copied() {
-            self.goal = Some(goal);
-            self.path = self.fire.path_to(goal, rng).into();
-        }
+        let goal = goals.choose(rng).copied();
+        self.route.set(goal, rng);
     }
 }
 
@@ -60,42 +48,17 @@ impl Policy for Frontier {
     }
 
     fn decide(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Decision {
-        let b = view.belief;
-        if self.path.front() == Some(&view.pos) {
-            self.path.pop_front();
+        if let Some(d) = self.route.begin(view, rng) {
+            return d;
         }
-        match view.obs.last.and_then(|o| o.blocker) {
-            Some(Blocker::Robot(_)) => self.blocked_by_robot += 1,
-            _ => self.blocked_by_robot = 0,
-        }
-        // Two robots that keep blocking each other: step aside at random to break the tie.
-        if self.blocked_by_robot >= 2 && rng.gen_bool(0.5) {
-            self.path.clear();
-            if let Some(a) = view.open_moves().choose(rng).copied() {
-                return Decision {
-                    action: a,
-                    goal: self.goal,
-                };
-            }
-        }
-        let usable = match (self.goal, self.path.front()) {
-            (Some(goal), Some(next)) => {
-                worth_visiting(b, goal)
-                    && view.pos.manhattan(*next) == 1
-                    && b.is_free(*next)
-                    && !view.robot_at(*next)
-            }
-            _ => false,
-        };
+        let usable = self
+            .route
+            .goal
+            .is_some_and(|g| worth_visiting(view.belief, g))
+            && self.route.next_is_open(view);
         if !usable {
             self.replan(view, rng);
         }
-        match self.path.front() {
-            Some(next) => Decision {
-                action: Action::between(view.pos, *next).expect("paths step to neighbours"),
-                goal: self.goal,
-            },
-            None => Decision::IDLE,
-        }
+        self.route.next(view)
     }
 }

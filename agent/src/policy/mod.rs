@@ -8,6 +8,7 @@ mod fdp;
 mod frontier;
 mod qlearn;
 mod random;
+mod route;
 mod tidy;
 
 pub use cep::Exhaustive;
@@ -15,6 +16,7 @@ pub use fdp::{nearest_positive_within, FixedDepth};
 pub use frontier::Frontier;
 pub use qlearn::{action_set, QLearner, QPolicy};
 pub use random::RandomWalk;
+pub use route::Route;
 pub use tidy::Tidy;
 
 use crate::belief::Belief;
@@ -90,7 +92,7 @@ pub trait Policy: Send {
 }
 
 /// The parameters policies take from the scenario.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct PolicyParams {
     /// Q-learning's parameters.
     pub q: crate::learn::qlearning::QParams,
@@ -103,16 +105,8 @@ pub struct PolicyParams {
 impl PolicyParams {
     /// A scenario's policy parameters.
     pub fn from_scenario(s: &robowire_proto::scenario::Scenario) -> PolicyParams {
-        let l = &s.learning;
         PolicyParams {
-            q: crate::learn::qlearning::QParams {
-                epsilon: l.epsilon,
-                alpha: l.alpha,
-                gamma: l.gamma,
-                r_plus: l.r_plus,
-                r_minus: l.r_minus,
-                q0: l.q0,
-            },
+            q: s.learning.clone(),
             fdp_depth: s.fdp_depth,
             cep_range: (s.cep_a, s.cep_b),
         }
@@ -130,9 +124,9 @@ pub fn make(kind: PolicyKind, p: &PolicyParams) -> Box<dyn Policy> {
     match kind {
         PolicyKind::Random => Box::new(RandomWalk),
         PolicyKind::Frontier => Box::new(Frontier::new()),
-        PolicyKind::Q => Box::new(QPolicy::new(p.q)),
-        PolicyKind::QFdp => Box::new(FixedDepth::new(p.q, p.fdp_depth)),
-        PolicyKind::QCep => Box::new(Exhaustive::new(p.q, p.cep_range.0, p.cep_range.1)),
+        PolicyKind::Q => Box::new(QPolicy::new(p.q.clone())),
+        PolicyKind::QFdp => Box::new(FixedDepth::new(p.q.clone(), p.fdp_depth)),
+        PolicyKind::QCep => Box::new(Exhaustive::new(p.q.clone(), p.cep_range.0, p.cep_range.1)),
         PolicyKind::Tidy => Box::new(Tidy::new()),
     }
 }

@@ -3,7 +3,7 @@
 //! but every step taken still updates the Q-table.
 
 use super::{Decision, View};
-use crate::learn::qlearning::{QParams, QTable};
+use crate::learn::qlearning::{reward, QParams, QTable};
 use rand_chacha::ChaCha8Rng;
 use robowire_proto::geom::{Action, Pos};
 
@@ -70,9 +70,10 @@ impl QLearner {
     /// cell being cleaned now) R−.
     pub fn commit(&mut self, view: &View<'_>, action: Action) -> Decision {
         let target = view.pos.step(action);
-        let r = self
-            .params
-            .reward(action != Action::Stay && view.belief.believed_dirty(target));
+        let r = reward(
+            &self.params,
+            action != Action::Stay && view.belief.believed_dirty(target),
+        );
         self.pending = Some((view.pos, action, r));
         Decision { action, goal: None }
     }

@@ -4,16 +4,20 @@
 //! that are not dirty free cells (walls, clean or unknown cells) — and, among those, the one
 //! straight ahead. The robot then works along walls and the edge of what is clean, the way a
 //! person sweeps a room, instead of leaving single dirty cells behind that cost a trip later.
+//! With noisy readings (pe > 0), once nothing is believed dirty or unexplored, it checks the
+//! cells it never stood on whose clean readings are few, so a misread cell is not left dirty.
 
+use super::route::Route;
 use super::{Decision, Policy, View};
 use crate::belief::Belief;
-use crate::plan::grassfire::Grassfire;
 use rand::seq::SliceRandom;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use robowire_proto::geom::{Action, Pos};
-use robowire_proto::world_to_agent::Blocker;
-use std::collections::VecDeque;
+
+/// With noisy readings, cells never stood on with a posterior above this are checked in the
+/// end: one or two net clean readings leave p = 0.5 or 0.1, many leave p < 0.002.
+pub const VERIFY_ABOVE: f64 = 0.05;
 
 /// How enclosed `p` is: its 4-neighbours that are not cells believed dirty.
 pub fn enclosure(b: &Belief, p: Pos) -> u32 {
@@ -26,11 +30,8 @@ pub fn enclosure(b: &Belief, p: Pos) -> u32 {
 /// The `tidy` policy.
 #[derive(Clone, Debug, Default)]
 pub struct Tidy {
-    fire: Grassfire,
-    path: VecDeque<Pos>,
-    goal: Option<Pos>,
+    route: Route,
     heading: Option<Action>,
-    blocked_by_robot: u32,
 }
 
 impl Tidy {
@@ -48,24 +49,30 @@ impl Tidy {
         ties.choose(rng).copied()
     }
 
+    fn worth(b: &Belief, p: Pos) -> bool {
+        b.believed_dirty(p) || b.is_frontier(p) || Self::to_verify(b, p)
+    }
+
+    fn to_verify(b: &Belief, p: Pos) -> bool {
+        b.noisy() && !b.visited(p) && b.p_dirty(p) > VERIFY_ABOVE
+    }
+
     fn replan(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) {
-        self.path.clear();
-        self.goal = None;
         let b = view.belief;
         let here = view.pos;
         let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
-        let mut goals = self
-            .fire
-            .search(b, here, passable, |p| p != here && b.believed_dirty(p));
+        let fire = &mut self.route.fire;
+        let mut goals = fire.search(b, here, passable, |p| p != here && b.believed_dirty(p));
         if goals.is_empty() {
-            goals = self
-                .fire
-                .search(b, here, passable, |p| p != here && b.is_frontier(p));
+            goals = fire.search(b, here, passable, |p| p != here && b.is_frontier(p));
         }
-        if let Some(goal) = self.pick(b, here, &goals, rng) {
-            self.goal = Some(goal);
-            self.path = self.fire.path_to(goal, rng).into();
+        if goals.is_empty() {
+            // Nothing believed dirty, nothing unexplored: with noisy readings, check the cells
+            // it never stood on whose clean readings do not yet make them surely clean.
+            goals = fire.search(b, here, passable, |p| p != here && Self::to_verify(b, p));
         }
+        let goal = self.pick(b, here, &goals, rng);
+        self.route.set(goal, rng);
     }
 }
 
@@ -81,47 +88,25 @@ impl Policy for Tidy {
                 self.heading = Some(o.action);
             }
         }
-        if self.path.front() == Some(&view.pos) {
-            self.path.pop_front();
+        if let Some(d) = self.route.begin(view, rng) {
+            return d;
         }
-        match view.obs.last.and_then(|o| o.blocker) {
-            Some(Blocker::Robot(_)) => self.blocked_by_robot += 1,
-            _ => self.blocked_by_robot = 0,
-        }
-        if self.blocked_by_robot >= 2 && rng.gen_bool(0.5) {
-            self.path.clear();
-            if let Some(a) = view.open_moves().choose(rng).copied() {
-                return Decision {
-                    action: a,
-                    goal: self.goal,
-                };
-            }
-        }
-        // Re-plan whenever the next cell is reached: a freshly seen dirty neighbour may be a
-        // better (more enclosed) choice than the rest of the old path.
-        let usable = match (self.goal, self.path.front()) {
-            (Some(goal), Some(next)) => {
-                (b.believed_dirty(goal) || b.is_frontier(goal))
-                    && !b.believed_dirty(*next)
-                    && view.pos.manhattan(*next) == 1
-                    && b.is_free(*next)
-                    && !view.robot_at(*next)
-                    && !Action::MOVES
-                        .iter()
-                        .any(|a| b.believed_dirty(view.pos.step(*a)))
-            }
-            _ => false,
-        };
+        // Re-plan whenever a dirty neighbour shows up: it may be a better (more enclosed)
+        // choice than the rest of the old path.
+        let usable = self.route.goal.is_some_and(|g| Self::worth(b, g))
+            && self.route.next_is_open(view)
+            && self
+                .route
+                .path
+                .front()
+                .is_some_and(|n| !b.believed_dirty(*n))
+            && !Action::MOVES
+                .iter()
+                .any(|a| b.believed_dirty(view.pos.step(*a)));
         if !usable {
             self.replan(view, rng);
         }
-        match self.path.front() {
-            Some(next) => Decision {
-                action: Action::between(view.pos, *next).expect("paths step to neighbours"),
-                goal: self.goal,
-            },
-            None => Decision::IDLE,
-        }
+        self.route.next(view)
     }
 }
 

@@ -1,0 +1,75 @@
+//! Following a planned path, shared by the path-planning policies (`frontier`, `tidy`): the
+//! path to the current goal, the grassfire search that makes it, and the rule that two robots
+//! that keep blocking each other step aside at random.
+
+use super::{Decision, View};
+use crate::plan::grassfire::Grassfire;
+use rand::seq::SliceRandom;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use robowire_proto::geom::{Action, Pos};
+use robowire_proto::world_to_agent::Blocker;
+use std::collections::VecDeque;
+
+/// A goal and the path to it.
+#[derive(Clone, Debug, Default)]
+pub struct Route {
+    /// The search that plans paths.
+    pub fire: Grassfire,
+    /// The cells still to walk, next first.
+    pub path: VecDeque<Pos>,
+    /// The cell it is heading for.
+    pub goal: Option<Pos>,
+    blocked_by_robot: u32,
+}
+
+impl Route {
+    /// The start of a tick: drops the cell just reached and, when another robot blocked the
+    /// last two moves, with probability 1/2 forgets the path and steps aside at random (two
+    /// robots facing each other would otherwise wait forever).
+    pub fn begin(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Option<Decision> {
+        if self.path.front() == Some(&view.pos) {
+            self.path.pop_front();
+        }
+        match view.obs.last.and_then(|o| o.blocker) {
+            Some(Blocker::Robot(_)) => self.blocked_by_robot += 1,
+            _ => self.blocked_by_robot = 0,
+        }
+        if self.blocked_by_robot >= 2 && rng.gen_bool(0.5) {
+            self.path.clear();
+            if let Some(a) = view.open_moves().choose(rng).copied() {
+                return Some(Decision {
+                    action: a,
+                    goal: self.goal,
+                });
+            }
+        }
+        None
+    }
+
+    /// The path's next cell is a neighbour, known free, and no robot stands on it.
+    pub fn next_is_open(&self, view: &View<'_>) -> bool {
+        self.path.front().is_some_and(|n| {
+            view.pos.manhattan(*n) == 1 && view.belief.is_free(*n) && !view.robot_at(*n)
+        })
+    }
+
+    /// Heads for `goal` (or nowhere) along a path reconstructed from the last search.
+    pub fn set(&mut self, goal: Option<Pos>, rng: &mut ChaCha8Rng) {
+        self.goal = goal;
+        self.path = goal
+            .map(|g| self.fire.path_to(g, rng).into())
+            .unwrap_or_default();
+    }
+
+    /// The step towards the path's next cell, or staying idle without a path.
+    pub fn next(&self, view: &View<'_>) -> Decision {
+        match self.path.front() {
+            Some(next) => Decision {
+                action: Action::between(view.pos, *next).expect("paths step to neighbours"),
+                goal: self.goal,
+            },
+            None => Decision::IDLE,
+        }
+    }
+}
