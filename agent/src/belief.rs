@@ -354,10 +354,14 @@ mod tests {
         for _ in 0..10 {
             sut.read(p, true);
         }
-        // capped at 2·ln 9 + ln 9 = ln 729: three clean readings bring it back to 0
+        // capped at 2·ln 9 + ln 9 = ln 729: three clean readings bring it back to even odds
+        // (still dirty), a fourth to −ln 9 (clean)
         for _ in 0..3 {
             sut.read(p, false);
         }
+        assert!(sut.believed_dirty(p));
+        assert!((sut.p_dirty(p) - 0.5).abs() < 1e-5);
+        sut.read(p, false);
         assert!(!sut.believed_dirty(p));
     }
 }
