@@ -62,7 +62,7 @@ impl Broker {
         let due = t.0 + self.medium.latency();
         for (from, step) in &taken {
             let from_pos = start.pose_of(*from).expect("taken agents are live");
-            for frame in &step.frames {
+            for (nonce, frame) in step.frames.iter().enumerate() {
                 sent += 1;
                 bytes += frame.len() as u64;
                 let valid = codec::decode_frame(frame).is_ok_and(|f| f.header.sender == *from);
@@ -77,6 +77,8 @@ impl Broker {
                             to: *to,
                             to_pos: start.poses[k],
                             bytes: frame.len(),
+                            tick: t.0,
+                            nonce: nonce as u64,
                         })
                     } else {
                         Err(DropReason::Malformed)

@@ -1,6 +1,9 @@
 //! Channel models: which receiver gets which frame, and when. A model sees each frame's sender,
 //! receiver and the true poses, and decides deterministically from the run's seed.
 
+pub mod models;
+pub mod walls;
+
 use robowire_proto::broker_to_world::DropReason;
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::AgentId;
@@ -19,6 +22,10 @@ pub struct Link {
     pub to_pos: Pos,
     /// The frame's length in bytes.
     pub bytes: usize,
+    /// The tick the frame was sent in.
+    pub tick: u64,
+    /// Which of the sender's frames of that tick this is (tells draws apart).
+    pub nonce: u64,
 }
 
 /// A channel model.

@@ -1,0 +1,270 @@
+//! The channel models beyond `ideal`. Every random draw is a hash of (seed, tick, sender,
+//! receiver, frame), so a model's verdicts do not depend on the order frames are judged in,
+//! and the in-process twin matches the processes.
+
+use super::{Link, Medium};
+use robowire_proto::broker_to_world::DropReason;
+use robowire_proto::geom::Pos;
+
+/// SplitMix64's finaliser.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// A uniform number in [0, 1) for this link and draw.
+pub fn draw(seed: u64, link: &Link, salt: u64) -> f64 {
+    let h = mix(mix(
+        mix(mix(seed ^ salt) ^ link.tick) ^ ((link.from.0 as u64) << 16 | link.to.0 as u64)
+    ) ^ link.nonce);
+    (h >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// A standard normal number for this link (Box–Muller over two draws).
+pub fn normal(seed: u64, link: &Link) -> f64 {
+    let u1 = draw(seed, link, 0x5ad0).max(1e-300);
+    let u2 = draw(seed, link, 0x5ad1);
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// `fixed`: every frame is lost independently with probability `per`, for each receiver.
+#[derive(Clone, Copy, Debug)]
+pub struct Fixed {
+    /// Packet error rate.
+    pub per: f64,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+impl Medium for Fixed {
+    fn name(&self) -> &'static str {
+        "fixed"
+    }
+
+    fn judge(&mut self, link: &Link) -> Result<(), DropReason> {
+        if draw(self.seed, link, 0xf1) < self.per {
+            Err(DropReason::Loss)
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// `disk`: delivered only within `range` cells, Euclidean distance between true cells.
+#[derive(Clone, Copy, Debug)]
+pub struct Disk {
+    /// The range in cells.
+    pub range: f64,
+}
+
+/// The Euclidean distance between two cells, in cells.
+pub fn distance(a: Pos, b: Pos) -> f64 {
+    (((a.x - b.x) as f64).powi(2) + ((a.y - b.y) as f64).powi(2)).sqrt()
+}
+
+impl Medium for Disk {
+    fn name(&self) -> &'static str {
+        "disk"
+    }
+
+    fn judge(&mut self, link: &Link) -> Result<(), DropReason> {
+        if distance(link.from_pos, link.to_pos) <= self.range {
+            Ok(())
+        } else {
+            Err(DropReason::Range)
+        }
+    }
+}
+
+/// The parameters of the `multiwall` model. Distances are in cells.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MultiWallParams {
+    /// Transmit power, dBm.
+    pub tx_dbm: f64,
+    /// Noise floor, dBm.
+    pub noise_dbm: f64,
+    /// Path loss at the reference distance d0 = 1 cell, dB.
+    pub pl0_db: f64,
+    /// Path-loss exponent n.
+    pub exponent: f64,
+    /// Loss per obstacle cell crossed, dB.
+    pub wall_db: f64,
+    /// Standard deviation of log-normal shadowing, dB (0: none).
+    pub shadowing_db: f64,
+}
+
+impl Default for MultiWallParams {
+    /// Defaults that make a 10-cell link through two walls marginal: PL = 40 + 30 + 2 · 7 =
+    /// 84 dB, SNR = 0 − 84 + 90 = 6 dB, and a 64-byte frame then has a PER of about 0.71.
+    fn default() -> Self {
+        MultiWallParams {
+            tx_dbm: 0.0,
+            noise_dbm: -90.0,
+            pl0_db: 40.0,
+            exponent: 3.0,
+            wall_db: 7.0,
+            shadowing_db: 0.0,
+        }
+    }
+}
+
+/// erfc(x) with the Numerical Recipes rational approximation (relative error < 1.2e-7).
+pub fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let r = t
+        * (-z * z - 1.265_512_23
+            + t * (1.000_023_68
+                + t * (0.374_091_96
+                    + t * (0.096_784_18
+                        + t * (-0.186_288_06
+                            + t * (0.278_868_07
+                                + t * (-1.135_203_98
+                                    + t * (1.488_515_87
+                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+            .exp();
+    if x >= 0.0 {
+        r
+    } else {
+        2.0 - r
+    }
+}
+
+impl MultiWallParams {
+    /// Path loss in dB over `d` cells through `walls` obstacle cells (without shadowing):
+    /// `PL(d) = PL0 + 10 · n · log10(d / d0) + walls · Lw`, with d0 = 1 cell and d at least d0.
+    pub fn path_loss_db(&self, d: f64, walls: u32) -> f64 {
+        self.pl0_db + 10.0 * self.exponent * d.max(1.0).log10() + walls as f64 * self.wall_db
+    }
+
+    /// SNR in dB: `Ptx − PL − N`.
+    pub fn snr_db(&self, path_loss_db: f64) -> f64 {
+        self.tx_dbm - path_loss_db - self.noise_dbm
+    }
+
+    /// Packet error rate of a frame of `bytes` bytes at `snr_db`: BPSK in AWGN with the SNR
+    /// taken as Eb/N0 (one bit per symbol), bit error rate `Pb = Q(√(2 Eb/N0)) =
+    /// ½ erfc(√(Eb/N0))`, and independent bit errors, `PER = 1 − (1 − Pb)^(8 · bytes)`.
+    pub fn per(snr_db: f64, bytes: usize) -> f64 {
+        let ebn0 = 10f64.powf(snr_db / 10.0);
+        let pb = 0.5 * erfc(ebn0.sqrt());
+        1.0 - (1.0 - pb).powf(8.0 * bytes as f64)
+    }
+}
+
+/// `multiwall`: log-distance path loss with a loss per wall crossed on the grid.
+pub struct MultiWall {
+    /// The parameters.
+    pub params: MultiWallParams,
+    /// The run's seed.
+    pub seed: u64,
+    /// Whether a cell is an obstacle (the floor's grid).
+    pub blocked: Box<dyn Fn(Pos) -> bool + Send>,
+}
+
+impl Medium for MultiWall {
+    fn name(&self) -> &'static str {
+        "multiwall"
+    }
+
+    fn judge(&mut self, link: &Link) -> Result<(), DropReason> {
+        let p = &self.params;
+        let walls = super::walls::count(link.from_pos, link.to_pos, &self.blocked);
+        let mut pl = p.path_loss_db(distance(link.from_pos, link.to_pos), walls);
+        if p.shadowing_db > 0.0 {
+            pl += p.shadowing_db * normal(self.seed, link);
+        }
+        let per = MultiWallParams::per(p.snr_db(pl), link.bytes);
+        if draw(self.seed, link, 0x3a11) < per {
+            Err(DropReason::Loss)
+        } else {
+            Ok(())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use robowire_proto::ids::AgentId;
+
+    fn link(from: Pos, to: Pos, tick: u64, nonce: u64) -> Link {
+        Link {
+            from: AgentId(0),
+            from_pos: from,
+            to: AgentId(1),
+            to_pos: to,
+            bytes: 64,
+            tick,
+            nonce,
+        }
+    }
+
+    #[test]
+    fn erfc_matches_known_values() {
+        assert!((erfc(0.0) - 1.0).abs() < 1e-7);
+        assert!((erfc(1.0) - 0.157_299_207).abs() < 1e-7);
+        assert!((erfc(2.0) - 0.004_677_735).abs() < 1e-8);
+        assert!((erfc(-1.0) - 1.842_700_793).abs() < 1e-7);
+    }
+
+    #[test]
+    fn the_per_formula_at_two_snrs_worked_by_hand() {
+        // 10 dB: Eb/N0 = 10, Pb = ½ erfc(√10) = ½ · 7.744e-6 = 3.872e-6;
+        // PER(64 B) = 1 − (1 − 3.872e-6)^512 = 1.98e-3.
+        let per = MultiWallParams::per(10.0, 64);
+        assert!((per - 1.98e-3).abs() < 0.02e-3, "{per}");
+        // 0 dB: Eb/N0 = 1, Pb = ½ erfc(1) = 0.07865; PER(1 B) = 1 − 0.92135^8 = 0.4806.
+        let per = MultiWallParams::per(0.0, 1);
+        assert!((per - 0.4806).abs() < 1e-3, "{per}");
+    }
+
+    #[test]
+    fn path_loss_and_the_marginal_default_link() {
+        let p = MultiWallParams::default();
+        // PL(10 cells, 2 walls) = 40 + 30 · log10(10) + 2 · 7 = 84 dB; SNR = 0 − 84 + 90 = 6 dB.
+        assert!((p.path_loss_db(10.0, 2) - 84.0).abs() < 1e-12);
+        assert!((p.snr_db(84.0) - 6.0).abs() < 1e-12);
+        // Marginal: Eb/N0 = 10^0.6 = 3.981, Pb = ½ erfc(1.9953) = 2.39e-3, and a 64-byte frame
+        // is lost with PER = 1 − (1 − 2.39e-3)^512 = 0.706.
+        let per = MultiWallParams::per(6.0, 64);
+        assert!((per - 0.706).abs() < 0.01, "{per}");
+        // Without the walls the same link is nearly perfect.
+        assert!(MultiWallParams::per(p.snr_db(p.path_loss_db(10.0, 0)), 64) < 1e-6);
+    }
+
+    #[test]
+    fn the_disk_cuts_off_at_its_range() {
+        let mut sut = Disk { range: 5.0 };
+        assert!(
+            sut.judge(&link(Pos::new(0, 0), Pos::new(3, 4), 1, 0))
+                .is_ok(),
+            "exactly 5"
+        );
+        assert_eq!(
+            sut.judge(&link(Pos::new(0, 0), Pos::new(4, 4), 1, 0)),
+            Err(DropReason::Range)
+        );
+    }
+
+    #[test]
+    fn fixed_loss_has_its_rate_and_is_reproducible() {
+        // PER 0.3 over 20 000 frames: 0.3 ± 3σ, σ = sqrt(0.21 / 20000) = 0.0032.
+        let mut sut = Fixed { per: 0.3, seed: 9 };
+        let lost = (0..20_000)
+            .filter(|k| {
+                sut.judge(&link(Pos::new(0, 0), Pos::new(1, 0), *k, 0))
+                    .is_err()
+            })
+            .count();
+        let share = lost as f64 / 20_000.0;
+        assert!((share - 0.3).abs() < 0.01, "{share}");
+        let again = sut.judge(&link(Pos::new(0, 0), Pos::new(1, 0), 17, 0));
+        assert_eq!(
+            again,
+            sut.judge(&link(Pos::new(0, 0), Pos::new(1, 0), 17, 0))
+        );
+    }
+}
