@@ -244,8 +244,11 @@ struct Report {
 }
 
 fn full_runtime(agents: usize) -> Result<(f64, f64, u64, Vec<ProcessRecord>)> {
+    // The reference workload: `frontier` on the default floor (independent of the
+    // default policy, so figures stay comparable when the default changes).
     let scenario = Scenario {
         agents: agents as u16,
+        policy: robowire_proto::scenario::PolicyKind::Frontier,
         ..Scenario::default()
     };
     let dir = std::env::temp_dir().join(format!("robowire-bench-{}", Domain::unique_name("rt")));
