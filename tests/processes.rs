@@ -289,3 +289,37 @@ fn foreign_and_corrupt_messages_are_counted_and_change_nothing() {
         "logged with its reason"
     );
 }
+
+#[test]
+fn a_restarted_agent_rejoins_the_run() {
+    let dir = TempDir::new("rejoin");
+    let d = TestDomain::new("rejoin");
+    let log = dir.join("world.jsonl").display().to_string();
+    let common = ["--domain", d.name.as_str(), "--agents", "2"];
+    let args = |extra: &[&str]| -> Vec<String> {
+        extra
+            .iter()
+            .chain(common.iter())
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let spawn =
+        |v: Vec<String>| ChildGuard::spawn(&v.iter().map(String::as_str).collect::<Vec<_>>());
+    let world = spawn(args(&["world", "--log", &log]));
+    let _broker = spawn(args(&["broker"]));
+    let _a0 = spawn(args(&["agent", "--id", "0"]));
+    let crashing = spawn(args(&["agent", "--id", "1", "--crash-at-tick", "50"]));
+    let o = crashing.wait(Duration::from_secs(60));
+    assert!(!o.status.success(), "the agent aborted");
+    let _again = spawn(args(&["agent", "--id", "1"]));
+    let o = world.wait(Duration::from_secs(120));
+    assert!(o.status.success(), "{}", text(&o));
+    let result: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(result["outcome"]["dead_agents"], 1);
+    assert_eq!(result["outcome"]["coverage"], 1.0);
+    let world_log = std::fs::read_to_string(&log).unwrap();
+    assert!(
+        world_log.contains("agent_dead") && world_log.contains("agent_rejoined"),
+        "dead, then rejoined"
+    );
+}

@@ -110,6 +110,10 @@ struct Run<'a> {
     brokerless_ticks: u64,
     malformed: u64,
     joins: BTreeSet<AgentId>,
+    /// The pid each agent said hello with, to recognise a restarted process.
+    pids: BTreeMap<AgentId, u32>,
+    /// Live agents whose process was replaced by a new one during the tick.
+    replaced: BTreeSet<AgentId>,
     last_peer_check: Instant,
 }
 
@@ -144,6 +148,8 @@ pub fn run(cfg: &WorldNodeConfig, grid: Grid) -> Result<WorldResult, WorldNodeEr
         brokerless_ticks: 0,
         malformed: 0,
         joins: BTreeSet::new(),
+        pids: BTreeMap::new(),
+        replaced: BTreeSet::new(),
         last_peer_check: Instant::now(),
     };
     let mut wall_seconds = 0.0;
@@ -280,12 +286,18 @@ impl Run<'_> {
                     {
                         actions.insert(a, step.action);
                     }
-                    (Origin::Agent(a), Message::Hello(h))
-                        if a.index() < self.world.agents()
-                            && !live.contains(&a)
-                            && self.joins.insert(a) =>
-                    {
-                        info!(agent = a.0, pid = h.pid, "agent_hello");
+                    (Origin::Agent(a), Message::Hello(h)) if a.index() < self.world.agents() => {
+                        let known = self.pids.insert(a, h.pid);
+                        if !live.contains(&a) {
+                            if self.joins.insert(a) {
+                                info!(agent = a.0, pid = h.pid, "agent_hello");
+                            }
+                        } else if known.is_some_and(|old| old != h.pid) {
+                            // A new process took the id while the old one was still counted
+                            // live: the old one is gone.
+                            warn!(agent = a.0, old_pid = known, pid = h.pid, "agent_replaced");
+                            self.replaced.insert(a);
+                        }
                     }
                     _ => {}
                 },
@@ -435,9 +447,26 @@ impl Run<'_> {
             }
             if !(self.broker_alive && with_broker) {
                 self.drain_steps(t, &mut actions, &live);
-                if actions.len() == live.len() || Instant::now() >= own_deadline {
-                    break;
+            }
+            if !self.replaced.is_empty() {
+                for a in std::mem::take(&mut self.replaced) {
+                    warn!(agent = a.0, tick = t.0, "agent_dead");
+                    self.world.mark_dead(a);
+                    live.remove(&a);
+                    actions.remove(&a);
+                    self.joins.insert(a);
                 }
+                if self.broker_alive && with_broker {
+                    self.tick_start(t, &live);
+                    if let Err(e) = self.ports.broker_wake.ring() {
+                        warn!(error = %e, "ring_failed");
+                    }
+                }
+            }
+            if !(self.broker_alive && with_broker)
+                && (actions.len() == live.len() || Instant::now() >= own_deadline)
+            {
+                break;
             }
             let wake = sleeper.sleep(POLL)?;
             if wake == Wake::Terminate {
