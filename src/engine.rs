@@ -4,7 +4,6 @@
 
 use robowire_agent::brain::{Agent, AgentConfig};
 use robowire_broker::core::Broker;
-use robowire_broker::medium;
 use robowire_proto::broker_to_agent::Inbox;
 use robowire_proto::broker_to_world::MediumTotals;
 use robowire_proto::ids::{AgentId, Tick};
@@ -20,8 +19,8 @@ pub fn run(
     grid: Grid,
     mut progress: impl FnMut(&StepReport),
 ) -> Result<WorldResult, WorldConfigError> {
-    let mut world = World::new(grid, &WorldConfig::from_scenario(s))?;
-    let mut broker = Broker::new(medium::from_config(&s.medium, s.seed));
+    let mut world = World::new(grid.clone(), &WorldConfig::from_scenario(s))?;
+    let mut broker = Broker::from_scenario(s, &grid);
     let mut agents: Vec<Agent> = (0..s.agents)
         .map(|i| Agent::new(AgentConfig::from_scenario(s, AgentId(i))))
         .collect();

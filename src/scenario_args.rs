@@ -44,6 +44,21 @@ pub struct ScenarioArgs {
     /// Agents send a position beacon every this many ticks, 0 = never [scenario default: 10]
     #[arg(long, allow_negative_numbers = true)]
     pub beacon_period: Option<i64>,
+    /// Wireless medium: ideal, fixed, disk or multiwall [scenario default: ideal]
+    #[arg(long)]
+    pub medium: Option<robowire_proto::scenario::MediumKind>,
+    /// Packet error rate of the fixed medium, in [0, 1] [scenario default: 0.1]
+    #[arg(long, allow_negative_numbers = true)]
+    pub per: Option<f64>,
+    /// Range of the disk medium, in cells [scenario default: 20]
+    #[arg(long, allow_negative_numbers = true)]
+    pub range: Option<f64>,
+    /// Ticks from sending a frame to reading it, ≥ 1 [scenario default: 1]
+    #[arg(long, allow_negative_numbers = true)]
+    pub latency: Option<i64>,
+    /// Bytes an agent may send per tick, 0 = unlimited [scenario default: 0]
+    #[arg(long, allow_negative_numbers = true)]
+    pub airtime: Option<i64>,
     /// Fixed depth planning's window d, Eq. 8.23 (q-fdp) [scenario default: 3]
     #[arg(long, allow_negative_numbers = true)]
     pub fdp_depth: Option<i64>,
@@ -113,6 +128,25 @@ impl ScenarioArgs {
         if let Some(v) = self.beacon_period {
             s.beacon_period = int_flag("beacon-period", v, "0..=4294967295")?;
             from_flag.push("beacon_period");
+        }
+        if let Some(v) = self.medium {
+            s.medium.kind = v;
+        }
+        if let Some(v) = self.per {
+            s.medium.per = v;
+            from_flag.push("per");
+        }
+        if let Some(v) = self.range {
+            s.medium.range = v;
+            from_flag.push("range");
+        }
+        if let Some(v) = self.latency {
+            s.medium.latency = int_flag("latency", v, "1..=4294967295")?;
+            from_flag.push("latency");
+        }
+        if let Some(v) = self.airtime {
+            s.medium.airtime = int_flag("airtime", v, "0..=4294967295")?;
+            from_flag.push("airtime");
         }
         if let Some(v) = self.fdp_depth {
             s.fdp_depth = int_flag("fdp-depth", v, "1..=4294967295")?;

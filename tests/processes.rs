@@ -323,3 +323,44 @@ fn a_restarted_agent_rejoins_the_run() {
         "dead, then rejoined"
     );
 }
+
+#[test]
+fn lossy_media_give_the_same_trace_as_processes_and_in_process() {
+    let dir = TempDir::new("media");
+    for (k, flags) in [
+        vec!["--medium", "fixed", "--per", "0.3"],
+        vec![
+            "--medium",
+            "multiwall",
+            "--latency",
+            "2",
+            "--airtime",
+            "20",
+            "--beacon-period",
+            "1",
+        ],
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let d = TestDomain::new("media");
+        let (o, a) = run_in(&dir, &format!("p{k}"), Some(&d), &flags);
+        assert!(o.status.success(), "{}", text(&o));
+        let mut twin = flags.clone();
+        twin.push("--in-process");
+        let (o, b) = run_in(&dir, &format!("i{k}"), None, &twin);
+        assert!(o.status.success(), "{}", text(&o));
+        let (sa, sb) = (summary(&a), summary(&b));
+        assert_eq!(sa["coverage"], 1.0);
+        assert!(
+            sa["frames_dropped"]
+                .as_object()
+                .unwrap()
+                .values()
+                .any(|v| v.as_u64().unwrap() > 0),
+            "{flags:?} drops frames"
+        );
+        assert_eq!(comparable(sa), comparable(sb), "{flags:?}");
+        assert!(d.leftovers().is_empty());
+    }
+}

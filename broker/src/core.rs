@@ -9,7 +9,7 @@ use robowire_proto::broker_to_world::{DropReason, MediumDone, MediumTotals, Take
 use robowire_proto::codec;
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::world_to_broker::TickStart;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 
 /// What the broker publishes when it closes a tick.
 #[derive(Clone, Debug, PartialEq)]
@@ -20,19 +20,72 @@ pub struct Closed {
     pub done: MediumDone,
 }
 
+/// Latency, airtime and queueing: what every model shares.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Timing {
+    /// Ticks from sending to reading (≥ 1).
+    pub latency: u64,
+    /// Bytes a sender may air per tick; 0 is unlimited.
+    pub airtime: u64,
+    /// Frames that may wait per sender; the oldest is dropped (and counted) beyond it.
+    pub queue: usize,
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Timing {
+            latency: 1,
+            airtime: 0,
+            queue: 64,
+        }
+    }
+}
+
+impl Timing {
+    /// The timing of a scenario's `[medium]` table.
+    pub fn from_config(m: &robowire_proto::scenario::MediumConfig) -> Timing {
+        Timing {
+            latency: m.latency.max(1) as u64,
+            airtime: m.airtime as u64,
+            queue: m.queue.max(1) as usize,
+        }
+    }
+}
+
 /// The medium between the agents.
 pub struct Broker {
     medium: Box<dyn Medium>,
+    timing: Timing,
+    /// Frames waiting for airtime, per sender.
+    queues: BTreeMap<AgentId, VecDeque<Vec<u8>>>,
     /// Frames in flight: the tick they are read at → (receiver → frames).
     pending: BTreeMap<Tick, BTreeMap<AgentId, Vec<Delivered>>>,
     totals: MediumTotals,
 }
 
 impl Broker {
-    /// A broker over `medium`.
+    /// The broker a scenario describes, on the floor `grid` (walls for `multiwall`).
+    pub fn from_scenario(
+        s: &robowire_proto::scenario::Scenario,
+        grid: &robowire_world::map::Grid,
+    ) -> Broker {
+        let g = grid.clone();
+        let medium =
+            crate::medium::from_config(&s.medium, s.seed, Box::new(move |p| !g.is_free(p)));
+        Broker::with_timing(medium, Timing::from_config(&s.medium))
+    }
+
+    /// A broker over `medium` with one tick of latency and unlimited airtime.
     pub fn new(medium: Box<dyn Medium>) -> Broker {
+        Broker::with_timing(medium, Timing::default())
+    }
+
+    /// A broker over `medium` with the given latency, airtime and queue.
+    pub fn with_timing(medium: Box<dyn Medium>, timing: Timing) -> Broker {
         Broker {
             medium,
+            timing,
+            queues: BTreeMap::new(),
             pending: BTreeMap::new(),
             totals: MediumTotals::default(),
         }
@@ -59,20 +112,55 @@ impl Broker {
         let mut delivered = 0u32;
         let mut bytes = 0u64;
         let mut dropped: BTreeMap<DropReason, u32> = BTreeMap::new();
-        let due = t.0 + self.medium.latency();
+        let due = t.0 + self.timing.latency;
+        // Frames join their sender's queue; a full queue drops its oldest frame.
         for (from, step) in &taken {
-            let from_pos = start.pose_of(*from).expect("taken agents are live");
-            for (nonce, frame) in step.frames.iter().enumerate() {
+            let q = self.queues.entry(*from).or_default();
+            for frame in &step.frames {
                 sent += 1;
                 bytes += frame.len() as u64;
-                let valid = codec::decode_frame(frame).is_ok_and(|f| f.header.sender == *from);
+                q.push_back(frame.clone());
+                if q.len() > self.timing.queue {
+                    q.pop_front();
+                    tracing::debug!(tick = t.0, from = from.0, "frame_dropped_queue_full");
+                    *dropped.entry(DropReason::Queue).or_default() += 1;
+                }
+            }
+        }
+        // Each live sender airs what its budget allows, oldest first (a frame larger than the
+        // whole budget goes alone, so it is never stuck).
+        let senders: Vec<AgentId> = self
+            .queues
+            .keys()
+            .copied()
+            .filter(|a| start.live.contains(a))
+            .collect();
+        for from in senders {
+            let from_pos = start.pose_of(from).expect("live agents have poses");
+            let q = self.queues.get_mut(&from).expect("listed");
+            let mut aired: Vec<Vec<u8>> = Vec::new();
+            let mut used = 0u64;
+            while let Some(front) = q.front() {
+                let len = front.len() as u64;
+                let fits = self.timing.airtime == 0 || used + len <= self.timing.airtime;
+                if !fits && !aired.is_empty() {
+                    break;
+                }
+                if !fits && len <= self.timing.airtime {
+                    break;
+                }
+                used += len;
+                aired.push(q.pop_front().expect("front exists"));
+            }
+            for (nonce, frame) in aired.iter().enumerate() {
+                let valid = codec::decode_frame(frame).is_ok_and(|f| f.header.sender == from);
                 for (k, to) in start.live.iter().enumerate() {
-                    if to == from {
+                    if *to == from {
                         continue;
                     }
                     let verdict = if valid {
                         self.medium.judge(&Link {
-                            from: *from,
+                            from,
                             from_pos,
                             to: *to,
                             to_pos: start.poses[k],
@@ -92,7 +180,7 @@ impl Broker {
                                 .entry(*to)
                                 .or_default()
                                 .push(Delivered {
-                                    from: *from,
+                                    from,
                                     bytes: frame.clone(),
                                 });
                         }
@@ -111,7 +199,8 @@ impl Broker {
             }
         }
         let next = t.next();
-        // Frames due at or before t + 1 are handed out now (later ticks wait).
+        // Frames due at or before t + 1 are handed out now (later ticks wait); frames for a
+        // receiver that is not live are dropped with its inbox.
         let mut due_now: BTreeMap<AgentId, Vec<Delivered>> = BTreeMap::new();
         while let Some(entry) = self.pending.first_entry() {
             if *entry.key() > next {
@@ -237,6 +326,72 @@ mod tests {
         assert_eq!(closed.done.frames_dropped, vec![(DropReason::Malformed, 3)]);
         assert!(closed.inboxes.iter().all(|(_, i)| i.frames.is_empty()));
         assert_eq!(sut.totals().frames_dropped[&DropReason::Malformed], 3);
+    }
+
+    #[test]
+    fn latency_holds_frames_back_for_that_many_ticks() {
+        let timing = Timing {
+            latency: 3,
+            ..Timing::default()
+        };
+        let mut sut = Broker::with_timing(Box::new(Ideal), timing);
+        let live = [A0, A1];
+        let c = sut.step(&start(10, &live), &[(A0, step(10, vec![beacon(A0, 10)]))]);
+        assert!(
+            c.inboxes.iter().all(|(_, i)| i.frames.is_empty()),
+            "not at 11"
+        );
+        let c = sut.step(&start(11, &live), &[]);
+        assert!(
+            c.inboxes.iter().all(|(_, i)| i.frames.is_empty()),
+            "not at 12"
+        );
+        let c = sut.step(&start(12, &live), &[]);
+        let inbox_a1 = &c.inboxes.iter().find(|(a, _)| *a == A1).unwrap().1;
+        assert_eq!(
+            (inbox_a1.tick, inbox_a1.frames.len()),
+            (Tick(13), 1),
+            "read at 10 + 3"
+        );
+    }
+
+    #[test]
+    fn the_airtime_budget_queues_frames_and_a_full_queue_drops_the_oldest() {
+        // Each beacon is 16 bytes; 40 bytes of airtime per tick air two, the queue holds 3.
+        let f = beacon(A0, 1);
+        let len = f.len() as u64;
+        let timing = Timing {
+            latency: 1,
+            airtime: 2 * len + len / 2,
+            queue: 3,
+        };
+        let mut sut = Broker::with_timing(Box::new(Ideal), timing);
+        let live = [A0, A1];
+        let five: Vec<Vec<u8>> = (0..5).map(|_| f.clone()).collect();
+        let c = sut.step(&start(1, &live), &[(A0, step(1, five))]);
+        // 5 submitted, queue of 3 keeps the newest 3 (2 dropped), 2 aired now, 1 waits.
+        assert_eq!(c.done.frames_dropped, vec![(DropReason::Queue, 2)]);
+        assert_eq!(c.done.frames_delivered, 2);
+        let c = sut.step(&start(2, &live), &[]);
+        assert_eq!(
+            c.done.frames_delivered, 1,
+            "the waiting frame goes next tick"
+        );
+        let c = sut.step(&start(3, &live), &[]);
+        assert_eq!(c.done.frames_delivered, 0);
+    }
+
+    #[test]
+    fn a_frame_larger_than_the_whole_budget_goes_alone() {
+        let f = beacon(A0, 1);
+        let timing = Timing {
+            latency: 1,
+            airtime: 4,
+            queue: 8,
+        };
+        let mut sut = Broker::with_timing(Box::new(Ideal), timing);
+        let c = sut.step(&start(1, &[A0, A1]), &[(A0, step(1, vec![f.clone(), f]))]);
+        assert_eq!(c.done.frames_delivered, 1);
     }
 
     #[test]

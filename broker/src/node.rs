@@ -3,7 +3,6 @@
 //! `Inbox(t+1)` and then `MediumDone(t)`, and wakes the world.
 
 use crate::core::Broker;
-use crate::medium;
 use robowire_proto::agent_to_broker::{AgentStep, Hello};
 use robowire_proto::codec::{Envelope, Message, Origin};
 use robowire_proto::ids::{AgentId, Tick};
@@ -29,6 +28,8 @@ pub struct BrokerNodeConfig {
     pub domain: Domain,
     /// Notifier bound of the world's and broker's wake-up events (must match the world's).
     pub wake_peers: usize,
+    /// The floor (for channel models that see walls).
+    pub grid: robowire_world::map::Grid,
 }
 
 /// Why the broker process failed.
@@ -73,7 +74,7 @@ pub fn run(cfg: &BrokerNodeConfig) -> Result<(), BrokerNodeError> {
         world_wake: ep.ringer(services::WORLD_WAKE, cfg.wake_peers)?,
     };
     let bell = ep.bell(services::BROKER_WAKE, cfg.wake_peers)?;
-    let mut core = Broker::new(medium::from_config(&s.medium, s.seed));
+    let mut core = Broker::from_scenario(s, &cfg.grid);
     bell.with_sleeper(|sleeper| main(&ep, &mut ports, &mut core, sleeper))?
 }
 

@@ -100,26 +100,100 @@ impl Default for LearningConfig {
     }
 }
 
-/// The wireless medium model.
+/// The wireless medium model (`--medium`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum MediumKind {
-    /// Every frame delivered to every other agent one tick later, nothing lost.
+    /// Every frame delivered to every other agent, nothing lost.
     Ideal,
+    /// Each frame lost independently with probability `per`, per receiver.
+    Fixed,
+    /// Delivered only within `range` cells (Euclidean, true positions).
+    Disk,
+    /// Log-distance path loss with a loss per obstacle cell crossed, SNR, and a packet error
+    /// rate from the SNR and the frame's length.
+    Multiwall,
+}
+
+impl std::str::FromStr for MediumKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "ideal" => Ok(MediumKind::Ideal),
+            "fixed" => Ok(MediumKind::Fixed),
+            "disk" => Ok(MediumKind::Disk),
+            "multiwall" => Ok(MediumKind::Multiwall),
+            _ => Err(format!(
+                "unknown medium `{s}`; expected one of ideal, fixed, disk, multiwall"
+            )),
+        }
+    }
+}
+
+/// The `[medium.multiwall]` table. Distances are in cells (d0 = 1 cell).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MultiWallConfig {
+    /// Transmit power, dBm.
+    pub tx_dbm: f64,
+    /// Noise floor, dBm.
+    pub noise_dbm: f64,
+    /// Path loss at the reference distance of 1 cell, dB.
+    pub pl0_db: f64,
+    /// Path-loss exponent n.
+    pub exponent: f64,
+    /// Loss per obstacle cell on the straight line between the two cells, dB.
+    pub wall_db: f64,
+    /// Standard deviation of log-normal shadowing, dB (0: none).
+    pub shadowing_db: f64,
+}
+
+impl Default for MultiWallConfig {
+    /// Defaults that make a 10-cell link through two walls marginal: PL = 40 + 30 + 2 · 7 =
+    /// 84 dB, SNR = 0 − 84 + 90 = 6 dB, and a 64-byte frame is lost with probability 0.71.
+    fn default() -> Self {
+        MultiWallConfig {
+            tx_dbm: 0.0,
+            noise_dbm: -90.0,
+            pl0_db: 40.0,
+            exponent: 3.0,
+            wall_db: 7.0,
+            shadowing_db: 0.0,
+        }
+    }
 }
 
 /// The `[medium]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MediumConfig {
-    /// The model.
+    /// The model (`--medium`).
     pub kind: MediumKind,
+    /// `fixed`: packet error rate (`--per`), in [0, 1].
+    pub per: f64,
+    /// `disk`: range in cells (`--range`), > 0.
+    pub range: f64,
+    /// Ticks from sending to reading (`--latency`), ≥ 1.
+    pub latency: u32,
+    /// Bytes an agent may put on the air per tick (`--airtime`); 0 means unlimited. Frames
+    /// beyond it wait in the sender's queue.
+    pub airtime: u32,
+    /// Frames that may wait per agent; when full, the oldest is dropped and counted.
+    pub queue: u32,
+    /// `multiwall`'s parameters.
+    pub multiwall: MultiWallConfig,
 }
 
 impl Default for MediumConfig {
     fn default() -> Self {
         MediumConfig {
             kind: MediumKind::Ideal,
+            per: 0.1,
+            range: 20.0,
+            latency: 1,
+            airtime: 0,
+            queue: 64,
+            multiwall: MultiWallConfig::default(),
         }
     }
 }
@@ -310,6 +384,40 @@ impl Scenario {
                 "must be finite and above r_minus",
             ));
         }
+        let m = &self.medium;
+        if !(0.0..=1.0).contains(&m.per) {
+            return Err(bad("per", m.per, "must be a probability within [0, 1]"));
+        }
+        if !(m.range > 0.0 && m.range.is_finite()) {
+            return Err(bad("range", m.range, "must be a positive number of cells"));
+        }
+        if m.latency == 0 {
+            return Err(bad("latency", 0, "must be at least 1 tick"));
+        }
+        if m.queue == 0 {
+            return Err(bad("medium.queue", 0, "must be at least 1 frame"));
+        }
+        let w = &m.multiwall;
+        if ![
+            w.tx_dbm,
+            w.noise_dbm,
+            w.pl0_db,
+            w.exponent,
+            w.wall_db,
+            w.shadowing_db,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+            || w.exponent <= 0.0
+            || w.wall_db < 0.0
+            || w.shadowing_db < 0.0
+        {
+            return Err(bad(
+                "medium.multiwall",
+                format!("{w:?}"),
+                "needs finite values, exponent > 0, wall_db ≥ 0, shadowing_db ≥ 0",
+            ));
+        }
         if self.map.trim().is_empty() {
             return Err(bad("map", "\"\"", "must be \"default\" or a path"));
         }
@@ -382,6 +490,15 @@ mod tests {
         let mut sut = Scenario::default();
         sut.learning.gamma = 1.0;
         assert_eq!(sut.validate().unwrap_err().field, "learning.gamma");
+        let mut sut = Scenario::default();
+        sut.medium.per = 1.2;
+        assert_eq!(sut.validate().unwrap_err().field, "per");
+        let mut sut = Scenario::default();
+        sut.medium.latency = 0;
+        assert_eq!(sut.validate().unwrap_err().field, "latency");
+        let mut sut = Scenario::default();
+        sut.medium.range = -1.0;
+        assert_eq!(sut.validate().unwrap_err().field, "range");
     }
 
     #[test]

@@ -89,12 +89,13 @@ pub struct BrokerCmd {
 impl BrokerCmd {
     /// Runs the broker process.
     pub fn execute(self) -> Result<ExitCode> {
-        let (scenario, _, domain) = self.common.setup()?;
+        let (scenario, grid, domain) = self.common.setup()?;
         let wake_peers = world_node::wake_peers(scenario.agents as usize);
         broker_node::run(&BrokerNodeConfig {
             scenario,
             domain,
             wake_peers,
+            grid,
         })?;
         Ok(ExitCode::SUCCESS)
     }

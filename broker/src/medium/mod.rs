@@ -34,13 +34,9 @@ pub trait Medium: Send {
     fn name(&self) -> &'static str;
     /// `Ok(())` to deliver the frame on this link, or why it is dropped.
     fn judge(&mut self, link: &Link) -> Result<(), DropReason>;
-    /// Ticks between sending and reading (≥ 1).
-    fn latency(&self) -> u64 {
-        1
-    }
 }
 
-/// `ideal`: every frame reaches every other agent one tick later.
+/// `ideal`: every frame reaches every other agent.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Ideal;
 
@@ -54,9 +50,21 @@ impl Medium for Ideal {
     }
 }
 
-/// The model a scenario's `[medium]` table names, seeded with the run's seed.
-pub fn from_config(cfg: &MediumConfig, _seed: u64) -> Box<dyn Medium> {
+/// The model a scenario's `[medium]` table names, seeded with the run's seed. `blocked` tells
+/// obstacle cells of the floor (used by `multiwall`).
+pub fn from_config(
+    cfg: &MediumConfig,
+    seed: u64,
+    blocked: Box<dyn Fn(Pos) -> bool + Send>,
+) -> Box<dyn Medium> {
     match cfg.kind {
         MediumKind::Ideal => Box::new(Ideal),
+        MediumKind::Fixed => Box::new(models::Fixed { per: cfg.per, seed }),
+        MediumKind::Disk => Box::new(models::Disk { range: cfg.range }),
+        MediumKind::Multiwall => Box::new(models::MultiWall {
+            params: cfg.multiwall,
+            seed,
+            blocked,
+        }),
     }
 }

@@ -78,37 +78,8 @@ impl Medium for Disk {
     }
 }
 
-/// The parameters of the `multiwall` model. Distances are in cells.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MultiWallParams {
-    /// Transmit power, dBm.
-    pub tx_dbm: f64,
-    /// Noise floor, dBm.
-    pub noise_dbm: f64,
-    /// Path loss at the reference distance d0 = 1 cell, dB.
-    pub pl0_db: f64,
-    /// Path-loss exponent n.
-    pub exponent: f64,
-    /// Loss per obstacle cell crossed, dB.
-    pub wall_db: f64,
-    /// Standard deviation of log-normal shadowing, dB (0: none).
-    pub shadowing_db: f64,
-}
-
-impl Default for MultiWallParams {
-    /// Defaults that make a 10-cell link through two walls marginal: PL = 40 + 30 + 2 · 7 =
-    /// 84 dB, SNR = 0 − 84 + 90 = 6 dB, and a 64-byte frame then has a PER of about 0.71.
-    fn default() -> Self {
-        MultiWallParams {
-            tx_dbm: 0.0,
-            noise_dbm: -90.0,
-            pl0_db: 40.0,
-            exponent: 3.0,
-            wall_db: 7.0,
-            shadowing_db: 0.0,
-        }
-    }
-}
+/// The parameters of the `multiwall` model: the scenario's `[medium.multiwall]` table.
+pub use robowire_proto::scenario::MultiWallConfig as MultiWallParams;
 
 /// erfc(x) with the Numerical Recipes rational approximation (relative error < 1.2e-7).
 pub fn erfc(x: f64) -> f64 {
@@ -132,26 +103,24 @@ pub fn erfc(x: f64) -> f64 {
     }
 }
 
-impl MultiWallParams {
-    /// Path loss in dB over `d` cells through `walls` obstacle cells (without shadowing):
-    /// `PL(d) = PL0 + 10 · n · log10(d / d0) + walls · Lw`, with d0 = 1 cell and d at least d0.
-    pub fn path_loss_db(&self, d: f64, walls: u32) -> f64 {
-        self.pl0_db + 10.0 * self.exponent * d.max(1.0).log10() + walls as f64 * self.wall_db
-    }
+/// Path loss in dB over `d` cells through `walls` obstacle cells (without shadowing):
+/// `PL(d) = PL0 + 10 · n · log10(d / d0) + walls · Lw`, with d0 = 1 cell and d at least d0.
+pub fn path_loss_db(p: &MultiWallParams, d: f64, walls: u32) -> f64 {
+    p.pl0_db + 10.0 * p.exponent * d.max(1.0).log10() + walls as f64 * p.wall_db
+}
 
-    /// SNR in dB: `Ptx − PL − N`.
-    pub fn snr_db(&self, path_loss_db: f64) -> f64 {
-        self.tx_dbm - path_loss_db - self.noise_dbm
-    }
+/// SNR in dB: `Ptx − PL − N`.
+pub fn snr_db(p: &MultiWallParams, path_loss_db: f64) -> f64 {
+    p.tx_dbm - path_loss_db - p.noise_dbm
+}
 
-    /// Packet error rate of a frame of `bytes` bytes at `snr_db`: BPSK in AWGN with the SNR
-    /// taken as Eb/N0 (one bit per symbol), bit error rate `Pb = Q(√(2 Eb/N0)) =
-    /// ½ erfc(√(Eb/N0))`, and independent bit errors, `PER = 1 − (1 − Pb)^(8 · bytes)`.
-    pub fn per(snr_db: f64, bytes: usize) -> f64 {
-        let ebn0 = 10f64.powf(snr_db / 10.0);
-        let pb = 0.5 * erfc(ebn0.sqrt());
-        1.0 - (1.0 - pb).powf(8.0 * bytes as f64)
-    }
+/// Packet error rate of a frame of `bytes` bytes at `snr_db`: BPSK in AWGN with the SNR taken
+/// as Eb/N0 (one bit per symbol), bit error rate `Pb = Q(√(2 Eb/N0)) = ½ erfc(√(Eb/N0))`, and
+/// independent bit errors, `PER = 1 − (1 − Pb)^(8 · bytes)`.
+pub fn per(snr_db: f64, bytes: usize) -> f64 {
+    let ebn0 = 10f64.powf(snr_db / 10.0);
+    let pb = 0.5 * erfc(ebn0.sqrt());
+    1.0 - (1.0 - pb).powf(8.0 * bytes as f64)
 }
 
 /// `multiwall`: log-distance path loss with a loss per wall crossed on the grid.
@@ -172,12 +141,12 @@ impl Medium for MultiWall {
     fn judge(&mut self, link: &Link) -> Result<(), DropReason> {
         let p = &self.params;
         let walls = super::walls::count(link.from_pos, link.to_pos, &self.blocked);
-        let mut pl = p.path_loss_db(distance(link.from_pos, link.to_pos), walls);
+        let mut pl = path_loss_db(p, distance(link.from_pos, link.to_pos), walls);
         if p.shadowing_db > 0.0 {
             pl += p.shadowing_db * normal(self.seed, link);
         }
-        let per = MultiWallParams::per(p.snr_db(pl), link.bytes);
-        if draw(self.seed, link, 0x3a11) < per {
+        let loss = per(snr_db(p, pl), link.bytes);
+        if draw(self.seed, link, 0x3a11) < loss {
             Err(DropReason::Loss)
         } else {
             Ok(())
@@ -214,25 +183,25 @@ mod tests {
     fn the_per_formula_at_two_snrs_worked_by_hand() {
         // 10 dB: Eb/N0 = 10, Pb = ½ erfc(√10) = ½ · 7.744e-6 = 3.872e-6;
         // PER(64 B) = 1 − (1 − 3.872e-6)^512 = 1.98e-3.
-        let per = MultiWallParams::per(10.0, 64);
-        assert!((per - 1.98e-3).abs() < 0.02e-3, "{per}");
+        let sut = per(10.0, 64);
+        assert!((sut - 1.98e-3).abs() < 0.02e-3, "{sut}");
         // 0 dB: Eb/N0 = 1, Pb = ½ erfc(1) = 0.07865; PER(1 B) = 1 − 0.92135^8 = 0.4806.
-        let per = MultiWallParams::per(0.0, 1);
-        assert!((per - 0.4806).abs() < 1e-3, "{per}");
+        let sut = per(0.0, 1);
+        assert!((sut - 0.4806).abs() < 1e-3, "{sut}");
     }
 
     #[test]
     fn path_loss_and_the_marginal_default_link() {
         let p = MultiWallParams::default();
         // PL(10 cells, 2 walls) = 40 + 30 · log10(10) + 2 · 7 = 84 dB; SNR = 0 − 84 + 90 = 6 dB.
-        assert!((p.path_loss_db(10.0, 2) - 84.0).abs() < 1e-12);
-        assert!((p.snr_db(84.0) - 6.0).abs() < 1e-12);
+        assert!((path_loss_db(&p, 10.0, 2) - 84.0).abs() < 1e-12);
+        assert!((snr_db(&p, 84.0) - 6.0).abs() < 1e-12);
         // Marginal: Eb/N0 = 10^0.6 = 3.981, Pb = ½ erfc(1.9953) = 2.39e-3, and a 64-byte frame
         // is lost with PER = 1 − (1 − 2.39e-3)^512 = 0.706.
-        let per = MultiWallParams::per(6.0, 64);
-        assert!((per - 0.706).abs() < 0.01, "{per}");
+        let sut = per(6.0, 64);
+        assert!((sut - 0.706).abs() < 0.01, "{sut}");
         // Without the walls the same link is nearly perfect.
-        assert!(MultiWallParams::per(p.snr_db(p.path_loss_db(10.0, 0)), 64) < 1e-6);
+        assert!(per(snr_db(&p, path_loss_db(&p, 10.0, 0)), 64) < 1e-6);
     }
 
     #[test]
