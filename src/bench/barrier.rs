@@ -29,6 +29,18 @@ fn env(from: Origin, tick: u64, body: Message) -> Envelope {
     }
 }
 
+/// A `MediumDone` that took no steps and carried no frames.
+pub fn empty_done(t: u64) -> MediumDone {
+    MediumDone {
+        tick: Tick(t),
+        taken: Vec::new(),
+        frames_sent: 0,
+        frames_delivered: 0,
+        frames_dropped: Vec::new(),
+        bytes_sent: 0,
+    }
+}
+
 /// A minimal observation, the size of a real one.
 pub fn dummy_observation(t: u64) -> Observation {
     let n = Neighbour {
@@ -214,14 +226,7 @@ pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
                     o.send(&env(Origin::Broker, current, Message::Inbox(inbox)))?;
                     let _ = a;
                 }
-                let done = MediumDone {
-                    tick: Tick(current),
-                    taken: Vec::new(),
-                    frames_sent: 0,
-                    frames_delivered: 0,
-                    frames_dropped: Vec::new(),
-                    bytes_sent: 0,
-                };
+                let done = empty_done(current);
                 to_world.send(&env(Origin::Broker, current, Message::MediumDone(done)))?;
                 world_wake.ring()?;
                 got = 0;

@@ -6,7 +6,6 @@ use super::barrier::dummy_observation;
 use anyhow::{bail, Context, Result};
 use robowire_proto::agent_to_broker::AgentStep;
 use robowire_proto::broker_to_agent::Inbox;
-use robowire_proto::broker_to_world::MediumDone;
 use robowire_proto::codec::{self, Envelope, Message, Origin};
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::ids::{AgentId, Tick};
@@ -156,14 +155,7 @@ pub fn broker(dir: &Path, agents: usize) -> Result<()> {
                     }),
                 )?;
             }
-            let done = MediumDone {
-                tick: Tick(current),
-                taken: Vec::new(),
-                frames_sent: 0,
-                frames_delivered: 0,
-                frames_dropped: Vec::new(),
-                bytes_sent: 0,
-            };
+            let done = super::barrier::empty_done(current);
             send(
                 &sock,
                 &mut out,

@@ -23,6 +23,7 @@
 //! ```
 
 pub mod map;
+pub mod moves;
 pub mod node;
 pub mod noise;
 pub mod sim;

@@ -29,14 +29,7 @@ impl Frontier {
     }
 
     fn replan(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) {
-        let b = view.belief;
-        let here = view.pos;
-        let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
-        let fire = &mut self.route.fire;
-        let mut goals = fire.search(b, here, passable, |p| p != here && b.believed_dirty(p));
-        if goals.is_empty() {
-            goals = fire.search(b, here, passable, |p| p != here && b.is_frontier(p));
-        }
+        let goals = self.route.nearest_dirty_or_frontier(view);
         let goal = goals.choose(rng).copied();
         self.route.set(goal, rng);
     }

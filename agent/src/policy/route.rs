@@ -54,6 +54,23 @@ impl Route {
         })
     }
 
+    /// The nearest cells believed dirty or, when none is reachable, the nearest frontier cells
+    /// (all at the smallest distance, for the caller's tie break). Robots next to the agent
+    /// block their cells for this search.
+    pub fn nearest_dirty_or_frontier(&mut self, view: &View<'_>) -> Vec<Pos> {
+        let b = view.belief;
+        let here = view.pos;
+        let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
+        let goals = self
+            .fire
+            .search(b, here, passable, |p| p != here && b.believed_dirty(p));
+        if !goals.is_empty() {
+            return goals;
+        }
+        self.fire
+            .search(b, here, passable, |p| p != here && b.is_frontier(p))
+    }
+
     /// Heads for `goal` (or nowhere) along a path reconstructed from the last search.
     pub fn set(&mut self, goal: Option<Pos>, rng: &mut ChaCha8Rng) {
         self.goal = goal;

@@ -60,16 +60,15 @@ impl Tidy {
     fn replan(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) {
         let b = view.belief;
         let here = view.pos;
-        let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
-        let fire = &mut self.route.fire;
-        let mut goals = fire.search(b, here, passable, |p| p != here && b.believed_dirty(p));
-        if goals.is_empty() {
-            goals = fire.search(b, here, passable, |p| p != here && b.is_frontier(p));
-        }
+        let mut goals = self.route.nearest_dirty_or_frontier(view);
         if goals.is_empty() {
             // Nothing believed dirty, nothing unexplored: with noisy readings, check the cells
             // it never stood on whose clean readings do not yet make them surely clean.
-            goals = fire.search(b, here, passable, |p| p != here && Self::to_verify(b, p));
+            let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
+            goals = self
+                .route
+                .fire
+                .search(b, here, passable, |p| p != here && Self::to_verify(b, p));
         }
         let goal = self.pick(b, here, &goals, rng);
         self.route.set(goal, rng);

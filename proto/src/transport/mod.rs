@@ -14,61 +14,12 @@ use crate::codec::{self, DecodeError, Envelope};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
-use iceoryx2_bb_posix::signal::SignalHandler;
 use std::path::{Path as StdPath, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
-use std::time::Duration;
+mod wake;
 use thiserror::Error;
-
-/// iceoryx2's `ipc::Service` with one change: events wake through a POSIX semaphore in shared
-/// memory (iceoryx2's `SemaphoreShmCountingBitSet` trigger: `sem_post` / `sem_wait`, a futex
-/// wake and wait) instead of a Unix datagram socket. A wake-up then costs one system call on
-/// each side instead of `epoll_wait` + `recvfrom` + `fcntl` on the listener and `sendto` on the
-/// notifier (see the bench figures in the README). Everything else (shared memory, connections,
-/// node monitoring) is exactly `ipc::Service`'s.
-///
-/// Only the trigger's *blocking* wait is used: its timed wait (on the monotonic clock) is an
-/// adaptive poll — 10 000 `sched_yield`s, then 100 µs and 10 ms sleeps — which would burn the
-/// cores 64 agents need. The finite timeout every wait must have comes from a [`Bell`]'s timer
-/// thread instead, which rings the bell every [`TIMER_PERIOD`] under [`TIMER_EVENT`].
-#[derive(Debug, Clone)]
-pub struct Ipc {}
-
-mod fast_ipc {
-    use super::Ipc;
-    use core::fmt::Debug;
-    use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
-    use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
-    use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
-    use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
-    use iceoryx2_cal::*;
-
-    impl iceoryx2::service::Service for Ipc {
-        type StaticStorage = static_storage::recommended::Ipc;
-        type ConfigSerializer = serialize::recommended::Recommended;
-        type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
-            dynamic_storage::recommended::PersistentIpc<T>;
-        type Bag = bag::recommended::Recommended;
-        type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
-            dynamic_storage::recommended::Ipc<T>;
-        type ServiceNameHasher = hash::recommended::Recommended;
-        type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
-        type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
-        type Connection = zero_copy_connection::recommended::Ipc;
-        type Event = event::implementations::SemaphoreShmCountingBitSet;
-        type Monitoring = monitoring::recommended::Ipc;
-        type Reactor = reactor::recommended::Ipc;
-        type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
-            arc_sync_policy::single_threaded::SingleThreaded<T>;
-        type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
-            dynamic_storage::recommended::Ipc<KeyType>;
-        type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
-        type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
-    }
-
-    impl iceoryx2::service::internal::ServiceInternal<Ipc> for Ipc {}
-}
+pub use wake::{Bell, Ipc, Ringer, Sleeper, Wake, TIMER_EVENT, TIMER_PERIOD};
 
 /// A failure of the transport, with the service or node it concerns.
 #[derive(Debug, Error)]
@@ -128,12 +79,6 @@ pub struct Domain {
     name: String,
     config: Config,
 }
-
-/// How often a bell's timer rings: the longest any [`Sleeper::sleep`] blocks.
-pub const TIMER_PERIOD: Duration = Duration::from_millis(20);
-
-/// The event id of a timer's ring (real notifications use the default id 0).
-pub const TIMER_EVENT: usize = 1;
 
 /// The directory under which every domain's root path lives.
 pub const ROOT_BASE: &str = "/tmp/iceoryx2/rw";
@@ -574,142 +519,6 @@ impl Inlet {
     /// The service name, for logs.
     pub fn service(&self) -> &str {
         &self.service
-    }
-}
-
-/// What ended a [`Bell::sleep`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Wake {
-    /// A notification arrived.
-    Notified,
-    /// The timeout passed.
-    Timeout,
-    /// SIGTERM or SIGINT: the process should stop.
-    Terminate,
-}
-
-/// The listening side of a wake-up event.
-pub struct Bell {
-    listener: iceoryx2::port::listener::Listener<Ipc>,
-    domain: Domain,
-    service: String,
-    peers: usize,
-    node: String,
-}
-
-impl Bell {
-    /// Runs `body` with a [`Sleeper`] that blocks on this bell. A timer thread (with a node of
-    /// its own, `<node>.timer`) rings the bell every [`TIMER_PERIOD`] while `body` runs, so no
-    /// sleep blocks longer than that.
-    pub fn with_sleeper<R>(
-        &self,
-        body: impl FnOnce(&Sleeper<'_>) -> R,
-    ) -> Result<R, TransportError> {
-        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
-        let timer = {
-            let stop = stop.clone();
-            let domain = self.domain.clone();
-            let service = self.service.clone();
-            let peers = self.peers;
-            let name = format!("{}.timer", self.node);
-            std::thread::Builder::new()
-                .name("bell-timer".into())
-                .spawn(move || {
-                    let setup = || -> Result<_, TransportError> {
-                        let ep = Endpoint::create(&domain, &name)?;
-                        let ringer = ep.ringer(&service, peers)?;
-                        Ok((ep, ringer))
-                    };
-                    let (_ep, ringer) = match setup() {
-                        Ok(x) => {
-                            let _ = ready_tx.send(Ok(()));
-                            x
-                        }
-                        Err(e) => {
-                            let _ = ready_tx.send(Err(e));
-                            return;
-                        }
-                    };
-                    while !stop.load(Ordering::Relaxed) {
-                        std::thread::sleep(TIMER_PERIOD);
-                        let _ = ringer
-                            .notifier
-                            .notify_with_custom_event_id(EventId::new(TIMER_EVENT));
-                    }
-                })
-                .map_err(|e| TransportError::Wait(format!("timer thread: {e}")))?
-        };
-        ready_rx
-            .recv()
-            .map_err(|_| TransportError::Wait("timer thread died".into()))??;
-        let result = body(&Sleeper {
-            listener: &self.listener,
-        });
-        stop.store(true, Ordering::Relaxed);
-        let _ = timer.join();
-        Ok(result)
-    }
-}
-
-/// Blocks on one bell; see [`Bell::with_sleeper`].
-pub struct Sleeper<'a> {
-    listener: &'a iceoryx2::port::listener::Listener<Ipc>,
-}
-
-impl Sleeper<'_> {
-    /// Blocks (in `sem_wait`) until a notification, the bell's timer, or a termination signal
-    /// (SIGINT or SIGTERM, recorded by iceoryx2's handler, which the node installed). All
-    /// pending notifications are consumed, so the next sleep blocks again. The timeout is
-    /// `min(timeout, TIMER_PERIOD)` rounded up to the timer's next ring; a wait broken by any
-    /// other signal counts as a timeout. Either way the caller re-checks its subscribers.
-    pub fn sleep(&self, timeout: Duration) -> Result<Wake, TransportError> {
-        use iceoryx2::port::listener::ListenerWaitError;
-        let _ = timeout;
-        if SignalHandler::termination_requested() {
-            return Ok(Wake::Terminate);
-        }
-        let mut real = false;
-        let mut on_event = |a: iceoryx2::port::EventActivation| {
-            if a.id.as_value() != TIMER_EVENT {
-                real = true;
-            }
-        };
-        let result = self.listener.try_wait(&mut on_event);
-        let result = match result {
-            Ok(0) => self.listener.blocking_wait(&mut on_event),
-            other => other,
-        };
-        match result {
-            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
-            Err(e) => return Err(TransportError::Wait(format!("{e:?}"))),
-        }
-        Ok(if SignalHandler::termination_requested() {
-            Wake::Terminate
-        } else if real {
-            Wake::Notified
-        } else {
-            Wake::Timeout
-        })
-    }
-}
-
-/// The notifying side of a wake-up event.
-pub struct Ringer {
-    notifier: iceoryx2::port::notifier::Notifier<Ipc>,
-    service: String,
-}
-
-impl Ringer {
-    /// Wakes every listener of the event.
-    pub fn ring(&self) -> Result<(), TransportError> {
-        self.notifier
-            .notify()
-            .map(|_| ())
-            .map_err(|e| TransportError::Send {
-                service: self.service.clone(),
-                detail: format!("notify: {e:?}"),
-            })
     }
 }
 

@@ -1,0 +1,183 @@
+//! Move resolution: the world's rule for simultaneous moves of many robots.
+
+use crate::map::Grid;
+use robowire_proto::geom::{Action, Pos};
+use robowire_proto::ids::AgentId;
+use robowire_proto::world_to_agent::Blocker;
+
+/// Resolves simultaneous moves. `moves[i]` is robot `i`'s action (stay for late or idle
+/// robots); robots with `present[i] == false` are off the floor and block no one. Rules,
+/// applied until nothing changes:
+/// 1. a move into an obstacle or off the map is blocked by the obstacle;
+/// 2. two robots asking for one cell: the lower id wins, the others are blocked by it;
+/// 3. two robots asking for each other's cells would swap through each other: both blocked;
+/// 4. a move into a cell whose robot does not leave it is blocked by that robot.
+///
+/// Moves along a chain or around a cycle of three or more robots all succeed. Returns each
+/// robot's blocker (`None` for a robot that moves or stays by choice).
+pub fn resolve_moves(
+    grid: &Grid,
+    pos: &[Pos],
+    present: &[bool],
+    moves: &[Action],
+) -> Vec<Option<Blocker>> {
+    let n = pos.len();
+    let mut blocked: Vec<Option<Blocker>> = vec![None; n];
+    let target: Vec<Pos> = (0..n).map(|i| pos[i].step(moves[i])).collect();
+    let moving =
+        |i: usize, blocked: &[Option<Blocker>]| moves[i] != Action::Stay && blocked[i].is_none();
+    for i in 0..n {
+        if moves[i] != Action::Stay && !grid.is_free(target[i]) {
+            blocked[i] = Some(Blocker::Obstacle);
+        }
+    }
+    for i in 0..n {
+        if !moving(i, &blocked) {
+            continue;
+        }
+        if let Some(w) = (0..i).find(|&j| moving(j, &blocked) && target[j] == target[i]) {
+            blocked[i] = Some(Blocker::Robot(AgentId(w as u16)));
+        }
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            if moves[i] != Action::Stay
+                && moves[j] != Action::Stay
+                && target[i] == pos[j]
+                && target[j] == pos[i]
+            {
+                blocked[i] = Some(Blocker::Robot(AgentId(j as u16)));
+                blocked[j] = Some(Blocker::Robot(AgentId(i as u16)));
+            }
+        }
+    }
+    loop {
+        let mut changed = false;
+        for i in 0..n {
+            if !moving(i, &blocked) {
+                continue;
+            }
+            if let Some(j) = (0..n).find(|&j| j != i && present[j] && pos[j] == target[i]) {
+                if !moving(j, &blocked) {
+                    blocked[i] = Some(Blocker::Robot(AgentId(j as u16)));
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            return blocked;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const A0: AgentId = AgentId(0);
+    const A1: AgentId = AgentId(1);
+
+    fn corridor() -> Grid {
+        Grid::from_rows(&["@@@@@@", "@....@", "@.@..@", "@@@@@@"]).unwrap()
+    }
+
+    #[test]
+    fn moves_into_obstacles_are_blocked() {
+        let g = corridor();
+        let sut = resolve_moves(&g, &[Pos::new(1, 1)], &[true], &[Action::Forward]);
+        assert_eq!(sut, vec![Some(Blocker::Obstacle)]);
+        let sut = resolve_moves(&g, &[Pos::new(1, 1)], &[true], &[Action::Right]);
+        assert_eq!(sut, vec![None]);
+    }
+
+    #[test]
+    fn two_robots_wanting_one_cell_the_lower_id_wins() {
+        let g = corridor();
+        // (1,1) → right → (2,1) ; (3,1) → left → (2,1)
+        let sut = resolve_moves(
+            &g,
+            &[Pos::new(1, 1), Pos::new(3, 1)],
+            &[true; 2],
+            &[Action::Right, Action::Left],
+        );
+        assert_eq!(sut, vec![None, Some(Blocker::Robot(A0))]);
+        let sut = resolve_moves(
+            &g,
+            &[Pos::new(3, 1), Pos::new(1, 1)],
+            &[true; 2],
+            &[Action::Left, Action::Right],
+        );
+        assert_eq!(sut, vec![None, Some(Blocker::Robot(A0))]);
+    }
+
+    #[test]
+    fn robots_never_swap_through_each_other() {
+        let g = corridor();
+        let sut = resolve_moves(
+            &g,
+            &[Pos::new(1, 1), Pos::new(2, 1)],
+            &[true; 2],
+            &[Action::Right, Action::Left],
+        );
+        assert_eq!(
+            sut,
+            vec![Some(Blocker::Robot(A1)), Some(Blocker::Robot(A0))]
+        );
+    }
+
+    #[test]
+    fn a_train_of_robots_moves_together_but_stops_behind_a_staying_one() {
+        let g = corridor();
+        let pos = [Pos::new(1, 1), Pos::new(2, 1), Pos::new(3, 1)];
+        let sut = resolve_moves(
+            &g,
+            &pos,
+            &[true; 3],
+            &[Action::Right, Action::Right, Action::Right],
+        );
+        assert_eq!(sut, vec![None, None, None]);
+        let sut = resolve_moves(
+            &g,
+            &pos,
+            &[true; 3],
+            &[Action::Right, Action::Right, Action::Stay],
+        );
+        assert_eq!(
+            sut,
+            vec![
+                Some(Blocker::Robot(A1)),
+                Some(Blocker::Robot(AgentId(2))),
+                None
+            ]
+        );
+        let sut = resolve_moves(
+            &g,
+            &pos,
+            &[true, true, false],
+            &[Action::Right, Action::Right, Action::Stay],
+        );
+        assert_eq!(
+            sut,
+            vec![None, None, None],
+            "a robot off the floor blocks no one"
+        );
+    }
+
+    #[test]
+    fn a_cycle_of_four_rotates() {
+        let g = Grid::from_rows(&["..", ".."]).unwrap();
+        let pos = [
+            Pos::new(0, 0),
+            Pos::new(1, 0),
+            Pos::new(1, 1),
+            Pos::new(0, 1),
+        ];
+        let sut = resolve_moves(
+            &g,
+            &pos,
+            &[true; 4],
+            &[Action::Right, Action::Back, Action::Left, Action::Forward],
+        );
+        assert_eq!(sut, vec![None; 4]);
+    }
+}
