@@ -44,6 +44,9 @@ pub struct ScenarioArgs {
     /// Agents send a position beacon every this many ticks, 0 = never [scenario default: 10]
     #[arg(long, allow_negative_numbers = true)]
     pub beacon_period: Option<i64>,
+    /// Sharing over the radio: none or share [scenario default: none]
+    #[arg(long)]
+    pub comm: Option<robowire_proto::scenario::CommMode>,
     /// Wireless medium: ideal, fixed, disk or multiwall [scenario default: ideal]
     #[arg(long)]
     pub medium: Option<robowire_proto::scenario::MediumKind>,
@@ -128,6 +131,9 @@ impl ScenarioArgs {
         if let Some(v) = self.beacon_period {
             s.beacon_period = int_flag("beacon-period", v, "0..=4294967295")?;
             from_flag.push("beacon_period");
+        }
+        if let Some(v) = self.comm {
+            s.comm = v;
         }
         if let Some(v) = self.medium {
             s.medium.kind = v;

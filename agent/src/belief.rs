@@ -41,6 +41,8 @@ pub struct Belief {
     weight: f32,
     prior: f32,
     known_free: usize,
+    /// Facts learned since the last [`Belief::take_changes`], for map sharing.
+    changes: Vec<(Pos, robowire_proto::frame::CellFact)>,
 }
 
 impl Belief {
@@ -62,6 +64,7 @@ impl Belief {
             weight,
             prior: PRIOR_LOG_ODDS,
             known_free: 0,
+            changes: Vec::new(),
         };
         b.mark_free(Pos::new(0, 0));
         b
@@ -118,7 +121,8 @@ impl Belief {
         &mut self.cells[i]
     }
 
-    fn mark_free(&mut self, p: Pos) {
+    /// Records a cell known free (believed dirty by the prior if it was unknown).
+    pub fn mark_free(&mut self, p: Pos) {
         let prior = self.prior;
         let c = self.cell_mut(p);
         if c.known != Known::Free {
@@ -127,6 +131,8 @@ impl Belief {
             }
             c.known = Known::Free;
             self.known_free += 1;
+            self.changes
+                .push((p, robowire_proto::frame::CellFact::Free));
         }
     }
 
@@ -191,8 +197,56 @@ impl Belief {
     pub fn mark_cleaned(&mut self, p: Pos) {
         self.mark_free(p);
         let c = self.cell_mut(p);
+        let first = !c.visited;
         c.visited = true;
         c.dirty_log_odds = f32::NEG_INFINITY;
+        if first {
+            self.changes
+                .push((p, robowire_proto::frame::CellFact::Cleaned));
+        }
+    }
+
+    /// Records that a peer cleaned `p`: it is clean for sure (R− in the reward map), though
+    /// this agent never stood on it.
+    pub fn mark_cleaned_by_peer(&mut self, p: Pos) {
+        self.mark_free(p);
+        self.cell_mut(p).dirty_log_odds = f32::NEG_INFINITY;
+    }
+
+    /// Forgets the changes recorded after the first `len` (facts merged from peers are not
+    /// this agent's news to send).
+    pub fn truncate_changes(&mut self, len: usize) {
+        self.changes.truncate(len);
+    }
+
+    /// How many changes are recorded.
+    pub fn changes_len(&self) -> usize {
+        self.changes.len()
+    }
+
+    /// The facts learned since the last call (new free cells, new obstacles, cells cleaned by
+    /// this agent), oldest first.
+    pub fn take_changes(&mut self) -> Vec<(Pos, robowire_proto::frame::CellFact)> {
+        std::mem::take(&mut self.changes)
+    }
+
+    /// Every fact this agent knows, for a keyframe.
+    pub fn all_facts(&self) -> Vec<(Pos, robowire_proto::frame::CellFact)> {
+        use robowire_proto::frame::CellFact;
+        let mut out = Vec::new();
+        for y in 0..self.height {
+            for x in 0..self.width {
+                let c = self.cells[y * self.width + x];
+                let p = Pos::new(x as i32 + self.min.x, y as i32 + self.min.y);
+                match c.known {
+                    Known::Free if c.visited => out.push((p, CellFact::Cleaned)),
+                    Known::Free => out.push((p, CellFact::Free)),
+                    Known::Obstacle => out.push((p, CellFact::Obstacle)),
+                    Known::Unknown => {}
+                }
+            }
+        }
+        out
     }
 
     /// Records one dirt reading of a free cell: the log-odds move by `±ln((1 − pe)/pe)`, kept
@@ -219,9 +273,14 @@ impl Belief {
     pub fn mark_obstacle(&mut self, p: Pos) {
         let c = self.cell_mut(p);
         let was_free = c.known == Known::Free;
+        let new = c.known != Known::Obstacle;
         c.known = Known::Obstacle;
         if was_free {
             self.known_free -= 1;
+        }
+        if new {
+            self.changes
+                .push((p, robowire_proto::frame::CellFact::Obstacle));
         }
     }
 

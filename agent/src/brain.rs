@@ -2,19 +2,23 @@
 //! the tick's observation and radio inbox and returns the tick's `AgentStep` (action and
 //! outgoing frames). No clock, no I/O.
 
-use crate::belief::Belief;
+use crate::belief::{Belief, Known};
+use crate::comm::align::Alignment;
+use crate::comm::maps::{split, PeerMap};
 use crate::policy::{self, Decision, Policy, View};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robowire_proto::agent_to_broker::AgentStep;
 use robowire_proto::broker_to_agent::Inbox;
 use robowire_proto::codec;
-use robowire_proto::frame::{Beacon, FrameBody, FrameHeader, RadioFrame};
+use robowire_proto::frame::{Beacon, CellFact, FrameBody, FrameHeader, RadioFrame};
+use robowire_proto::geom::Action;
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::scenario::CommMode;
 use robowire_proto::scenario::PolicyKind;
 use robowire_proto::world_to_agent::Observation;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// What an agent needs to know at start.
 #[derive(Clone, Debug, PartialEq)]
@@ -27,8 +31,12 @@ pub struct AgentConfig {
     pub seed: u64,
     /// The error probability of dirt readings (for its belief update).
     pub pe: f64,
-    /// Send a beacon every this many ticks (0: never).
+    /// Send a beacon every this many ticks (0: never), with `comm = none`.
     pub beacon_period: u32,
+    /// Sharing over the radio.
+    pub comm: CommMode,
+    /// With sharing, a keyframe every this many ticks.
+    pub keyframe_period: u32,
     /// The policy's parameters.
     pub params: policy::PolicyParams,
 }
@@ -42,13 +50,15 @@ impl AgentConfig {
             seed: s.seed,
             pe: s.pe,
             beacon_period: s.beacon_period,
+            comm: s.comm,
+            keyframe_period: s.keyframe_period,
             params: policy::PolicyParams::from_scenario(s),
         }
     }
 }
 
 /// The last beacon heard from a peer (in the peer's own frame).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct PeerSeen {
     /// When it was sent.
     pub tick: Tick,
@@ -65,6 +75,18 @@ pub struct AgentStats {
     pub frames_received: u64,
     /// Frames received that did not decode (or claimed another sender than the medium says).
     pub frames_rejected: u64,
+    /// Map frames missed (gaps in peers' sequence numbers).
+    pub map_frames_missed: u64,
+    /// Offsets found by rendezvous.
+    pub offsets_rendezvous: u64,
+    /// Offsets found by composing a peer's offsets.
+    pub offsets_relayed: u64,
+    /// The first tick an offset became known.
+    pub first_offset_tick: Option<u64>,
+    /// Peer facts merged into the own map.
+    pub facts_merged: u64,
+    /// Peer obstacles that contradicted a cell this agent knows free (ignored).
+    pub facts_conflicting: u64,
 }
 
 /// One robot's brain.
@@ -78,6 +100,10 @@ pub struct Agent {
     last: Decision,
     peers: BTreeMap<AgentId, PeerSeen>,
     stats: AgentStats,
+    align: Alignment,
+    peer_maps: BTreeMap<AgentId, PeerMap>,
+    merged: BTreeSet<AgentId>,
+    map_seq: u32,
 }
 
 /// The seed of agent `id`'s random stream in a run seeded `seed`.
@@ -97,6 +123,10 @@ impl Agent {
             last: Decision::IDLE,
             peers: BTreeMap::new(),
             stats: AgentStats::default(),
+            align: Alignment::default(),
+            peer_maps: BTreeMap::new(),
+            merged: BTreeSet::new(),
+            map_seq: 0,
             cfg,
         }
     }
@@ -126,6 +156,55 @@ impl Agent {
         self.stats
     }
 
+    /// What it knows of other agents' frames.
+    pub fn alignment(&self) -> &Alignment {
+        &self.align
+    }
+
+    fn frame(&mut self, tick: Tick, body: FrameBody) -> Vec<u8> {
+        let bytes = codec::encode_frame(&RadioFrame {
+            header: FrameHeader {
+                sender: self.cfg.id,
+                tick,
+                seq: self.seq,
+            },
+            body,
+        });
+        self.seq += 1;
+        self.stats.frames_sent += 1;
+        bytes
+    }
+
+    /// Folds aligned peers' facts into the own map: cleaned cells become clean (R−), obstacles
+    /// enter the grid unless this agent knows the cell free, free cells become known.
+    fn merge_peers(&mut self) {
+        let keep = self.belief.changes_len();
+        for (peer, map) in self.peer_maps.iter_mut() {
+            let Some(off) = self.align.offset(*peer) else {
+                continue;
+            };
+            let facts = if self.merged.insert(*peer) {
+                map.take_unmerged();
+                map.all()
+            } else {
+                map.take_unmerged()
+            };
+            for (p, f) in facts {
+                let q = p.plus(off);
+                self.stats.facts_merged += 1;
+                match f {
+                    CellFact::Cleaned => self.belief.mark_cleaned_by_peer(q),
+                    CellFact::Free => self.belief.mark_free(q),
+                    CellFact::Obstacle if self.belief.known(q) == Known::Free => {
+                        self.stats.facts_conflicting += 1;
+                    }
+                    CellFact::Obstacle => self.belief.mark_obstacle(q),
+                }
+            }
+        }
+        self.belief.truncate_changes(keep);
+    }
+
     /// The last decision (action and goal).
     pub fn last_decision(&self) -> Decision {
         self.last
@@ -141,12 +220,42 @@ impl Agent {
             }
         }
         self.belief.observe(self.pos, obs);
+        let share = self.cfg.comm == CommMode::Share;
+        if share {
+            for (k, a) in Action::MOVES.into_iter().enumerate() {
+                if let Some(who) = obs.neighbours[k].robot {
+                    self.align.saw(obs.tick, who, self.pos.step(a));
+                }
+            }
+        }
         for d in &inbox.frames {
             match codec::decode_frame(&d.bytes) {
                 Ok(f) if f.header.sender == d.from => {
                     self.stats.frames_received += 1;
                     match f.body {
+                        FrameBody::Map(m) => {
+                            if share {
+                                let missed = self.peer_maps.entry(d.from).or_default().apply(&m);
+                                self.stats.map_frames_missed += missed;
+                            }
+                        }
                         FrameBody::Beacon(beacon) => {
+                            if share {
+                                for (_, how) in
+                                    self.align
+                                        .heard(self.cfg.id, d.from, f.header.tick, &beacon)
+                                {
+                                    match how {
+                                        crate::comm::align::Method::Rendezvous => {
+                                            self.stats.offsets_rendezvous += 1
+                                        }
+                                        crate::comm::align::Method::Relayed => {
+                                            self.stats.offsets_relayed += 1
+                                        }
+                                    }
+                                    self.stats.first_offset_tick.get_or_insert(obs.tick.0);
+                                }
+                            }
                             self.peers.insert(
                                 d.from,
                                 PeerSeen {
@@ -160,6 +269,9 @@ impl Agent {
                 Ok(_) | Err(_) => self.stats.frames_rejected += 1,
             }
         }
+        if share {
+            self.merge_peers();
+        }
         let view = View {
             tick: obs.tick,
             pos: self.pos,
@@ -168,20 +280,40 @@ impl Agent {
         };
         self.last = self.policy.decide(&view, &mut self.rng);
         let mut frames = Vec::new();
-        if self.cfg.beacon_period > 0 && obs.tick.0.is_multiple_of(self.cfg.beacon_period as u64) {
-            frames.push(codec::encode_frame(&RadioFrame {
-                header: FrameHeader {
-                    sender: self.cfg.id,
-                    tick: obs.tick,
-                    seq: self.seq,
-                },
-                body: FrameBody::Beacon(Beacon {
+        if share {
+            let beacon = Beacon {
+                pos: self.pos,
+                goal: self.last.goal,
+                offsets: self.align.known(),
+            };
+            frames.push(self.frame(obs.tick, FrameBody::Beacon(beacon)));
+            let changes = self.belief.take_changes();
+            let mut bodies = split(&changes, &mut self.map_seq, false);
+            if changes.is_empty() {
+                bodies.clear();
+            }
+            if obs
+                .tick
+                .0
+                .is_multiple_of(self.cfg.keyframe_period.max(1) as u64)
+            {
+                bodies.extend(split(&self.belief.all_facts(), &mut self.map_seq, true));
+            }
+            for m in bodies {
+                frames.push(self.frame(obs.tick, FrameBody::Map(m)));
+            }
+        } else {
+            self.belief.take_changes();
+            if self.cfg.beacon_period > 0
+                && obs.tick.0.is_multiple_of(self.cfg.beacon_period as u64)
+            {
+                let beacon = Beacon {
                     pos: self.pos,
                     goal: self.last.goal,
-                }),
-            }));
-            self.seq += 1;
-            self.stats.frames_sent += 1;
+                    offsets: Vec::new(),
+                };
+                frames.push(self.frame(obs.tick, FrameBody::Beacon(beacon)));
+            }
         }
         AgentStep {
             tick: obs.tick,

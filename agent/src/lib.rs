@@ -12,6 +12,8 @@
 //! use robowire_proto::world_to_agent::{Neighbour, Observation};
 //! let mut agent = Agent::new(AgentConfig { id: AgentId(0), policy: PolicyKind::Frontier,
 //!                                          seed: 1, pe: 0.0, beacon_period: 0,
+//!                                          comm: robowire_proto::scenario::CommMode::None,
+//!                                          keyframe_period: 50,
 //!                                          params: Default::default() });
 //! let free = Neighbour { blocked: false, robot: None, dirty: true };
 //! let obs = Observation { tick: Tick(1), here_dirty: true, neighbours: [free; 4],
@@ -22,6 +24,7 @@
 
 pub mod belief;
 pub mod brain;
+pub mod comm;
 pub mod learn;
 pub mod node;
 pub mod plan;

@@ -263,6 +263,7 @@ mod tests {
             body: FrameBody::Beacon(Beacon {
                 pos: Pos::new(1, 1),
                 goal: None,
+                offsets: vec![],
             }),
         })
     }

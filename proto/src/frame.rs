@@ -20,13 +20,40 @@ pub struct FrameHeader {
     pub seq: u32,
 }
 
-/// A beacon: where the sender is and where it is going, in its own private reference.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// A beacon: where the sender is and where it is going, in its own private reference, and
+/// the offsets it knows to other agents' references.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Beacon {
-    /// The sender's position in its own frame.
+    /// The sender's position in its own frame at the start of the tick it was sent in.
     pub pos: Pos,
     /// The sender's current goal in its own frame, if it has one.
     pub goal: Option<Pos>,
+    /// `(agent, origin of that agent's frame in the sender's frame)` for every offset the
+    /// sender knows.
+    pub offsets: Vec<(AgentId, Pos)>,
+}
+
+/// What a cell is known to be. Facts only ever go one way (a cell never turns dirty again, an
+/// obstacle never moves), so a receiver can merge them in any order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum CellFact {
+    /// Sensed free.
+    Free,
+    /// Sensed blocked.
+    Obstacle,
+    /// Cleaned by the sender.
+    Cleaned,
+}
+
+/// Cells the sender learned or cleaned, in its own frame.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MapDelta {
+    /// The sender's map-frame sequence number (deltas and keyframes share it).
+    pub seq: u32,
+    /// The facts.
+    pub cells: Vec<(Pos, CellFact)>,
+    /// For a keyframe: which part of how many (a keyframe larger than a frame is split).
+    pub keyframe: Option<(u16, u16)>,
 }
 
 /// What a frame carries.
@@ -34,6 +61,8 @@ pub struct Beacon {
 pub enum FrameBody {
     /// A position beacon.
     Beacon(Beacon),
+    /// Map facts: the changes since the last frame, or (keyframe) all the sender knows.
+    Map(MapDelta),
 }
 
 /// A radio frame.

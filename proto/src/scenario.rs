@@ -100,6 +100,27 @@ impl Default for LearningConfig {
     }
 }
 
+/// Whether robots share what they know over the radio (`--comm`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CommMode {
+    /// Position beacons only (every `beacon_period` ticks); nothing is merged.
+    None,
+    /// Beacons every tick, map deltas and keyframes; peers' facts are merged once aligned.
+    Share,
+}
+
+impl std::str::FromStr for CommMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "none" => Ok(CommMode::None),
+            "share" => Ok(CommMode::Share),
+            _ => Err(format!("unknown comm mode `{s}`; expected none or share")),
+        }
+    }
+}
+
 /// The wireless medium model (`--medium`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -222,8 +243,12 @@ pub struct Scenario {
     pub starts: Vec<[i32; 2]>,
     /// How long the world and broker wait for a tick's steps (`--tick-deadline-ms`), ≥ 1.
     pub tick_deadline_ms: u32,
-    /// Agents send a position beacon every this many ticks; 0 turns beacons off.
+    /// Agents send a position beacon every this many ticks; 0 turns beacons off (`comm = none`).
     pub beacon_period: u32,
+    /// Sharing over the radio (`--comm`).
+    pub comm: CommMode,
+    /// With `comm = share`, a keyframe of the whole known map every this many ticks, ≥ 1.
+    pub keyframe_period: u32,
     /// Fixed depth planning's window d (Eq. 8.23, `--fdp-depth`), ≥ 1.
     pub fdp_depth: u32,
     /// Smallest block size A of conditional exhaustive planning (`--cep-a`), ≥ 1.
@@ -250,6 +275,8 @@ impl Default for Scenario {
             starts: Vec::new(),
             tick_deadline_ms: 2_000,
             beacon_period: 10,
+            comm: CommMode::None,
+            keyframe_period: 50,
             fdp_depth: 3,
             cep_a: 4,
             cep_b: 40,
@@ -346,6 +373,9 @@ impl Scenario {
                 format!("{} cells", self.starts.len()),
                 &format!("must list exactly one cell per agent ({})", self.agents),
             ));
+        }
+        if self.keyframe_period == 0 {
+            return Err(bad("keyframe_period", 0, "must be at least 1"));
         }
         if self.fdp_depth == 0 {
             return Err(bad("fdp_depth", 0, "must be at least 1"));

@@ -1,0 +1,160 @@
+//! Aligning private references. Every agent's frame has its own origin (its start cell) and
+//! all share one compass, so two frames differ by an offset: a cell `p` of agent B's frame is
+//! `p + offset(B)` in mine.
+//!
+//! - **Rendezvous**: at tick t I see robot B on my neighbour cell q (my frame), and B's beacon
+//!   of tick t says it stood at b (its frame): `offset(B) = q − b`, exactly.
+//! - **Relayed**: B's beacon lists the offsets B knows; if B knows C at `o` (C's origin in B's
+//!   frame), C's origin in mine is `o + offset(B)` — offsets compose transitively.
+
+use robowire_proto::frame::Beacon;
+use robowire_proto::geom::Pos;
+use robowire_proto::ids::{AgentId, Tick};
+use std::collections::{BTreeMap, VecDeque};
+
+/// How an offset was found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Method {
+    /// Side by side, from the neighbour reading and the peer's beacon.
+    Rendezvous,
+    /// Composed from a peer's known offsets.
+    Relayed,
+}
+
+/// How many ticks of sightings are kept waiting for the matching beacon.
+pub const SIGHTING_WINDOW: u64 = 32;
+
+/// The offsets one agent knows.
+#[derive(Clone, Debug, Default)]
+pub struct Alignment {
+    offsets: BTreeMap<AgentId, (Pos, Method)>,
+    sightings: VecDeque<(Tick, AgentId, Pos)>,
+}
+
+impl Alignment {
+    /// Records that robot `who` stood on `cell` (my frame) at the start of tick `t`.
+    pub fn saw(&mut self, t: Tick, who: AgentId, cell: Pos) {
+        self.sightings.push_back((t, who, cell));
+        while self
+            .sightings
+            .front()
+            .is_some_and(|(s, _, _)| s.0 + SIGHTING_WINDOW < t.0)
+        {
+            self.sightings.pop_front();
+        }
+    }
+
+    /// Takes in `from`'s beacon of tick `sent`; returns the agents whose offsets became known.
+    pub fn heard(
+        &mut self,
+        me: AgentId,
+        from: AgentId,
+        sent: Tick,
+        beacon: &Beacon,
+    ) -> Vec<(AgentId, Method)> {
+        let mut found = Vec::new();
+        if !self.offsets.contains_key(&from) {
+            if let Some((_, _, q)) = self
+                .sightings
+                .iter()
+                .find(|(t, w, _)| *t == sent && *w == from)
+            {
+                self.offsets
+                    .insert(from, (q.minus(beacon.pos), Method::Rendezvous));
+                found.push((from, Method::Rendezvous));
+            }
+        }
+        if let Some((via, _)) = self.offsets.get(&from).copied() {
+            for (c, o) in &beacon.offsets {
+                if *c != me && !self.offsets.contains_key(c) {
+                    self.offsets.insert(*c, (o.plus(via), Method::Relayed));
+                    found.push((*c, Method::Relayed));
+                }
+            }
+        }
+        found
+    }
+
+    /// The origin of `a`'s frame in mine, if known.
+    pub fn offset(&self, a: AgentId) -> Option<Pos> {
+        self.offsets.get(&a).map(|(p, _)| *p)
+    }
+
+    /// Every known offset, for my beacons.
+    pub fn known(&self) -> Vec<(AgentId, Pos)> {
+        self.offsets.iter().map(|(a, (p, _))| (*a, *p)).collect()
+    }
+
+    /// Every known offset with how it was found.
+    pub fn methods(&self) -> Vec<(AgentId, Pos, Method)> {
+        self.offsets
+            .iter()
+            .map(|(a, (p, m))| (*a, *p, *m))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const A: AgentId = AgentId(0);
+    const B: AgentId = AgentId(1);
+    const C: AgentId = AgentId(2);
+
+    fn beacon(pos: Pos, offsets: Vec<(AgentId, Pos)>) -> Beacon {
+        Beacon {
+            pos,
+            goal: None,
+            offsets,
+        }
+    }
+
+    #[test]
+    fn rendezvous_gives_the_exact_offset() {
+        // True starts: A at (10, 5), B at (4, 9). At tick 7 A stands at (3, 2) in its frame
+        // (true (13, 7)) and sees B east of it, at A-frame (4, 2) = true (14, 7); B's beacon of
+        // tick 7 says B is at (10, −2) in its frame (true (14, 7)). offset(B) = (4, 2) − (10, −2)
+        // = (−6, 4) = B's start (4, 9) − A's start (10, 5).
+        let mut sut = Alignment::default();
+        sut.saw(Tick(7), B, Pos::new(4, 2));
+        let found = sut.heard(A, B, Tick(7), &beacon(Pos::new(10, -2), vec![]));
+        assert_eq!(found, vec![(B, Method::Rendezvous)]);
+        assert_eq!(sut.offset(B), Some(Pos::new(-6, 4)));
+    }
+
+    #[test]
+    fn a_beacon_of_another_tick_does_not_align() {
+        let mut sut = Alignment::default();
+        sut.saw(Tick(7), B, Pos::new(4, 2));
+        assert!(sut
+            .heard(A, B, Tick(8), &beacon(Pos::new(11, -2), vec![]))
+            .is_empty());
+        assert_eq!(sut.offset(B), None);
+    }
+
+    #[test]
+    fn offsets_compose_transitively() {
+        // A knows B at (−6, 4); B knows C at (2, 3) (C's origin in B's frame), so C's origin in
+        // A's frame is (2, 3) + (−6, 4) = (−4, 7).
+        let mut sut = Alignment::default();
+        sut.saw(Tick(7), B, Pos::new(4, 2));
+        sut.heard(A, B, Tick(7), &beacon(Pos::new(10, -2), vec![]));
+        let found = sut.heard(
+            A,
+            B,
+            Tick(9),
+            &beacon(
+                Pos::new(10, -1),
+                vec![(C, Pos::new(2, 3)), (A, Pos::new(6, -4))],
+            ),
+        );
+        assert_eq!(
+            found,
+            vec![(C, Method::Relayed)],
+            "its own entry is skipped"
+        );
+        assert_eq!(sut.offset(C), Some(Pos::new(-4, 7)));
+        assert_eq!(sut.offset(A), None);
+    }
+}

@@ -1,0 +1,212 @@
+//! Map sharing. A sender turns the changes of its private map into [`MapDelta`] frames each
+//! tick and sends a keyframe of everything it knows every K ticks, both split into bounded
+//! parts. A receiver keeps each peer's facts in the peer's frame until it knows the peer's
+//! offset. Facts are monotone (free cells stay free, obstacles stay, cleaned cells stay clean),
+//! so merging is a union in any order: a lost delta's facts come back with the next keyframe.
+
+use robowire_proto::frame::{CellFact, MapDelta};
+use robowire_proto::geom::Pos;
+use std::collections::HashMap;
+
+/// The most cells one map frame carries (about 5 bytes each on the wire).
+pub const MAX_CELLS_PER_FRAME: usize = 128;
+
+/// Splits `cells` into frames of at most [`MAX_CELLS_PER_FRAME`] cells, numbered from `seq`.
+pub fn split(cells: &[(Pos, CellFact)], seq: &mut u32, keyframe: bool) -> Vec<MapDelta> {
+    let chunks: Vec<&[(Pos, CellFact)]> = cells.chunks(MAX_CELLS_PER_FRAME).collect();
+    let parts = chunks.len().max(1) as u16;
+    let mut out = Vec::new();
+    for (k, chunk) in chunks.into_iter().enumerate() {
+        out.push(MapDelta {
+            seq: *seq,
+            cells: chunk.to_vec(),
+            keyframe: keyframe.then_some((k as u16, parts)),
+        });
+        *seq = seq.wrapping_add(1);
+    }
+    out
+}
+
+/// The stronger of two facts about one cell: an obstacle or a cleaned cell outranks "free".
+pub fn merge(old: CellFact, new: CellFact) -> CellFact {
+    match (old, new) {
+        (CellFact::Free, n) => n,
+        (o, _) => o,
+    }
+}
+
+/// What one agent has heard of a peer's map, in the peer's frame.
+#[derive(Clone, Debug, Default)]
+pub struct PeerMap {
+    facts: HashMap<Pos, CellFact>,
+    unmerged: Vec<(Pos, CellFact)>,
+    next_seq: Option<u32>,
+    missed: u64,
+}
+
+impl PeerMap {
+    /// Takes in one frame. Returns how many map frames were missed before it (by sequence).
+    pub fn apply(&mut self, d: &MapDelta) -> u64 {
+        let missed = match self.next_seq {
+            Some(n) if d.seq > n => (d.seq - n) as u64,
+            _ => 0,
+        };
+        self.missed += missed;
+        self.next_seq = Some(self.next_seq.map_or(d.seq + 1, |n| n.max(d.seq + 1)));
+        for (p, f) in &d.cells {
+            // Only news is queued for merging: a new cell, or a stronger fact about a known one.
+            match self.facts.get(p).copied() {
+                None => {
+                    self.facts.insert(*p, *f);
+                    self.unmerged.push((*p, *f));
+                }
+                Some(old) => {
+                    let m = merge(old, *f);
+                    if m != old {
+                        self.facts.insert(*p, m);
+                        self.unmerged.push((*p, m));
+                    }
+                }
+            }
+        }
+        missed
+    }
+
+    /// The fact known of `p` (peer's frame).
+    pub fn fact(&self, p: Pos) -> Option<CellFact> {
+        self.facts.get(&p).copied()
+    }
+
+    /// Cells known.
+    pub fn len(&self) -> usize {
+        self.facts.len()
+    }
+
+    /// True before the first fact.
+    pub fn is_empty(&self) -> bool {
+        self.facts.is_empty()
+    }
+
+    /// Map frames missed so far (by sequence numbers).
+    pub fn missed(&self) -> u64 {
+        self.missed
+    }
+
+    /// The facts received since the last call, to merge into one's own map.
+    pub fn take_unmerged(&mut self) -> Vec<(Pos, CellFact)> {
+        std::mem::take(&mut self.unmerged)
+    }
+
+    /// Every fact, to merge when the peer's offset has just become known.
+    pub fn all(&self) -> Vec<(Pos, CellFact)> {
+        let mut v: Vec<_> = self.facts.iter().map(|(p, f)| (*p, *f)).collect();
+        v.sort_by_key(|(p, _)| *p);
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cells(n: i32, fact: CellFact) -> Vec<(Pos, CellFact)> {
+        (0..n).map(|x| (Pos::new(x, 0), fact)).collect()
+    }
+
+    #[test]
+    fn large_updates_are_split_into_bounded_frames() {
+        let mut seq = 7;
+        let frames = split(&cells(300, CellFact::Free), &mut seq, true);
+        assert_eq!(frames.len(), 3);
+        assert!(frames.iter().all(|f| f.cells.len() <= MAX_CELLS_PER_FRAME));
+        assert_eq!(
+            frames.iter().map(|f| f.seq).collect::<Vec<_>>(),
+            vec![7, 8, 9]
+        );
+        assert_eq!(frames[2].keyframe, Some((2, 3)));
+        assert_eq!(seq, 10);
+    }
+
+    #[test]
+    fn a_lost_delta_is_counted_and_recovered_by_the_next_keyframe() {
+        let mut seq = 0;
+        let d1 = split(&[(Pos::new(1, 0), CellFact::Free)], &mut seq, false);
+        let d2 = split(&[(Pos::new(2, 0), CellFact::Cleaned)], &mut seq, false); // lost
+        let d3 = split(&[(Pos::new(3, 0), CellFact::Obstacle)], &mut seq, false);
+        let key = split(
+            &[
+                (Pos::new(1, 0), CellFact::Cleaned),
+                (Pos::new(2, 0), CellFact::Cleaned),
+                (Pos::new(3, 0), CellFact::Obstacle),
+            ],
+            &mut seq,
+            true,
+        );
+        let mut sut = PeerMap::default();
+        assert_eq!(sut.apply(&d1[0]), 0);
+        assert_eq!(sut.apply(&d3[0]), 1, "one delta missing before this one");
+        assert_eq!(sut.fact(Pos::new(2, 0)), None);
+        drop(d2);
+        sut.apply(&key[0]);
+        assert_eq!(
+            sut.fact(Pos::new(2, 0)),
+            Some(CellFact::Cleaned),
+            "recovered"
+        );
+        assert_eq!(
+            sut.fact(Pos::new(1, 0)),
+            Some(CellFact::Cleaned),
+            "free became cleaned"
+        );
+        assert_eq!(sut.missed(), 1);
+    }
+
+    #[test]
+    fn only_news_is_queued_for_merging() {
+        let mut sut = PeerMap::default();
+        let d = MapDelta {
+            seq: 0,
+            cells: vec![
+                (Pos::new(0, 0), CellFact::Free),
+                (Pos::new(1, 0), CellFact::Free),
+            ],
+            keyframe: None,
+        };
+        sut.apply(&d);
+        assert_eq!(sut.take_unmerged().len(), 2);
+        sut.apply(&MapDelta {
+            seq: 1,
+            ..d.clone()
+        });
+        assert!(
+            sut.take_unmerged().is_empty(),
+            "a keyframe repeating known facts is no news"
+        );
+        sut.apply(&MapDelta {
+            seq: 2,
+            cells: vec![(Pos::new(1, 0), CellFact::Cleaned)],
+            keyframe: None,
+        });
+        assert_eq!(
+            sut.take_unmerged(),
+            vec![(Pos::new(1, 0), CellFact::Cleaned)]
+        );
+    }
+
+    #[test]
+    fn facts_never_weaken_whatever_the_order() {
+        let mut sut = PeerMap::default();
+        sut.apply(&MapDelta {
+            seq: 5,
+            cells: vec![(Pos::new(0, 0), CellFact::Cleaned)],
+            keyframe: None,
+        });
+        sut.apply(&MapDelta {
+            seq: 4,
+            cells: vec![(Pos::new(0, 0), CellFact::Free)],
+            keyframe: None,
+        });
+        assert_eq!(sut.fact(Pos::new(0, 0)), Some(CellFact::Cleaned));
+        assert_eq!(sut.missed(), 0, "an old frame arriving late is no gap");
+    }
+}

@@ -1,0 +1,5 @@
+//! Collaboration over the radio (the book's Ch. 10): sharing map facts, aligning private
+//! references, merging what peers know.
+
+pub mod align;
+pub mod maps;
