@@ -175,6 +175,23 @@ impl Agent {
         bytes
     }
 
+    /// Aligned peers' goals from beacons of the last few ticks, in this agent's frame.
+    fn claims(&self, now: Tick) -> Vec<policy::Claim> {
+        self.peers
+            .iter()
+            .filter(|(_, seen)| seen.tick.0 + 4 >= now.0)
+            .filter_map(|(a, seen)| {
+                let off = self.align.offset(*a)?;
+                let goal = seen.beacon.goal?.plus(off);
+                Some(policy::Claim {
+                    goal,
+                    holder: *a,
+                    holder_dist: seen.beacon.pos.plus(off).manhattan(goal),
+                })
+            })
+            .collect()
+    }
+
     /// Folds aligned peers' facts into the own map: cleaned cells become clean (R−), obstacles
     /// enter the grid unless this agent knows the cell free, free cells become known.
     fn merge_peers(&mut self) {
@@ -269,14 +286,18 @@ impl Agent {
                 Ok(_) | Err(_) => self.stats.frames_rejected += 1,
             }
         }
+        let mut claims = Vec::new();
         if share {
             self.merge_peers();
+            claims = self.claims(obs.tick);
         }
         let view = View {
             tick: obs.tick,
             pos: self.pos,
             belief: &self.belief,
             obs,
+            me: self.cfg.id,
+            claims: &claims,
         };
         self.last = self.policy.decide(&view, &mut self.rng);
         let mut frames = Vec::new();

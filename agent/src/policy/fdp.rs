@@ -125,6 +125,8 @@ mod tests {
             pos: Pos::new(0, 0),
             belief: &b,
             obs: &o,
+            me: robowire_proto::ids::AgentId(0),
+            claims: &[],
         };
         let mut sut = FixedDepth::new(QParams::default(), 3);
         let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -159,6 +161,8 @@ mod tests {
             pos: Pos::new(0, 0),
             belief: &b,
             obs: &o,
+            me: robowire_proto::ids::AgentId(0),
+            claims: &[],
         };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         assert!(FixedDepth::new(QParams::default(), 3)

@@ -26,6 +26,20 @@ use robowire_proto::ids::Tick;
 use robowire_proto::scenario::PolicyKind;
 use robowire_proto::world_to_agent::Observation;
 
+/// A peer's goal, translated into this agent's frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Claim {
+    /// The goal cell (this agent's frame).
+    pub goal: Pos,
+    /// The peer heading for it.
+    pub holder: robowire_proto::ids::AgentId,
+    /// The peer's Manhattan distance to it when it sent its beacon.
+    pub holder_dist: u32,
+}
+
+/// Cells within this Manhattan distance of a claimed goal count as claimed.
+pub const CLAIM_RADIUS: u32 = 1;
+
 /// What a policy may look at: the agent's own knowledge, in its own frame.
 pub struct View<'a> {
     /// The current tick.
@@ -36,6 +50,10 @@ pub struct View<'a> {
     pub belief: &'a Belief,
     /// This tick's observation (neighbours, robots next to it, last outcome).
     pub obs: &'a Observation,
+    /// This agent's id.
+    pub me: robowire_proto::ids::AgentId,
+    /// Goals of aligned peers (empty without sharing).
+    pub claims: &'a [Claim],
 }
 
 impl View<'_> {
@@ -50,6 +68,16 @@ impl View<'_> {
     /// The neighbour cell `p` holds a robot right now.
     pub fn robot_at(&self, p: Pos) -> bool {
         Action::between(self.pos, p).is_some_and(|a| a != Action::Stay && self.robot_towards(a))
+    }
+
+    /// `p` lies near a goal that a peer holds with a better claim: the peer is closer to its
+    /// goal than this agent is to `p`, or as close with a lower id.
+    pub fn claimed_by_other(&self, p: Pos) -> bool {
+        let mine = self.pos.manhattan(p);
+        self.claims.iter().any(|c| {
+            c.goal.manhattan(p) <= CLAIM_RADIUS
+                && (c.holder_dist < mine || (c.holder_dist == mine && c.holder < self.me))
+        })
     }
 
     /// Moves into free neighbour cells without a robot.
