@@ -47,6 +47,10 @@ pub struct ScenarioArgs {
     /// Sharing over the radio: none or share [scenario default: none]
     #[arg(long)]
     pub comm: Option<robowire_proto::scenario::CommMode>,
+    /// How offsets between robots' frames are found: rendezvous, or oracle (ground truth, for
+    /// upper bounds) [scenario default: rendezvous]
+    #[arg(long)]
+    pub align: Option<robowire_proto::scenario::AlignMode>,
     /// Wireless medium: ideal, fixed, disk or multiwall [scenario default: ideal]
     #[arg(long)]
     pub medium: Option<robowire_proto::scenario::MediumKind>,
@@ -134,6 +138,9 @@ impl ScenarioArgs {
         }
         if let Some(v) = self.comm {
             s.comm = v;
+        }
+        if let Some(v) = self.align {
+            s.align = v;
         }
         if let Some(v) = self.medium {
             s.medium.kind = v;

@@ -43,6 +43,10 @@ pub struct Summary {
     pub engine: String,
     /// Hash of every tick's (agent, pose, action).
     pub trace_digest: String,
+    /// Sharing over the radio: "none" or "share".
+    pub comm: String,
+    /// How offsets were found: "rendezvous", or "oracle" (ground truth: an upper bound).
+    pub align: String,
     /// The medium model.
     pub medium: String,
     /// Radio frames sent.
@@ -88,6 +92,8 @@ impl Summary {
             wall_seconds,
             engine: engine.to_string(),
             trace_digest: o.trace_digest.clone(),
+            comm: format!("{:?}", s.comm).to_lowercase(),
+            align: format!("{:?}", s.align).to_lowercase(),
             medium: format!("{:?}", s.medium.kind).to_lowercase(),
             frames_sent: r.medium.frames_sent,
             frames_delivered: r.medium.frames_delivered,

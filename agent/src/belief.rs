@@ -334,6 +334,7 @@ mod tests {
             here_dirty: true,
             neighbours,
             last: None,
+            oracle: Vec::new(),
             broker_alive: true,
         }
     }

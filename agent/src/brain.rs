@@ -238,6 +238,9 @@ impl Agent {
         }
         self.belief.observe(self.pos, obs);
         let share = self.cfg.comm == CommMode::Share;
+        if share && !obs.oracle.is_empty() && self.align.told(&obs.oracle) > 0 {
+            self.stats.first_offset_tick.get_or_insert(obs.tick.0);
+        }
         if share {
             for (k, a) in Action::MOVES.into_iter().enumerate() {
                 if let Some(who) = obs.neighbours[k].robot {
@@ -269,6 +272,7 @@ impl Agent {
                                         crate::comm::align::Method::Relayed => {
                                             self.stats.offsets_relayed += 1
                                         }
+                                        crate::comm::align::Method::Oracle => {}
                                     }
                                     self.stats.first_offset_tick.get_or_insert(obs.tick.0);
                                 }

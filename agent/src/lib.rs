@@ -17,7 +17,7 @@
 //!                                          params: Default::default() });
 //! let free = Neighbour { blocked: false, robot: None, dirty: true };
 //! let obs = Observation { tick: Tick(1), here_dirty: true, neighbours: [free; 4],
-//!                         last: None, broker_alive: false };
+//!                         last: None, oracle: vec![], broker_alive: false };
 //! let step = agent.step(&obs, &Inbox::default());
 //! assert_ne!(step.action, robowire_proto::geom::Action::Stay);
 //! ```

@@ -121,6 +121,29 @@ impl std::str::FromStr for CommMode {
     }
 }
 
+/// How agents learn the offsets between their private references (`--align`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AlignMode {
+    /// By rendezvous (side by side) and by composing peers' offsets.
+    Rendezvous,
+    /// From the world's ground truth: an upper bound for experiments, not a robot's ability.
+    Oracle,
+}
+
+impl std::str::FromStr for AlignMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "rendezvous" => Ok(AlignMode::Rendezvous),
+            "oracle" => Ok(AlignMode::Oracle),
+            _ => Err(format!(
+                "unknown alignment `{s}`; expected rendezvous or oracle"
+            )),
+        }
+    }
+}
+
 /// The wireless medium model (`--medium`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -249,6 +272,8 @@ pub struct Scenario {
     pub comm: CommMode,
     /// With `comm = share`, a keyframe of the whole known map every this many ticks, ≥ 1.
     pub keyframe_period: u32,
+    /// How offsets between private references are found (`--align`).
+    pub align: AlignMode,
     /// Fixed depth planning's window d (Eq. 8.23, `--fdp-depth`), ≥ 1.
     pub fdp_depth: u32,
     /// Smallest block size A of conditional exhaustive planning (`--cep-a`), ≥ 1.
@@ -277,6 +302,7 @@ impl Default for Scenario {
             beacon_period: 10,
             comm: CommMode::None,
             keyframe_period: 50,
+            align: AlignMode::Rendezvous,
             fdp_depth: 3,
             cep_a: 4,
             cep_b: 40,

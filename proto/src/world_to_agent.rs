@@ -51,6 +51,9 @@ pub struct Observation {
     pub neighbours: [Neighbour; 4],
     /// The outcome of the previous tick's action (`None` at the first tick after joining).
     pub last: Option<Outcome>,
+    /// With `align = oracle` only (upper-bound experiments): `(peer, origin of the peer's frame
+    /// in this agent's frame)` for every other agent, from the world's ground truth.
+    pub oracle: Vec<(AgentId, crate::geom::Pos)>,
     /// Whether the medium (broker) takes part in this tick. When `false` the agent sends its
     /// step's wake-up to the world directly, and its radio frames go nowhere.
     pub broker_alive: bool,

@@ -53,6 +53,7 @@ pub fn dummy_observation(t: u64) -> Observation {
         here_dirty: true,
         neighbours: [n; 4],
         last: None,
+        oracle: Vec::new(),
         broker_alive: true,
     }
 }

@@ -33,6 +33,8 @@ pub struct WorldConfig {
     pub target_coverage: f64,
     /// The last tick played at most.
     pub max_ticks: u64,
+    /// Tell each agent the true offsets of the others' frames (upper-bound experiments).
+    pub oracle: bool,
 }
 
 /// Why a world cannot be set up.
@@ -136,6 +138,9 @@ pub struct WorldOutcome {
 /// The ground truth of a run.
 pub struct World {
     grid: Grid,
+    /// Each agent's frame origin (its start cell, or where it rejoined).
+    origins: Vec<Pos>,
+    oracle: bool,
     dirty: Vec<bool>,
     reachable: Vec<bool>,
     reachable_count: usize,
@@ -177,6 +182,7 @@ impl WorldConfig {
             starts: s.start_cells(),
             target_coverage: s.target_coverage,
             max_ticks: s.max_ticks,
+            oracle: s.align == robowire_proto::scenario::AlignMode::Oracle,
         }
     }
 }
@@ -236,6 +242,8 @@ impl World {
         let reachable_count = reachable.iter().filter(|r| **r).count();
         let dirty = (0..grid.len()).map(|i| grid.is_free(grid.pos(i))).collect();
         Ok(World {
+            origins: starts.clone(),
+            oracle: cfg.oracle,
             target: cells_for(cfg.target_coverage, reachable_count).max(1),
             grid,
             dirty,
@@ -335,6 +343,7 @@ impl World {
         r.pos = place;
         r.alive = true;
         r.last = None;
+        self.origins[agent.index()] = place;
     }
 
     /// Whether the cell is dirty (truth).
@@ -377,11 +386,21 @@ impl World {
                 dirty: !blocked && self.read_dirt(agent, k as u64 + 1, p),
             };
         }
+        let oracle = if self.oracle {
+            let me = self.origins[agent.index()];
+            (0..self.robots.len())
+                .filter(|b| *b != agent.index())
+                .map(|b| (AgentId(b as u16), self.origins[b].minus(me)))
+                .collect()
+        } else {
+            Vec::new()
+        };
         Observation {
             tick: self.tick,
             here_dirty: self.read_dirt(agent, 0, r.pos),
             neighbours,
             last: r.last,
+            oracle,
             broker_alive,
         }
     }
@@ -530,6 +549,7 @@ mod tests {
             starts,
             target_coverage: 1.0,
             max_ticks: 100,
+            oracle: false,
         }
     }
 
@@ -586,6 +606,23 @@ mod tests {
         let o = sut.outcome();
         assert_eq!(o.ticks_to_100, Some(3));
         assert_eq!(o.ticks_to_100.unwrap(), (6u64).div_ceil(2));
+    }
+
+    #[test]
+    fn the_oracle_gives_each_agent_the_true_offsets_of_the_others() {
+        let g = corridor();
+        let mut c = cfg(vec![Pos::new(1, 1), Pos::new(4, 2)]);
+        c.oracle = true;
+        let sut = World::new(g, &c).unwrap();
+        // Agent 1's origin (4, 2) seen from agent 0's origin (1, 1): (3, 1); and back: (−3, −1).
+        assert_eq!(sut.observe(A0, true).oracle, vec![(A1, Pos::new(3, 1))]);
+        assert_eq!(sut.observe(A1, true).oracle, vec![(A0, Pos::new(-3, -1))]);
+        c.oracle = false;
+        let sut = World::new(corridor(), &c).unwrap();
+        assert!(
+            sut.observe(A0, true).oracle.is_empty(),
+            "only for upper-bound runs"
+        );
     }
 
     #[test]

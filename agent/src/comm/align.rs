@@ -19,6 +19,8 @@ pub enum Method {
     Rendezvous,
     /// Composed from a peer's known offsets.
     Relayed,
+    /// Told by the world (upper-bound experiments only).
+    Oracle,
 }
 
 /// How many ticks of sightings are kept waiting for the matching beacon.
@@ -73,6 +75,17 @@ impl Alignment {
             }
         }
         found
+    }
+
+    /// Takes the world's true offsets (`align = oracle`); returns how many were new.
+    pub fn told(&mut self, offsets: &[(AgentId, Pos)]) -> usize {
+        let mut new = 0;
+        for (a, p) in offsets {
+            if self.offsets.insert(*a, (*p, Method::Oracle)).is_none() {
+                new += 1;
+            }
+        }
+        new
     }
 
     /// The origin of `a`'s frame in mine, if known.

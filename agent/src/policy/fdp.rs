@@ -95,6 +95,7 @@ mod tests {
             here_dirty: false,
             neighbours: [n; 4],
             last: None,
+            oracle: Vec::new(),
             broker_alive: false,
         }
     }
