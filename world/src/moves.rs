@@ -77,9 +77,7 @@ mod tests {
     const A0: AgentId = AgentId(0);
     const A1: AgentId = AgentId(1);
 
-    fn corridor() -> Grid {
-        Grid::from_rows(&["@@@@@@", "@....@", "@.@..@", "@@@@@@"]).unwrap()
-    }
+    use crate::map::fixtures::corridor;
 
     #[test]
     fn moves_into_obstacles_are_blocked() {

@@ -537,9 +537,7 @@ mod tests {
     const A0: AgentId = AgentId(0);
     const A1: AgentId = AgentId(1);
 
-    fn corridor() -> Grid {
-        Grid::from_rows(&["@@@@@@", "@....@", "@.@..@", "@@@@@@"]).unwrap()
-    }
+    use crate::map::fixtures::corridor;
 
     fn cfg(starts: Vec<Pos>) -> WorldConfig {
         WorldConfig {
