@@ -9,6 +9,7 @@ use robowire_proto::broker_to_world::MediumTotals;
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::scenario::Scenario;
 use robowire_proto::world_to_broker::TickStart;
+use robowire_world::alignment_check::{self, FoundOffset};
 use robowire_world::map::Grid;
 use robowire_world::node::WorldResult;
 use robowire_world::sim::{StepReport, World, WorldConfig, WorldConfigError};
@@ -69,7 +70,25 @@ pub fn run(
         let report = world.step(&actions);
         progress(&report);
     }
+    let origins = world.origins().to_vec();
+    let found: Vec<FoundOffset> = agents
+        .iter()
+        .flat_map(|a| {
+            a.alignment()
+                .methods()
+                .into_iter()
+                .map(move |(peer, offset, how)| FoundOffset {
+                    agent: a.id().0,
+                    peer: peer.0,
+                    offset,
+                    method: how.name().to_string(),
+                    tick: a.alignment().found_at(peer).map_or(0, |t| t.0),
+                })
+        })
+        .collect();
     Ok(WorldResult {
+        origins: origins.iter().map(|p| [p.x, p.y]).collect(),
+        offsets: alignment_check::check(&found, &origins),
         outcome: world.outcome(),
         medium: medium_totals,
         brokerless_ticks: 0,

@@ -63,6 +63,12 @@ pub struct Summary {
     pub undeliverable: u64,
     /// Messages that did not decode.
     pub malformed_messages: u64,
+    /// Offsets between robots' frames found, by method (`rendezvous`, `relayed`, `oracle`).
+    pub offsets_found: BTreeMap<String, u64>,
+    /// Found offsets that disagree with the ground truth (should stay 0).
+    pub offsets_wrong: u64,
+    /// The first tick any robot knew another's offset.
+    pub first_offset_tick: Option<u64>,
 }
 
 impl Summary {
@@ -107,6 +113,9 @@ impl Summary {
             brokerless_ticks: r.brokerless_ticks,
             undeliverable: r.undeliverable,
             malformed_messages: r.malformed_messages,
+            offsets_found: r.offsets.found.clone(),
+            offsets_wrong: r.offsets.wrong,
+            first_offset_tick: r.offsets.first_tick,
         }
     }
 

@@ -360,6 +360,16 @@ fn lossy_media_give_the_same_trace_as_processes_and_in_process() {
                 .any(|v| v.as_u64().unwrap() > 0),
             "{flags:?} drops frames"
         );
+        if flags.contains(&"share") {
+            let found: u64 = sa["offsets_found"]
+                .as_object()
+                .unwrap()
+                .values()
+                .map(|v| v.as_u64().unwrap())
+                .sum();
+            assert!(found > 0, "robots met and aligned");
+            assert_eq!(sa["offsets_wrong"], 0, "no wrong offset is ever accepted");
+        }
         assert_eq!(comparable(sa), comparable(sb), "{flags:?}");
         assert!(d.leftovers().is_empty());
     }

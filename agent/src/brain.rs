@@ -156,6 +156,28 @@ impl Agent {
         self.stats
     }
 
+    /// Counts and logs (`offset_found`, structured fields) an offset just found.
+    fn log_found(&mut self, peer: AgentId, how: crate::comm::align::Method, tick: Tick) {
+        use crate::comm::align::Method;
+        match how {
+            Method::Rendezvous => self.stats.offsets_rendezvous += 1,
+            Method::Relayed => self.stats.offsets_relayed += 1,
+            Method::Oracle => {}
+        }
+        self.stats.first_offset_tick.get_or_insert(tick.0);
+        if let Some(o) = self.align.offset(peer) {
+            tracing::info!(
+                agent = self.cfg.id.0,
+                peer = peer.0,
+                x = o.x,
+                y = o.y,
+                method = how.name(),
+                tick = tick.0,
+                "offset_found"
+            );
+        }
+    }
+
     /// What it knows of other agents' frames.
     pub fn alignment(&self) -> &Alignment {
         &self.align
@@ -238,8 +260,10 @@ impl Agent {
         }
         self.belief.observe(self.pos, obs);
         let share = self.cfg.comm == CommMode::Share;
-        if share && !obs.oracle.is_empty() && self.align.told(&obs.oracle) > 0 {
-            self.stats.first_offset_tick.get_or_insert(obs.tick.0);
+        if share && !obs.oracle.is_empty() {
+            for (peer, how) in self.align.told(obs.tick, &obs.oracle) {
+                self.log_found(peer, how, obs.tick);
+            }
         }
         if share {
             for (k, a) in Action::MOVES.into_iter().enumerate() {
@@ -261,20 +285,12 @@ impl Agent {
                         }
                         FrameBody::Beacon(beacon) => {
                             if share {
-                                for (_, how) in
+                                let found =
                                     self.align
-                                        .heard(self.cfg.id, d.from, f.header.tick, &beacon)
-                                {
-                                    match how {
-                                        crate::comm::align::Method::Rendezvous => {
-                                            self.stats.offsets_rendezvous += 1
-                                        }
-                                        crate::comm::align::Method::Relayed => {
-                                            self.stats.offsets_relayed += 1
-                                        }
-                                        crate::comm::align::Method::Oracle => {}
-                                    }
-                                    self.stats.first_offset_tick.get_or_insert(obs.tick.0);
+                                        .heard(self.cfg.id, d.from, f.header.tick, &beacon);
+                                for (peer, how) in found {
+                                    let at = self.align.found_at(peer).unwrap_or(obs.tick);
+                                    self.log_found(peer, how, at);
                                 }
                             }
                             self.peers.insert(

@@ -105,6 +105,46 @@ impl Display {
     }
 }
 
+/// The offsets the agents found, read from the `offset_found` events of their logs, checked
+/// against the world's origins.
+fn offsets_from_logs(
+    run_dir: &std::path::Path,
+    agents: u16,
+    origins: &[[i32; 2]],
+) -> Result<robowire_world::alignment_check::OffsetStats> {
+    use robowire_proto::geom::Pos;
+    use robowire_world::alignment_check::{check, FoundOffset};
+    let mut found = Vec::new();
+    for i in 0..agents {
+        let path = run_dir.join(format!("agent-{i}.jsonl"));
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue; // an agent that never started writes no log; the world reports it
+        };
+        for (n, line) in text.lines().enumerate() {
+            if !line.contains("\"offset_found\"") {
+                continue;
+            }
+            let v: serde_json::Value = serde_json::from_str(line)
+                .with_context(|| format!("{}:{}: not a JSON line", path.display(), n + 1))?;
+            let f = &v["fields"];
+            let num = |k: &str| {
+                f[k].as_i64().with_context(|| {
+                    format!("{}:{}: offset_found without `{k}`", path.display(), n + 1)
+                })
+            };
+            found.push(FoundOffset {
+                agent: num("agent")? as u16,
+                peer: num("peer")? as u16,
+                offset: Pos::new(num("x")? as i32, num("y")? as i32),
+                method: f["method"].as_str().unwrap_or("unknown").to_string(),
+                tick: num("tick")? as u64,
+            });
+        }
+    }
+    let origins: Vec<Pos> = origins.iter().map(|[x, y]| Pos::new(*x, *y)).collect();
+    Ok(check(&found, &origins))
+}
+
 impl RunCmd {
     /// Runs the experiment.
     pub fn execute(self) -> Result<ExitCode> {
@@ -171,8 +211,9 @@ impl RunCmd {
             let path = run_dir.join("world.result.json");
             let text = std::fs::read_to_string(&path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
-            let r: WorldResult = serde_json::from_str(&text)
+            let mut r: WorldResult = serde_json::from_str(&text)
                 .with_context(|| format!("{} is corrupt", path.display()))?;
+            r.offsets = offsets_from_logs(&run_dir, s.agents, &r.origins)?;
             (r, "process")
         };
         display.finish();

@@ -22,6 +22,7 @@
 //! # }
 //! ```
 
+pub mod alignment_check;
 pub mod map;
 pub mod moves;
 pub mod node;

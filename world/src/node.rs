@@ -80,6 +80,13 @@ pub struct WorldResult {
     /// Seconds from the first tick to the end of the last (start-up excluded).
     #[serde(default)]
     pub wall_seconds: f64,
+    /// Each agent's frame origin in the world, `[x, y]`, to check the offsets agents found.
+    #[serde(default)]
+    pub origins: Vec<[i32; 2]>,
+    /// Offsets the agents found, checked against `origins` (filled in by whoever reads the
+    /// agents' reports: the launcher from their logs, the in-process engine directly).
+    #[serde(default)]
+    pub offsets: crate::alignment_check::OffsetStats,
 }
 
 struct Ports {
@@ -167,6 +174,8 @@ pub fn run(cfg: &WorldNodeConfig, grid: Grid) -> Result<WorldResult, WorldNodeEr
         undeliverable: run.ep.undeliverable(),
         malformed_messages: run.malformed,
         wall_seconds,
+        origins: run.world.origins().iter().map(|p| [p.x, p.y]).collect(),
+        offsets: Default::default(),
     })
 }
 

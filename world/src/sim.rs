@@ -286,6 +286,12 @@ impl World {
         self.robots.len()
     }
 
+    /// Each agent's frame origin in the world (its start cell, or where it rejoined): the
+    /// ground truth that offsets between private references are checked against.
+    pub fn origins(&self) -> &[Pos] {
+        &self.origins
+    }
+
     /// The true cell of `agent`.
     pub fn pose(&self, agent: AgentId) -> Pos {
         self.robots[agent.index()].pos

@@ -30,7 +30,20 @@ pub const SIGHTING_WINDOW: u64 = 32;
 #[derive(Clone, Debug, Default)]
 pub struct Alignment {
     offsets: BTreeMap<AgentId, (Pos, Method)>,
+    /// When each offset was found (the tick of the beacon or observation it came with).
+    found_at: BTreeMap<AgentId, Tick>,
     sightings: VecDeque<(Tick, AgentId, Pos)>,
+}
+
+impl Method {
+    /// The name used in logs and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Rendezvous => "rendezvous",
+            Method::Relayed => "relayed",
+            Method::Oracle => "oracle",
+        }
+    }
 }
 
 impl Alignment {
@@ -63,6 +76,7 @@ impl Alignment {
             {
                 self.offsets
                     .insert(from, (q.minus(beacon.pos), Method::Rendezvous));
+                self.found_at.insert(from, sent);
                 found.push((from, Method::Rendezvous));
             }
         }
@@ -70,6 +84,7 @@ impl Alignment {
             for (c, o) in &beacon.offsets {
                 if *c != me && !self.offsets.contains_key(c) {
                     self.offsets.insert(*c, (o.plus(via), Method::Relayed));
+                    self.found_at.insert(*c, sent);
                     found.push((*c, Method::Relayed));
                 }
             }
@@ -78,14 +93,20 @@ impl Alignment {
     }
 
     /// Takes the world's true offsets (`align = oracle`); returns how many were new.
-    pub fn told(&mut self, offsets: &[(AgentId, Pos)]) -> usize {
-        let mut new = 0;
+    pub fn told(&mut self, t: Tick, offsets: &[(AgentId, Pos)]) -> Vec<(AgentId, Method)> {
+        let mut new = Vec::new();
         for (a, p) in offsets {
             if self.offsets.insert(*a, (*p, Method::Oracle)).is_none() {
-                new += 1;
+                self.found_at.insert(*a, t);
+                new.push((*a, Method::Oracle));
             }
         }
         new
+    }
+
+    /// When the offset of `a` was found.
+    pub fn found_at(&self, a: AgentId) -> Option<Tick> {
+        self.found_at.get(&a).copied()
     }
 
     /// The origin of `a`'s frame in mine, if known.
@@ -134,6 +155,7 @@ mod tests {
         let found = sut.heard(A, B, Tick(7), &beacon(Pos::new(10, -2), vec![]));
         assert_eq!(found, vec![(B, Method::Rendezvous)]);
         assert_eq!(sut.offset(B), Some(Pos::new(-6, 4)));
+        assert_eq!(sut.found_at(B), Some(Tick(7)));
     }
 
     #[test]

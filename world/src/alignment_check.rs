@@ -1,0 +1,77 @@
+//! Checking the offsets agents found between their private references against the world's
+//! ground truth: agent B's frame origin seen from agent A's must be `origin(B) − origin(A)`.
+
+use robowire_proto::geom::Pos;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// One offset an agent found.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FoundOffset {
+    /// The agent that found it.
+    pub agent: u16,
+    /// The peer whose frame it locates.
+    pub peer: u16,
+    /// The peer's origin in the agent's frame.
+    pub offset: Pos,
+    /// How: "rendezvous", "relayed" or "oracle".
+    pub method: String,
+    /// The tick it was found at.
+    pub tick: u64,
+}
+
+/// The run's offset figures, as `summary.json` reports them.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct OffsetStats {
+    /// Offsets found, by method.
+    pub found: BTreeMap<String, u64>,
+    /// Offsets that disagree with the ground truth (should be 0).
+    pub wrong: u64,
+    /// The first tick any agent knew any offset.
+    pub first_tick: Option<u64>,
+}
+
+/// Checks every found offset against the world's `origins`.
+pub fn check(found: &[FoundOffset], origins: &[Pos]) -> OffsetStats {
+    let mut s = OffsetStats::default();
+    for f in found {
+        *s.found.entry(f.method.clone()).or_default() += 1;
+        let truth = match (origins.get(f.peer as usize), origins.get(f.agent as usize)) {
+            (Some(b), Some(a)) => Some(b.minus(*a)),
+            _ => None,
+        };
+        if truth != Some(f.offset) {
+            s.wrong += 1;
+        }
+        s.first_tick = Some(s.first_tick.map_or(f.tick, |t| t.min(f.tick)));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offsets_are_checked_against_the_origins() {
+        let origins = [Pos::new(10, 5), Pos::new(4, 9)];
+        let ok = FoundOffset {
+            agent: 0,
+            peer: 1,
+            offset: Pos::new(-6, 4),
+            method: "rendezvous".into(),
+            tick: 30,
+        };
+        let bad = FoundOffset {
+            agent: 1,
+            peer: 0,
+            offset: Pos::new(6, -3),
+            method: "relayed".into(),
+            tick: 12,
+        };
+        let s = check(&[ok, bad], &origins);
+        assert_eq!(s.wrong, 1);
+        assert_eq!(s.found.get("rendezvous"), Some(&1));
+        assert_eq!(s.first_tick, Some(12));
+    }
+}
