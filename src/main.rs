@@ -35,6 +35,8 @@ enum Command {
     Agent(cmd::nodes::AgentCmd),
     /// Run a grid of policies x agents x seeds x pe in-process; write sweep.csv and figures
     Sweep(cmd::sweep::SweepCmd),
+    /// Remove what a domain's processes left behind (for processes started by hand)
+    Clean(cmd::clean::CleanCmd),
     /// Inspect floors (MovingAI .map files)
     Map(cmd::map::MapCmd),
     /// Measure the runtime on this machine
@@ -54,6 +56,7 @@ fn main() -> ExitCode {
         Command::Broker(c) => c.execute(),
         Command::Agent(c) => c.execute(),
         Command::Sweep(c) => c.execute(),
+        Command::Clean(c) => c.execute(),
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),
         Command::BenchNode(c) => c.execute(),

@@ -374,3 +374,20 @@ fn lossy_media_give_the_same_trace_as_processes_and_in_process() {
         assert!(d.leftovers().is_empty());
     }
 }
+
+#[test]
+fn clean_removes_a_domains_leftovers_but_not_while_it_is_in_use() {
+    let d = TestDomain::new("clean");
+    let squatter = Endpoint::create(&d.domain(), "squatter").unwrap();
+    let o = robowire(&["clean", "--domain", &d.name]);
+    assert!(!o.status.success(), "refused while a process is alive");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("squatter"));
+    drop(squatter);
+    assert!(
+        !d.leftovers().is_empty(),
+        "a node leaves iceoryx2's global_mgmt file behind"
+    );
+    let o = robowire(&["clean", "--domain", &d.name]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+}
