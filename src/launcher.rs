@@ -3,7 +3,7 @@
 //! cleans the domain's shared memory whatever happens.
 
 use anyhow::{bail, Context, Result};
-use robowire_proto::transport::{Domain, PeerState};
+use robowire_proto::transport::Domain;
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -153,14 +153,7 @@ pub struct Finished {
 
 /// Spawns and supervises the processes; `on_progress` sees each progress line of the world.
 pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<Finished> {
-    let busy: Vec<String> = l
-        .domain
-        .nodes()
-        .unwrap_or_default()
-        .into_iter()
-        .filter(|(_, s)| *s == PeerState::Alive)
-        .map(|(n, _)| n)
-        .collect();
+    let busy = l.domain.live_nodes();
     if !busy.is_empty() {
         bail!(
             "--domain {}: already in use by live processes ({}); pick another domain",

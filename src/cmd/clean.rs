@@ -4,7 +4,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use robowire_proto::transport::{Domain, PeerState};
+use robowire_proto::transport::Domain;
 use std::process::ExitCode;
 
 /// `robowire clean`
@@ -19,13 +19,7 @@ impl CleanCmd {
     /// Removes the domain's leftovers, unless a process of it is still alive.
     pub fn execute(self) -> Result<ExitCode> {
         let d = Domain::new(&self.domain).with_context(|| format!("--domain {}", self.domain))?;
-        let alive: Vec<String> = d
-            .nodes()
-            .unwrap_or_default()
-            .into_iter()
-            .filter(|(_, s)| *s == PeerState::Alive)
-            .map(|(n, _)| n)
-            .collect();
+        let alive = d.live_nodes();
         if !alive.is_empty() {
             bail!(
                 "--domain {}: still in use by live processes ({})",

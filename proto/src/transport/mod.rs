@@ -173,6 +173,16 @@ impl Domain {
         Ok(found)
     }
 
+    /// The names of the domain's live nodes (a domain with none is free to use or clean).
+    pub fn live_nodes(&self) -> Vec<String> {
+        self.nodes()
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|(_, s)| *s == PeerState::Alive)
+            .map(|(n, _)| n)
+            .collect()
+    }
+
     /// Every file or directory the domain owns right now: `/dev/shm/<prefix>*`, and the root
     /// directory if it exists.
     pub fn leftovers(&self) -> Vec<PathBuf> {
