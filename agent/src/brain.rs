@@ -81,8 +81,6 @@ pub struct AgentStats {
     pub offsets_rendezvous: u64,
     /// Offsets found by composing a peer's offsets.
     pub offsets_relayed: u64,
-    /// The first tick an offset became known.
-    pub first_offset_tick: Option<u64>,
     /// Peer facts merged into the own map.
     pub facts_merged: u64,
     /// Peer obstacles that contradicted a cell this agent knows free (ignored).
@@ -164,7 +162,6 @@ impl Agent {
             Method::Relayed => self.stats.offsets_relayed += 1,
             Method::Oracle => {}
         }
-        self.stats.first_offset_tick.get_or_insert(tick.0);
         if let Some(o) = self.align.offset(peer) {
             tracing::info!(
                 agent = self.cfg.id.0,
@@ -242,11 +239,6 @@ impl Agent {
             }
         }
         self.belief.truncate_changes(keep);
-    }
-
-    /// The last decision (action and goal).
-    pub fn last_decision(&self) -> Decision {
-        self.last
     }
 
     /// One tick: fold in the observation and the inbox, decide, and say what to send.

@@ -82,7 +82,12 @@ pub fn run(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
         loop {
             if !joined && last_hello.elapsed() >= HELLO_EVERY {
                 last_hello = Instant::now();
-                let env = envelope(Tick(0), Message::Hello(Hello { pid: std::process::id() }));
+                let env = envelope(
+                    Tick(0),
+                    Message::Hello(Hello {
+                        pid: std::process::id(),
+                    }),
+                );
                 if let Err(e) = steps.send(&env) {
                     debug!(error = %e, "hello_not_sent");
                 }
@@ -92,19 +97,38 @@ pub fn run(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
             let mut latest: Option<Observation> = None;
             while let Some(msg) = observations.receive()? {
                 match msg {
-                    Ok(Envelope { body: Message::Observation(o), .. }) => {
+                    Ok(Envelope {
+                        body: Message::Observation(o),
+                        ..
+                    }) => {
                         if latest.as_ref().is_some_and(|l| l.tick >= o.tick) {
                             continue;
                         }
                         latest = Some(o);
                     }
-                    Ok(Envelope { body: Message::Shutdown { reason }, .. }) => {
+                    Ok(Envelope {
+                        body: Message::Shutdown { reason },
+                        ..
+                    }) => {
                         let st = core.stats();
-                        info!(%reason, frames_sent = st.frames_sent, frames_received = st.frames_received, "agent_shutdown");
+                        info!(
+                            %reason,
+                            frames_sent = st.frames_sent,
+                            frames_received = st.frames_received,
+                            frames_rejected = st.frames_rejected,
+                            map_frames_missed = st.map_frames_missed,
+                            offsets_rendezvous = st.offsets_rendezvous,
+                            offsets_relayed = st.offsets_relayed,
+                            facts_merged = st.facts_merged,
+                            facts_conflicting = st.facts_conflicting,
+                            "agent_shutdown"
+                        );
                         return Ok(());
                     }
                     Ok(_) => {}
-                    Err(e) => warn!(service = observations.service(), error = %e, "malformed_message"),
+                    Err(e) => {
+                        warn!(service = observations.service(), error = %e, "malformed_message")
+                    }
                 }
             }
             if let Some(obs) = latest.filter(|o| o.tick > last_tick) {
@@ -113,7 +137,10 @@ pub fn run(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
                 // having seen the observation, the inbox is there to read.
                 while let Some(msg) = inbox.receive()? {
                     match msg {
-                        Ok(Envelope { body: Message::Inbox(i), .. }) => {
+                        Ok(Envelope {
+                            body: Message::Inbox(i),
+                            ..
+                        }) => {
                             inboxes.insert(i.tick, i);
                         }
                         Ok(_) => {}
@@ -127,7 +154,10 @@ pub fn run(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
                     std::process::abort();
                 }
                 let _span = info_span!("tick", tick = t.0).entered();
-                let inbox_t = inboxes.remove(&t).unwrap_or(Inbox { tick: t, frames: Vec::new() });
+                let inbox_t = inboxes.remove(&t).unwrap_or(Inbox {
+                    tick: t,
+                    frames: Vec::new(),
+                });
                 inboxes.retain(|k, _| *k > t);
                 let step = core.step(&obs, &inbox_t);
                 debug!(
@@ -148,7 +178,11 @@ pub fn run(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
                 last_tick = t;
                 continue;
             }
-            match sleeper.sleep(if joined { POLL } else { HELLO_EVERY.min(POLL * 5) })? {
+            match sleeper.sleep(if joined {
+                POLL
+            } else {
+                HELLO_EVERY.min(POLL * 5)
+            })? {
                 Wake::Terminate => return Err(AgentNodeError::Terminated),
                 Wake::Notified => {}
                 Wake::Timeout => {

@@ -175,24 +175,6 @@ pub fn decode_frame(bytes: &[u8]) -> Result<RadioFrame, DecodeError> {
     decode_with(FRAME_MAGIC, bytes)
 }
 
-/// Encodes any serde value with the project's codec, without a header (for files written by
-/// one process and read by another of the same build, such as results).
-pub fn encode_plain<T: Serialize>(value: &T) -> Vec<u8> {
-    bincode::serde::encode_to_vec(value, config()).expect("encoding into a Vec never fails")
-}
-
-/// Decodes what [`encode_plain`] wrote.
-pub fn decode_plain<T: for<'de> Deserialize<'de>>(bytes: &[u8]) -> Result<T, DecodeError> {
-    let (value, used) = bincode::serde::decode_from_slice(bytes, config())
-        .map_err(|e| DecodeError::Body(e.to_string()))?;
-    if used != bytes.len() {
-        return Err(DecodeError::Trailing {
-            extra: bytes.len() - used,
-        });
-    }
-    Ok(value)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

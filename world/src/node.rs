@@ -17,7 +17,8 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
 use robowire_proto::transport::{
-    Domain, Endpoint, Inlet, Outlet, PeerState, Ringer, Shape, Sleeper, TransportError, Wake,
+    state_of, Domain, Endpoint, Inlet, Outlet, PeerState, Ringer, Shape, Sleeper, TransportError,
+    Wake,
 };
 use robowire_proto::world_to_broker::TickStart;
 use serde::{Deserialize, Serialize};
@@ -379,15 +380,7 @@ impl Run<'_> {
                 return false;
             }
         };
-        let state = |name: &str| {
-            let mut st = PeerState::Absent;
-            for (n, s) in &peers {
-                if n == name && st != PeerState::Alive {
-                    st = *s;
-                }
-            }
-            st
-        };
+        let state = |name: &str| state_of(&peers, name);
         let mut changed = false;
         for a in live.clone() {
             if state(&services::agent_node(a)) != PeerState::Alive {

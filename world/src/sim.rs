@@ -509,11 +509,6 @@ impl World {
         self.clean as f64 / self.reachable_count as f64
     }
 
-    /// Ends the run early (for a world that must stop, e.g. when all agents died between ticks).
-    pub fn end_now(&mut self, reason: EndReason) {
-        self.end = Some(reason);
-    }
-
     /// Why the run ended, if it did.
     pub fn end(&self) -> Option<EndReason> {
         self.end

@@ -100,6 +100,18 @@ mod tests {
         }
     }
 
+    /// The agent's view standing at its origin, with no peers.
+    fn at_origin<'a>(b: &'a Belief, o: &'a Observation) -> View<'a> {
+        View {
+            tick: Tick(1),
+            pos: Pos::new(0, 0),
+            belief: b,
+            obs: o,
+            me: robowire_proto::ids::AgentId(0),
+            claims: &[],
+        }
+    }
+
     /// A 7 × 3 room, all read clean, with positive cells at (−2, 0) and (2, 0), both 2 moves
     /// from the agent at (0, 0), and (0, 4) outside the window d = 3 (md = 4).
     fn room() -> Belief {
@@ -121,14 +133,7 @@ mod tests {
     fn fdp_steps_towards_the_nearest_positive_cell_with_ties_split_evenly() {
         let b = room();
         let o = obs();
-        let view = View {
-            tick: Tick(1),
-            pos: Pos::new(0, 0),
-            belief: &b,
-            obs: &o,
-            me: robowire_proto::ids::AgentId(0),
-            claims: &[],
-        };
+        let view = at_origin(&b, &o);
         let mut sut = FixedDepth::new(QParams::default(), 3);
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let n = 4000;
@@ -157,14 +162,7 @@ mod tests {
         b.read(Pos::new(-2, 0), false);
         b.read(Pos::new(2, 0), false);
         let o = obs();
-        let view = View {
-            tick: Tick(1),
-            pos: Pos::new(0, 0),
-            belief: &b,
-            obs: &o,
-            me: robowire_proto::ids::AgentId(0),
-            claims: &[],
-        };
+        let view = at_origin(&b, &o);
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         assert!(FixedDepth::new(QParams::default(), 3)
             .planned_step(&view, &mut rng)

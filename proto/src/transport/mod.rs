@@ -14,7 +14,7 @@ use crate::codec::{self, DecodeError, Envelope};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
-use std::path::{Path as StdPath, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 mod wake;
@@ -460,14 +460,20 @@ impl Endpoint {
 
     /// The state of the node called `name` (alive wins over a dead predecessor of that name).
     pub fn peer(&self, name: &str) -> Result<PeerState, TransportError> {
-        let mut state = PeerState::Absent;
-        for (n, s) in self.peers()? {
-            if n == name && (state != PeerState::Alive) {
-                state = s;
-            }
-        }
-        Ok(state)
+        Ok(state_of(&self.peers()?, name))
     }
+}
+
+/// The state of the node called `name` in a listing from [`Endpoint::peers`]: alive wins over
+/// a dead predecessor of the same name, and a name not listed is absent.
+pub fn state_of(peers: &[(String, PeerState)], name: &str) -> PeerState {
+    let mut state = PeerState::Absent;
+    for (n, s) in peers {
+        if n == name && state != PeerState::Alive {
+            state = *s;
+        }
+    }
+    state
 }
 
 /// A publisher of encoded envelopes.
@@ -530,11 +536,6 @@ impl Inlet {
     pub fn service(&self) -> &str {
         &self.service
     }
-}
-
-/// True when `path` is inside the base directory of every domain's root.
-pub fn is_domain_path(path: &StdPath) -> bool {
-    path.starts_with(ROOT_BASE)
 }
 
 #[cfg(test)]
