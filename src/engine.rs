@@ -18,8 +18,17 @@ use robowire_world::sim::{StepReport, World, WorldConfig, WorldConfigError};
 pub fn run(
     s: &Scenario,
     grid: Grid,
-    mut progress: impl FnMut(&StepReport),
+    progress: impl FnMut(&StepReport),
 ) -> Result<WorldResult, WorldConfigError> {
+    run_with_offsets(s, grid, progress).map(|(r, _)| r)
+}
+
+/// [`run`], also returning every offset the agents found (with when and how).
+pub fn run_with_offsets(
+    s: &Scenario,
+    grid: Grid,
+    mut progress: impl FnMut(&StepReport),
+) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
     let mut world = World::new(grid.clone(), &WorldConfig::from_scenario(s))?;
     let mut broker = Broker::from_scenario(s, &grid);
     let mut agents: Vec<Agent> = (0..s.agents)
@@ -86,7 +95,7 @@ pub fn run(
                 })
         })
         .collect();
-    Ok(WorldResult {
+    let result = WorldResult {
         origins: origins.iter().map(|p| [p.x, p.y]).collect(),
         offsets: alignment_check::check(&found, &origins),
         outcome: world.outcome(),
@@ -95,5 +104,6 @@ pub fn run(
         undeliverable: 0,
         malformed_messages: 0,
         wall_seconds: started.elapsed().as_secs_f64(),
-    })
+    };
+    Ok((result, found))
 }

@@ -1,4 +1,5 @@
-//! Figures (plotters): coverage over time, one curve per policy, like the book's Fig. 8.11.
+//! Figures (plotters): coverage over time, one curve per policy, like the book's Fig. 8.11, and
+//! the radio experiments' line charts.
 
 use anyhow::{anyhow, Result};
 use plotters::prelude::*;
@@ -21,38 +22,47 @@ pub fn median_curve(curves: &[&[f32]]) -> Vec<f32> {
         .collect()
 }
 
-fn draw<DB: DrawingBackend>(
-    root: DrawingArea<DB, plotters::coord::Shift>,
-    title: &str,
-    curves: &BTreeMap<String, Vec<f32>>,
-) -> Result<()>
+/// A line chart: axes, labels and one line (with point marks) per series.
+pub struct Chart<'a> {
+    /// The caption.
+    pub title: &'a str,
+    /// The x axis' label.
+    pub x_desc: &'a str,
+    /// The y axis' label.
+    pub y_desc: &'a str,
+    /// The series, `(x, y)` points in order of x.
+    pub series: &'a BTreeMap<String, Vec<(f64, f64)>>,
+    /// Mark each point (for sparse series).
+    pub marks: bool,
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, c: &Chart) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
-    let max_t = curves.values().map(|c| c.len()).max().unwrap_or(1).max(1);
+    let pts = || c.series.values().flatten();
+    let x_max = pts().map(|p| p.0).fold(1e-9, f64::max);
+    let y_max = pts().map(|p| p.1).fold(1e-9, f64::max) * 1.05;
     let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
+        .caption(c.title, ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(0..max_t, 0f32..100f32)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..x_max, 0f64..y_max)
         .map_err(|e| anyhow!("{e:?}"))?;
     chart
         .configure_mesh()
-        .x_desc("tick")
-        .y_desc("coverage (%)")
+        .x_desc(c.x_desc)
+        .y_desc(c.y_desc)
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
-    for (i, (name, c)) in curves.iter().enumerate() {
+    for (i, (name, line)) in c.series.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
-        let step = (c.len() / 2000).max(1);
+        let step = (line.len() / 2000).max(1);
         chart
             .draw_series(LineSeries::new(
-                c.iter()
-                    .enumerate()
-                    .step_by(step)
-                    .map(|(t, v)| (t + 1, 100.0 * v)),
+                line.iter().step_by(step).copied(),
                 color.stroke_width(2),
             ))
             .map_err(|e| anyhow!("{e:?}"))?
@@ -60,6 +70,11 @@ where
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
             });
+        if c.marks {
+            chart
+                .draw_series(line.iter().map(|p| Circle::new(*p, 4, color.filled())))
+                .map_err(|e| anyhow!("{e:?}"))?;
+        }
     }
     chart
         .configure_series_labels()
@@ -72,24 +87,42 @@ where
     Ok(())
 }
 
-/// Writes the coverage figure as SVG and PNG.
+/// Writes a chart as SVG and PNG.
+pub fn chart(svg: &Path, png: &Path, c: &Chart) -> Result<()> {
+    draw(SVGBackend::new(svg, (900, 560)).into_drawing_area(), c)?;
+    draw(BitMapBackend::new(png, (900, 560)).into_drawing_area(), c)?;
+    Ok(())
+}
+
+/// Writes the coverage figure (coverage in % over ticks, one curve per name) as SVG and PNG.
 pub fn coverage(
     svg: &Path,
     png: &Path,
     title: &str,
     curves: &BTreeMap<String, Vec<f32>>,
 ) -> Result<()> {
-    draw(
-        SVGBackend::new(svg, (900, 560)).into_drawing_area(),
-        title,
-        curves,
-    )?;
-    draw(
-        BitMapBackend::new(png, (900, 560)).into_drawing_area(),
-        title,
-        curves,
-    )?;
-    Ok(())
+    let series: BTreeMap<String, Vec<(f64, f64)>> = curves
+        .iter()
+        .map(|(k, c)| {
+            let pts = c
+                .iter()
+                .enumerate()
+                .map(|(t, v)| ((t + 1) as f64, 100.0 * *v as f64))
+                .collect();
+            (k.clone(), pts)
+        })
+        .collect();
+    chart(
+        svg,
+        png,
+        &Chart {
+            title,
+            x_desc: "tick",
+            y_desc: "coverage (%)",
+            series: &series,
+            marks: false,
+        },
+    )
 }
 
 #[cfg(test)]

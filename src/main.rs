@@ -35,6 +35,9 @@ enum Command {
     Agent(cmd::nodes::AgentCmd),
     /// Run a grid of policies x agents x seeds x pe in-process; write sweep.csv and figures
     Sweep(cmd::sweep::SweepCmd),
+    /// Run the wireless collaboration experiments in-process (radio settings x seeds); write
+    /// radio.csv, radio.md and figures
+    Radio(cmd::radio::RadioCmd),
     /// Remove what a domain's processes left behind (for processes started by hand)
     Clean(cmd::clean::CleanCmd),
     /// Inspect floors (MovingAI .map files)
@@ -56,6 +59,7 @@ fn main() -> ExitCode {
         Command::Broker(c) => c.execute(),
         Command::Agent(c) => c.execute(),
         Command::Sweep(c) => c.execute(),
+        Command::Radio(c) => c.execute(),
         Command::Clean(c) => c.execute(),
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),

@@ -47,8 +47,9 @@ pub struct ScenarioArgs {
     /// Sharing over the radio: none or share [scenario default: none]
     #[arg(long)]
     pub comm: Option<robowire_proto::scenario::CommMode>,
-    /// How offsets between robots' frames are found: rendezvous, or oracle (ground truth, for
-    /// upper bounds) [scenario default: rendezvous]
+    /// How offsets between robots' frames are found: rendezvous+match (side by side, and grid
+    /// matching of received maps), rendezvous, or oracle (ground truth, for upper bounds)
+    /// [scenario default: rendezvous+match]
     #[arg(long)]
     pub align: Option<robowire_proto::scenario::AlignMode>,
     /// Wireless medium: ideal, fixed, disk or multiwall [scenario default: ideal]

@@ -99,15 +99,20 @@ impl Summary {
             engine: engine.to_string(),
             trace_digest: o.trace_digest.clone(),
             comm: format!("{:?}", s.comm).to_lowercase(),
-            align: format!("{:?}", s.align).to_lowercase(),
+            align: s.align.name().to_string(),
             medium: format!("{:?}", s.medium.kind).to_lowercase(),
             frames_sent: r.medium.frames_sent,
             frames_delivered: r.medium.frames_delivered,
-            frames_dropped: r
-                .medium
-                .frames_dropped
-                .iter()
-                .map(|(k, v)| (format!("{k:?}").to_lowercase(), *v))
+            // Every reason is listed, zero or not, so readers need not guess the keys.
+            frames_dropped: ["loss", "range", "queue", "malformed"]
+                .into_iter()
+                .map(|k| (k.to_string(), 0))
+                .chain(
+                    r.medium
+                        .frames_dropped
+                        .iter()
+                        .map(|(k, v)| (format!("{k:?}").to_lowercase(), *v)),
+                )
                 .collect(),
             bytes_sent: r.medium.bytes_sent,
             brokerless_ticks: r.brokerless_ticks,

@@ -38,6 +38,10 @@ fn run_policy(
         "3",
         "--max-ticks",
         "60000",
+        "--comm",
+        "none",
+        "--medium",
+        "ideal",
         "--out",
         &out_s,
     ];
@@ -135,6 +139,10 @@ fn a_fixed_seed_gives_a_fixed_trace_for_every_policy() {
             policy,
             "--max-ticks",
             "3000",
+            "--comm",
+            "none",
+            "--medium",
+            "ideal",
             "--out",
             &out,
         ]);

@@ -140,11 +140,26 @@ fn a_crashed_agent_that_aborts_without_cleanup_is_dropped_too() {
 
 #[test]
 fn a_killed_broker_degrades_to_no_medium_and_the_run_finishes() {
+    // Sharing on: the agents go on alone once the medium is gone (`--comm` degrades to none).
     let dir = TempDir::new("broker");
     let d = TestDomain::new("broker");
-    let (o, out) = run_in(&dir, "b", Some(&d), &["--kill", "broker@300"]);
+    let (o, out) = run_in(
+        &dir,
+        "b",
+        Some(&d),
+        &[
+            "--comm",
+            "share",
+            "--medium",
+            "ideal",
+            "--kill",
+            "broker@300",
+        ],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let s = summary(&out);
+    assert_eq!(s["comm"], "share");
+    assert!(s["frames_delivered"].as_u64().unwrap() > 0, "shared before");
     assert_eq!(s["coverage"], 1.0);
     assert!(s["brokerless_ticks"].as_u64().unwrap() > 0);
     assert_eq!(s["dead_agents"], 0);

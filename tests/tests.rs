@@ -6,3 +6,4 @@ mod util;
 mod cli;
 mod policies;
 mod processes;
+mod sharing;

@@ -27,6 +27,8 @@ struct Cell {
     visited: bool,
     /// Log-odds that the cell is dirty, from readings (Eq. 8.18–8.19 as the sensor model).
     dirty_log_odds: f32,
+    /// One past the tick of the last dirty reading (0: never read dirty).
+    read_dirty: u32,
 }
 
 /// The private occupancy grid with dirt beliefs. Indexing is dense: the grid is a rectangle
@@ -41,6 +43,9 @@ pub struct Belief {
     weight: f32,
     prior: f32,
     known_free: usize,
+    known_blocked: usize,
+    /// The tick of the observation being folded in.
+    now: u32,
     /// Facts learned since the last [`Belief::take_changes`], for map sharing.
     changes: Vec<(Pos, robowire_proto::frame::CellFact)>,
 }
@@ -64,6 +69,8 @@ impl Belief {
             weight,
             prior: PRIOR_LOG_ODDS,
             known_free: 0,
+            known_blocked: 0,
+            now: 0,
             changes: Vec::new(),
         };
         b.mark_free(Pos::new(0, 0));
@@ -126,11 +133,15 @@ impl Belief {
         let prior = self.prior;
         let c = self.cell_mut(p);
         if c.known != Known::Free {
+            let was_blocked = c.known == Known::Obstacle;
             if c.known == Known::Unknown {
                 c.dirty_log_odds = prior;
             }
             c.known = Known::Free;
             self.known_free += 1;
+            if was_blocked {
+                self.known_blocked -= 1;
+            }
             self.changes
                 .push((p, robowire_proto::frame::CellFact::Free));
         }
@@ -256,7 +267,11 @@ impl Belief {
         self.mark_free(p);
         let w = self.weight;
         let prior = self.prior;
+        let now = self.now;
         let c = self.cell_mut(p);
+        if dirty {
+            c.read_dirty = c.read_dirty.max(now.saturating_add(1));
+        }
         if c.visited {
             return;
         }
@@ -279,6 +294,7 @@ impl Belief {
             self.known_free -= 1;
         }
         if new {
+            self.known_blocked += 1;
             self.changes
                 .push((p, robowire_proto::frame::CellFact::Obstacle));
         }
@@ -286,6 +302,7 @@ impl Belief {
 
     /// Folds one observation in, taken while standing at `pos`.
     pub fn observe(&mut self, pos: Pos, obs: &Observation) {
+        self.now = obs.tick.0.min(u32::MAX as u64 - 1) as u32;
         self.read(pos, obs.here_dirty);
         for (k, a) in Action::MOVES.into_iter().enumerate() {
             let n = obs.neighbours[k];
@@ -296,6 +313,32 @@ impl Belief {
                 self.read(p, n.dirty);
             }
         }
+    }
+
+    /// The last tick `p` was read dirty, if ever.
+    pub fn last_read_dirty(&self, p: Pos) -> Option<u64> {
+        let r = self.cell(p).read_dirty;
+        (r > 0).then(|| r as u64 - 1)
+    }
+
+    /// Cells known free or blocked.
+    pub fn known_cells(&self) -> usize {
+        self.known_free + self.known_blocked
+    }
+
+    /// The occupancy known: `(cell, free)` for every cell known free or blocked.
+    pub fn occupancy(&self) -> Vec<(Pos, bool)> {
+        let mut v = Vec::with_capacity(self.known_cells());
+        for y in 0..self.height {
+            for x in 0..self.width {
+                let k = self.cells[y * self.width + x].known;
+                if k != Known::Unknown {
+                    let p = Pos::new(x as i32 + self.min.x, y as i32 + self.min.y);
+                    v.push((p, k == Known::Free));
+                }
+            }
+        }
+        v
     }
 
     /// Calls `f` for every known free cell.

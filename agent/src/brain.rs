@@ -15,8 +15,8 @@ use robowire_proto::frame::{Beacon, CellFact, FrameBody, FrameHeader, RadioFrame
 use robowire_proto::geom::Action;
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::{AgentId, Tick};
-use robowire_proto::scenario::CommMode;
 use robowire_proto::scenario::PolicyKind;
+use robowire_proto::scenario::{AlignMode, CommMode};
 use robowire_proto::world_to_agent::Observation;
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -37,6 +37,8 @@ pub struct AgentConfig {
     pub comm: CommMode,
     /// With sharing, a keyframe every this many ticks.
     pub keyframe_period: u32,
+    /// How offsets are found.
+    pub align: AlignMode,
     /// The policy's parameters.
     pub params: policy::PolicyParams,
 }
@@ -52,6 +54,7 @@ impl AgentConfig {
             beacon_period: s.beacon_period,
             comm: s.comm,
             keyframe_period: s.keyframe_period,
+            align: s.align,
             params: policy::PolicyParams::from_scenario(s),
         }
     }
@@ -81,6 +84,12 @@ pub struct AgentStats {
     pub offsets_rendezvous: u64,
     /// Offsets found by composing a peer's offsets.
     pub offsets_relayed: u64,
+    /// Offsets found by grid matching.
+    pub offsets_matched: u64,
+    /// Grid matches tried.
+    pub matches_tried: u64,
+    /// Grid matches refused as ambiguous.
+    pub matches_ambiguous: u64,
     /// Peer facts merged into the own map.
     pub facts_merged: u64,
     /// Peer obstacles that contradicted a cell this agent knows free (ignored).
@@ -102,7 +111,12 @@ pub struct Agent {
     peer_maps: BTreeMap<AgentId, PeerMap>,
     merged: BTreeSet<AgentId>,
     map_seq: u32,
+    /// Per unaligned peer: the tick of the last grid match tried and the sizes of both maps then.
+    tried: BTreeMap<AgentId, (Tick, usize, usize)>,
 }
+
+/// Fewest ticks between two grid matches against one peer.
+pub const MATCH_EVERY: u64 = 10;
 
 /// The seed of agent `id`'s random stream in a run seeded `seed`.
 pub fn agent_seed(seed: u64, id: AgentId) -> u64 {
@@ -125,6 +139,7 @@ impl Agent {
             peer_maps: BTreeMap::new(),
             merged: BTreeSet::new(),
             map_seq: 0,
+            tried: BTreeMap::new(),
             cfg,
         }
     }
@@ -160,6 +175,7 @@ impl Agent {
         match how {
             Method::Rendezvous => self.stats.offsets_rendezvous += 1,
             Method::Relayed => self.stats.offsets_relayed += 1,
+            Method::Matched => self.stats.offsets_matched += 1,
             Method::Oracle => {}
         }
         if let Some(o) = self.align.offset(peer) {
@@ -209,6 +225,60 @@ impl Agent {
                 })
             })
             .collect()
+    }
+
+    /// Aligned peers' cells from beacons of the last few ticks, in this agent's frame.
+    fn peer_positions(&self, now: Tick) -> Vec<Pos> {
+        self.peers
+            .iter()
+            .filter(|(_, seen)| seen.tick.0 + 4 >= now.0)
+            .filter_map(|(a, seen)| Some(seen.beacon.pos.plus(self.align.offset(*a)?)))
+            .collect()
+    }
+
+    /// Tries grid matching against at most one unaligned peer whose map, or this agent's own,
+    /// grew by a quarter since the last try (and not sooner than [`MATCH_EVERY`] ticks).
+    fn try_match(&mut self, now: Tick) {
+        use crate::comm::matching::{find_offset, BitGrid, Match, MatchParams};
+        let params = MatchParams::default();
+        let mine_len = self.belief.known_cells();
+        if mine_len < params.min_overlap as usize {
+            return;
+        }
+        let grown = |now_len: usize, then: usize| now_len > then + then / 4;
+        let due = self.peer_maps.iter().find(|(peer, map)| {
+            self.align.offset(**peer).is_none()
+                && map.len() >= params.min_overlap as usize
+                && self.tried.get(*peer).is_none_or(|(t, theirs, mine)| {
+                    t.0 + MATCH_EVERY <= now.0
+                        && (grown(map.len(), *theirs) || grown(mine_len, *mine))
+                })
+        });
+        let Some((&peer, map)) = due else {
+            return;
+        };
+        let theirs = BitGrid::from_cells(&map.occupancy());
+        self.tried.insert(peer, (now, map.len(), mine_len));
+        let mine = BitGrid::from_cells(&self.belief.occupancy());
+        self.stats.matches_tried += 1;
+        // A cell the peer had cleaned by tick t must not be one I read dirty at t or later.
+        let cleaned: Vec<(Pos, Tick)> = map.cleaned().collect();
+        let belief = &self.belief;
+        let refutes = |o: Pos| {
+            cleaned
+                .iter()
+                .filter(|(p, t)| belief.last_read_dirty(p.plus(o)).is_some_and(|r| r >= t.0))
+                .count() as u32
+        };
+        match find_offset(&mine, &theirs, &params, refutes) {
+            Match::Found(s) => {
+                if self.align.matched(now, peer, s.offset) {
+                    self.log_found(peer, crate::comm::align::Method::Matched, now);
+                }
+            }
+            Match::Ambiguous(_) => self.stats.matches_ambiguous += 1,
+            Match::NoMatch => {}
+        }
     }
 
     /// Folds aligned peers' facts into the own map: cleaned cells become clean (R−), obstacles
@@ -271,7 +341,11 @@ impl Agent {
                     match f.body {
                         FrameBody::Map(m) => {
                             if share {
-                                let missed = self.peer_maps.entry(d.from).or_default().apply(&m);
+                                let missed = self
+                                    .peer_maps
+                                    .entry(d.from)
+                                    .or_default()
+                                    .apply(&m, f.header.tick);
                                 self.stats.map_frames_missed += missed;
                             }
                         }
@@ -299,9 +373,14 @@ impl Agent {
             }
         }
         let mut claims = Vec::new();
+        let mut peer_pos = Vec::new();
+        if share && self.cfg.align == AlignMode::RendezvousMatch {
+            self.try_match(obs.tick);
+        }
         if share {
             self.merge_peers();
             claims = self.claims(obs.tick);
+            peer_pos = self.peer_positions(obs.tick);
         }
         let view = View {
             tick: obs.tick,
@@ -310,6 +389,7 @@ impl Agent {
             obs,
             me: self.cfg.id,
             claims: &claims,
+            peer_pos: &peer_pos,
         };
         self.last = self.policy.decide(&view, &mut self.rng);
         let mut frames = Vec::new();

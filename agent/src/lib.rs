@@ -14,6 +14,7 @@
 //!                                          seed: 1, pe: 0.0, beacon_period: 0,
 //!                                          comm: robowire_proto::scenario::CommMode::None,
 //!                                          keyframe_period: 50,
+//!                                          align: robowire_proto::scenario::AlignMode::Rendezvous,
 //!                                          params: Default::default() });
 //! let free = Neighbour { blocked: false, robot: None, dirty: true };
 //! let obs = Observation { tick: Tick(1), here_dirty: true, neighbours: [free; 4],

@@ -27,7 +27,8 @@ pub struct Timing {
     pub latency: u64,
     /// Bytes a sender may air per tick; 0 is unlimited.
     pub airtime: u64,
-    /// Frames that may wait per sender; the oldest is dropped (and counted) beyond it.
+    /// Frames that may wait per sender when airtime is limited; the oldest is dropped (and
+    /// counted) beyond it.
     pub queue: usize,
 }
 
@@ -113,14 +114,15 @@ impl Broker {
         let mut bytes = 0u64;
         let mut dropped: BTreeMap<DropReason, u32> = BTreeMap::new();
         let due = t.0 + self.timing.latency;
-        // Frames join their sender's queue; a full queue drops its oldest frame.
+        // Frames join their sender's queue; a full queue drops its oldest frame. With unlimited
+        // airtime everything airs this tick, so nothing waits and the bound does not apply.
         for (from, step) in &taken {
             let q = self.queues.entry(*from).or_default();
             for frame in &step.frames {
                 sent += 1;
                 bytes += frame.len() as u64;
                 q.push_back(frame.clone());
-                if q.len() > self.timing.queue {
+                if self.timing.airtime > 0 && q.len() > self.timing.queue {
                     q.pop_front();
                     tracing::debug!(tick = t.0, from = from.0, "frame_dropped_queue_full");
                     *dropped.entry(DropReason::Queue).or_default() += 1;

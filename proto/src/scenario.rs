@@ -127,8 +127,22 @@ impl std::str::FromStr for CommMode {
 pub enum AlignMode {
     /// By rendezvous (side by side) and by composing peers' offsets.
     Rendezvous,
+    /// Rendezvous, and grid matching of received maps against one's own (the default).
+    #[serde(rename = "rendezvous+match")]
+    RendezvousMatch,
     /// From the world's ground truth: an upper bound for experiments, not a robot's ability.
     Oracle,
+}
+
+impl AlignMode {
+    /// The name `--align` and the summary use.
+    pub fn name(self) -> &'static str {
+        match self {
+            AlignMode::Rendezvous => "rendezvous",
+            AlignMode::RendezvousMatch => "rendezvous+match",
+            AlignMode::Oracle => "oracle",
+        }
+    }
 }
 
 impl std::str::FromStr for AlignMode {
@@ -136,9 +150,10 @@ impl std::str::FromStr for AlignMode {
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
             "rendezvous" => Ok(AlignMode::Rendezvous),
+            "rendezvous+match" => Ok(AlignMode::RendezvousMatch),
             "oracle" => Ok(AlignMode::Oracle),
             _ => Err(format!(
-                "unknown alignment `{s}`; expected rendezvous or oracle"
+                "unknown alignment `{s}`; expected rendezvous+match, rendezvous or oracle"
             )),
         }
     }
@@ -302,7 +317,7 @@ impl Default for Scenario {
             beacon_period: 10,
             comm: CommMode::None,
             keyframe_period: 50,
-            align: AlignMode::Rendezvous,
+            align: AlignMode::RendezvousMatch,
             fdp_depth: 3,
             cep_a: 4,
             cep_b: 40,

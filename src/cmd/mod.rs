@@ -3,5 +3,6 @@
 pub mod clean;
 pub mod map;
 pub mod nodes;
+pub mod radio;
 pub mod run;
 pub mod sweep;

@@ -14,7 +14,7 @@ pub struct FoundOffset {
     pub peer: u16,
     /// The peer's origin in the agent's frame.
     pub offset: Pos,
-    /// How: "rendezvous", "relayed" or "oracle".
+    /// How: "rendezvous", "relayed", "match" or "oracle".
     pub method: String,
     /// The tick it was found at.
     pub tick: u64,

@@ -19,6 +19,8 @@ pub enum Method {
     Rendezvous,
     /// Composed from a peer's known offsets.
     Relayed,
+    /// By matching a peer's map against one's own ([`crate::comm::matching`]).
+    Matched,
     /// Told by the world (upper-bound experiments only).
     Oracle,
 }
@@ -41,6 +43,7 @@ impl Method {
         match self {
             Method::Rendezvous => "rendezvous",
             Method::Relayed => "relayed",
+            Method::Matched => "match",
             Method::Oracle => "oracle",
         }
     }
@@ -90,6 +93,16 @@ impl Alignment {
             }
         }
         found
+    }
+
+    /// Records the offset of `a` found by grid matching at tick `t`; false if already known.
+    pub fn matched(&mut self, t: Tick, a: AgentId, offset: Pos) -> bool {
+        if self.offsets.contains_key(&a) {
+            return false;
+        }
+        self.offsets.insert(a, (offset, Method::Matched));
+        self.found_at.insert(a, t);
+        true
     }
 
     /// Takes the world's true offsets (`align = oracle`); returns how many were new.

@@ -6,6 +6,7 @@
 
 use robowire_proto::frame::{CellFact, MapDelta};
 use robowire_proto::geom::Pos;
+use robowire_proto::ids::Tick;
 use std::collections::HashMap;
 
 /// The most cells one map frame carries (about 5 bytes each on the wire).
@@ -39,14 +40,17 @@ pub fn merge(old: CellFact, new: CellFact) -> CellFact {
 #[derive(Clone, Debug, Default)]
 pub struct PeerMap {
     facts: HashMap<Pos, CellFact>,
+    /// For cells the peer cleaned: the earliest frame tick that said so (clean by then).
+    cleaned_by: HashMap<Pos, Tick>,
     unmerged: Vec<(Pos, CellFact)>,
     next_seq: Option<u32>,
     missed: u64,
 }
 
 impl PeerMap {
-    /// Takes in one frame. Returns how many map frames were missed before it (by sequence).
-    pub fn apply(&mut self, d: &MapDelta) -> u64 {
+    /// Takes in one frame, sent at tick `sent`. Returns how many map frames were missed before
+    /// it (by sequence).
+    pub fn apply(&mut self, d: &MapDelta, sent: Tick) -> u64 {
         let missed = match self.next_seq {
             Some(n) if d.seq > n => (d.seq - n) as u64,
             _ => 0,
@@ -54,6 +58,10 @@ impl PeerMap {
         self.missed += missed;
         self.next_seq = Some(self.next_seq.map_or(d.seq + 1, |n| n.max(d.seq + 1)));
         for (p, f) in &d.cells {
+            if *f == CellFact::Cleaned {
+                let t = self.cleaned_by.entry(*p).or_insert(sent);
+                *t = (*t).min(sent);
+            }
             // Only news is queued for merging: a new cell, or a stronger fact about a known one.
             match self.facts.get(p).copied() {
                 None => {
@@ -77,6 +85,11 @@ impl PeerMap {
         self.facts.get(&p).copied()
     }
 
+    /// The cells the peer cleaned, each with the earliest tick a frame said so.
+    pub fn cleaned(&self) -> impl Iterator<Item = (Pos, Tick)> + '_ {
+        self.cleaned_by.iter().map(|(p, t)| (*p, *t))
+    }
+
     /// Cells known.
     pub fn len(&self) -> usize {
         self.facts.len()
@@ -95,6 +108,14 @@ impl PeerMap {
     /// The facts received since the last call, to merge into one's own map.
     pub fn take_unmerged(&mut self) -> Vec<(Pos, CellFact)> {
         std::mem::take(&mut self.unmerged)
+    }
+
+    /// The occupancy the peer knows: `(cell, free)` for every fact (cleaned cells are free).
+    pub fn occupancy(&self) -> Vec<(Pos, bool)> {
+        self.facts
+            .iter()
+            .map(|(p, f)| (*p, *f != CellFact::Obstacle))
+            .collect()
     }
 
     /// Every fact, to merge when the peer's offset has just become known.
@@ -143,11 +164,15 @@ mod tests {
             true,
         );
         let mut sut = PeerMap::default();
-        assert_eq!(sut.apply(&d1[0]), 0);
-        assert_eq!(sut.apply(&d3[0]), 1, "one delta missing before this one");
+        assert_eq!(sut.apply(&d1[0], Tick(0)), 0);
+        assert_eq!(
+            sut.apply(&d3[0], Tick(0)),
+            1,
+            "one delta missing before this one"
+        );
         assert_eq!(sut.fact(Pos::new(2, 0)), None);
         drop(d2);
-        sut.apply(&key[0]);
+        sut.apply(&key[0], Tick(0));
         assert_eq!(
             sut.fact(Pos::new(2, 0)),
             Some(CellFact::Cleaned),
@@ -172,21 +197,27 @@ mod tests {
             ],
             keyframe: None,
         };
-        sut.apply(&d);
+        sut.apply(&d, Tick(0));
         assert_eq!(sut.take_unmerged().len(), 2);
-        sut.apply(&MapDelta {
-            seq: 1,
-            ..d.clone()
-        });
+        sut.apply(
+            &MapDelta {
+                seq: 1,
+                ..d.clone()
+            },
+            Tick(0),
+        );
         assert!(
             sut.take_unmerged().is_empty(),
             "a keyframe repeating known facts is no news"
         );
-        sut.apply(&MapDelta {
-            seq: 2,
-            cells: vec![(Pos::new(1, 0), CellFact::Cleaned)],
-            keyframe: None,
-        });
+        sut.apply(
+            &MapDelta {
+                seq: 2,
+                cells: vec![(Pos::new(1, 0), CellFact::Cleaned)],
+                keyframe: None,
+            },
+            Tick(0),
+        );
         assert_eq!(
             sut.take_unmerged(),
             vec![(Pos::new(1, 0), CellFact::Cleaned)]
@@ -196,16 +227,22 @@ mod tests {
     #[test]
     fn facts_never_weaken_whatever_the_order() {
         let mut sut = PeerMap::default();
-        sut.apply(&MapDelta {
-            seq: 5,
-            cells: vec![(Pos::new(0, 0), CellFact::Cleaned)],
-            keyframe: None,
-        });
-        sut.apply(&MapDelta {
-            seq: 4,
-            cells: vec![(Pos::new(0, 0), CellFact::Free)],
-            keyframe: None,
-        });
+        sut.apply(
+            &MapDelta {
+                seq: 5,
+                cells: vec![(Pos::new(0, 0), CellFact::Cleaned)],
+                keyframe: None,
+            },
+            Tick(0),
+        );
+        sut.apply(
+            &MapDelta {
+                seq: 4,
+                cells: vec![(Pos::new(0, 0), CellFact::Free)],
+                keyframe: None,
+            },
+            Tick(0),
+        );
         assert_eq!(sut.fact(Pos::new(0, 0)), Some(CellFact::Cleaned));
         assert_eq!(sut.missed(), 0, "an old frame arriving late is no gap");
     }

@@ -83,6 +83,17 @@ impl Grassfire {
         passable: impl Fn(Pos) -> bool,
         is_goal: impl Fn(Pos) -> bool,
     ) -> Vec<Pos> {
+        self.search_by_distance(belief, source, passable, |p, _| is_goal(p))
+    }
+
+    /// [`Grassfire::search`] with a goal test that also sees the cell's distance in moves.
+    pub fn search_by_distance(
+        &mut self,
+        belief: &Belief,
+        source: Pos,
+        passable: impl Fn(Pos) -> bool,
+        is_goal: impl Fn(Pos, u32) -> bool,
+    ) -> Vec<Pos> {
         self.reset(belief, source);
         let Some(s) = self.index(source) else {
             return Vec::new();
@@ -99,7 +110,7 @@ impl Grassfire {
                 break;
             }
             let p = self.pos(i);
-            if d > 0 && is_goal(p) {
+            if d > 0 && is_goal(p, d) {
                 goal_dist = d;
                 goals.push(p);
                 continue;

@@ -109,6 +109,7 @@ mod tests {
             obs: o,
             me: robowire_proto::ids::AgentId(0),
             claims: &[],
+            peer_pos: &[],
         }
     }
 

@@ -54,6 +54,8 @@ pub struct View<'a> {
     pub me: robowire_proto::ids::AgentId,
     /// Goals of aligned peers (empty without sharing).
     pub claims: &'a [Claim],
+    /// Aligned peers' last beaconed cells, in this agent's frame (empty without sharing).
+    pub peer_pos: &'a [Pos],
 }
 
 impl View<'_> {
@@ -78,6 +80,14 @@ impl View<'_> {
             c.goal.manhattan(p) <= CLAIM_RADIUS
                 && (c.holder_dist < mine || (c.holder_dist == mine && c.holder < self.me))
         })
+    }
+
+    /// `p`, `dist` moves away from this agent, lies in a peer's territory: some aligned peer
+    /// stands nearer to it (Manhattan distance from its last beacon, a lower bound of its path)
+    /// than this agent's path. Cells are split like a Voronoi partition, so robots spread
+    /// out instead of racing for the same dirt.
+    pub fn yields(&self, p: Pos, dist: u32) -> bool {
+        self.peer_pos.iter().any(|q| q.manhattan(p) < dist)
     }
 
     /// Moves into free neighbour cells without a robot.

@@ -56,19 +56,33 @@ impl Route {
 
     /// The nearest cells believed dirty or, when none is reachable, the nearest frontier cells
     /// (all at the smallest distance, for the caller's tie break). Robots next to the agent
-    /// block their cells for this search.
+    /// block their cells for this search. With sharing, cells in a peer's territory
+    /// ([`View::yields`]) or near a goal a peer holds ([`View::claimed_by_other`]) are left to
+    /// the peer while other cells of the kind remain.
     pub fn nearest_dirty_or_frontier(&mut self, view: &View<'_>) -> Vec<Pos> {
         let b = view.belief;
         let here = view.pos;
         let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
-        let goals = self
-            .fire
-            .search(b, here, passable, |p| p != here && b.believed_dirty(p));
-        if !goals.is_empty() {
-            return goals;
+        let mine = |p: Pos, d: u32| !view.yields(p, d) && !view.claimed_by_other(p);
+        let shared = !view.peer_pos.is_empty() || !view.claims.is_empty();
+        let kinds: [&dyn Fn(Pos) -> bool; 2] = [&|p| b.believed_dirty(p), &|p| b.is_frontier(p)];
+        for kind in kinds {
+            if shared {
+                let goals = self.fire.search_by_distance(b, here, passable, |p, d| {
+                    p != here && kind(p) && mine(p, d)
+                });
+                if !goals.is_empty() {
+                    return goals;
+                }
+            }
+            let goals = self
+                .fire
+                .search(b, here, passable, |p| p != here && kind(p));
+            if !goals.is_empty() {
+                return goals;
+            }
         }
-        self.fire
-            .search(b, here, passable, |p| p != here && b.is_frontier(p))
+        Vec::new()
     }
 
     /// Heads for `goal` (or nowhere) along a path reconstructed from the last search.

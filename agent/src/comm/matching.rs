@@ -1,0 +1,387 @@
+//! Grid matching: finding a peer's offset by correlating its occupancy grid with one's own.
+//!
+//! Both grids hold cells known free and cells known blocked, each in its owner's frame; the
+//! frames differ by an unknown translation (one compass). For every candidate offset `o` (the
+//! peer's cell `p` is my cell `p + o`) the overlap is scored on the known cells of both grids:
+//! *agreements* (free on free, blocked on blocked) and *conflicts* (free on blocked). Occupancy
+//! readings are exact, so the true offset has no conflict at all.
+//!
+//! An offset is accepted only when it is **conflict-free**, its overlap holds at least
+//! [`MatchParams::min_overlap`] agreeing cells of which at least [`MatchParams::min_walls`] are
+//! blocked (open floor matches anywhere), and it is **unique**: no other offset comes within
+//! [`MatchParams::slack`] conflicts of it with an overlap of at least the same minimum. A room
+//! whose furniture repeats, or two rooms alike, give several such offsets, and the match is
+//! refused rather than guessed ([`Match::Ambiguous`]).
+//!
+//! Occupancy alone cannot tell two rooms alike apart when each robot has seen only one of
+//! them. Time can: a fit is also **refuted** when it puts a cell the peer had cleaned by tick
+//! t (its frame said so at t) on a cell I read dirty at tick t or later — under the true
+//! offset that never happens with exact readings. `find_offset` takes that check as a
+//! closure and drops refuted fits before deciding; noisy readings can only refute the truth
+//! (a refusal), never make a false fit pass.
+//!
+//! The search is exhaustive over every offset at which the grids' bounding boxes overlap, with
+//! bit rows (64 cells per word) and an early exit once an offset has more than `slack`
+//! conflicts, so a typical offset costs a few word operations.
+
+use robowire_proto::geom::Pos;
+
+/// A grid of known cells as bit rows.
+#[derive(Clone, Debug)]
+pub struct BitGrid {
+    min: Pos,
+    width: usize,
+    height: usize,
+    words: usize,
+    free: Vec<u64>,
+    wall: Vec<u64>,
+    known: usize,
+}
+
+impl BitGrid {
+    /// A grid from `(cell, is_free)` pairs (free: `true`, blocked: `false`).
+    pub fn from_cells(cells: &[(Pos, bool)]) -> BitGrid {
+        let (mut lo, mut hi) = (Pos::new(i32::MAX, i32::MAX), Pos::new(i32::MIN, i32::MIN));
+        for (p, _) in cells {
+            lo = Pos::new(lo.x.min(p.x), lo.y.min(p.y));
+            hi = Pos::new(hi.x.max(p.x), hi.y.max(p.y));
+        }
+        if cells.is_empty() {
+            lo = Pos::new(0, 0);
+            hi = Pos::new(-1, -1);
+        }
+        let width = (hi.x - lo.x + 1) as usize;
+        let height = (hi.y - lo.y + 1) as usize;
+        let words = width.div_ceil(64);
+        let mut g = BitGrid {
+            min: lo,
+            width,
+            height,
+            words,
+            free: vec![0; words * height],
+            wall: vec![0; words * height],
+            known: cells.len(),
+        };
+        for (p, free) in cells {
+            let x = (p.x - lo.x) as usize;
+            let i = (p.y - lo.y) as usize * words + x / 64;
+            let bit = 1u64 << (x % 64);
+            if *free {
+                g.free[i] |= bit;
+            } else {
+                g.wall[i] |= bit;
+            }
+        }
+        g
+    }
+
+    /// Known cells.
+    pub fn known(&self) -> usize {
+        self.known
+    }
+
+    /// 64 cells of row `y` from column `start` (negative or past the end: unknown, zero bits).
+    fn bits(rows: &[u64], words: usize, y: usize, start: i64) -> u64 {
+        let row = &rows[y * words..(y + 1) * words];
+        let word = |k: i64| -> u64 {
+            if k < 0 || k as usize >= words {
+                0
+            } else {
+                row[k as usize]
+            }
+        };
+        let k = start.div_euclid(64);
+        let s = start.rem_euclid(64) as u32;
+        if s == 0 {
+            word(k)
+        } else {
+            (word(k) >> s) | (word(k + 1) << (64 - s))
+        }
+    }
+}
+
+/// Thresholds of grid matching.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MatchParams {
+    /// Fewest agreeing cells in the overlap.
+    pub min_overlap: u32,
+    /// Fewest agreeing blocked cells in the overlap.
+    pub min_walls: u32,
+    /// An offset within this many conflicts of the best, with the minimum overlap, makes the
+    /// match ambiguous.
+    pub slack: u32,
+}
+
+impl Default for MatchParams {
+    /// 300 agreeing cells (most of a small room) with 60 walls; one conflict of slack.
+    fn default() -> Self {
+        MatchParams {
+            min_overlap: 300,
+            min_walls: 60,
+            slack: 1,
+        }
+    }
+}
+
+/// The scores of one offset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Score {
+    /// The offset: the peer's cell `p` is my cell `p + offset`.
+    pub offset: Pos,
+    /// Free-on-free and blocked-on-blocked cells.
+    pub agree: u32,
+    /// Blocked-on-blocked cells.
+    pub walls: u32,
+    /// Free-on-blocked cells.
+    pub conflicts: u32,
+}
+
+/// What matching concluded.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Match {
+    /// One offset, conflict-free, with enough overlap, and no rival.
+    Found(Score),
+    /// More than one offset fits: refused. Holds the fitting offsets (at most a few).
+    Ambiguous(Vec<Score>),
+    /// No offset has the overlap needed (or the best one has conflicts).
+    NoMatch,
+}
+
+/// Scores `theirs` shifted by `offset` against `mine`, stopping once conflicts pass `max_conflicts`.
+fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> Score {
+    let mut s = Score {
+        offset,
+        agree: 0,
+        walls: 0,
+        conflicts: 0,
+    };
+    // Their row y_t is my row y_t + (offset.y + theirs.min.y − mine.min.y); columns likewise.
+    let dy = (offset.y + theirs.min.y - mine.min.y) as i64;
+    let dx = (offset.x + theirs.min.x - mine.min.x) as i64;
+    let y0 = dy.max(0);
+    let y1 = (dy + theirs.height as i64).min(mine.height as i64);
+    let x0 = dx.max(0);
+    let x1 = (dx + theirs.width as i64).min(mine.width as i64);
+    if y0 >= y1 || x0 >= x1 {
+        return s;
+    }
+    let (k0, k1) = ((x0 / 64) as usize, ((x1 - 1) / 64) as usize);
+    for my in y0..y1 {
+        let ty = (my - dy) as usize;
+        let my = my as usize;
+        for k in k0..=k1 {
+            let mf = mine.free[my * mine.words + k];
+            let mw = mine.wall[my * mine.words + k];
+            if mf | mw == 0 {
+                continue;
+            }
+            let start = k as i64 * 64 - dx;
+            let tf = BitGrid::bits(&theirs.free, theirs.words, ty, start);
+            let tw = BitGrid::bits(&theirs.wall, theirs.words, ty, start);
+            s.conflicts += ((mf & tw) | (mw & tf)).count_ones();
+            let w = (mw & tw).count_ones();
+            s.walls += w;
+            s.agree += (mf & tf).count_ones() + w;
+        }
+        if s.conflicts > max_conflicts {
+            return s;
+        }
+    }
+    s
+}
+
+/// Finds the offset of `theirs` in `mine` (see the module doc for the rule). `refutes(o)`
+/// counts the evidence against offset `o` beyond occupancy (0: none); refuted fits are dropped.
+pub fn find_offset(
+    mine: &BitGrid,
+    theirs: &BitGrid,
+    p: &MatchParams,
+    refutes: impl Fn(Pos) -> u32,
+) -> Match {
+    if mine.known < p.min_overlap as usize || theirs.known < p.min_overlap as usize {
+        return Match::NoMatch;
+    }
+    let mut fits: Vec<Score> = Vec::new();
+    // Offsets at which the bounding boxes overlap: my column x = their column x + o.x.
+    let ox = (mine.min.x - theirs.min.x - theirs.width as i32 + 1)
+        ..=(mine.min.x + mine.width as i32 - 1 - theirs.min.x);
+    let oy = (mine.min.y - theirs.min.y - theirs.height as i32 + 1)
+        ..=(mine.min.y + mine.height as i32 - 1 - theirs.min.y);
+    for y in oy {
+        for x in ox.clone() {
+            let s = score(mine, theirs, Pos::new(x, y), p.slack);
+            if s.conflicts <= p.slack && s.agree >= p.min_overlap && s.walls >= p.min_walls {
+                fits.push(s);
+                if fits.len() > 8 {
+                    return Match::Ambiguous(fits);
+                }
+            }
+        }
+    }
+    fits.retain(|s| refutes(s.offset) == 0);
+    match fits.as_slice() {
+        [] => Match::NoMatch,
+        [one] if one.conflicts == 0 => Match::Found(*one),
+        [_] => Match::NoMatch,
+        _ => Match::Ambiguous(fits),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The known cells of `rows` ('.' free, '#' blocked, ' ' unknown) with `origin` as (0, 0).
+    fn cells(rows: &[&str], origin: Pos) -> Vec<(Pos, bool)> {
+        let mut v = Vec::new();
+        for (y, r) in rows.iter().enumerate() {
+            for (x, c) in r.chars().enumerate() {
+                let p = Pos::new(x as i32 - origin.x, y as i32 - origin.y);
+                match c {
+                    '.' => v.push((p, true)),
+                    '#' => v.push((p, false)),
+                    _ => {}
+                }
+            }
+        }
+        v
+    }
+
+    /// A floor of 30 × 12 with rooms of different shapes, so every part is distinctive.
+    const FLOOR: [&str; 12] = [
+        "##############################",
+        "#.....#.........#............#",
+        "#.....#.........#..###.......#",
+        "#.....#..##.....#............#",
+        "#...............#.......#....#",
+        "#.....#.........#.......#....#",
+        "###.#####.###########.####.###",
+        "#............................#",
+        "#...#........#......##.......#",
+        "#...#........#...............#",
+        "#............................#",
+        "##############################",
+    ];
+
+    /// The part of `rows` inside columns `xs` and rows `ys`, the rest unknown.
+    fn part(rows: &[&str], xs: std::ops::Range<usize>, ys: std::ops::Range<usize>) -> Vec<String> {
+        rows.iter()
+            .enumerate()
+            .map(|(y, r)| {
+                r.chars()
+                    .enumerate()
+                    .map(|(x, c)| {
+                        if xs.contains(&x) && ys.contains(&y) {
+                            c
+                        } else {
+                            ' '
+                        }
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    const SMALL: MatchParams = MatchParams {
+        min_overlap: 60,
+        min_walls: 15,
+        slack: 1,
+    };
+
+    #[test]
+    fn two_overlapping_partial_maps_give_the_true_offset() {
+        // Mine: the left 20 columns, my origin at floor (2, 1). Theirs: columns 8.., their
+        // origin at floor (25, 9). Floor cell f is my f − (2, 1) and their f − (25, 9), so my
+        // cell = their cell + (25 − 2, 9 − 1) = their cell + (23, 8).
+        let mine: Vec<String> = part(&FLOOR, 0..20, 0..12);
+        let theirs: Vec<String> = part(&FLOOR, 8..30, 0..12);
+        let a = BitGrid::from_cells(&cells(
+            &mine.iter().map(String::as_str).collect::<Vec<_>>(),
+            Pos::new(2, 1),
+        ));
+        let b = BitGrid::from_cells(&cells(
+            &theirs.iter().map(String::as_str).collect::<Vec<_>>(),
+            Pos::new(25, 9),
+        ));
+        match find_offset(&a, &b, &SMALL, |_| 0) {
+            Match::Found(s) => {
+                assert_eq!(s.offset, Pos::new(23, 8));
+                assert_eq!(s.conflicts, 0);
+                // The overlap is columns 8..20 of all 12 rows: 144 cells, all known in both.
+                assert_eq!(s.agree, 144);
+            }
+            other => panic!("expected a match, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn too_small_an_overlap_is_no_match() {
+        let mine = part(&FLOOR, 0..12, 0..12);
+        let theirs = part(&FLOOR, 9..30, 0..12);
+        let a = BitGrid::from_cells(&cells(
+            &mine.iter().map(String::as_str).collect::<Vec<_>>(),
+            Pos::new(0, 0),
+        ));
+        let b = BitGrid::from_cells(&cells(
+            &theirs.iter().map(String::as_str).collect::<Vec<_>>(),
+            Pos::new(0, 0),
+        ));
+        // The true overlap, columns 9..12, has 36 cells, fewer than 60.
+        assert_eq!(find_offset(&a, &b, &SMALL, |_| 0), Match::NoMatch);
+    }
+
+    #[test]
+    fn two_identical_rooms_are_refused() {
+        // Two rooms alike side by side (room 1: columns 0..=7, room 2: 7..=14, the same
+        // furniture and door). I know both; the peer knows room 1 only. Its room fits my room 1
+        // (the truth) and my room 2 (shifted by 7) with no conflict and 40 agreeing cells each:
+        // nothing tells them apart, so the match is refused.
+        const TWINS: [&str; 5] = [
+            "###.######.####",
+            "#......#......#",
+            "#..##..#..##..#",
+            "#......#......#",
+            "###.######.####",
+        ];
+        let a = BitGrid::from_cells(&cells(&TWINS, Pos::new(1, 1)));
+        let theirs = part(&TWINS, 0..8, 0..5);
+        let b = BitGrid::from_cells(&cells(
+            &theirs.iter().map(String::as_str).collect::<Vec<_>>(),
+            Pos::new(4, 3),
+        ));
+        let p = MatchParams {
+            min_overlap: 30,
+            min_walls: 10,
+            slack: 1,
+        };
+        match find_offset(&a, &b, &p, |_| 0) {
+            Match::Ambiguous(fits) => {
+                let zero: Vec<Pos> = fits
+                    .iter()
+                    .filter(|s| s.conflicts == 0)
+                    .map(|s| s.offset)
+                    .collect();
+                // Their cell p is floor p + (4, 3), mine floor q − (1, 1): truth (3, 2).
+                assert_eq!(zero, vec![Pos::new(3, 2), Pos::new(10, 2)]);
+                assert!(fits.iter().all(|s| s.agree == 40 || s.conflicts > 0));
+            }
+            other => panic!("expected a refusal, got {other:?}"),
+        }
+        // Time tells them apart: if the peer had cleaned its room's cell (2, 1) (its frame) by
+        // tick 5 and I read my room 2's cell (2, 1) + (10, 2) dirty at tick 9, the shift is
+        // refuted and the truth remains.
+        let refutes = |o: Pos| u32::from(o == Pos::new(10, 2));
+        assert!(
+            matches!(find_offset(&a, &b, &p, refutes), Match::Found(s) if s.offset == Pos::new(3, 2))
+        );
+        // The same peer map against my room 1 alone matches uniquely.
+        let mine = part(&TWINS, 0..8, 0..5);
+        let a = BitGrid::from_cells(&cells(
+            &mine.iter().map(String::as_str).collect::<Vec<_>>(),
+            Pos::new(1, 1),
+        ));
+        assert!(
+            matches!(find_offset(&a, &b, &p, |_| 0), Match::Found(s) if s.offset == Pos::new(3, 2))
+        );
+    }
+}

@@ -1,0 +1,422 @@
+//! `robowire radio`: the wireless collaboration experiments. For each radio setting (`none`
+//! for `--comm none`, or a medium for `--comm share`) and seed it runs the scenario in-process,
+//! spread over all cores, and writes `radio.csv` (one row per run), `radio.md` (medians per
+//! setting, against `none`), `ticks-over-per.svg/png` (median ticks to 100 % over the fixed
+//! medium's PER, with `none` and `ideal` as reference lines) and `offsets-over-time.svg/png`
+//! (median share of ordered agent pairs whose offset is known, over ticks, per setting).
+
+use crate::engine;
+use crate::figure::{self, Chart};
+use crate::scenario_args::ScenarioArgs;
+use crate::summary::Summary;
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use robowire_proto::scenario::{CommMode, MediumKind, Scenario};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// One radio setting of the experiment.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Setting {
+    /// `--comm none`.
+    None,
+    /// `--comm share --medium ideal`.
+    Ideal,
+    /// `--comm share --medium fixed --per P`.
+    Fixed(f64),
+    /// `--comm share --medium disk --range R`.
+    Disk(f64),
+    /// `--comm share --medium multiwall`.
+    Multiwall,
+}
+
+impl Setting {
+    /// Parses `none`, `ideal`, `fixed:P`, `disk:R` or `multiwall`.
+    pub fn parse(s: &str) -> Result<Setting, String> {
+        let num = |v: &str, what: &str| {
+            v.parse::<f64>()
+                .map_err(|_| format!("`{s}`: {what} `{v}` is not a number"))
+        };
+        match s.split_once(':') {
+            None if s == "none" => Ok(Setting::None),
+            None if s == "ideal" => Ok(Setting::Ideal),
+            None if s == "multiwall" => Ok(Setting::Multiwall),
+            Some(("fixed", p)) => {
+                let p = num(p, "PER")?;
+                if !(0.0..=1.0).contains(&p) {
+                    return Err(format!("`{s}`: PER must be within [0, 1]"));
+                }
+                Ok(Setting::Fixed(p))
+            }
+            Some(("disk", r)) => {
+                let r = num(r, "range")?;
+                if !(r > 0.0 && r.is_finite()) {
+                    return Err(format!("`{s}`: range must be positive"));
+                }
+                Ok(Setting::Disk(r))
+            }
+            _ => Err(format!(
+                "unknown radio setting `{s}`; expected none, ideal, fixed:PER, disk:RANGE or multiwall"
+            )),
+        }
+    }
+
+    /// Its name in tables and legends.
+    pub fn name(&self) -> String {
+        match self {
+            Setting::None => "none".into(),
+            Setting::Ideal => "ideal".into(),
+            Setting::Fixed(p) => format!("fixed:{p}"),
+            Setting::Disk(r) => format!("disk:{r}"),
+            Setting::Multiwall => "multiwall".into(),
+        }
+    }
+
+    /// `base` with this setting applied.
+    pub fn apply(&self, base: &Scenario) -> Scenario {
+        let mut s = base.clone();
+        s.comm = CommMode::Share;
+        match self {
+            Setting::None => s.comm = CommMode::None,
+            Setting::Ideal => s.medium.kind = MediumKind::Ideal,
+            Setting::Fixed(p) => {
+                s.medium.kind = MediumKind::Fixed;
+                s.medium.per = *p;
+            }
+            Setting::Disk(r) => {
+                s.medium.kind = MediumKind::Disk;
+                s.medium.range = *r;
+            }
+            Setting::Multiwall => s.medium.kind = MediumKind::Multiwall,
+        }
+        s
+    }
+}
+
+/// `robowire radio`
+#[derive(Args, Debug)]
+pub struct RadioCmd {
+    /// Radio settings, comma-separated: none, ideal, fixed:PER, disk:RANGE, multiwall
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "none,ideal,fixed:0.1,fixed:0.3,fixed:0.5,fixed:0.9,disk:10,disk:20,disk:40,multiwall",
+        value_parser = Setting::parse
+    )]
+    settings: Vec<Setting>,
+    /// Seeds 1..=N
+    #[arg(long, default_value_t = 9)]
+    seeds: u64,
+    /// Output folder
+    #[arg(long, value_name = "DIR", default_value = "radio")]
+    out: PathBuf,
+    /// Worker threads [default: all cores]
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// The base scenario (agents, policy, map, pe, align, latency, airtime, ...); its comm,
+    /// medium kind, PER, range and seed are replaced by the experiment's
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+}
+
+struct Run {
+    setting: usize,
+    summary: Summary,
+    /// Ticks at which each ordered pair's offset became known, sorted.
+    found: Vec<u64>,
+}
+
+fn median(mut v: Vec<Option<u64>>) -> Option<u64> {
+    v.sort_by_key(|x| x.unwrap_or(u64::MAX));
+    v[v.len() / 2]
+}
+
+impl RadioCmd {
+    /// Runs the experiment.
+    pub fn execute(self) -> Result<ExitCode> {
+        let (base, grid) = self.scenario.resolve()?;
+        if self.seeds == 0 {
+            bail!("--seeds 0: need at least one seed");
+        }
+        let mut cells = Vec::new();
+        for (k, setting) in self.settings.iter().enumerate() {
+            for seed in 1..=self.seeds {
+                let mut s = setting.apply(&base);
+                s.seed = seed;
+                s.starts.clear();
+                cells.push((k, s));
+            }
+        }
+        std::fs::create_dir_all(&self.out)
+            .with_context(|| format!("--out {}", self.out.display()))?;
+        let jobs = self.jobs.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        });
+        let total = cells.len();
+        let next = AtomicUsize::new(0);
+        let done = AtomicUsize::new(0);
+        let results: Mutex<Vec<Option<Run>>> = Mutex::new((0..total).map(|_| None).collect());
+        eprintln!("radio: {total} runs on {jobs} threads");
+        std::thread::scope(|scope| -> Result<()> {
+            let mut handles = Vec::new();
+            for _ in 0..jobs {
+                handles.push(scope.spawn(|| -> Result<()> {
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= total {
+                            return Ok(());
+                        }
+                        let (k, s) = &cells[i];
+                        let (r, found) = engine::run_with_offsets(s, grid.clone(), |_| {})?;
+                        let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
+                        let mut ticks: Vec<u64> = found.iter().map(|f| f.tick).collect();
+                        ticks.sort_unstable();
+                        results.lock().expect("no worker panics")[i] = Some(Run {
+                            setting: *k,
+                            summary,
+                            found: ticks,
+                        });
+                        let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                        if d.is_multiple_of(10) || d == total {
+                            eprintln!("radio: {d}/{total}");
+                        }
+                    }
+                }));
+            }
+            for h in handles {
+                h.join().expect("worker panicked")?;
+            }
+            Ok(())
+        })?;
+        let runs: Vec<Run> = results
+            .into_inner()
+            .expect("no worker panics")
+            .into_iter()
+            .flatten()
+            .collect();
+        self.write(&base, &runs)?;
+        Ok(ExitCode::SUCCESS)
+    }
+
+    fn write(&self, base: &Scenario, runs: &[Run]) -> Result<()> {
+        // radio.csv
+        let mut csv = String::from(
+            "setting,seed,ticks_to_95,ticks_to_100,frames_sent,frames_delivered,\
+             dropped_loss,dropped_range,dropped_queue,dropped_malformed,bytes_sent,\
+             bytes_per_tick,offsets_found,offsets_match,offsets_wrong,first_offset_tick\n",
+        );
+        for r in runs {
+            let s = &r.summary;
+            let d = |k: &str| s.frames_dropped.get(k).copied().unwrap_or(0);
+            let opt = |v: Option<u64>| v.map_or(String::new(), |v| v.to_string());
+            writeln!(
+                csv,
+                "{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{}",
+                self.settings[r.setting].name(),
+                s.seed,
+                opt(s.ticks_to_95),
+                opt(s.ticks_to_100),
+                s.frames_sent,
+                s.frames_delivered,
+                d("loss"),
+                d("range"),
+                d("queue"),
+                d("malformed"),
+                s.bytes_sent,
+                s.bytes_sent as f64 / s.ticks.max(1) as f64,
+                s.offsets_found.values().sum::<u64>(),
+                s.offsets_found.get("match").copied().unwrap_or(0),
+                s.offsets_wrong,
+                opt(s.first_offset_tick),
+            )?;
+        }
+        std::fs::write(self.out.join("radio.csv"), csv)?;
+        // radio.md
+        let group = |k: usize| runs.iter().filter(move |r| r.setting == k);
+        let t100 = |k: usize| median(group(k).map(|r| r.summary.ticks_to_100).collect());
+        let none = self
+            .settings
+            .iter()
+            .position(|s| *s == Setting::None)
+            .and_then(t100);
+        let mut md = String::new();
+        let cmd: Vec<String> = std::env::args().collect();
+        writeln!(
+            md,
+            "Produced by `{}`: {} agents, policy {}, pe {}, align {} ({} seeds each, median).\n",
+            cmd.join(" "),
+            base.agents,
+            base.policy.name(),
+            base.pe,
+            base.align.name(),
+            self.seeds
+        )?;
+        writeln!(
+            md,
+            "| setting | ticks to 95 % | ticks to 100 % | vs none | bytes/tick | delivered/sent | \
+             dropped (loss/range/queue) | offsets found (match) | offsets wrong | first offset |"
+        )?;
+        writeln!(md, "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|")?;
+        for (k, setting) in self.settings.iter().enumerate() {
+            let g: Vec<&Run> = group(k).collect();
+            let med_f = |f: &dyn Fn(&Run) -> f64| {
+                let mut v: Vec<f64> = g.iter().map(|r| f(r)).collect();
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let show = |t: Option<u64>| t.map_or("not reached".into(), |t| t.to_string());
+            let t = t100(k);
+            let vs = match (t, none) {
+                (Some(t), Some(n)) if *setting != Setting::None => {
+                    format!("{:+.1} %", 100.0 * (t as f64 - n as f64) / n as f64)
+                }
+                _ => String::new(),
+            };
+            let drop = |r: &Run, key: &str| r.summary.frames_dropped.get(key).copied().unwrap_or(0);
+            writeln!(
+                md,
+                "| {} | {} | {} | {} | {:.0} | {:.2} | {:.0} / {:.0} / {:.0} | {:.0} ({:.0}) | {} | {} |",
+                setting.name(),
+                show(median(g.iter().map(|r| r.summary.ticks_to_95).collect())),
+                show(t),
+                vs,
+                med_f(&|r| r.summary.bytes_sent as f64 / r.summary.ticks.max(1) as f64),
+                med_f(&|r| {
+                    let s = &r.summary;
+                    s.frames_delivered as f64
+                        / (s.frames_sent as f64 * (base.agents.max(2) - 1) as f64).max(1.0)
+                }),
+                med_f(&|r| drop(r, "loss") as f64),
+                med_f(&|r| drop(r, "range") as f64),
+                med_f(&|r| drop(r, "queue") as f64),
+                med_f(&|r| r.summary.offsets_found.values().sum::<u64>() as f64),
+                med_f(&|r| r.summary.offsets_found.get("match").copied().unwrap_or(0) as f64),
+                g.iter().map(|r| r.summary.offsets_wrong).sum::<u64>(),
+                show(median(g.iter().map(|r| r.summary.first_offset_tick).collect())),
+            )?;
+        }
+        writeln!(
+            md,
+            "\n`delivered/sent` is deliveries per frame and possible receiver; `offsets wrong` is \
+             the sum over all seeds; the rest are medians over seeds."
+        )?;
+        std::fs::write(self.out.join("radio.md"), &md)?;
+        print!("{md}");
+        // ticks-over-per: the fixed medium's PER on x; none and ideal as flat references.
+        let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+        let mut per_line = Vec::new();
+        let mut max_per: f64 = 0.0;
+        for (k, setting) in self.settings.iter().enumerate() {
+            if let (Setting::Fixed(p), Some(t)) = (setting, t100(k)) {
+                per_line.push((*p, t as f64));
+                max_per = max_per.max(*p);
+            }
+        }
+        per_line.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let x_end = if max_per > 0.0 { max_per } else { 1.0 };
+        for (k, setting) in self.settings.iter().enumerate() {
+            if let (Setting::None | Setting::Ideal, Some(t)) = (setting, t100(k)) {
+                let name = match setting {
+                    Setting::None => "comm none",
+                    _ => "share, ideal (PER 0)",
+                };
+                series.insert(name.into(), vec![(0.0, t as f64), (x_end, t as f64)]);
+            }
+        }
+        if !per_line.is_empty() {
+            series.insert("share, fixed PER".into(), per_line);
+        }
+        figure::chart(
+            &self.out.join("ticks-over-per.svg"),
+            &self.out.join("ticks-over-per.png"),
+            &Chart {
+                title: &format!(
+                    "ticks to 100 % over PER, {} agents (median of {} seeds)",
+                    base.agents, self.seeds
+                ),
+                x_desc: "packet error rate of the fixed medium",
+                y_desc: "ticks to 100 %",
+                series: &series,
+                marks: true,
+            },
+        )?;
+        // offsets-over-time: share of ordered pairs known, median over seeds, per setting.
+        let pairs = (base.agents as f64 * (base.agents as f64 - 1.0)).max(1.0);
+        let horizon = runs.iter().map(|r| r.summary.ticks).max().unwrap_or(1);
+        let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+        for (k, setting) in self.settings.iter().enumerate() {
+            if *setting == Setting::None {
+                continue;
+            }
+            let g: Vec<&Run> = group(k).collect();
+            let step = (horizon / 200).max(1);
+            let line = (0..=horizon)
+                .step_by(step as usize)
+                .map(|t| {
+                    let mut v: Vec<usize> = g
+                        .iter()
+                        .map(|r| r.found.partition_point(|f| *f <= t))
+                        .collect();
+                    v.sort_unstable();
+                    (t as f64, 100.0 * v[v.len() / 2] as f64 / pairs)
+                })
+                .collect();
+            series.insert(setting.name(), line);
+        }
+        figure::chart(
+            &self.out.join("offsets-over-time.svg"),
+            &self.out.join("offsets-over-time.png"),
+            &Chart {
+                title: &format!(
+                    "offsets known over time, {} agents (median of {} seeds)",
+                    base.agents, self.seeds
+                ),
+                x_desc: "tick",
+                y_desc: "ordered agent pairs aligned (%)",
+                series: &series,
+                marks: false,
+            },
+        )?;
+        eprintln!(
+            "radio: wrote {}/radio.csv, radio.md, ticks-over-per.svg/png, offsets-over-time.svg/png",
+            self.out.display()
+        );
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_parse_and_bad_ones_say_why() {
+        assert_eq!(Setting::parse("fixed:0.3"), Ok(Setting::Fixed(0.3)));
+        assert_eq!(Setting::parse("disk:20"), Ok(Setting::Disk(20.0)));
+        assert_eq!(Setting::parse("none"), Ok(Setting::None));
+        assert!(Setting::parse("fixed:1.5").unwrap_err().contains("[0, 1]"));
+        assert!(Setting::parse("disk:x")
+            .unwrap_err()
+            .contains("not a number"));
+        assert!(Setting::parse("wifi")
+            .unwrap_err()
+            .contains("unknown radio setting"));
+    }
+
+    #[test]
+    fn a_setting_replaces_only_comm_and_the_medium() {
+        let base = Scenario::default();
+        let s = Setting::Fixed(0.5).apply(&base);
+        assert_eq!(s.comm, CommMode::Share);
+        assert_eq!(s.medium.kind, MediumKind::Fixed);
+        assert_eq!(s.medium.per, 0.5);
+        assert_eq!(s.agents, base.agents);
+        assert_eq!(Setting::None.apply(&base).comm, CommMode::None);
+    }
+}

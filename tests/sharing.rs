@@ -1,0 +1,71 @@
+//! Collaboration over the radio (`--comm share`), in-process: sharing works with every policy,
+//! finds offsets by grid matching without a wrong one, and beats `--comm none`.
+
+use crate::util::*;
+use std::path::Path;
+
+fn run(dir: &TempDir, name: &str, extra: &[&str]) -> serde_json::Value {
+    let out = dir.join(name).display().to_string();
+    let mut args = vec!["run", "-q", "--in-process", "--out", out.as_str()];
+    args.extend_from_slice(extra);
+    let o = robowire(&args);
+    assert!(o.status.success(), "{name}: {}", text(&o));
+    summary(Path::new(&out))
+}
+
+#[test]
+fn sharing_works_with_every_policy() {
+    let dir = TempDir::new("share-all");
+    let small = dir.join("small.map");
+    write_small_map(&small);
+    let small = small.display().to_string();
+    for policy in ["tidy", "frontier", "q-cep", "q", "q-fdp", "random"] {
+        let mut args = vec![
+            "--policy",
+            policy,
+            "--agents",
+            "4",
+            "--seed",
+            "3",
+            "--comm",
+            "share",
+            "--medium",
+            "fixed",
+            "--per",
+            "0.3",
+            "--max-ticks",
+            "60000",
+        ];
+        if !matches!(policy, "tidy" | "frontier" | "q-cep") {
+            args.extend(["--map", small.as_str()]);
+        }
+        let s = run(&dir, policy, &args);
+        assert_eq!(s["coverage"], 1.0, "{policy}");
+        assert_eq!(s["comm"], "share");
+        assert_eq!(s["offsets_wrong"], 0, "{policy}");
+        assert!(s["frames_delivered"].as_u64().unwrap() > 0, "{policy}");
+    }
+}
+
+#[test]
+fn grid_matching_aligns_robots_that_never_met_and_sharing_finishes_sooner() {
+    let dir = TempDir::new("share-match");
+    let common = ["--agents", "8", "--seed", "2", "--medium", "ideal"];
+    let none = run(&dir, "none", &[&common[..], &["--comm", "none"]].concat());
+    let share = run(&dir, "share", &[&common[..], &["--comm", "share"]].concat());
+    assert_eq!(share["align"], "rendezvous+match");
+    assert!(
+        share["offsets_found"]["match"].as_u64().unwrap_or(0) > 0,
+        "{}",
+        share["offsets_found"]
+    );
+    assert_eq!(share["offsets_wrong"], 0);
+    let (t_none, t_share) = (
+        none["ticks_to_100"].as_u64().unwrap(),
+        share["ticks_to_100"].as_u64().unwrap(),
+    );
+    assert!(t_share < t_none, "share {t_share} vs none {t_none}");
+    for reason in ["loss", "range", "queue", "malformed"] {
+        assert_eq!(share["frames_dropped"][reason], 0, "{reason} listed");
+    }
+}
