@@ -227,11 +227,14 @@ impl Agent {
             .collect()
     }
 
-    /// Aligned peers' cells from beacons of the last few ticks, in this agent's frame.
+    /// Aligned peers' cells from beacons sent last tick, in this agent's frame. Only fresh
+    /// positions count: on a lossy channel a robot that yields cells to where a peer was a
+    /// few ticks ago leaves them to nobody (at PER 0.9 a 4-tick window made sharing cost 6 %
+    /// over `--comm none`, the last tick only 1.5 %; `robowire radio`, 27 seeds).
     fn peer_positions(&self, now: Tick) -> Vec<Pos> {
         self.peers
             .iter()
-            .filter(|(_, seen)| seen.tick.0 + 4 >= now.0)
+            .filter(|(_, seen)| seen.tick.0 + 1 >= now.0)
             .filter_map(|(a, seen)| Some(seen.beacon.pos.plus(self.align.offset(*a)?)))
             .collect()
     }

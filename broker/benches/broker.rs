@@ -1,7 +1,8 @@
 //! Criterion bench of the broker core: one tick of the `multiwall` medium for 8, 32 and 64
 //! agents on the default floor. Every agent sends what a sharing agent sends in a typical
 //! tick — one beacon (position, goal, offsets to every peer) and one map delta of 6 cells —
-//! from a random free cell; the broker judges each frame for every receiver (path loss, walls
+//! from a random free cell, and every robot moves one cell per tick (a random walk, so the
+//! broker's wall-count cache only helps within a tick, as in a run); the broker judges each frame for every receiver (path loss, walls
 //! on the line, shadowing, PER) and fills the inboxes.
 
 // criterion_group! generates an undocumented function.
@@ -72,12 +73,20 @@ fn broker_tick(c: &mut Criterion) {
         s.medium.kind = MediumKind::Multiwall;
         let mut broker = Broker::from_scenario(&s, &grid);
         let live: Vec<AgentId> = (0..n as u16).map(AgentId).collect();
-        let poses: Vec<Pos> = free[..n].to_vec();
+        let mut poses: Vec<Pos> = free[..n].to_vec();
         let mut t = 0u64;
         group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
             b.iter_batched(
                 || {
                     t += 1;
+                    for p in poses.iter_mut() {
+                        let options: Vec<Pos> = Action::MOVES
+                            .iter()
+                            .map(|a| p.step(*a))
+                            .filter(|q| grid.is_free(*q))
+                            .collect();
+                        *p = *options.choose(&mut rng).unwrap_or(p);
+                    }
                     (
                         TickStart {
                             tick: Tick(t),

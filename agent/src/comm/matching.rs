@@ -113,11 +113,13 @@ pub struct MatchParams {
 }
 
 impl Default for MatchParams {
-    /// 300 agreeing cells (most of a small room) with 60 walls; one conflict of slack.
+    /// 450 agreeing cells (more than a small room) with 90 walls; one conflict of slack. On
+    /// the default floor, whose rooms and desks repeat, 300 / 60 accepted a wrong offset in 4
+    /// of 90 runs (`robowire radio`, 9 seeds × 10 settings); 450 / 90 none in 270.
     fn default() -> Self {
         MatchParams {
-            min_overlap: 300,
-            min_walls: 60,
+            min_overlap: 450,
+            min_walls: 90,
             slack: 1,
         }
     }

@@ -61,10 +61,6 @@ pub fn from_config(
         MediumKind::Ideal => Box::new(Ideal),
         MediumKind::Fixed => Box::new(models::Fixed { per: cfg.per, seed }),
         MediumKind::Disk => Box::new(models::Disk { range: cfg.range }),
-        MediumKind::Multiwall => Box::new(models::MultiWall {
-            params: cfg.multiwall,
-            seed,
-            blocked,
-        }),
+        MediumKind::Multiwall => Box::new(models::MultiWall::new(cfg.multiwall, seed, blocked)),
     }
 }

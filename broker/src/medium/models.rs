@@ -131,6 +131,28 @@ pub struct MultiWall {
     pub seed: u64,
     /// Whether a cell is an obstacle (the floor's grid).
     pub blocked: Box<dyn Fn(Pos) -> bool + Send>,
+    /// Walls counted per (sender cell, receiver cell), reused while robots stand still and for
+    /// every frame of a tick; cleared when it holds [`MultiWall::CACHE`] entries.
+    pub walls: std::collections::HashMap<(Pos, Pos), u32>,
+}
+
+impl MultiWall {
+    /// The most wall counts kept.
+    pub const CACHE: usize = 1 << 16;
+
+    /// A multi-wall model over a floor.
+    pub fn new(
+        params: MultiWallParams,
+        seed: u64,
+        blocked: Box<dyn Fn(Pos) -> bool + Send>,
+    ) -> MultiWall {
+        MultiWall {
+            params,
+            seed,
+            blocked,
+            walls: std::collections::HashMap::new(),
+        }
+    }
 }
 
 impl Medium for MultiWall {
@@ -139,8 +161,15 @@ impl Medium for MultiWall {
     }
 
     fn judge(&mut self, link: &Link) -> Result<(), DropReason> {
+        if self.walls.len() >= Self::CACHE {
+            self.walls.clear();
+        }
+        let blocked = &self.blocked;
+        let walls = *self
+            .walls
+            .entry((link.from_pos, link.to_pos))
+            .or_insert_with(|| super::walls::count(link.from_pos, link.to_pos, blocked));
         let p = &self.params;
-        let walls = super::walls::count(link.from_pos, link.to_pos, &self.blocked);
         let mut pl = path_loss_db(p, distance(link.from_pos, link.to_pos), walls);
         if p.shadowing_db > 0.0 {
             pl += p.shadowing_db * normal(self.seed, link);

@@ -6,6 +6,13 @@ use robowire_proto::geom::Pos;
 /// excluded), by walking the grid cell by cell (Amanatides–Woo traversal). Where the segment
 /// runs exactly through a cell corner, both side cells count (a wall corner blocks a ray).
 pub fn crossed(a: Pos, b: Pos) -> Vec<Pos> {
+    let mut out = Vec::new();
+    for_each_crossed(a, b, |p| out.push(p));
+    out
+}
+
+/// Calls `f` for each cell of [`crossed`], in order, without allocating.
+pub fn for_each_crossed(a: Pos, b: Pos, mut f: impl FnMut(Pos)) {
     let (dx, dy) = ((b.x - a.x) as f64, (b.y - a.y) as f64);
     let steps_x = (b.x - a.x).unsigned_abs();
     let steps_y = (b.y - a.y).unsigned_abs();
@@ -25,13 +32,17 @@ pub fn crossed(a: Pos, b: Pos) -> Vec<Pos> {
     };
     let (mut t_x, mut t_y) = (0.5 * t_dx, 0.5 * t_dy);
     let mut at = a;
-    let mut out = Vec::new();
+    let mut out = |p: Pos| {
+        if p != a && p != b {
+            f(p)
+        }
+    };
     let (mut nx, mut ny) = (0, 0);
     while nx < steps_x || ny < steps_y {
         if (t_x - t_y).abs() < 1e-12 {
             // Through a corner: both neighbours are touched, then the diagonal cell.
-            out.push(Pos::new(at.x + sx, at.y));
-            out.push(Pos::new(at.x, at.y + sy));
+            out(Pos::new(at.x + sx, at.y));
+            out(Pos::new(at.x, at.y + sy));
             at = Pos::new(at.x + sx, at.y + sy);
             t_x += t_dx;
             t_y += t_dy;
@@ -47,16 +58,16 @@ pub fn crossed(a: Pos, b: Pos) -> Vec<Pos> {
             ny += 1;
         }
         if at != b {
-            out.push(at);
+            out(at);
         }
     }
-    out.retain(|p| *p != a && *p != b);
-    out
 }
 
 /// How many obstacle cells the straight path from `a` to `b` crosses.
 pub fn count(a: Pos, b: Pos, blocked: impl Fn(Pos) -> bool) -> u32 {
-    crossed(a, b).into_iter().filter(|p| blocked(*p)).count() as u32
+    let mut n = 0;
+    for_each_crossed(a, b, |p| n += u32::from(blocked(p)));
+    n
 }
 
 #[cfg(test)]
