@@ -142,6 +142,7 @@ impl Summary {
              coverage    {cov:.2} % after {ticks} ticks ({end})\n\
              faults      {late} late steps, {dead} dead agents, {bl} ticks without broker\n\
              radio       {medium}: {sent} frames sent, {deliv} delivered, {dropped} dropped, {bytes} bytes\n\
+             {align}\
              wall        {wall:.2} s ({rate:.0} ticks/s)\n\
              digest      {digest}",
             engine = self.engine,
@@ -168,6 +169,24 @@ impl Summary {
             wall = self.wall_seconds,
             rate = self.ticks as f64 / self.wall_seconds.max(1e-9),
             digest = self.trace_digest,
+            align = if self.comm == "share" {
+                let found: Vec<String> = self
+                    .offsets_found
+                    .iter()
+                    .map(|(k, v)| format!("{v} {k}"))
+                    .collect();
+                format!(
+                    "sharing     align {}: {} offsets found ({}), {} wrong, first at tick {}\n",
+                    self.align,
+                    self.offsets_found.values().sum::<u64>(),
+                    if found.is_empty() { "none".into() } else { found.join(", ") },
+                    self.offsets_wrong,
+                    self.first_offset_tick
+                        .map_or("-".to_string(), |t| t.to_string()),
+                )
+            } else {
+                String::new()
+            },
         )
     }
 }
