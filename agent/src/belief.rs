@@ -467,4 +467,35 @@ mod tests {
         sut.read(p, false);
         assert!(!sut.believed_dirty(p));
     }
+
+    #[test]
+    fn the_last_dirty_reading_is_remembered_with_its_tick() {
+        let mut sut = Belief::new(0.0);
+        let free = Neighbour {
+            blocked: false,
+            robot: None,
+            dirty: true,
+        };
+        let obs = |t: u64, dirty: bool| Observation {
+            tick: Tick(t),
+            here_dirty: dirty,
+            neighbours: [free; 4],
+            last: None,
+            oracle: vec![],
+            broker_alive: true,
+        };
+        sut.observe(Pos::new(0, 0), &obs(3, true));
+        sut.observe(Pos::new(0, 0), &obs(7, false));
+        assert_eq!(
+            sut.last_read_dirty(Pos::new(0, 0)),
+            Some(3),
+            "a clean reading keeps it"
+        );
+        assert_eq!(
+            sut.last_read_dirty(Pos::new(1, 0)),
+            Some(7),
+            "neighbours read dirty"
+        );
+        assert_eq!(sut.last_read_dirty(Pos::new(5, 5)), None);
+    }
 }

@@ -246,4 +246,23 @@ mod tests {
         assert_eq!(sut.fact(Pos::new(0, 0)), Some(CellFact::Cleaned));
         assert_eq!(sut.missed(), 0, "an old frame arriving late is no gap");
     }
+
+    #[test]
+    fn a_cleaned_cell_keeps_the_earliest_tick_a_frame_said_so() {
+        // The delta of tick 12 says (1, 0) is cleaned; a keyframe of tick 50 repeats it and a
+        // late delta of tick 9 (delayed) also does: the cell was clean by tick 9.
+        let mut sut = PeerMap::default();
+        let cleaned = |seq| MapDelta {
+            seq,
+            cells: vec![(Pos::new(1, 0), CellFact::Cleaned)],
+            keyframe: None,
+        };
+        sut.apply(&cleaned(1), Tick(12));
+        sut.apply(&cleaned(2), Tick(50));
+        sut.apply(&cleaned(0), Tick(9));
+        assert_eq!(
+            sut.cleaned().collect::<Vec<_>>(),
+            vec![(Pos::new(1, 0), Tick(9))]
+        );
+    }
 }
