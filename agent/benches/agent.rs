@@ -86,5 +86,30 @@ fn grassfire(c: &mut Criterion) {
     assert!(fire.distance(far).is_some(), "the far corner is reached");
 }
 
-criterion_group!(benches, agent_steps, grassfire);
+/// One grid match as an agent runs it late in a mission: my map is the left 100 columns of the
+/// default floor, the peer's the right 100 (37 columns overlap), both with walls, in frames
+/// 20 cells apart.
+fn grid_match(c: &mut Criterion) {
+    use robowire_agent::comm::matching::{find_offset, BitGrid, Match, MatchParams};
+    let grid = Grid::default_floor();
+    let cells = |xs: std::ops::Range<i32>, origin: Pos| -> Vec<(Pos, bool)> {
+        (0..grid.len())
+            .map(|i| grid.pos(i))
+            .filter(|p| xs.contains(&p.x))
+            .map(|p| (p.minus(origin), grid.is_free(p)))
+            .collect()
+    };
+    let mine = BitGrid::from_cells(&cells(0..100, Pos::new(10, 5)));
+    let theirs = BitGrid::from_cells(&cells(63..163, Pos::new(30, 5)));
+    let params = MatchParams::default();
+    assert!(matches!(
+        find_offset(&mine, &theirs, &params, |_| 0),
+        Match::Found(s) if s.offset == Pos::new(20, 0)
+    ));
+    c.bench_function("grid_match_default_floor_100x49_each", |b| {
+        b.iter(|| find_offset(&mine, &theirs, &params, |_| 0))
+    });
+}
+
+criterion_group!(benches, agent_steps, grassfire, grid_match);
 criterion_main!(benches);
