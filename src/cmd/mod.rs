@@ -3,6 +3,7 @@
 pub mod clean;
 pub mod map;
 pub mod nodes;
+pub mod pool;
 pub mod radio;
 pub mod run;
 pub mod sweep;

@@ -16,8 +16,6 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 /// One radio setting of the experiment.
 #[derive(Clone, Debug, PartialEq)]
@@ -153,53 +151,18 @@ impl RadioCmd {
         }
         std::fs::create_dir_all(&self.out)
             .with_context(|| format!("--out {}", self.out.display()))?;
-        let jobs = self.jobs.unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        });
-        let total = cells.len();
-        let next = AtomicUsize::new(0);
-        let done = AtomicUsize::new(0);
-        let results: Mutex<Vec<Option<Run>>> = Mutex::new((0..total).map(|_| None).collect());
-        eprintln!("radio: {total} runs on {jobs} threads");
-        std::thread::scope(|scope| -> Result<()> {
-            let mut handles = Vec::new();
-            for _ in 0..jobs {
-                handles.push(scope.spawn(|| -> Result<()> {
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        if i >= total {
-                            return Ok(());
-                        }
-                        let (k, s) = &cells[i];
-                        let (r, found) = engine::run_with_offsets(s, grid.clone(), |_| {})?;
-                        let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
-                        let mut ticks: Vec<u64> = found.iter().map(|f| f.tick).collect();
-                        ticks.sort_unstable();
-                        results.lock().expect("no worker panics")[i] = Some(Run {
-                            setting: *k,
-                            summary,
-                            found: ticks,
-                        });
-                        let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                        if d.is_multiple_of(10) || d == total {
-                            eprintln!("radio: {d}/{total}");
-                        }
-                    }
-                }));
-            }
-            for h in handles {
-                h.join().expect("worker panicked")?;
-            }
-            Ok(())
-        })?;
-        let runs: Vec<Run> = results
-            .into_inner()
-            .expect("no worker panics")
-            .into_iter()
-            .flatten()
-            .collect();
+        let runs: Vec<Run> =
+            super::pool::map(&cells, super::pool::jobs(self.jobs), "radio", |(k, s)| {
+                let (r, found) = engine::run_with_offsets(s, grid.clone(), |_| {})?;
+                let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
+                let mut ticks: Vec<u64> = found.iter().map(|f| f.tick).collect();
+                ticks.sort_unstable();
+                Ok(Run {
+                    setting: *k,
+                    summary,
+                    found: ticks,
+                })
+            })?;
         self.write(&base, &runs)?;
         Ok(ExitCode::SUCCESS)
     }

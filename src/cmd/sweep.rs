@@ -14,8 +14,6 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 /// `robowire sweep`
 #[derive(Args, Debug)]
@@ -93,49 +91,13 @@ impl SweepCmd {
         }
         std::fs::create_dir_all(&self.out)
             .with_context(|| format!("--out {}", self.out.display()))?;
-        let jobs = self.jobs.unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        });
-        let next = AtomicUsize::new(0);
-        let done = AtomicUsize::new(0);
-        let results: Mutex<Vec<Option<Run>>> = Mutex::new((0..cells.len()).map(|_| None).collect());
-        let total = cells.len();
-        eprintln!("sweep: {total} runs on {jobs} threads");
-        std::thread::scope(|scope| -> Result<()> {
-            let mut handles = Vec::new();
-            for _ in 0..jobs {
-                handles.push(scope.spawn(|| -> Result<()> {
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        if i >= total {
-                            return Ok(());
-                        }
-                        let s = &cells[i];
-                        let mut curve = Vec::new();
-                        let r =
-                            engine::run(s, grid.clone(), |rep| curve.push(rep.coverage as f32))?;
-                        let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
-                        results.lock().expect("no worker panics")[i] = Some(Run { summary, curve });
-                        let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                        if d.is_multiple_of(10) || d == total {
-                            eprintln!("sweep: {d}/{total}");
-                        }
-                    }
-                }));
-            }
-            for h in handles {
-                h.join().expect("worker panicked")?;
-            }
-            Ok(())
-        })?;
-        let runs: Vec<Run> = results
-            .into_inner()
-            .expect("no worker panics")
-            .into_iter()
-            .flatten()
-            .collect();
+        let runs: Vec<Run> =
+            super::pool::map(&cells, super::pool::jobs(self.jobs), "sweep", |s| {
+                let mut curve = Vec::new();
+                let r = engine::run(s, grid.clone(), |rep| curve.push(rep.coverage as f32))?;
+                let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
+                Ok(Run { summary, curve })
+            })?;
         // sweep.csv: the summary's keys, one row per run.
         let mut csv = String::new();
         let rows: Vec<serde_json::Map<String, serde_json::Value>> = runs
