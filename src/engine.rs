@@ -30,9 +30,14 @@ pub fn run_with_offsets(
     mut progress: impl FnMut(&StepReport),
 ) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
     let mut world = World::new(grid.clone(), &WorldConfig::from_scenario(s))?;
-    let mut broker = Broker::from_scenario(s, &grid);
+    let key = crate::fl::fresh_key();
+    let mut broker = Broker::with_fusion(s, &grid, key);
     let mut agents: Vec<Agent> = (0..s.agents)
-        .map(|i| Agent::new(AgentConfig::from_scenario(s, AgentId(i))))
+        .map(|i| {
+            let mut c = AgentConfig::from_scenario(s, AgentId(i));
+            c.key = key;
+            Agent::new(c)
+        })
         .collect();
     let mut inboxes: Vec<Inbox> = (0..s.agents)
         .map(|_| Inbox {
@@ -64,19 +69,16 @@ pub fn run_with_offsets(
         for (a, inbox) in closed.inboxes {
             inboxes[a.index()] = inbox;
         }
+        let mut modes = vec![None; s.agents as usize];
         let actions: Vec<_> = live
             .iter()
             .map(|a| {
-                let act = closed
-                    .done
-                    .taken
-                    .iter()
-                    .find(|x| x.agent == *a)
-                    .map(|x| x.action);
-                (*a, act)
+                let taken = closed.done.taken.iter().find(|x| x.agent == *a);
+                modes[a.index()] = taken.and_then(|x| x.mode);
+                (*a, taken.map(|x| x.action))
             })
             .collect();
-        let report = world.step(&actions);
+        let report = world.step_with_modes(&actions, &modes);
         progress(&report);
     }
     let origins = world.origins().to_vec();
@@ -95,7 +97,11 @@ pub fn run_with_offsets(
                 })
         })
         .collect();
+    let learned: Vec<crate::fl::AgentModel> =
+        agents.iter().map(|a| a.learner().model_file()).collect();
+    let fl = crate::fl::evaluate(s, &grid, &learned, world.tick().0 - 1);
     let result = WorldResult {
+        fl,
         origins: origins.iter().map(|p| [p.x, p.y]).collect(),
         offsets: alignment_check::check(&found, &origins),
         outcome: world.outcome(),

@@ -176,6 +176,11 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
             l.run_dir.join(log).display().to_string(),
         ]
     };
+    // The run's MAC key for model updates, readable by its owner only, shared by the broker
+    // (the fusion center) and the agents.
+    let key_file = l.run_dir.join("fl.key");
+    crate::fl::write_key(&key_file, &crate::fl::fresh_key())?;
+    let key_args = vec!["--fl-key".to_string(), key_file.display().to_string()];
     let mut procs: Vec<Proc> = Vec::new();
     let result = (|| -> Result<Finished> {
         let mut world_args = vec!["world".to_string()];
@@ -199,6 +204,7 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
         procs.push(world);
         let mut broker_args = vec!["broker".to_string()];
         broker_args.extend(common("broker.jsonl"));
+        broker_args.extend(key_args.clone());
         procs.push(spawn(
             &exe,
             "broker",
@@ -209,6 +215,14 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
         for i in 0..l.agents {
             let mut args = vec!["agent".to_string(), "--id".into(), i.to_string()];
             args.extend(common(&format!("agent-{i}.jsonl")));
+            args.extend(key_args.clone());
+            args.extend([
+                "--samples-out".into(),
+                l.run_dir
+                    .join(format!("samples-agent-{i}.json"))
+                    .display()
+                    .to_string(),
+            ]);
             procs.push(spawn(
                 &exe,
                 &format!("agent-{i}"),

@@ -7,6 +7,7 @@ mod bench;
 mod cmd;
 mod engine;
 mod figure;
+mod fl;
 mod launcher;
 mod logging;
 mod scenario_args;

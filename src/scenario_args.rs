@@ -76,6 +76,26 @@ pub struct ScenarioArgs {
     /// Largest block size B of conditional exhaustive planning (q-cep) [scenario default: 40]
     #[arg(long, allow_negative_numbers = true)]
     pub cep_b: Option<i64>,
+    /// Dirt sensing and learning: none (untyped dirt), off (fixed prior), local, fedavg, or
+    /// central (pooled baseline, not private) [scenario default: fedavg]
+    #[arg(long)]
+    pub fl: Option<robowire_proto::scenario::FlMode>,
+    /// A federated round every this many ticks, ≥ 2 [scenario default: 100]
+    #[arg(long, allow_negative_numbers = true)]
+    pub fl_round: Option<i64>,
+    /// How the fusion center combines updates: mean (FedAvg), median or trimmed [scenario
+    /// default: mean]
+    #[arg(long)]
+    pub aggregator: Option<robowire_proto::scenario::Aggregator>,
+    /// Fraction trimmed at each end by the trimmed mean, in [0, 0.5) [scenario default: 0.2]
+    #[arg(long, allow_negative_numbers = true)]
+    pub trim: Option<f64>,
+    /// 8: send 8-bit quantised updates; 0: f32 [scenario default: 0]
+    #[arg(long, allow_negative_numbers = true)]
+    pub fl_quant: Option<i64>,
+    /// Agents 0..K send poisoned (scaled, sign-flipped) updates [scenario default: 0]
+    #[arg(long, allow_negative_numbers = true)]
+    pub byzantine: Option<i64>,
 }
 
 fn int_flag<T: TryFrom<i64>>(flag: &str, v: i64, range: &str) -> Result<T> {
@@ -174,9 +194,36 @@ impl ScenarioArgs {
             s.cep_b = int_flag("cep-b", v, "1..=4294967295")?;
             from_flag.push("cep_b");
         }
+        if let Some(v) = self.fl {
+            s.fl.mode = v;
+        }
+        if let Some(v) = self.fl_round {
+            s.fl.round = int_flag("fl-round", v, "2..=4294967295")?;
+            from_flag.push("fl.round");
+        }
+        if let Some(v) = self.aggregator {
+            s.fl.aggregator = v;
+        }
+        if let Some(v) = self.trim {
+            s.fl.trim = v;
+            from_flag.push("fl.trim");
+        }
+        if let Some(v) = self.fl_quant {
+            s.fl.quant = int_flag("fl-quant", v, "0 or 8")?;
+            from_flag.push("fl.quant");
+        }
+        if let Some(v) = self.byzantine {
+            s.fl.byzantine = int_flag("byzantine", v, "0..=agents")?;
+            from_flag.push("fl.byzantine");
+        }
         if let Err(e) = s.validate() {
             if from_flag.contains(&e.field) {
-                bail!("--{} {}: {}", e.field.replace('_', "-"), e.value, e.reason);
+                let flag = match e.field {
+                    "fl.round" => "fl-round",
+                    "fl.quant" => "fl-quant",
+                    f => f.strip_prefix("fl.").unwrap_or(f),
+                };
+                bail!("--{} {}: {}", flag.replace('_', "-"), e.value, e.reason);
             }
             bail!("{origin}: {e}");
         }

@@ -69,6 +69,49 @@ pub struct Summary {
     pub offsets_wrong: u64,
     /// The first tick any robot knew another's offset.
     pub first_offset_tick: Option<u64>,
+    /// With typed dirt: ticks a robot spent on a dirty cell with the wrong cleaning mode.
+    pub wrong_mode_ticks: Option<u64>,
+    /// With typed dirt: right modes over all mode choices on dirty cells.
+    pub mode_accuracy: Option<f64>,
+    /// Federated learning (`None` without typed dirt).
+    pub fl: Option<FlSummary>,
+}
+
+/// The `fl` object of `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FlSummary {
+    /// `off`, `local`, `fedavg` or `central`.
+    pub mode: String,
+    /// False for `central`, whose pooled model needs every robot's samples.
+    pub privacy_preserving: bool,
+    /// The aggregator (fedavg).
+    pub aggregator: String,
+    /// Rounds the fusion center closed.
+    pub rounds: u64,
+    /// Test accuracy at the end: the global model's (fedavg), else the robots' models' mean.
+    pub accuracy: f64,
+    /// Test loss at the end, L_FED (same models as `accuracy`).
+    pub loss: f64,
+    /// Test loss of M_SUM (all samples pooled, same model and budget), L_SUM.
+    pub central_loss: f64,
+    /// Test accuracy of M_SUM.
+    pub central_accuracy: f64,
+    /// |L_FED − L_SUM| (Eq. 9.15).
+    pub delta: f64,
+    /// Labelled samples collected (kept in the robots).
+    pub samples: u64,
+    /// Updates sent by the robots.
+    pub updates_sent: u64,
+    /// Updates that reached the center.
+    pub updates_received: u64,
+    /// Updates aggregated.
+    pub updates_aggregated: u64,
+    /// Updates rejected by the center, by reason.
+    pub updates_rejected: BTreeMap<String, u64>,
+    /// Bytes of learning frames on the medium (updates and global models).
+    pub bytes: u64,
+    /// Per closed round: `[round, updates aggregated, test accuracy, test loss]`.
+    pub history: Vec<(u32, u32, f64, f64)>,
 }
 
 impl Summary {
@@ -121,6 +164,49 @@ impl Summary {
             offsets_found: r.offsets.found.clone(),
             offsets_wrong: r.offsets.wrong,
             first_offset_tick: r.offsets.first_tick,
+            wrong_mode_ticks: s.fl.mode.typed().then_some(o.wrong_mode_ticks),
+            mode_accuracy: s
+                .fl
+                .mode
+                .typed()
+                .then(|| o.right_modes as f64 / (o.right_modes + o.wrong_mode_ticks).max(1) as f64),
+            fl: r.fl.as_ref().map(|e| {
+                let f = &r.medium.fl;
+                let fed = s.fl.mode == robowire_proto::scenario::FlMode::Fedavg;
+                let last = f.rounds.last().filter(|_| fed);
+                let accuracy = last.map_or(e.models_accuracy, |r| r.2);
+                let loss = last.map_or(e.models_loss, |r| r.3);
+                let mut rejected: BTreeMap<String, u64> = [
+                    "bad_mac",
+                    "wrong_round",
+                    "wrong_dimension",
+                    "non_finite",
+                    "norm",
+                    "duplicate",
+                ]
+                .into_iter()
+                .map(|k| (k.to_string(), 0))
+                .collect();
+                rejected.extend(f.rejected.clone());
+                FlSummary {
+                    mode: s.fl.mode.name().to_string(),
+                    privacy_preserving: s.fl.mode != robowire_proto::scenario::FlMode::Central,
+                    aggregator: format!("{:?}", s.fl.aggregator).to_lowercase(),
+                    rounds: f.rounds.len() as u64,
+                    accuracy,
+                    loss,
+                    central_loss: e.central_loss,
+                    central_accuracy: e.central_accuracy,
+                    delta: (loss - e.central_loss).abs(),
+                    samples: e.samples,
+                    updates_sent: f.updates_sent,
+                    updates_received: f.updates_received,
+                    updates_aggregated: f.updates_aggregated,
+                    updates_rejected: rejected,
+                    bytes: f.bytes,
+                    history: f.rounds.clone(),
+                }
+            }),
         }
     }
 
@@ -143,6 +229,7 @@ impl Summary {
              faults      {late} late steps, {dead} dead agents, {bl} ticks without broker\n\
              radio       {medium}: {sent} frames sent, {deliv} delivered, {dropped} dropped, {bytes} bytes\n\
              {align}\
+             {learning}\
              wall        {wall:.2} s ({rate:.0} ticks/s)\n\
              digest      {digest}",
             engine = self.engine,
@@ -169,6 +256,23 @@ impl Summary {
             wall = self.wall_seconds,
             rate = self.ticks as f64 / self.wall_seconds.max(1e-9),
             digest = self.trace_digest,
+            learning = match (&self.fl, self.mode_accuracy) {
+                (Some(f), Some(m)) => format!(
+                    "learning    {} ({}): mode accuracy {:.3}, {} wrong-mode ticks, test accuracy {:.3}, loss {:.3}, M_SUM loss {:.3}, delta {:.3}, {} rounds, {} of {} updates aggregated\n",
+                    f.mode,
+                    if f.privacy_preserving { "private" } else { "pooled baseline, NOT private" },
+                    m,
+                    self.wrong_mode_ticks.unwrap_or(0),
+                    f.accuracy,
+                    f.loss,
+                    f.central_loss,
+                    f.delta,
+                    f.rounds,
+                    f.updates_aggregated,
+                    f.updates_sent,
+                ),
+                _ => String::new(),
+            },
             align = if self.comm == "share" {
                 let found: Vec<String> = self
                     .offsets_found

@@ -379,6 +379,7 @@ mod tests {
             last: None,
             oracle: Vec::new(),
             broker_alive: true,
+            features: None,
         }
     }
 
@@ -483,6 +484,7 @@ mod tests {
             last: None,
             oracle: vec![],
             broker_alive: true,
+            features: None,
         };
         sut.observe(Pos::new(0, 0), &obs(3, true));
         sut.observe(Pos::new(0, 0), &obs(7, false));

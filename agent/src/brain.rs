@@ -41,6 +41,10 @@ pub struct AgentConfig {
     pub align: AlignMode,
     /// The policy's parameters.
     pub params: policy::PolicyParams,
+    /// The dirt-sensing mission and its learning.
+    pub fl: robowire_proto::scenario::FlConfig,
+    /// The run's key for signing model updates.
+    pub key: [u8; robowire_proto::learning::KEY_LEN],
 }
 
 impl AgentConfig {
@@ -56,6 +60,8 @@ impl AgentConfig {
             keyframe_period: s.keyframe_period,
             align: s.align,
             params: policy::PolicyParams::from_scenario(s),
+            fl: s.fl.clone(),
+            key: [0; robowire_proto::learning::KEY_LEN],
         }
     }
 }
@@ -94,6 +100,10 @@ pub struct AgentStats {
     pub facts_merged: u64,
     /// Peer obstacles that contradicted a cell this agent knows free (ignored).
     pub facts_conflicting: u64,
+    /// Model updates sent to the fusion center.
+    pub updates_sent: u64,
+    /// Global models received and adopted.
+    pub globals_adopted: u64,
 }
 
 /// One robot's brain.
@@ -113,6 +123,7 @@ pub struct Agent {
     map_seq: u32,
     /// Per unaligned peer: the tick of the last grid match tried and the sizes of both maps then.
     tried: BTreeMap<AgentId, (Tick, usize, usize)>,
+    learner: crate::learn::dirt::Learner,
 }
 
 /// Fewest ticks between two grid matches against one peer.
@@ -140,6 +151,7 @@ impl Agent {
             merged: BTreeSet::new(),
             map_seq: 0,
             tried: BTreeMap::new(),
+            learner: crate::learn::dirt::Learner::new(&cfg.fl, cfg.id, cfg.key),
             cfg,
         }
     }
@@ -167,6 +179,11 @@ impl Agent {
     /// Its counters.
     pub fn stats(&self) -> AgentStats {
         self.stats
+    }
+
+    /// Its dirt classifier and labelled samples.
+    pub fn learner(&self) -> &crate::learn::dirt::Learner {
+        &self.learner
     }
 
     /// Counts and logs (`offset_found`, structured fields) an offset just found.
@@ -317,8 +334,13 @@ impl Agent {
     /// One tick: fold in the observation and the inbox, decide, and say what to send.
     pub fn step(&mut self, obs: &Observation, inbox: &Inbox) -> AgentStep {
         if let Some(o) = obs.last {
-            // It stood on `pos` during the last tick and so cleaned it.
-            self.belief.mark_cleaned(self.pos);
+            // It stood on `pos` during the last tick and so cleaned it — unless, with typed
+            // dirt, its cleaning mode was wrong: then the cell is still dirty and the outcome
+            // names the true kind.
+            self.learner.outcome(self.pos, &o);
+            if o.wrong_mode.is_none() {
+                self.belief.mark_cleaned(self.pos);
+            }
             if o.moved {
                 self.pos = self.pos.step(o.action);
             }
@@ -352,6 +374,12 @@ impl Agent {
                                 self.stats.map_frames_missed += missed;
                             }
                         }
+                        FrameBody::Global(g) => {
+                            if self.learner.adopt(&g) {
+                                self.stats.globals_adopted += 1;
+                            }
+                        }
+                        FrameBody::Update(_) => {}
                         FrameBody::Beacon(beacon) => {
                             if share {
                                 let found =
@@ -395,7 +423,12 @@ impl Agent {
             peer_pos: &peer_pos,
         };
         self.last = self.policy.decide(&view, &mut self.rng);
+        let mode = self.learner.choose(self.pos, obs.features.as_deref());
         let mut frames = Vec::new();
+        if let Some(update) = self.learner.round(obs.tick) {
+            frames.push(self.frame(obs.tick, FrameBody::Update(update)));
+            self.stats.updates_sent += 1;
+        }
         if share {
             let beacon = Beacon {
                 pos: self.pos,
@@ -435,6 +468,7 @@ impl Agent {
             tick: obs.tick,
             action: self.last.action,
             frames,
+            mode,
         }
     }
 }

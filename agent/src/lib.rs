@@ -7,18 +7,14 @@
 //!
 //! ```
 //! use robowire_agent::brain::{Agent, AgentConfig};
-//! use robowire_proto::{ids::{AgentId, Tick}, scenario::PolicyKind};
+//! use robowire_proto::{ids::{AgentId, Tick}, scenario::{PolicyKind, Scenario}};
 //! use robowire_proto::broker_to_agent::Inbox;
 //! use robowire_proto::world_to_agent::{Neighbour, Observation};
-//! let mut agent = Agent::new(AgentConfig { id: AgentId(0), policy: PolicyKind::Frontier,
-//!                                          seed: 1, pe: 0.0, beacon_period: 0,
-//!                                          comm: robowire_proto::scenario::CommMode::None,
-//!                                          keyframe_period: 50,
-//!                                          align: robowire_proto::scenario::AlignMode::Rendezvous,
-//!                                          params: Default::default() });
+//! let s = Scenario { policy: PolicyKind::Frontier, ..Scenario::default() };
+//! let mut agent = Agent::new(AgentConfig::from_scenario(&s, AgentId(0)));
 //! let free = Neighbour { blocked: false, robot: None, dirty: true };
 //! let obs = Observation { tick: Tick(1), here_dirty: true, neighbours: [free; 4],
-//!                         last: None, oracle: vec![], broker_alive: false };
+//!                         last: None, oracle: vec![], broker_alive: false, features: None };
 //! let step = agent.step(&obs, &Inbox::default());
 //! assert_ne!(step.action, robowire_proto::geom::Action::Stay);
 //! ```

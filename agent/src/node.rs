@@ -33,6 +33,10 @@ pub struct AgentNodeConfig {
     pub own_wake_peers: usize,
     /// Fault injection: abort the process (no cleanup, like a crash) on reaching this tick.
     pub crash_at_tick: Option<u64>,
+    /// The run's key for signing model updates.
+    pub key: [u8; robowire_proto::learning::KEY_LEN],
+    /// With typed dirt: write the final model and samples here when the run ends.
+    pub samples_out: Option<std::path::PathBuf>,
 }
 
 /// Why the agent process failed.
@@ -62,7 +66,9 @@ pub fn run(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
     let broker_wake = ep.ringer(services::BROKER_WAKE, cfg.wake_peers)?;
     let world_wake = ep.ringer(services::WORLD_WAKE, cfg.wake_peers)?;
     let bell = ep.bell(&services::agent_wake(id), cfg.own_wake_peers)?;
-    let mut core = Agent::new(AgentConfig::from_scenario(s, id));
+    let mut agent_cfg = AgentConfig::from_scenario(s, id);
+    agent_cfg.key = cfg.key;
+    let mut core = Agent::new(agent_cfg);
     let mut seq = 0u32;
     let mut envelope = |tick: Tick, body: Message| {
         seq = seq.wrapping_add(1);
@@ -121,8 +127,17 @@ pub fn run(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
                             offsets_relayed = st.offsets_relayed,
                             facts_merged = st.facts_merged,
                             facts_conflicting = st.facts_conflicting,
+                            updates_sent = st.updates_sent,
+                            globals_adopted = st.globals_adopted,
                             "agent_shutdown"
                         );
+                        if let Some(path) = &cfg.samples_out {
+                            let file = core.learner().model_file();
+                            let json = serde_json::to_vec(&file).expect("serialises");
+                            if let Err(e) = std::fs::write(path, json) {
+                                warn!(path = %path.display(), error = %e, "samples_not_written");
+                            }
+                        }
                         return Ok(());
                     }
                     Ok(_) => {}

@@ -53,6 +53,7 @@ fn steps(n: usize, tick: Tick) -> Vec<(AgentId, AgentStep)> {
                 tick,
                 action: Action::Stay,
                 frames: vec![codec::encode_frame(&beacon), codec::encode_frame(&delta)],
+                mode: None,
             };
             (id, step)
         })

@@ -5,9 +5,11 @@
 use crate::medium::{Link, Medium};
 use robowire_proto::agent_to_broker::AgentStep;
 use robowire_proto::broker_to_agent::{Delivered, Inbox};
-use robowire_proto::broker_to_world::{DropReason, MediumDone, MediumTotals, Taken};
+use robowire_proto::broker_to_world::{DropReason, FlTick, MediumDone, MediumTotals, Taken};
 use robowire_proto::codec;
-use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::frame::{FrameBody, FrameHeader, RadioFrame};
+use robowire_proto::geom::Pos;
+use robowire_proto::ids::{AgentId, Tick, CENTER};
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::{BTreeMap, VecDeque};
 
@@ -62,6 +64,10 @@ pub struct Broker {
     /// Frames in flight: the tick they are read at → (receiver → frames).
     pending: BTreeMap<Tick, BTreeMap<AgentId, Vec<Delivered>>>,
     totals: MediumTotals,
+    /// The fusion center (`--fl fedavg`) and the access point's cell.
+    fusion: Option<(crate::fusion::Fusion, Pos)>,
+    /// Updates in flight to the center: the tick they arrive → (sender, update).
+    to_center: BTreeMap<Tick, Vec<(AgentId, robowire_proto::learning::ModelUpdate)>>,
 }
 
 impl Broker {
@@ -74,6 +80,36 @@ impl Broker {
         let medium =
             crate::medium::from_config(&s.medium, s.seed, Box::new(move |p| !g.is_free(p)));
         Broker::with_timing(medium, Timing::from_config(&s.medium))
+    }
+
+    /// [`Broker::from_scenario`] with the fusion center when the scenario asks for `fedavg`:
+    /// at the access point's cell (the free cell nearest the floor's centre), evaluating on the
+    /// world's held-out test set, checking MACs under `key`.
+    pub fn with_fusion(
+        s: &robowire_proto::scenario::Scenario,
+        grid: &robowire_world::map::Grid,
+        key: [u8; robowire_proto::learning::KEY_LEN],
+    ) -> Broker {
+        let mut b = Broker::from_scenario(s, grid);
+        if s.fl.mode == robowire_proto::scenario::FlMode::Fedavg {
+            use robowire_world::dirt;
+            let test = dirt::Dirt::new(grid, s.seed)
+                .test_set()
+                .into_iter()
+                .map(|t| robowire_agent::learn::softmax::Sample {
+                    x: t.x.to_vec(),
+                    y: t.y,
+                })
+                .collect();
+            let fusion = crate::fusion::Fusion::new(&s.fl, key, dirt::KINDS, dirt::FEATURES, test);
+            b.fusion = Some((fusion, access_point(grid)));
+        }
+        b
+    }
+
+    /// The fusion center, if any.
+    pub fn fusion(&self) -> Option<&crate::fusion::Fusion> {
+        self.fusion.as_ref().map(|(f, _)| f)
     }
 
     /// A broker over `medium` with one tick of latency and unlimited airtime.
@@ -89,6 +125,8 @@ impl Broker {
             queues: BTreeMap::new(),
             pending: BTreeMap::new(),
             totals: MediumTotals::default(),
+            fusion: None,
+            to_center: BTreeMap::new(),
         }
     }
 
@@ -113,6 +151,8 @@ impl Broker {
         let mut delivered = 0u32;
         let mut bytes = 0u64;
         let mut dropped: BTreeMap<DropReason, u32> = BTreeMap::new();
+        let mut fl = FlTick::default();
+        let mut bytes_sent_center = 0u64;
         let due = t.0 + self.timing.latency;
         // Frames join their sender's queue; a full queue drops its oldest frame. With unlimited
         // airtime everything airs this tick, so nothing waits and the bound does not apply.
@@ -155,7 +195,41 @@ impl Broker {
                 aired.push(q.pop_front().expect("front exists"));
             }
             for (nonce, frame) in aired.iter().enumerate() {
-                let valid = codec::decode_frame(frame).is_ok_and(|f| f.header.sender == from);
+                let decoded = codec::decode_frame(frame)
+                    .ok()
+                    .filter(|f| f.header.sender == from);
+                // Only the center sends global models; an agent's is malformed.
+                let valid = decoded
+                    .as_ref()
+                    .is_some_and(|f| !matches!(f.body, FrameBody::Global(_)));
+                if let Some(RadioFrame {
+                    body: FrameBody::Update(u),
+                    ..
+                }) = decoded
+                {
+                    // Updates go to the fusion center only, over the link to its cell.
+                    fl.updates_sent += 1;
+                    fl.bytes += frame.len() as u64;
+                    if let Some((_, ap)) = &self.fusion {
+                        let verdict = self.medium.judge(&Link {
+                            from,
+                            from_pos,
+                            to: CENTER,
+                            to_pos: *ap,
+                            bytes: frame.len(),
+                            tick: t.0,
+                            nonce: nonce as u64,
+                        });
+                        match verdict {
+                            Ok(()) => {
+                                delivered += 1;
+                                self.to_center.entry(Tick(due)).or_default().push((from, u));
+                            }
+                            Err(reason) => *dropped.entry(reason).or_default() += 1,
+                        }
+                    }
+                    continue;
+                }
                 for (k, to) in start.live.iter().enumerate() {
                     if *to == from {
                         continue;
@@ -200,6 +274,65 @@ impl Broker {
                 }
             }
         }
+        // The fusion center takes in the updates that reach it now, and closes a round at its
+        // deadline: the global model goes out from the access point to every live agent.
+        if let Some((fusion, ap)) = &mut self.fusion {
+            while let Some(entry) = self.to_center.first_entry() {
+                if *entry.key() > t {
+                    break;
+                }
+                for (from, u) in entry.remove() {
+                    fl.updates_received += 1;
+                    if let Err(r) = fusion.receive(t.0, from, &u) {
+                        match fl.rejected.iter_mut().find(|(k, _)| k == r.name()) {
+                            Some((_, n)) => *n += 1,
+                            None => fl.rejected.push((r.name().to_string(), 1)),
+                        }
+                    }
+                }
+            }
+            if let Some(g) = fusion.tick(t.0) {
+                let rep = fusion.history.last().expect("a round just closed");
+                fl.round = Some((rep.round, rep.aggregated, rep.accuracy, rep.loss));
+                let bytes = codec::encode_frame(&RadioFrame {
+                    header: FrameHeader {
+                        sender: CENTER,
+                        tick: t,
+                        seq: g.round,
+                    },
+                    body: FrameBody::Global(g),
+                });
+                sent += 1;
+                fl.bytes += bytes.len() as u64;
+                for (k, to) in start.live.iter().enumerate() {
+                    let verdict = self.medium.judge(&Link {
+                        from: CENTER,
+                        from_pos: *ap,
+                        to: *to,
+                        to_pos: start.poses[k],
+                        bytes: bytes.len(),
+                        tick: t.0,
+                        nonce: 0,
+                    });
+                    match verdict {
+                        Ok(()) => {
+                            delivered += 1;
+                            self.pending
+                                .entry(Tick(due))
+                                .or_default()
+                                .entry(*to)
+                                .or_default()
+                                .push(Delivered {
+                                    from: CENTER,
+                                    bytes: bytes.clone(),
+                                });
+                        }
+                        Err(reason) => *dropped.entry(reason).or_default() += 1,
+                    }
+                }
+                bytes_sent_center += bytes.len() as u64;
+            }
+        }
         let next = t.next();
         // Frames due at or before t + 1 are handed out now (later ticks wait); frames for a
         // receiver that is not live are dropped with its inbox.
@@ -232,24 +365,37 @@ impl Broker {
                 .map(|(a, s)| Taken {
                     agent: *a,
                     action: s.action,
+                    mode: s.mode,
                 })
                 .collect(),
             frames_sent: sent,
             frames_delivered: delivered,
             frames_dropped: dropped.into_iter().collect(),
-            bytes_sent: bytes,
+            bytes_sent: bytes + bytes_sent_center,
+            fl,
         };
         self.totals.add(&done);
         Closed { inboxes, done }
     }
 }
 
+/// The access point's cell: the free cell nearest the floor's centre (ties: the first in row
+/// order).
+pub fn access_point(grid: &robowire_world::map::Grid) -> Pos {
+    let c = Pos::new(grid.width() as i32 / 2, grid.height() as i32 / 2);
+    (0..grid.len())
+        .map(|i| grid.pos(i))
+        .filter(|p| grid.is_free(*p))
+        .min_by_key(|p| p.manhattan(c))
+        .expect("a floor has a free cell")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::medium::Ideal;
-    use robowire_proto::frame::{Beacon, FrameBody, FrameHeader, RadioFrame};
-    use robowire_proto::geom::{Action, Pos};
+    use robowire_proto::frame::Beacon;
+    use robowire_proto::geom::Action;
 
     const A0: AgentId = AgentId(0);
     const A1: AgentId = AgentId(1);
@@ -284,6 +430,7 @@ mod tests {
             tick: Tick(t),
             action: Action::Right,
             frames,
+            mode: None,
         }
     }
 
@@ -302,11 +449,13 @@ mod tests {
             vec![
                 Taken {
                     agent: A0,
-                    action: Action::Right
+                    action: Action::Right,
+                    mode: None,
                 },
                 Taken {
                     agent: A1,
-                    action: Action::Right
+                    action: Action::Right,
+                    mode: None,
                 },
             ]
         );

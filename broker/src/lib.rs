@@ -15,5 +15,6 @@
 //! ```
 
 pub mod core;
+pub mod fusion;
 pub mod medium;
 pub mod node;

@@ -30,6 +30,8 @@ pub struct BrokerNodeConfig {
     pub wake_peers: usize,
     /// The floor (for channel models that see walls).
     pub grid: robowire_world::map::Grid,
+    /// The run's key for checking model updates.
+    pub key: [u8; robowire_proto::learning::KEY_LEN],
 }
 
 /// Why the broker process failed.
@@ -74,7 +76,7 @@ pub fn run(cfg: &BrokerNodeConfig) -> Result<(), BrokerNodeError> {
         world_wake: ep.ringer(services::WORLD_WAKE, cfg.wake_peers)?,
     };
     let bell = ep.bell(services::BROKER_WAKE, cfg.wake_peers)?;
-    let mut core = Broker::from_scenario(s, &cfg.grid);
+    let mut core = Broker::with_fusion(s, &cfg.grid, cfg.key);
     bell.with_sleeper(|sleeper| main(&ep, &mut ports, &mut core, sleeper))?
 }
 

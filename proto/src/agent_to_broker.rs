@@ -15,6 +15,8 @@ pub struct AgentStep {
     /// Encoded [`crate::frame::RadioFrame`]s, each with its own versioned header, so the
     /// medium can judge and drop each one on its own.
     pub frames: Vec<Vec<u8>>,
+    /// With typed dirt: the cleaning mode (dirt kind) for the cell it stands on this tick.
+    pub mode: Option<u8>,
 }
 
 /// A process announcing itself; resent until it is taken into the run.

@@ -12,6 +12,8 @@ pub struct Taken {
     pub agent: AgentId,
     /// Its action.
     pub action: Action,
+    /// Its cleaning mode.
+    pub mode: Option<u8>,
 }
 
 /// Why a frame was not delivered to one receiver.
@@ -44,10 +46,44 @@ pub struct MediumDone {
     pub frames_dropped: Vec<(DropReason, u32)>,
     /// Bytes of frames sent in this tick.
     pub bytes_sent: u64,
+    /// Federated learning at the fusion center in this tick.
+    pub fl: FlTick,
+}
+
+/// What the fusion center did in one tick.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FlTick {
+    /// Updates sent by agents (aired).
+    pub updates_sent: u32,
+    /// Updates the center received (delivered by the medium).
+    pub updates_received: u32,
+    /// Updates rejected, by reason.
+    pub rejected: Vec<(String, u32)>,
+    /// A round closed: `(round, updates aggregated, test accuracy, test loss)`.
+    pub round: Option<(u32, u32, f64, f64)>,
+    /// Bytes of learning frames (updates and global models) aired.
+    pub bytes: u64,
+}
+
+/// Federated-learning counts summed over a run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FlTotals {
+    /// Updates sent.
+    pub updates_sent: u64,
+    /// Updates received by the center.
+    pub updates_received: u64,
+    /// Updates aggregated.
+    pub updates_aggregated: u64,
+    /// Updates rejected, by reason.
+    pub rejected: BTreeMap<String, u64>,
+    /// Every closed round: `(round, aggregated, accuracy, loss)`.
+    pub rounds: Vec<(u32, u32, f64, f64)>,
+    /// Bytes of learning frames aired.
+    pub bytes: u64,
 }
 
 /// Frame counts summed over a run.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MediumTotals {
     /// Frames sent.
     pub frames_sent: u64,
@@ -57,6 +93,8 @@ pub struct MediumTotals {
     pub frames_dropped: BTreeMap<DropReason, u64>,
     /// Bytes of frames sent.
     pub bytes_sent: u64,
+    /// Federated learning.
+    pub fl: FlTotals,
 }
 
 impl MediumTotals {
@@ -65,6 +103,17 @@ impl MediumTotals {
         self.frames_sent += done.frames_sent as u64;
         self.frames_delivered += done.frames_delivered as u64;
         self.bytes_sent += done.bytes_sent;
+        let f = &done.fl;
+        self.fl.updates_sent += f.updates_sent as u64;
+        self.fl.updates_received += f.updates_received as u64;
+        self.fl.bytes += f.bytes;
+        for (r, n) in &f.rejected {
+            *self.fl.rejected.entry(r.clone()).or_default() += *n as u64;
+        }
+        if let Some(r) = f.round {
+            self.fl.updates_aggregated += r.1 as u64;
+            self.fl.rounds.push(r);
+        }
         for (r, n) in &done.frames_dropped {
             *self.frames_dropped.entry(*r).or_default() += *n as u64;
         }

@@ -57,16 +57,20 @@ pub struct MapDelta {
 }
 
 /// What a frame carries.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum FrameBody {
     /// A position beacon.
     Beacon(Beacon),
     /// Map facts: the changes since the last frame, or (keyframe) all the sender knows.
     Map(MapDelta),
+    /// A robot's model update for the fusion center (never samples).
+    Update(crate::learning::ModelUpdate),
+    /// The fusion center's global model (sent by the broker, as [`crate::ids::CENTER`]).
+    Global(crate::learning::GlobalModel),
 }
 
 /// A radio frame.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RadioFrame {
     /// Sender, tick, sequence.
     pub header: FrameHeader,

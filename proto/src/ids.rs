@@ -7,6 +7,9 @@ use std::fmt;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct AgentId(pub u16);
 
+/// The fusion center's id as a frame sender (the broker, at the access point's cell).
+pub const CENTER: AgentId = AgentId(u16::MAX);
+
 impl AgentId {
     /// The id as an index into per-agent tables.
     pub fn index(self) -> usize {

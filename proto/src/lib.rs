@@ -25,6 +25,7 @@ pub mod codec;
 pub mod frame;
 pub mod geom;
 pub mod ids;
+pub mod learning;
 pub mod scenario;
 pub mod services;
 pub mod transport;

@@ -159,6 +159,132 @@ impl std::str::FromStr for AlignMode {
     }
 }
 
+/// The dirt-sensing mission and its learning (`--fl`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FlMode {
+    /// Untyped dirt: any robot cleans any dirty cell it stands on (the Sec. 8.3 mission).
+    None,
+    /// Typed dirt; each robot picks its cleaning mode with a fixed untrained prior.
+    Off,
+    /// Typed dirt; each robot learns alone from its own samples.
+    Local,
+    /// Typed dirt; federated averaging through the fusion center in the broker.
+    Fedavg,
+    /// Typed dirt; for comparison only, a model trained on all robots' samples pooled (M_SUM of
+    /// Eq. 9.15) is evaluated at the end. NOT privacy-preserving; the robots act as `local`.
+    Central,
+}
+
+impl FlMode {
+    /// The name `--fl` and the summary use.
+    pub fn name(self) -> &'static str {
+        match self {
+            FlMode::None => "none",
+            FlMode::Off => "off",
+            FlMode::Local => "local",
+            FlMode::Fedavg => "fedavg",
+            FlMode::Central => "central",
+        }
+    }
+
+    /// Dirt has kinds and robots must pick the right cleaning mode.
+    pub fn typed(self) -> bool {
+        self != FlMode::None
+    }
+}
+
+impl std::str::FromStr for FlMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "none" => Ok(FlMode::None),
+            "off" => Ok(FlMode::Off),
+            "local" => Ok(FlMode::Local),
+            "fedavg" => Ok(FlMode::Fedavg),
+            "central" => Ok(FlMode::Central),
+            _ => Err(format!(
+                "unknown learning mode `{s}`; expected none, off, local, fedavg or central"
+            )),
+        }
+    }
+}
+
+/// How the fusion center combines updates (`--aggregator`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Aggregator {
+    /// FedAvg: the mean weighted by sample counts.
+    Mean,
+    /// Coordinate-wise median.
+    Median,
+    /// Coordinate-wise trimmed mean, dropping `trim` of the values at each end.
+    Trimmed,
+}
+
+impl std::str::FromStr for Aggregator {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "mean" => Ok(Aggregator::Mean),
+            "median" => Ok(Aggregator::Median),
+            "trimmed" => Ok(Aggregator::Trimmed),
+            _ => Err(format!(
+                "unknown aggregator `{s}`; expected mean, median or trimmed"
+            )),
+        }
+    }
+}
+
+/// The `[fl]` table: the dirt-sensing mission and federated learning.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlConfig {
+    /// `mode` (`--fl`).
+    pub mode: FlMode,
+    /// A round every this many ticks (`--fl-round`), ≥ 2.
+    pub round: u32,
+    /// Ticks after a round's start by which updates must reach the center, ≥ 1 and < round.
+    pub deadline: u32,
+    /// `--aggregator`.
+    pub aggregator: Aggregator,
+    /// Fraction trimmed at each end by `trimmed` (`--trim`), in [0, 0.5).
+    pub trim: f64,
+    /// 0 for f32 weights, 8 for 8-bit quantised updates (`--fl-quant`).
+    pub quant: u8,
+    /// Agents 0..K send poisoned updates (`--byzantine`).
+    pub byzantine: u16,
+    /// The center rejects updates whose L2 norm exceeds this.
+    pub norm_bound: f64,
+    /// SGD learning rate.
+    pub lr: f64,
+    /// Local epochs per round.
+    pub epochs: u32,
+    /// Mini-batch size, ≥ 1.
+    pub batch: u32,
+    /// L2 weight.
+    pub l2: f64,
+}
+
+impl Default for FlConfig {
+    fn default() -> Self {
+        FlConfig {
+            mode: FlMode::None,
+            round: 100,
+            deadline: 5,
+            aggregator: Aggregator::Mean,
+            trim: 0.2,
+            quant: 0,
+            byzantine: 0,
+            norm_bound: 100.0,
+            lr: 0.5,
+            epochs: 5,
+            batch: 16,
+            l2: 1e-3,
+        }
+    }
+}
+
 /// The wireless medium model (`--medium`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -299,6 +425,8 @@ pub struct Scenario {
     pub learning: LearningConfig,
     /// The medium.
     pub medium: MediumConfig,
+    /// The dirt-sensing mission and its learning.
+    pub fl: FlConfig,
 }
 
 impl Default for Scenario {
@@ -323,6 +451,7 @@ impl Default for Scenario {
             cep_b: 40,
             learning: LearningConfig::default(),
             medium: MediumConfig::default(),
+            fl: FlConfig::default(),
         }
     }
 }
@@ -417,6 +546,38 @@ impl Scenario {
         }
         if self.keyframe_period == 0 {
             return Err(bad("keyframe_period", 0, "must be at least 1"));
+        }
+        let f = &self.fl;
+        if f.round < 2 {
+            return Err(bad("fl.round", f.round, "must be at least 2"));
+        }
+        if f.deadline == 0 || f.deadline >= f.round {
+            return Err(bad("fl.deadline", f.deadline, "must be within 1..fl.round"));
+        }
+        if !(0.0..0.5).contains(&f.trim) {
+            return Err(bad("fl.trim", f.trim, "must be within [0, 0.5)"));
+        }
+        if f.quant != 0 && f.quant != 8 {
+            return Err(bad("fl.quant", f.quant, "must be 0 or 8"));
+        }
+        if f.byzantine > self.agents {
+            return Err(bad(
+                "fl.byzantine",
+                f.byzantine,
+                "must not exceed the agents",
+            ));
+        }
+        if !(f.lr > 0.0 && f.lr.is_finite()) {
+            return Err(bad("fl.lr", f.lr, "must be positive"));
+        }
+        if f.batch == 0 {
+            return Err(bad("fl.batch", 0, "must be at least 1"));
+        }
+        if !(f.l2 >= 0.0 && f.l2.is_finite()) {
+            return Err(bad("fl.l2", f.l2, "must be ≥ 0"));
+        }
+        if f.norm_bound.is_nan() || f.norm_bound <= 0.0 {
+            return Err(bad("fl.norm_bound", f.norm_bound, "must be positive"));
         }
         if self.fdp_depth == 0 {
             return Err(bad("fdp_depth", 0, "must be at least 1"));

@@ -38,6 +38,9 @@ pub struct Outcome {
     pub blocker: Option<Blocker>,
     /// The cell it stood on during the previous tick was cleaned in that tick.
     pub cleaned: bool,
+    /// With typed dirt: the cleaning mode it used was wrong for that cell's dirt, which is this
+    /// kind (the robot learns the true label; the cell stays dirty).
+    pub wrong_mode: Option<u8>,
 }
 
 /// `Observation(t)`: everything an agent senses at the start of tick `t`.
@@ -57,4 +60,6 @@ pub struct Observation {
     /// Whether the medium (broker) takes part in this tick. When `false` the agent sends its
     /// step's wake-up to the world directly, and its radio frames go nowhere.
     pub broker_alive: bool,
+    /// With typed dirt, when the robot's cell is dirty: the dirt sensor's feature vector.
+    pub features: Option<Vec<f32>>,
 }

@@ -38,6 +38,7 @@ pub fn empty_done(t: u64) -> MediumDone {
         frames_delivered: 0,
         frames_dropped: Vec::new(),
         bytes_sent: 0,
+        fl: Default::default(),
     }
 }
 
@@ -55,6 +56,7 @@ pub fn dummy_observation(t: u64) -> Observation {
         last: None,
         oracle: Vec::new(),
         broker_alive: true,
+        features: None,
     }
 }
 
@@ -286,6 +288,7 @@ pub fn agent(domain: &Domain, agents: usize, id: AgentId) -> Result<()> {
                     tick: t,
                     action: Action::Stay,
                     frames: Vec::new(),
+                    mode: None,
                 };
                 steps.send(&env(me, t.0, Message::Step(step)))?;
                 broker_wake.ring()?;

@@ -192,6 +192,7 @@ pub fn agent(dir: &Path, id: AgentId) -> Result<()> {
                     tick: o.tick,
                     action: Action::Stay,
                     frames: Vec::new(),
+                    mode: None,
                 };
                 send(&sock, &mut out, &broker, me, o.tick.0, Message::Step(step))?;
             }

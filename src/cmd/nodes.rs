@@ -22,6 +22,10 @@ pub struct ProcessArgs {
     /// Write the JSON-lines tracing log here [default: readable lines on stderr]
     #[arg(long, value_name = "FILE")]
     pub log: Option<PathBuf>,
+    /// The run's MAC key for model updates (64 hex digits; `robowire run` writes one into the
+    /// run folder); needed by the broker and the agents with `--fl fedavg`
+    #[arg(long, value_name = "FILE")]
+    pub fl_key: Option<PathBuf>,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
 }
@@ -39,6 +43,17 @@ impl ProcessArgs {
         let domain =
             Domain::new(&self.domain).with_context(|| format!("--domain {}", self.domain))?;
         Ok((s, grid, domain))
+    }
+
+    /// The MAC key: from `--fl-key`, required with `fedavg`, else all zeros (unused).
+    fn key(&self, s: &robowire_proto::scenario::Scenario) -> Result<[u8; 32]> {
+        match &self.fl_key {
+            Some(p) => crate::fl::read_key(p),
+            None if s.fl.mode == robowire_proto::scenario::FlMode::Fedavg => anyhow::bail!(
+                "--fl fedavg needs --fl-key FILE, the run's key shared by the broker and the agents"
+            ),
+            None => Ok([0; 32]),
+        }
     }
 }
 
@@ -90,12 +105,14 @@ impl BrokerCmd {
     /// Runs the broker process.
     pub fn execute(self) -> Result<ExitCode> {
         let (scenario, grid, domain) = self.common.setup()?;
+        let key = self.common.key(&scenario)?;
         let wake_peers = world_node::wake_peers(scenario.agents as usize);
         broker_node::run(&BrokerNodeConfig {
             scenario,
             domain,
             wake_peers,
             grid,
+            key,
         })?;
         Ok(ExitCode::SUCCESS)
     }
@@ -110,6 +127,10 @@ pub struct AgentCmd {
     /// Fault injection: abort this process (no cleanup, like a crash) at this tick
     #[arg(long, value_name = "TICK")]
     crash_at_tick: Option<u64>,
+    /// With typed dirt: write the final model and the samples here when the run ends (for the
+    /// evaluation only; samples never go over the medium)
+    #[arg(long, value_name = "FILE")]
+    samples_out: Option<PathBuf>,
     #[command(flatten)]
     common: ProcessArgs,
 }
@@ -118,6 +139,7 @@ impl AgentCmd {
     /// Runs one agent process.
     pub fn execute(self) -> Result<ExitCode> {
         let (scenario, _, domain) = self.common.setup()?;
+        let key = self.common.key(&scenario)?;
         if self.id >= scenario.agents {
             anyhow::bail!(
                 "--id {}: must be below --agents {}",
@@ -133,6 +155,8 @@ impl AgentCmd {
             wake_peers,
             own_wake_peers: AGENT_WAKE_PEERS,
             crash_at_tick: self.crash_at_tick,
+            key,
+            samples_out: self.samples_out.clone(),
         })?;
         Ok(ExitCode::SUCCESS)
     }

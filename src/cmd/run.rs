@@ -149,6 +149,7 @@ impl RunCmd {
     /// Runs the experiment.
     pub fn execute(self) -> Result<ExitCode> {
         let (s, grid) = self.scenario.resolve()?;
+        let grid_for_eval = grid.clone();
         for (name, _) in &self.kill {
             if let Some(a) =
                 robowire_proto::services::agent_of_node(name).filter(|a| a.0 >= s.agents)
@@ -214,6 +215,19 @@ impl RunCmd {
             let mut r: WorldResult = serde_json::from_str(&text)
                 .with_context(|| format!("{} is corrupt", path.display()))?;
             r.offsets = offsets_from_logs(&run_dir, s.agents, &r.origins)?;
+            if s.fl.mode.typed() {
+                // The agents' final models and samples, written into the run folder at the end
+                // (never sent over the medium); a dead agent's file may be missing.
+                let models: Vec<crate::fl::AgentModel> = (0..s.agents)
+                    .filter_map(|i| {
+                        let p = run_dir.join(format!("samples-agent-{i}.json"));
+                        crate::fl::read_samples(&p)
+                            .map_err(|e| eprintln!("warning: {e:#}"))
+                            .ok()
+                    })
+                    .collect();
+                r.fl = crate::fl::evaluate(&s, &grid_for_eval, &models, r.outcome.ticks);
+            }
             (r, "process")
         };
         display.finish();

@@ -88,7 +88,29 @@ pub struct WorldResult {
     /// agents' reports: the launcher from their logs, the in-process engine directly).
     #[serde(default)]
     pub offsets: crate::alignment_check::OffsetStats,
+    /// The learning evaluation (filled in by the launcher from the agents' sample files, or by
+    /// the in-process engine directly); `None` without typed dirt.
+    #[serde(default)]
+    pub fl: Option<FlEval>,
 }
+
+/// How well the robots' final models sense dirt, and the pooled baseline M_SUM (Eq. 9.15).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FlEval {
+    /// Labelled samples the robots collected (they never left the robots during the run).
+    pub samples: u64,
+    /// Mean test accuracy of the robots' final models.
+    pub models_accuracy: f64,
+    /// Mean test loss of the robots' final models.
+    pub models_loss: f64,
+    /// Test accuracy of the model trained on all samples pooled, same model and budget.
+    pub central_accuracy: f64,
+    /// Its test loss, L_SUM.
+    pub central_loss: f64,
+}
+
+/// What an agent asked for in a tick: its move and its cleaning mode.
+type Command = (Action, Option<u8>);
 
 struct Ports {
     observations: Vec<Outlet>,
@@ -177,6 +199,7 @@ pub fn run(cfg: &WorldNodeConfig, grid: Grid) -> Result<WorldResult, WorldNodeEr
         wall_seconds,
         origins: run.world.origins().iter().map(|p| [p.x, p.y]).collect(),
         offsets: Default::default(),
+        fl: None,
     })
 }
 
@@ -285,7 +308,7 @@ impl Run<'_> {
     fn drain_steps(
         &mut self,
         t: Tick,
-        actions: &mut BTreeMap<AgentId, Action>,
+        actions: &mut BTreeMap<AgentId, Command>,
         live: &BTreeSet<AgentId>,
     ) {
         loop {
@@ -294,7 +317,7 @@ impl Run<'_> {
                     (Origin::Agent(a), Message::Step(step))
                         if step.tick == t && live.contains(&a) =>
                     {
-                        actions.insert(a, step.action);
+                        actions.insert(a, (step.action, step.mode));
                     }
                     (Origin::Agent(a), Message::Hello(h)) if a.index() < self.world.agents() => {
                         let known = self.pids.insert(a, h.pid);
@@ -325,7 +348,7 @@ impl Run<'_> {
     }
 
     /// Reads every pending broker message; returns when `MediumDone(t)` is among them.
-    fn drain_broker(&mut self, t: Tick, done: &mut Option<Vec<(AgentId, Action)>>) {
+    fn drain_broker(&mut self, t: Tick, done: &mut Option<Vec<(AgentId, Command)>>) {
         loop {
             match self.ports.from_broker.receive() {
                 Ok(Some(Ok(env))) => match env.body {
@@ -337,7 +360,12 @@ impl Run<'_> {
                     }
                     Message::MediumDone(d) if d.tick == t => {
                         self.medium.add(&d);
-                        *done = Some(d.taken.iter().map(|x| (x.agent, x.action)).collect());
+                        *done = Some(
+                            d.taken
+                                .iter()
+                                .map(|x| (x.agent, (x.action, x.mode)))
+                                .collect(),
+                        );
                     }
                     _ => {}
                 },
@@ -429,7 +457,7 @@ impl Run<'_> {
         // The broker closes the tick after its deadline; allow it as long again to report.
         let broker_deadline = started + Duration::from_millis(2 * deadline_ms);
         let own_deadline = started + Duration::from_millis(deadline_ms);
-        let mut actions: BTreeMap<AgentId, Action> = BTreeMap::new();
+        let mut actions: BTreeMap<AgentId, Command> = BTreeMap::new();
         loop {
             if self.broker_alive && with_broker {
                 let mut done = None;
@@ -486,15 +514,23 @@ impl Run<'_> {
         if !with_broker || !self.broker_alive {
             self.brokerless_ticks += 1;
         }
-        let mut entries: Vec<(AgentId, Option<Action>)> =
-            live.iter().map(|a| (*a, actions.get(a).copied())).collect();
+        let mut entries: Vec<(AgentId, Option<Action>)> = live
+            .iter()
+            .map(|a| (*a, actions.get(a).map(|(act, _)| *act)))
+            .collect();
         entries.sort_by_key(|(a, _)| *a);
+        let mut modes = vec![None; self.world.agents()];
+        for (a, (_, m)) in &actions {
+            if let Some(slot) = modes.get_mut(a.index()) {
+                *slot = *m;
+            }
+        }
         for (a, act) in &entries {
             if act.is_none() {
                 warn!(agent = a.0, tick = t.0, "agent_late");
             }
         }
-        Ok(self.world.step(&entries))
+        Ok(self.world.step_with_modes(&entries, &modes))
     }
 
     fn shutdown(&mut self, reason: &str) {

@@ -35,6 +35,9 @@ pub struct WorldConfig {
     pub max_ticks: u64,
     /// Tell each agent the true offsets of the others' frames (upper-bound experiments).
     pub oracle: bool,
+    /// Typed dirt: a cell is cleaned only with the cleaning mode of its kind, and robots read
+    /// the dirt sensor's features ([`crate::dirt`]).
+    pub typed: bool,
 }
 
 /// Why a world cannot be set up.
@@ -131,6 +134,10 @@ pub struct WorldOutcome {
     pub dead_agents: u64,
     /// Why the run ended (`None` while it goes on).
     pub end: Option<EndReason>,
+    /// With typed dirt: ticks a robot stood on a dirty cell with the wrong cleaning mode.
+    pub wrong_mode_ticks: u64,
+    /// With typed dirt: dirty cells cleaned with the right mode.
+    pub right_modes: u64,
     /// Hex SHA-256 (first 16 bytes) of every tick's `(tick, agent, pose, action)` sequence.
     pub trace_digest: String,
 }
@@ -157,6 +164,9 @@ pub struct World {
     dead_agents: u64,
     end: Option<EndReason>,
     digest: Sha256,
+    dirt: Option<crate::dirt::Dirt>,
+    wrong_mode_ticks: u64,
+    right_modes: u64,
 }
 
 /// Clean cells needed for a coverage fraction: `ceil(fraction · total)`, robust to the binary
@@ -183,6 +193,7 @@ impl WorldConfig {
             target_coverage: s.target_coverage,
             max_ticks: s.max_ticks,
             oracle: s.align == robowire_proto::scenario::AlignMode::Oracle,
+            typed: s.fl.mode.typed(),
         }
     }
 }
@@ -241,7 +252,11 @@ impl World {
         }
         let reachable_count = reachable.iter().filter(|r| **r).count();
         let dirty = (0..grid.len()).map(|i| grid.is_free(grid.pos(i))).collect();
+        let dirt = cfg.typed.then(|| crate::dirt::Dirt::new(&grid, cfg.seed));
         Ok(World {
+            dirt,
+            wrong_mode_ticks: 0,
+            right_modes: 0,
             origins: starts.clone(),
             oracle: cfg.oracle,
             target: cells_for(cfg.target_coverage, reachable_count).max(1),
@@ -401,6 +416,10 @@ impl World {
         } else {
             Vec::new()
         };
+        let features = self.dirt.as_ref().and_then(|d| {
+            let i = self.grid.index(r.pos).expect("robots stand on cells");
+            self.dirty[i].then(|| d.read(i, self.tick.0, agent.0).to_vec())
+        });
         Observation {
             tick: self.tick,
             here_dirty: self.read_dirt(agent, 0, r.pos),
@@ -408,6 +427,7 @@ impl World {
             last: r.last,
             oracle,
             broker_alive,
+            features,
         }
     }
 
@@ -415,6 +435,16 @@ impl World {
     /// `None` when its step missed the deadline (it stays and is counted late). Agents not
     /// listed stay too. Returns what the tick did; after the run has ended it does nothing.
     pub fn step(&mut self, actions: &[(AgentId, Option<Action>)]) -> StepReport {
+        self.step_with_modes(actions, &[])
+    }
+
+    /// [`World::step`] with each agent's cleaning mode for typed dirt (`modes[agent]`; missing
+    /// or `None`: no mode, which cleans nothing dirty). Without typed dirt modes are ignored.
+    pub fn step_with_modes(
+        &mut self,
+        actions: &[(AgentId, Option<Action>)],
+        modes: &[Option<u8>],
+    ) -> StepReport {
         let t = self.tick;
         let n = self.robots.len();
         let mut want: Vec<Option<Action>> = vec![None; n];
@@ -430,11 +460,24 @@ impl World {
         // Cleaning: every live robot cleans the cell it stood on during the tick.
         let mut cleaned = 0;
         let mut cleaned_by = vec![false; n];
+        let mut wrong: Vec<Option<u8>> = vec![None; n];
         for (i, r) in self.robots.iter().enumerate() {
             if !r.alive {
                 continue;
             }
             let c = self.grid.index(r.pos).expect("robots stand on cells");
+            if let (true, Some(d)) = (self.dirty[c], &self.dirt) {
+                let mode = modes.get(i).copied().flatten();
+                self.digest.update([mode.map_or(0xee, |m| m)]);
+                if mode != Some(d.kind(c)) {
+                    wrong[i] = Some(d.kind(c));
+                    if mode.is_some() {
+                        self.wrong_mode_ticks += 1;
+                    }
+                    continue;
+                }
+                self.right_modes += 1;
+            }
             if self.dirty[c] {
                 self.dirty[c] = false;
                 cleaned_by[i] = true;
@@ -474,6 +517,7 @@ impl World {
                 moved,
                 blocker,
                 cleaned: cleaned_by[i],
+                wrong_mode: wrong[i],
             });
         }
         let late_count = late.iter().filter(|l| **l).count();
@@ -526,6 +570,8 @@ impl World {
             late_steps: self.late_steps,
             dead_agents: self.dead_agents,
             end: self.end,
+            wrong_mode_ticks: self.wrong_mode_ticks,
+            right_modes: self.right_modes,
             trace_digest: d[..16].iter().map(|b| format!("{b:02x}")).collect(),
         }
     }
@@ -549,7 +595,34 @@ mod tests {
             target_coverage: 1.0,
             max_ticks: 100,
             oracle: false,
+            typed: false,
         }
+    }
+
+    #[test]
+    fn with_typed_dirt_only_the_right_mode_cleans_and_a_wrong_one_reveals_the_kind() {
+        let g = corridor();
+        let mut c = cfg(vec![Pos::new(1, 1)]);
+        c.typed = true;
+        let mut sut = World::new(g, &c).unwrap();
+        let obs = sut.observe(A0, true);
+        let x = obs.features.expect("a dirty cell gives a reading");
+        assert_eq!(x.len(), crate::dirt::FEATURES);
+        let i = sut.grid.index(Pos::new(1, 1)).unwrap();
+        let kind = sut.dirt.as_ref().unwrap().kind(i);
+        let wrong = (kind + 1) % crate::dirt::KINDS as u8;
+        sut.step_with_modes(&[(A0, Some(Action::Stay))], &[Some(wrong)]);
+        let obs = sut.observe(A0, true);
+        let last = obs.last.unwrap();
+        assert_eq!((last.cleaned, last.wrong_mode), (false, Some(kind)));
+        assert!(obs.features.is_some(), "still dirty");
+        sut.step_with_modes(&[(A0, Some(Action::Stay))], &[Some(kind)]);
+        let obs = sut.observe(A0, true);
+        let last = obs.last.unwrap();
+        assert_eq!((last.cleaned, last.wrong_mode), (true, None));
+        assert!(obs.features.is_none(), "a clean cell gives no reading");
+        let o = sut.outcome();
+        assert_eq!((o.wrong_mode_ticks, o.right_modes), (1, 1));
     }
 
     #[test]
@@ -569,7 +642,8 @@ mod tests {
                 action: Action::Right,
                 moved: true,
                 blocker: None,
-                cleaned: true
+                cleaned: true,
+                wrong_mode: None,
             })
         );
         assert!(

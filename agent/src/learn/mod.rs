@@ -2,4 +2,6 @@
 //! conditional exhaustive planning.
 
 pub mod blocksize;
+pub mod dirt;
 pub mod qlearning;
+pub mod softmax;

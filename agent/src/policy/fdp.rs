@@ -97,6 +97,7 @@ mod tests {
             last: None,
             oracle: Vec::new(),
             broker_alive: false,
+            features: None,
         }
     }
 

@@ -1,0 +1,265 @@
+//! The robot's side of the dirt-sensing mission: pick the cleaning mode its model predicts,
+//! keep every cleaned cell as a labelled sample (the samples never leave the robot), train
+//! locally each round and, with `fedavg`, send the weights (signed, never samples) to the fusion
+//! center and adopt the global model it broadcasts. Pure: no I/O.
+
+use crate::learn::softmax::{Sample, Softmax, TrainParams};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use robowire_proto::geom::Pos;
+use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::learning::{GlobalModel, ModelUpdate, Weights, KEY_LEN};
+use robowire_proto::scenario::{FlConfig, FlMode};
+use robowire_proto::world_to_agent::Outcome;
+use std::collections::HashMap;
+
+/// Dirt kinds (cleaning modes).
+pub const KINDS: usize = 3;
+/// Features per reading.
+pub const FEATURES: usize = 6;
+/// What a Byzantine robot multiplies its weights by.
+pub const POISON: f32 = -10.0;
+
+/// What a robot writes into the run folder when the run ends, for the evaluation of Eq. 9.15
+/// only (never sent over the medium): its final model and its samples.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ModelFile {
+    /// The final weights, row-major.
+    pub weights: Vec<f32>,
+    /// The labelled samples.
+    pub samples: Vec<Sample>,
+}
+
+/// One robot's classifier, samples and round state.
+#[derive(Clone, Debug)]
+pub struct Learner {
+    cfg: FlConfig,
+    id: AgentId,
+    key: [u8; KEY_LEN],
+    model: Softmax,
+    samples: Vec<Sample>,
+    /// The reading and mode of the cell it is cleaning this tick.
+    pending: Option<(Pos, Vec<f32>, u8)>,
+    /// Kinds learned from a wrong mode, for the second attempt.
+    known: HashMap<Pos, u8>,
+    rng: ChaCha8Rng,
+    round: u32,
+    /// The newest global round adopted.
+    adopted: Option<u32>,
+    /// Modes chosen, and how many were right.
+    pub modes_chosen: u64,
+    /// Modes that were wrong.
+    pub modes_wrong: u64,
+}
+
+impl Learner {
+    /// A robot with the untrained prior (all weights zero).
+    pub fn new(cfg: &FlConfig, id: AgentId, key: [u8; KEY_LEN]) -> Learner {
+        Learner {
+            cfg: cfg.clone(),
+            id,
+            key,
+            model: Softmax::zeros(KINDS, FEATURES),
+            samples: Vec::new(),
+            pending: None,
+            known: HashMap::new(),
+            rng: ChaCha8Rng::seed_from_u64(0x1ea7 ^ id.0 as u64),
+            round: 0,
+            adopted: None,
+            modes_chosen: 0,
+            modes_wrong: 0,
+        }
+    }
+
+    /// The model it uses now.
+    pub fn model(&self) -> &Softmax {
+        &self.model
+    }
+
+    /// Its labelled samples.
+    pub fn samples(&self) -> &[Sample] {
+        &self.samples
+    }
+
+    /// Its final model and samples, for the run folder.
+    pub fn model_file(&self) -> ModelFile {
+        ModelFile {
+            weights: self.model.weights(),
+            samples: self.samples.clone(),
+        }
+    }
+
+    /// Takes in last tick's outcome on `cell`: a right mode or the true kind of a wrong one
+    /// makes a labelled sample.
+    pub fn outcome(&mut self, cell: Pos, o: &Outcome) {
+        let Some((p, x, mode)) = self.pending.take() else {
+            return;
+        };
+        debug_assert_eq!(p, cell);
+        match o.wrong_mode {
+            Some(kind) => {
+                self.modes_wrong += 1;
+                self.known.insert(cell, kind);
+                self.samples.push(Sample { x, y: kind });
+            }
+            None if o.cleaned => {
+                self.known.remove(&cell);
+                self.samples.push(Sample { x, y: mode });
+            }
+            None => {}
+        }
+    }
+
+    /// The cleaning mode for `cell` given its reading (`None` when the cell reads clean or dirt
+    /// is untyped): the kind learned from a failed attempt, or the model's prediction.
+    pub fn choose(&mut self, cell: Pos, features: Option<&[f32]>) -> Option<u8> {
+        if !self.cfg.mode.typed() {
+            return None;
+        }
+        let x = features?;
+        let mode = self
+            .known
+            .get(&cell)
+            .copied()
+            .unwrap_or_else(|| self.model.predict(x));
+        self.modes_chosen += 1;
+        self.pending = Some((cell, x.to_vec(), mode));
+        Some(mode)
+    }
+
+    fn params(&self) -> TrainParams {
+        TrainParams {
+            lr: self.cfg.lr,
+            epochs: self.cfg.epochs,
+            batch: self.cfg.batch as usize,
+            l2: self.cfg.l2,
+        }
+    }
+
+    /// At a round's first tick: trains locally (`local`, `central`, `fedavg`) and, with
+    /// `fedavg`, returns the update to send (weights and sample count, signed).
+    pub fn round(&mut self, now: Tick) -> Option<ModelUpdate> {
+        let r = self.cfg.round as u64;
+        if !matches!(
+            self.cfg.mode,
+            FlMode::Local | FlMode::Central | FlMode::Fedavg
+        ) || now.0 == 0
+            || !now.0.is_multiple_of(r)
+        {
+            return None;
+        }
+        self.round = (now.0 / r) as u32;
+        let p = self.params();
+        self.model.train(&self.samples, &p, &mut self.rng);
+        if self.cfg.mode != FlMode::Fedavg {
+            return None;
+        }
+        let mut w = self.model.weights();
+        if self.id.0 < self.cfg.byzantine {
+            w.iter_mut().for_each(|v| *v *= POISON);
+        }
+        let weights = if self.cfg.quant == 8 {
+            Weights::quantise(&w)
+        } else {
+            Weights::F32(w)
+        };
+        Some(ModelUpdate::signed(
+            &self.key,
+            self.id,
+            self.round,
+            self.samples.len() as u32,
+            weights,
+        ))
+    }
+
+    /// Adopts a global model newer than the last one; false if stale or malformed.
+    pub fn adopt(&mut self, g: &GlobalModel) -> bool {
+        if self.cfg.mode != FlMode::Fedavg || self.adopted.is_some_and(|a| g.round <= a) {
+            return false;
+        }
+        match Softmax::from_weights(KINDS, FEATURES, &g.weights.values()) {
+            Some(m) if g.weights.values().iter().all(|v| v.is_finite()) => {
+                self.model = m;
+                self.adopted = Some(g.round);
+                true
+            }
+            _ => false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use robowire_proto::geom::Action;
+
+    fn outcome(cleaned: bool, wrong: Option<u8>) -> Outcome {
+        Outcome {
+            action: Action::Stay,
+            moved: false,
+            blocker: None,
+            cleaned,
+            wrong_mode: wrong,
+        }
+    }
+
+    fn cfg(mode: FlMode) -> FlConfig {
+        FlConfig {
+            mode,
+            round: 10,
+            ..FlConfig::default()
+        }
+    }
+
+    #[test]
+    fn a_wrong_mode_teaches_the_kind_and_the_second_attempt_uses_it() {
+        let mut sut = Learner::new(&cfg(FlMode::Local), AgentId(0), [0; KEY_LEN]);
+        let c = Pos::new(2, 3);
+        let x = [0.1f32; FEATURES];
+        // The untrained prior predicts kind 0 (all scores equal, lowest index).
+        assert_eq!(sut.choose(c, Some(&x)), Some(0));
+        sut.outcome(c, &outcome(false, Some(2)));
+        assert_eq!(sut.choose(c, Some(&x)), Some(2), "the kind learned");
+        sut.outcome(c, &outcome(true, None));
+        assert_eq!(
+            sut.samples().iter().map(|s| s.y).collect::<Vec<_>>(),
+            vec![2, 2]
+        );
+        assert_eq!((sut.modes_chosen, sut.modes_wrong), (2, 1));
+        assert_eq!(sut.choose(c, None), None, "a clean cell needs no mode");
+    }
+
+    #[test]
+    fn only_fedavg_sends_updates_and_they_verify() {
+        let key = [3; KEY_LEN];
+        let mut local = Learner::new(&cfg(FlMode::Local), AgentId(1), key);
+        assert!(local.round(Tick(10)).is_none());
+        let mut fed = Learner::new(&cfg(FlMode::Fedavg), AgentId(1), key);
+        assert!(fed.round(Tick(9)).is_none(), "not a round's first tick");
+        let u = fed.round(Tick(20)).expect("an update");
+        assert_eq!((u.round, u.samples), (2, 0));
+        assert!(u.verify(&key, AgentId(1)));
+        let mut off = Learner::new(&cfg(FlMode::Off), AgentId(1), key);
+        assert!(off.round(Tick(10)).is_none());
+    }
+
+    #[test]
+    fn a_byzantine_robot_sends_scaled_sign_flipped_weights() {
+        let mut c = cfg(FlMode::Fedavg);
+        c.byzantine = 1;
+        let mut sut = Learner::new(&c, AgentId(0), [0; KEY_LEN]);
+        let x = [1.0f32, 0.0, 0.0, 0.0, 0.0, 0.0];
+        sut.choose(Pos::new(0, 0), Some(&x));
+        sut.outcome(Pos::new(0, 0), &outcome(true, None));
+        let honest = {
+            let mut h = Learner::new(&cfg(FlMode::Fedavg), AgentId(0), [0; KEY_LEN]);
+            h.choose(Pos::new(0, 0), Some(&x));
+            h.outcome(Pos::new(0, 0), &outcome(true, None));
+            h.round(Tick(10)).unwrap().weights.values()
+        };
+        let poisoned = sut.round(Tick(10)).unwrap().weights.values();
+        for (h, p) in honest.iter().zip(&poisoned) {
+            assert!((p - POISON * h).abs() < 1e-6);
+        }
+    }
+}

@@ -1,0 +1,204 @@
+//! Federated-learning frames: a robot's model update for the fusion center and the center's
+//! global model, with 8-bit quantisation and the update's MAC (HMAC-SHA256 under the run's key).
+//! Updates carry weights and a sample count, never samples.
+
+use crate::ids::AgentId;
+use hmac::{Hmac, Mac};
+use serde::{Deserialize, Serialize};
+use sha2::Sha256;
+
+/// The MAC key's length in bytes.
+pub const KEY_LEN: usize = 32;
+
+/// Model weights on the wire.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Weights {
+    /// Plain f32 values.
+    F32(Vec<f32>),
+    /// 8-bit quantised: value = `min + q · scale`.
+    Q8 {
+        /// The smallest value.
+        min: f32,
+        /// The step between levels.
+        scale: f32,
+        /// The levels.
+        q: Vec<u8>,
+    },
+}
+
+impl Weights {
+    /// Quantises `w` to 8 bits (255 steps between its minimum and maximum).
+    pub fn quantise(w: &[f32]) -> Weights {
+        let min = w.iter().copied().fold(f32::INFINITY, f32::min);
+        let max = w.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        if w.is_empty() || !(min.is_finite() && max.is_finite()) {
+            return Weights::F32(w.to_vec());
+        }
+        let scale = if max > min { (max - min) / 255.0 } else { 1.0 };
+        let q = w
+            .iter()
+            .map(|v| ((v - min) / scale).round().clamp(0.0, 255.0) as u8)
+            .collect();
+        Weights::Q8 { min, scale, q }
+    }
+
+    /// The values.
+    pub fn values(&self) -> Vec<f32> {
+        match self {
+            Weights::F32(v) => v.clone(),
+            Weights::Q8 { min, scale, q } => q.iter().map(|l| min + *l as f32 * scale).collect(),
+        }
+    }
+
+    /// How many values.
+    pub fn len(&self) -> usize {
+        match self {
+            Weights::F32(v) => v.len(),
+            Weights::Q8 { q, .. } => q.len(),
+        }
+    }
+
+    /// No values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn bytes(&self) -> Vec<u8> {
+        match self {
+            Weights::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Weights::Q8 { min, scale, q } => min
+                .to_le_bytes()
+                .into_iter()
+                .chain(scale.to_le_bytes())
+                .chain(q.iter().copied())
+                .collect(),
+        }
+    }
+}
+
+/// A robot's update for round `round`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelUpdate {
+    /// The round it answers.
+    pub round: u32,
+    /// How many samples it was trained on (FedAvg's weight).
+    pub samples: u32,
+    /// The locally trained weights.
+    pub weights: Weights,
+    /// HMAC-SHA256 of (sender, round, samples, weights) under the run's key.
+    pub mac: [u8; 32],
+}
+
+/// The fusion center's model after round `round`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GlobalModel {
+    /// The round it closes.
+    pub round: u32,
+    /// The aggregated weights.
+    pub weights: Weights,
+}
+
+fn mac_of(key: &[u8; KEY_LEN], sender: AgentId, round: u32, samples: u32, w: &Weights) -> [u8; 32] {
+    let mut m = <Hmac<Sha256> as Mac>::new_from_slice(key).expect("HMAC takes any key length");
+    m.update(b"robowire-update-v1");
+    m.update(&sender.0.to_le_bytes());
+    m.update(&round.to_le_bytes());
+    m.update(&samples.to_le_bytes());
+    m.update(&w.bytes());
+    m.finalize().into_bytes().into()
+}
+
+impl ModelUpdate {
+    /// An update signed with `key`.
+    pub fn signed(
+        key: &[u8; KEY_LEN],
+        sender: AgentId,
+        round: u32,
+        samples: u32,
+        weights: Weights,
+    ) -> ModelUpdate {
+        let mac = mac_of(key, sender, round, samples, &weights);
+        ModelUpdate {
+            round,
+            samples,
+            weights,
+            mac,
+        }
+    }
+
+    /// The MAC is right for `sender` under `key` (compared in constant time).
+    pub fn verify(&self, key: &[u8; KEY_LEN], sender: AgentId) -> bool {
+        let mut m = <Hmac<Sha256> as Mac>::new_from_slice(key).expect("any key length");
+        m.update(b"robowire-update-v1");
+        m.update(&sender.0.to_le_bytes());
+        m.update(&self.round.to_le_bytes());
+        m.update(&self.samples.to_le_bytes());
+        m.update(&self.weights.bytes());
+        m.verify_slice(&self.mac).is_ok()
+    }
+}
+
+/// Parses a key file's text: 64 hex digits.
+pub fn parse_key(text: &str) -> Result<[u8; KEY_LEN], String> {
+    let t = text.trim();
+    if t.len() != 2 * KEY_LEN || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(format!(
+            "expected {} hex digits, found {} characters",
+            2 * KEY_LEN,
+            t.len()
+        ));
+    }
+    let mut k = [0u8; KEY_LEN];
+    for (i, b) in k.iter_mut().enumerate() {
+        *b = u8::from_str_radix(&t[2 * i..2 * i + 2], 16).expect("checked hex");
+    }
+    Ok(k)
+}
+
+/// A key as 64 hex digits.
+pub fn key_hex(k: &[u8; KEY_LEN]) -> String {
+    k.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const KEY: [u8; KEY_LEN] = [7; KEY_LEN];
+
+    #[test]
+    fn a_signed_update_verifies_and_any_change_breaks_it() {
+        let u = ModelUpdate::signed(&KEY, AgentId(3), 5, 40, Weights::F32(vec![0.5, -1.0]));
+        assert!(u.verify(&KEY, AgentId(3)));
+        assert!(!u.verify(&KEY, AgentId(4)), "another sender");
+        assert!(!u.verify(&[8; KEY_LEN], AgentId(3)), "another key");
+        let mut t = u.clone();
+        t.samples = 4000;
+        assert!(!t.verify(&KEY, AgentId(3)), "a changed sample count");
+        let mut t = u.clone();
+        t.weights = Weights::F32(vec![0.5, -1.5]);
+        assert!(!t.verify(&KEY, AgentId(3)), "changed weights");
+        let mut t = u;
+        t.round = 6;
+        assert!(!t.verify(&KEY, AgentId(3)), "a replay into another round");
+    }
+
+    #[test]
+    fn quantisation_is_within_half_a_step() {
+        // min −1, max 1.55: step 2.55 / 255 = 0.01, so every value is within 0.005.
+        let w = [-1.0f32, 0.0, 0.123, 1.55];
+        let q = Weights::quantise(&w);
+        assert!(matches!(&q, Weights::Q8 { scale, .. } if (scale - 0.01).abs() < 1e-6));
+        for (a, b) in w.iter().zip(q.values()) {
+            assert!((a - b).abs() <= 0.005 + 1e-6, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn keys_round_trip_through_hex_and_bad_files_say_why() {
+        let k: [u8; KEY_LEN] = std::array::from_fn(|i| i as u8 * 7);
+        assert_eq!(parse_key(&key_hex(&k)).unwrap(), k);
+        assert!(parse_key("abc").unwrap_err().contains("64 hex digits"));
+        assert!(parse_key(&"g".repeat(64)).is_err());
+    }
+}

@@ -1,0 +1,95 @@
+//! The learning evaluation shared by the launcher and the in-process engine: the robots' final
+//! models on the held-out test set, and M_SUM of Eq. 9.15 — the same softmax model trained on
+//! every robot's samples pooled, with the same training budget (as many rounds of local epochs
+//! as the run had) — for `fl.delta` only. The samples reach the launcher through files the
+//! agents write into the run folder when the run ends, never over the medium. Also the per-run
+//! MAC key.
+
+use anyhow::{Context, Result};
+use rand::SeedableRng;
+use robowire_agent::learn::dirt::{FEATURES, KINDS};
+use robowire_agent::learn::softmax::{Sample, Softmax, TrainParams};
+use robowire_proto::learning::KEY_LEN;
+use robowire_proto::scenario::Scenario;
+use robowire_world::dirt::Dirt;
+use robowire_world::map::Grid;
+use robowire_world::node::FlEval;
+use std::path::Path;
+
+/// A fresh random key from the operating system.
+pub fn fresh_key() -> [u8; KEY_LEN] {
+    use rand::RngCore;
+    let mut k = [0u8; KEY_LEN];
+    rand::rngs::OsRng.fill_bytes(&mut k);
+    k
+}
+
+/// Writes `key` as hex to `path`, readable by its owner only.
+pub fn write_key(path: &Path, key: &[u8; KEY_LEN]) -> Result<()> {
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(path)
+        .with_context(|| format!("{}: cannot create the key file", path.display()))?;
+    writeln!(f, "{}", robowire_proto::learning::key_hex(key))?;
+    Ok(())
+}
+
+/// Reads a key file written by [`write_key`].
+pub fn read_key(path: &Path) -> Result<[u8; KEY_LEN]> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("--fl-key {}: cannot read the key file", path.display()))?;
+    robowire_proto::learning::parse_key(&text)
+        .map_err(|e| anyhow::anyhow!("--fl-key {}: {e}", path.display()))
+}
+
+pub use robowire_agent::learn::dirt::ModelFile as AgentModel;
+
+/// Evaluates the robots' models and trains M_SUM; `None` without typed dirt.
+pub fn evaluate(s: &Scenario, grid: &Grid, agents: &[AgentModel], ticks: u64) -> Option<FlEval> {
+    if !s.fl.mode.typed() {
+        return None;
+    }
+    let test: Vec<Sample> = Dirt::new(grid, s.seed)
+        .test_set()
+        .into_iter()
+        .map(|t| Sample {
+            x: t.x.to_vec(),
+            y: t.y,
+        })
+        .collect();
+    let models: Vec<Softmax> = agents
+        .iter()
+        .filter_map(|a| Softmax::from_weights(KINDS, FEATURES, &a.weights))
+        .collect();
+    let n = models.len().max(1) as f64;
+    let pooled: Vec<Sample> = agents.iter().flat_map(|a| a.samples.clone()).collect();
+    let mut central = Softmax::zeros(KINDS, FEATURES);
+    let p = TrainParams {
+        lr: s.fl.lr,
+        epochs: s.fl.epochs,
+        batch: s.fl.batch as usize,
+        l2: s.fl.l2,
+    };
+    let rounds = ticks / s.fl.round as u64;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5c3);
+    for _ in 0..rounds.max(1) {
+        central.train(&pooled, &p, &mut rng);
+    }
+    Some(FlEval {
+        samples: pooled.len() as u64,
+        models_accuracy: models.iter().map(|m| m.accuracy(&test)).sum::<f64>() / n,
+        models_loss: models.iter().map(|m| m.loss(&test, 0.0)).sum::<f64>() / n,
+        central_accuracy: central.accuracy(&test),
+        central_loss: central.loss(&test, 0.0),
+    })
+}
+
+/// Reads one agent's sample file.
+pub fn read_samples(path: &Path) -> Result<AgentModel> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    serde_json::from_slice(&bytes).with_context(|| format!("{}: not a sample file", path.display()))
+}
