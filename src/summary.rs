@@ -112,6 +112,8 @@ pub struct FlSummary {
     pub bytes: u64,
     /// Per closed round: `[round, updates aggregated, test accuracy, test loss]`.
     pub history: Vec<(u32, u32, f64, f64)>,
+    /// Every frame the medium carried, by kind: `[count, bytes, largest frame in bytes]`.
+    pub frames_by_kind: BTreeMap<String, (u64, u64, u64)>,
 }
 
 impl Summary {
@@ -205,6 +207,7 @@ impl Summary {
                     updates_rejected: rejected,
                     bytes: f.bytes,
                     history: f.rounds.clone(),
+                    frames_by_kind: f.kinds.clone(),
                 }
             }),
         }

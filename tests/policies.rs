@@ -42,6 +42,8 @@ fn run_policy(
         "none",
         "--medium",
         "ideal",
+        "--fl",
+        "none",
         "--out",
         &out_s,
     ];
@@ -143,6 +145,8 @@ fn a_fixed_seed_gives_a_fixed_trace_for_every_policy() {
             "none",
             "--medium",
             "ideal",
+            "--fl",
+            "none",
             "--out",
             &out,
         ]);

@@ -106,6 +106,7 @@ fn a_crashed_agent_that_aborts_without_cleanup_is_dropped_too() {
     let map = dir.join("small.map");
     write_small_map(&map);
     let map = map.display().to_string();
+    // Untyped dirt: no learning, so no key file is needed for processes started by hand.
     let common = [
         "--domain",
         d.name.as_str(),
@@ -113,6 +114,8 @@ fn a_crashed_agent_that_aborts_without_cleanup_is_dropped_too() {
         map.as_str(),
         "--agents",
         "2",
+        "--fl",
+        "none",
     ];
     let with = |extra: &[&str]| -> Vec<String> {
         extra
@@ -310,7 +313,7 @@ fn a_restarted_agent_rejoins_the_run() {
     let dir = TempDir::new("rejoin");
     let d = TestDomain::new("rejoin");
     let log = dir.join("world.jsonl").display().to_string();
-    let common = ["--domain", d.name.as_str(), "--agents", "2"];
+    let common = ["--domain", d.name.as_str(), "--agents", "2", "--fl", "none"];
     let args = |extra: &[&str]| -> Vec<String> {
         extra
             .iter()

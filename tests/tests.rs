@@ -4,6 +4,7 @@
 mod util;
 
 mod cli;
+mod learning;
 mod policies;
 mod processes;
 mod sharing;

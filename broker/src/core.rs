@@ -202,6 +202,14 @@ impl Broker {
                 let valid = decoded
                     .as_ref()
                     .is_some_and(|f| !matches!(f.body, FrameBody::Global(_)));
+                let kind = match decoded.as_ref().map(|f| &f.body) {
+                    _ if !valid => "malformed",
+                    Some(FrameBody::Beacon(_)) => "beacon",
+                    Some(FrameBody::Map(_)) => "map",
+                    Some(FrameBody::Update(_)) => "update",
+                    _ => "malformed",
+                };
+                count_kind(&mut fl.kinds, kind, frame.len());
                 if let Some(RadioFrame {
                     body: FrameBody::Update(u),
                     ..
@@ -304,6 +312,7 @@ impl Broker {
                 });
                 sent += 1;
                 fl.bytes += bytes.len() as u64;
+                count_kind(&mut fl.kinds, "global", bytes.len());
                 for (k, to) in start.live.iter().enumerate() {
                     let verdict = self.medium.judge(&Link {
                         from: CENTER,
@@ -376,6 +385,19 @@ impl Broker {
         };
         self.totals.add(&done);
         Closed { inboxes, done }
+    }
+}
+
+/// Counts one aired frame of `kind`: `(kind, count, bytes, largest)`, one entry per kind.
+fn count_kind(kinds: &mut Vec<(String, u32, u64, u64)>, kind: &str, bytes: usize) {
+    let b = bytes as u64;
+    match kinds.iter_mut().find(|e| e.0 == kind) {
+        Some(e) => {
+            e.1 += 1;
+            e.2 += b;
+            e.3 = e.3.max(b);
+        }
+        None => kinds.push((kind.to_string(), 1, b, b)),
     }
 }
 

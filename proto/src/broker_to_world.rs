@@ -63,6 +63,10 @@ pub struct FlTick {
     pub round: Option<(u32, u32, f64, f64)>,
     /// Bytes of learning frames (updates and global models) aired.
     pub bytes: u64,
+    /// Frames aired this tick by kind (`beacon`, `map`, `update`, `global`, `malformed`):
+    /// `(kind, count, bytes, largest frame)` — what the medium carried, to check that no
+    /// sample ever leaves a robot.
+    pub kinds: Vec<(String, u32, u64, u64)>,
 }
 
 /// Federated-learning counts summed over a run.
@@ -80,6 +84,8 @@ pub struct FlTotals {
     pub rounds: Vec<(u32, u32, f64, f64)>,
     /// Bytes of learning frames aired.
     pub bytes: u64,
+    /// Frames aired by kind: `(count, bytes, largest frame in bytes)`.
+    pub kinds: BTreeMap<String, (u64, u64, u64)>,
 }
 
 /// Frame counts summed over a run.
@@ -109,6 +115,12 @@ impl MediumTotals {
         self.fl.bytes += f.bytes;
         for (r, n) in &f.rejected {
             *self.fl.rejected.entry(r.clone()).or_default() += *n as u64;
+        }
+        for (k, n, b, max) in &f.kinds {
+            let e = self.fl.kinds.entry(k.clone()).or_default();
+            e.0 += *n as u64;
+            e.1 += b;
+            e.2 = e.2.max(*max);
         }
         if let Some(r) = f.round {
             self.fl.updates_aggregated += r.1 as u64;

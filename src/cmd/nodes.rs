@@ -139,7 +139,6 @@ impl AgentCmd {
     /// Runs one agent process.
     pub fn execute(self) -> Result<ExitCode> {
         let (scenario, _, domain) = self.common.setup()?;
-        let key = self.common.key(&scenario)?;
         if self.id >= scenario.agents {
             anyhow::bail!(
                 "--id {}: must be below --agents {}",
@@ -147,6 +146,7 @@ impl AgentCmd {
                 scenario.agents
             );
         }
+        let key = self.common.key(&scenario)?;
         let wake_peers = world_node::wake_peers(scenario.agents as usize);
         agent_node::run(&AgentNodeConfig {
             scenario,

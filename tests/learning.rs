@@ -1,0 +1,169 @@
+//! Federated learning of the dirt sensor: processes match the in-process twin over a lossy
+//! medium, the medium carries only updates and global models (never samples), a Byzantine
+//! minority does not move the median, and bad learning flags and key files are refused.
+
+use crate::util::*;
+use std::path::Path;
+
+fn run(
+    dir: &TempDir,
+    name: &str,
+    domain: Option<&TestDomain>,
+    extra: &[&str],
+) -> serde_json::Value {
+    let out = dir.join(name).display().to_string();
+    let mut args = vec!["run", "-q", "--out", out.as_str()];
+    if let Some(d) = domain {
+        args.extend(["--domain", d.name.as_str()]);
+    }
+    args.extend_from_slice(extra);
+    let o = robowire(&args);
+    assert!(o.status.success(), "{name}: {}", text(&o));
+    summary(Path::new(&out))
+}
+
+#[test]
+fn fedavg_processes_over_a_lossy_medium_match_the_in_process_twin_and_carry_no_samples() {
+    let dir = TempDir::new("fl-proc");
+    let d = TestDomain::new("fl-proc");
+    let flags = ["--fl", "fedavg", "--medium", "fixed", "--per", "0.3"];
+    let a = run(&dir, "p", Some(&d), &flags);
+    let b = run(&dir, "i", None, &[&flags[..], &["--in-process"]].concat());
+    assert_eq!(
+        comparable(a.clone()),
+        comparable(b),
+        "processes and in-process differ"
+    );
+    assert!(d.leftovers().is_empty());
+    assert_eq!(a["coverage"], 1.0);
+    let fl = &a["fl"];
+    assert_eq!(fl["mode"], "fedavg");
+    assert!(fl["rounds"].as_u64().unwrap() > 0);
+    let (sent, aggregated) = (
+        fl["updates_sent"].as_u64().unwrap(),
+        fl["updates_aggregated"].as_u64().unwrap(),
+    );
+    assert!(
+        aggregated > 0 && aggregated < sent,
+        "PER 0.3 loses some: {aggregated} of {sent}"
+    );
+    assert!(fl["delta"].as_f64().unwrap() <= 0.1, "{}", fl["delta"]);
+    // What the broker received: beacons, map frames, updates and global models, nothing else;
+    // an update is one model (21 weights) — the robot's thousand samples would be ~30 kB.
+    let kinds = fl["frames_by_kind"].as_object().unwrap();
+    for k in kinds.keys() {
+        assert!(
+            ["beacon", "map", "update", "global"].contains(&k.as_str()),
+            "{k}"
+        );
+    }
+    let largest_update = kinds["update"][2].as_u64().unwrap();
+    assert!(largest_update < 200, "an update of {largest_update} bytes");
+    assert!(fl["samples"].as_u64().unwrap() > 1000);
+    // The key file is the owner's only.
+    use std::os::unix::fs::PermissionsExt;
+    let mode = std::fs::metadata(dir.join("p").join("fl.key"))
+        .unwrap()
+        .permissions()
+        .mode();
+    assert_eq!(mode & 0o777, 0o600);
+}
+
+#[test]
+fn learning_beats_the_untrained_prior_and_a_byzantine_minority_does_not_move_the_median() {
+    let dir = TempDir::new("fl-byz");
+    let base = ["--in-process", "--medium", "ideal", "--seed", "2"];
+    let off = run(&dir, "off", None, &[&base[..], &["--fl", "off"]].concat());
+    let honest = run(
+        &dir,
+        "honest",
+        None,
+        &[&base[..], &["--fl", "fedavg", "--aggregator", "median"]].concat(),
+    );
+    let byz = run(
+        &dir,
+        "byz",
+        None,
+        &[
+            &base[..],
+            &[
+                "--fl",
+                "fedavg",
+                "--aggregator",
+                "median",
+                "--byzantine",
+                "2",
+            ],
+        ]
+        .concat(),
+    );
+    let acc = |s: &serde_json::Value| s["fl"]["accuracy"].as_f64().unwrap();
+    assert!(
+        (acc(&honest) - acc(&byz)).abs() <= 0.02,
+        "{} vs {}",
+        acc(&honest),
+        acc(&byz)
+    );
+    assert!(acc(&honest) > acc(&off) + 0.3);
+    let wrong = |s: &serde_json::Value| s["wrong_mode_ticks"].as_u64().unwrap();
+    assert!(wrong(&honest) < wrong(&off));
+    let ticks = |s: &serde_json::Value| s["ticks_to_100"].as_u64().unwrap();
+    assert!(ticks(&honest) < ticks(&off));
+    let mean = run(
+        &dir,
+        "mean",
+        None,
+        &[&base[..], &["--fl", "fedavg", "--byzantine", "2"]].concat(),
+    );
+    assert!(
+        acc(&mean) < acc(&honest) - 0.3,
+        "the plain mean is poisoned"
+    );
+    assert_eq!(off["fl"]["privacy_preserving"], true);
+    let central = run(
+        &dir,
+        "central",
+        None,
+        &[&base[..], &["--fl", "central"]].concat(),
+    );
+    assert_eq!(central["fl"]["privacy_preserving"], false);
+}
+
+#[test]
+fn bad_learning_flags_and_key_files_are_refused_with_the_flag_or_file_named() {
+    for (args, want) in [
+        (vec!["--fl-round", "1"], "--fl-round 1"),
+        (vec!["--trim", "0.6"], "--trim 0.6"),
+        (vec!["--fl-quant", "4"], "--fl-quant 4"),
+        (vec!["--byzantine", "9"], "--byzantine 9"),
+        (vec!["--fl", "gossip"], "gossip"),
+        (vec!["--aggregator", "max"], "max"),
+    ] {
+        let o = robowire(&[&["run", "--in-process", "-q"][..], &args[..]].concat());
+        assert!(!o.status.success(), "{args:?}");
+        assert!(text(&o).contains(want), "{args:?}: {}", text(&o));
+    }
+    let dir = TempDir::new("fl-key");
+    let o = robowire(&["broker", "--domain", "flkey", "--fl", "fedavg"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("--fl-key"), "{}", text(&o));
+    let bad = dir.join("bad.key");
+    std::fs::write(&bad, "not a key").unwrap();
+    let o = robowire(&[
+        "agent",
+        "--id",
+        "0",
+        "--domain",
+        "flkey",
+        "--fl",
+        "fedavg",
+        "--fl-key",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("bad.key") && text(&o).contains("64 hex digits"),
+        "{}",
+        text(&o)
+    );
+}
