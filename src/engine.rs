@@ -27,7 +27,18 @@ pub fn run(
 pub fn run_with_offsets(
     s: &Scenario,
     grid: Grid,
+    progress: impl FnMut(&StepReport),
+) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
+    run_watched(s, grid, progress, |_, _| {})
+}
+
+/// [`run_with_offsets`], letting `watch` look at the agents after every tick (for
+/// experiments that evaluate the robots' models as the run goes).
+pub fn run_watched(
+    s: &Scenario,
+    grid: Grid,
     mut progress: impl FnMut(&StepReport),
+    mut watch: impl FnMut(Tick, &[Agent]),
 ) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
     let mut world = World::new(grid.clone(), &WorldConfig::from_scenario(s))?;
     let key = crate::fl::fresh_key();
@@ -80,6 +91,7 @@ pub fn run_with_offsets(
             .collect();
         let report = world.step_with_modes(&actions, &modes);
         progress(&report);
+        watch(t, &agents);
     }
     let origins = world.origins().to_vec();
     let found: Vec<FoundOffset> = agents

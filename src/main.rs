@@ -39,6 +39,9 @@ enum Command {
     /// Run the wireless collaboration experiments in-process (radio settings x seeds); write
     /// radio.csv, radio.md and figures
     Radio(cmd::radio::RadioCmd),
+    /// Run the federated-learning experiments in-process (settings x seeds); write learn.csv,
+    /// learn.md and accuracy-per-round figures
+    Learn(cmd::learn::LearnCmd),
     /// Remove what a domain's processes left behind (for processes started by hand)
     Clean(cmd::clean::CleanCmd),
     /// Inspect floors (MovingAI .map files)
@@ -61,6 +64,7 @@ fn main() -> ExitCode {
         Command::Agent(c) => c.execute(),
         Command::Sweep(c) => c.execute(),
         Command::Radio(c) => c.execute(),
+        Command::Learn(c) => c.execute(),
         Command::Clean(c) => c.execute(),
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),

@@ -88,7 +88,8 @@ pub struct FlSummary {
     pub aggregator: String,
     /// Rounds the fusion center closed.
     pub rounds: u64,
-    /// Test accuracy at the end: the global model's (fedavg), else the robots' models' mean.
+    /// Test accuracy at the end: the global model's (fedavg), M_SUM's (central), else the mean
+    /// of the robots' own models (off, local).
     pub accuracy: f64,
     /// Test loss at the end, L_FED (same models as `accuracy`).
     pub loss: f64,
@@ -176,8 +177,18 @@ impl Summary {
                 let f = &r.medium.fl;
                 let fed = s.fl.mode == robowire_proto::scenario::FlMode::Fedavg;
                 let last = f.rounds.last().filter(|_| fed);
-                let accuracy = last.map_or(e.models_accuracy, |r| r.2);
-                let loss = last.map_or(e.models_loss, |r| r.3);
+                let central = s.fl.mode == robowire_proto::scenario::FlMode::Central;
+                // fedavg: the global model; central: M_SUM itself; off, local: the robots' own.
+                let accuracy = match last {
+                    Some(r) => r.2,
+                    None if central => e.central_accuracy,
+                    None => e.models_accuracy,
+                };
+                let loss = match last {
+                    Some(r) => r.3,
+                    None if central => e.central_loss,
+                    None => e.models_loss,
+                };
                 let mut rejected: BTreeMap<String, u64> = [
                     "bad_mac",
                     "wrong_round",

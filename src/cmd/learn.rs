@@ -1,0 +1,366 @@
+//! `robowire learn`: the federated-learning experiments. For each learning setting and seed it
+//! runs the scenario in-process, spread over all cores, evaluates the robots' models on the
+//! held-out test set at every round's deadline — the global model (`fedavg`), the mean of the
+//! robots' own models (`local`, `off`), and M_SUM trained round by round on every sample
+//! collected so far with the robots' per-round budget (`central`) — and writes `learn.csv`
+//! (one row per run), `learn.md` (medians per setting) and `accuracy-per-round-<medium>.svg/png`.
+
+use crate::engine;
+use crate::figure::{self, Chart};
+use crate::scenario_args::ScenarioArgs;
+use crate::summary::Summary;
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use rand::SeedableRng;
+use robowire_agent::learn::dirt::{FEATURES, KINDS};
+use robowire_agent::learn::softmax::{Sample, Softmax, TrainParams};
+use robowire_proto::scenario::{Aggregator, FlMode, MediumKind, Scenario};
+use robowire_world::dirt::Dirt;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// One learning setting.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setting {
+    mode: FlMode,
+    per: f64,
+    aggregator: Aggregator,
+    byzantine: u16,
+    quant: u8,
+}
+
+impl Setting {
+    /// Parses `MODE[:per=P][:agg=A][:byz=K][:q8]`, e.g. `fedavg:per=0.3:q8`.
+    pub fn parse(s: &str) -> Result<Setting, String> {
+        let mut parts = s.split(':');
+        let mode: FlMode = parts.next().unwrap_or_default().parse()?;
+        let mut out = Setting {
+            mode,
+            per: 0.0,
+            aggregator: Aggregator::Mean,
+            byzantine: 0,
+            quant: 0,
+        };
+        for p in parts {
+            match p.split_once('=') {
+                Some(("per", v)) => {
+                    out.per = v
+                        .parse()
+                        .ok()
+                        .filter(|x: &f64| (0.0..=1.0).contains(x))
+                        .ok_or(format!("`{s}`: per must be within [0, 1]"))?
+                }
+                Some(("agg", v)) => out.aggregator = v.parse()?,
+                Some(("byz", v)) => {
+                    out.byzantine = v
+                        .parse()
+                        .map_err(|_| format!("`{s}`: byz `{v}` is not a count"))?
+                }
+                None if p == "q8" => out.quant = 8,
+                _ => {
+                    return Err(format!(
+                        "`{s}`: unknown part `{p}`; expected per=P, agg=A, byz=K or q8"
+                    ))
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Its name in tables and legends.
+    pub fn name(&self) -> String {
+        let mut n = format!("{} per={}", self.mode.name(), self.per);
+        if self.aggregator != Aggregator::Mean {
+            n += &format!(" {:?}", self.aggregator).to_lowercase();
+        }
+        if self.byzantine > 0 {
+            n += &format!(" byz={}", self.byzantine);
+        }
+        if self.quant == 8 {
+            n += " q8";
+        }
+        n
+    }
+
+    fn apply(&self, base: &Scenario) -> Scenario {
+        let mut s = base.clone();
+        s.fl.mode = self.mode;
+        s.fl.aggregator = self.aggregator;
+        s.fl.byzantine = self.byzantine;
+        s.fl.quant = self.quant;
+        if self.per > 0.0 {
+            s.medium.kind = MediumKind::Fixed;
+            s.medium.per = self.per;
+        } else {
+            s.medium.kind = MediumKind::Ideal;
+        }
+        s
+    }
+}
+
+/// `robowire learn`
+#[derive(Args, Debug)]
+pub struct LearnCmd {
+    /// Settings, comma-separated: MODE[:per=P][:agg=mean|median|trimmed][:byz=K][:q8]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "off,local,fedavg,central,local:per=0.3,fedavg:per=0.3,central:per=0.3,fedavg:per=0.3:q8,fedavg:byz=2,fedavg:agg=median,fedavg:agg=median:byz=2,fedavg:agg=trimmed,fedavg:agg=trimmed:byz=2",
+        value_parser = Setting::parse
+    )]
+    settings: Vec<Setting>,
+    /// Seeds 1..=N
+    #[arg(long, default_value_t = 5)]
+    seeds: u64,
+    /// Output folder
+    #[arg(long, value_name = "DIR", default_value = "learn")]
+    out: PathBuf,
+    /// Worker threads [default: all cores]
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// The base scenario; its fl mode, aggregator, byzantine, quant, medium kind, PER and seed
+    /// are replaced by the experiment's
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+}
+
+struct Run {
+    setting: usize,
+    summary: Summary,
+    /// Test accuracy per round (the setting's model, see the module doc).
+    curve: Vec<(u32, f64)>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+impl LearnCmd {
+    /// Runs the experiment.
+    pub fn execute(self) -> Result<ExitCode> {
+        let (base, grid) = self.scenario.resolve()?;
+        if self.seeds == 0 {
+            bail!("--seeds 0: need at least one seed");
+        }
+        let mut cells = Vec::new();
+        for (k, setting) in self.settings.iter().enumerate() {
+            if setting.byzantine > base.agents {
+                bail!(
+                    "--settings {}: byz exceeds the {} agents",
+                    setting.name(),
+                    base.agents
+                );
+            }
+            for seed in 1..=self.seeds {
+                let mut s = setting.apply(&base);
+                s.seed = seed;
+                s.starts.clear();
+                cells.push((k, s));
+            }
+        }
+        std::fs::create_dir_all(&self.out)
+            .with_context(|| format!("--out {}", self.out.display()))?;
+        let runs: Vec<Run> =
+            super::pool::map(&cells, super::pool::jobs(self.jobs), "learn", |(k, s)| {
+                let test: Vec<Sample> = Dirt::new(&grid, s.seed)
+                    .test_set()
+                    .into_iter()
+                    .map(|t| Sample {
+                        x: t.x.to_vec(),
+                        y: t.y,
+                    })
+                    .collect();
+                let p = TrainParams {
+                    lr: s.fl.lr,
+                    epochs: s.fl.epochs,
+                    batch: s.fl.batch as usize,
+                    l2: s.fl.l2,
+                };
+                let mut central = Softmax::zeros(KINDS, FEATURES);
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5c3);
+                let mut curve = Vec::new();
+                let round = s.fl.round as u64;
+                let (r, _) = engine::run_watched(
+                    s,
+                    grid.clone(),
+                    |_| {},
+                    |t, agents| {
+                        if t.0 < round
+                            || t.0 % round != s.fl.deadline as u64
+                            || s.fl.mode == FlMode::Fedavg
+                        {
+                            return;
+                        }
+                        let acc = if s.fl.mode == FlMode::Central {
+                            let pooled: Vec<Sample> = agents
+                                .iter()
+                                .flat_map(|a| a.learner().samples().to_vec())
+                                .collect();
+                            central.train(&pooled, &p, &mut rng);
+                            central.accuracy(&test)
+                        } else {
+                            agents
+                                .iter()
+                                .map(|a| a.learner().model().accuracy(&test))
+                                .sum::<f64>()
+                                / agents.len().max(1) as f64
+                        };
+                        curve.push(((t.0 / round) as u32, acc));
+                    },
+                )?;
+                let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
+                if s.fl.mode == FlMode::Fedavg {
+                    curve = r.medium.fl.rounds.iter().map(|x| (x.0, x.2)).collect();
+                }
+                Ok(Run {
+                    setting: *k,
+                    summary,
+                    curve,
+                })
+            })?;
+        self.write(&base, &runs)?;
+        Ok(ExitCode::SUCCESS)
+    }
+
+    fn write(&self, base: &Scenario, runs: &[Run]) -> Result<()> {
+        let mut csv = String::from(
+            "setting,seed,ticks_to_100,wrong_mode_ticks,mode_accuracy,accuracy,loss,central_loss,delta,rounds,updates_sent,updates_aggregated,rejected,learning_bytes\n",
+        );
+        for r in runs {
+            let s = &r.summary;
+            let f = s.fl.as_ref().expect("typed dirt");
+            writeln!(
+                csv,
+                "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{}",
+                self.settings[r.setting].name(),
+                s.seed,
+                s.ticks_to_100.map_or(String::new(), |t| t.to_string()),
+                s.wrong_mode_ticks.unwrap_or(0),
+                s.mode_accuracy.unwrap_or(0.0),
+                f.accuracy,
+                f.loss,
+                f.central_loss,
+                f.delta,
+                f.rounds,
+                f.updates_sent,
+                f.updates_aggregated,
+                f.updates_rejected.values().sum::<u64>(),
+                f.bytes,
+            )?;
+        }
+        std::fs::write(self.out.join("learn.csv"), csv)?;
+        let mut md = String::new();
+        let cmd: Vec<String> = std::env::args().collect();
+        writeln!(
+            md,
+            "Produced by `{}`: {} agents, policy {}, comm {:?}, round {} ticks ({} seeds each, median).\n",
+            cmd.join(" "),
+            base.agents,
+            base.policy.name(),
+            base.comm,
+            base.fl.round,
+            self.seeds
+        )?;
+        writeln!(
+            md,
+            "| setting | test accuracy | loss L | M_SUM loss | delta | wrong-mode ticks | ticks to 100 % | updates aggregated / sent | learning bytes per round |"
+        )?;
+        writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|")?;
+        for (k, setting) in self.settings.iter().enumerate() {
+            let g: Vec<&Run> = runs.iter().filter(|r| r.setting == k).collect();
+            let f = |x: &dyn Fn(&Run) -> f64| median(g.iter().map(|r| x(r)).collect());
+            let fl = |r: &Run| r.summary.fl.clone().expect("typed dirt");
+            writeln!(
+                md,
+                "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.0} | {:.0} | {:.0} / {:.0} | {:.0} |",
+                setting.name(),
+                f(&|r| fl(r).accuracy),
+                f(&|r| fl(r).loss),
+                f(&|r| fl(r).central_loss),
+                f(&|r| fl(r).delta),
+                f(&|r| r.summary.wrong_mode_ticks.unwrap_or(0) as f64),
+                f(&|r| r.summary.ticks_to_100.unwrap_or(u64::MAX) as f64),
+                f(&|r| fl(r).updates_aggregated as f64),
+                f(&|r| fl(r).updates_sent as f64),
+                f(&|r| fl(r).bytes as f64 / (fl(r).rounds.max(1)) as f64),
+            )?;
+        }
+        writeln!(
+            md,
+            "\n`test accuracy` and `loss` are the global model's for fedavg, M_SUM's for central (the \
+             robots themselves learn as in local), else the mean of the robots' final models; `delta` = |L − L_SUM| (Eq. 9.15); `central` is the pooled baseline and not \
+             privacy-preserving."
+        )?;
+        std::fs::write(self.out.join("learn.md"), &md)?;
+        print!("{md}");
+        // Accuracy per round, one figure per PER, for the plain settings.
+        let mut pers: Vec<f64> = self.settings.iter().map(|s| s.per).collect();
+        pers.sort_by(f64::total_cmp);
+        pers.dedup();
+        for per in pers {
+            let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+            for (k, setting) in self.settings.iter().enumerate() {
+                if setting.per != per || setting.byzantine > 0 || setting.quant != 0 {
+                    continue;
+                }
+                let g: Vec<&Run> = runs.iter().filter(|r| r.setting == k).collect();
+                let rounds = g.iter().map(|r| r.curve.len()).min().unwrap_or(0);
+                let line = (0..rounds)
+                    .map(|i| {
+                        (
+                            g[0].curve[i].0 as f64,
+                            100.0 * median(g.iter().map(|r| r.curve[i].1).collect()),
+                        )
+                    })
+                    .collect();
+                series.insert(setting.name(), line);
+            }
+            let stem = format!("accuracy-per-round-per{per}");
+            figure::chart(
+                &self.out.join(format!("{stem}.svg")),
+                &self.out.join(format!("{stem}.png")),
+                &Chart {
+                    title: &format!(
+                        "test accuracy per round, {} agents, PER {per} (median of {} seeds)",
+                        base.agents, self.seeds
+                    ),
+                    x_desc: "round",
+                    y_desc: "test accuracy (%)",
+                    series: &series,
+                    marks: true,
+                },
+            )?;
+        }
+        eprintln!(
+            "learn: wrote {}/learn.csv, learn.md, accuracy-per-round-*.svg/png",
+            self.out.display()
+        );
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_parse_and_bad_ones_say_why() {
+        let s = Setting::parse("fedavg:per=0.3:agg=median:byz=2:q8").unwrap();
+        assert_eq!(
+            (s.mode, s.per, s.aggregator, s.byzantine, s.quant),
+            (FlMode::Fedavg, 0.3, Aggregator::Median, 2, 8)
+        );
+        assert!(Setting::parse("fedavg:per=2")
+            .unwrap_err()
+            .contains("[0, 1]"));
+        assert!(Setting::parse("fedavg:x")
+            .unwrap_err()
+            .contains("unknown part"));
+        assert!(Setting::parse("gossip")
+            .unwrap_err()
+            .contains("unknown learning mode"));
+    }
+}
