@@ -111,5 +111,32 @@ fn grid_match(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, agent_steps, grassfire, grid_match);
+/// One round of local training as a robot runs it at the end of a mission: 845 samples (its
+/// share of the default floor) from the world's sensor model, 5 epochs of mini-batch SGD.
+fn local_training(c: &mut Criterion) {
+    use rand::SeedableRng;
+    use robowire_agent::learn::softmax::{Sample, Softmax, TrainParams};
+    let d = robowire_world::dirt::Dirt::new(&Grid::default_floor(), 1);
+    let samples: Vec<Sample> = d
+        .test_set()
+        .into_iter()
+        .cycle()
+        .take(845)
+        .map(|t| Sample {
+            x: t.x.to_vec(),
+            y: t.y,
+        })
+        .collect();
+    let p = TrainParams::default();
+    c.bench_function("local_training_845_samples_5_epochs", |b| {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        b.iter(|| {
+            let mut m = Softmax::zeros(3, 6);
+            m.train(&samples, &p, &mut rng);
+            m
+        })
+    });
+}
+
+criterion_group!(benches, agent_steps, grassfire, grid_match, local_training);
 criterion_main!(benches);

@@ -106,5 +106,29 @@ fn broker_tick(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, broker_tick);
+/// The fusion center aggregating 64 updates of the dirt model (3 × 7 weights) with each rule.
+fn aggregation(c: &mut Criterion) {
+    use robowire_broker::fusion::aggregate;
+    use robowire_proto::scenario::Aggregator;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    let updates: Vec<(Vec<f32>, u32)> = (0..64)
+        .map(|k| {
+            let w = (0..21)
+                .map(|_| rand::Rng::gen_range(&mut rng, -2.0..2.0))
+                .collect();
+            (w, 100 + k)
+        })
+        .collect();
+    let mut group = c.benchmark_group("aggregate_64_updates");
+    for (name, agg) in [
+        ("mean", Aggregator::Mean),
+        ("median", Aggregator::Median),
+        ("trimmed", Aggregator::Trimmed),
+    ] {
+        group.bench_function(name, |b| b.iter(|| aggregate(&updates, agg, 0.2)));
+    }
+    group.finish();
+}
+
+criterion_group!(benches, broker_tick, aggregation);
 criterion_main!(benches);
