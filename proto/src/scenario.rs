@@ -731,6 +731,39 @@ mod tests {
         let mut sut = Scenario::default();
         sut.medium.range = -1.0;
         assert_eq!(sut.validate().unwrap_err().field, "range");
+        for (f, want) in [
+            (
+                (|s: &mut Scenario| s.fl.round = 1) as fn(&mut Scenario),
+                "fl.round",
+            ),
+            (|s| s.fl.deadline = 100, "fl.deadline"),
+            (|s| s.fl.trim = 0.5, "fl.trim"),
+            (|s| s.fl.quant = 4, "fl.quant"),
+            (|s| s.fl.byzantine = 9, "fl.byzantine"),
+            (|s| s.fl.lr = 0.0, "fl.lr"),
+            (|s| s.fl.batch = 0, "fl.batch"),
+            (|s| s.fl.l2 = f64::NAN, "fl.l2"),
+            (|s| s.fl.norm_bound = 0.0, "fl.norm_bound"),
+        ] {
+            let mut sut = Scenario::default();
+            f(&mut sut);
+            assert_eq!(sut.validate().unwrap_err().field, want);
+        }
+    }
+
+    #[test]
+    fn an_unknown_fl_key_in_a_scenario_file_is_named_with_its_line() {
+        let err = Scenario::from_toml("seed = 2\n[fl]\nmode = \"fedavg\"\nrounds = 5\n", "s.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("s.toml") && err.contains("rounds") && err.contains("line 4"),
+            "{err}"
+        );
+        let err = Scenario::from_toml("[fl]\nmode = \"gossip\"\n", "s.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("gossip"), "{err}");
     }
 
     #[test]

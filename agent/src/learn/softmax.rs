@@ -4,8 +4,9 @@
 //! With weights `W` (K × (D + 1), the last column the bias) and `x̃ = (x, 1)`:
 //! `p = softmax(W x̃)`, and the loss over n samples is the mean cross-entropy plus an L2 term,
 //! `L(W) = −(1/n) Σ log p_{y_i}(x_i) + (λ/2) ‖W‖²` (bias included), whose gradient is
-//! `∇L = (1/n) Σ (p(x_i) − e_{y_i}) x̃_iᵀ + λ W`. This is the local loss `F_k(w)` each robot
-//! minimises in Sec. 9.4 (horizontal federated learning, Eq. 9.13–9.15).
+//! `∇L = (1/n) Σ (p(x_i) − e_{y_i}) x̃_iᵀ + λ W`. This is the local loss each robot minimises in
+//! Sec. 9.4's horizontal federated learning; the loss of the federated model against the pooled
+//! one is the δ of Eq. 9.15.
 
 use nalgebra::{DMatrix, DVector};
 use rand::seq::SliceRandom;
