@@ -11,7 +11,6 @@ use robowire_agent::learn::dirt::{FEATURES, KINDS};
 use robowire_agent::learn::softmax::{Sample, Softmax, TrainParams};
 use robowire_proto::learning::KEY_LEN;
 use robowire_proto::scenario::Scenario;
-use robowire_world::dirt::Dirt;
 use robowire_world::map::Grid;
 use robowire_world::node::FlEval;
 use std::path::Path;
@@ -53,14 +52,7 @@ pub fn evaluate(s: &Scenario, grid: &Grid, agents: &[AgentModel], ticks: u64) ->
     if !s.fl.mode.typed() {
         return None;
     }
-    let test: Vec<Sample> = Dirt::new(grid, s.seed)
-        .test_set()
-        .into_iter()
-        .map(|t| Sample {
-            x: t.x.to_vec(),
-            y: t.y,
-        })
-        .collect();
+    let test = robowire_broker::fusion::test_samples(grid, s.seed);
     let models: Vec<Softmax> = agents
         .iter()
         .filter_map(|a| Softmax::from_weights(KINDS, FEATURES, &a.weights))
@@ -68,12 +60,7 @@ pub fn evaluate(s: &Scenario, grid: &Grid, agents: &[AgentModel], ticks: u64) ->
     let n = models.len().max(1) as f64;
     let pooled: Vec<Sample> = agents.iter().flat_map(|a| a.samples.clone()).collect();
     let mut central = Softmax::zeros(KINDS, FEATURES);
-    let p = TrainParams {
-        lr: s.fl.lr,
-        epochs: s.fl.epochs,
-        batch: s.fl.batch as usize,
-        l2: s.fl.l2,
-    };
+    let p = TrainParams::from_config(&s.fl);
     let rounds = ticks / s.fl.round as u64;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5c3);
     for _ in 0..rounds.max(1) {

@@ -93,14 +93,7 @@ impl Broker {
         let mut b = Broker::from_scenario(s, grid);
         if s.fl.mode == robowire_proto::scenario::FlMode::Fedavg {
             use robowire_world::dirt;
-            let test = dirt::Dirt::new(grid, s.seed)
-                .test_set()
-                .into_iter()
-                .map(|t| robowire_agent::learn::softmax::Sample {
-                    x: t.x.to_vec(),
-                    y: t.y,
-                })
-                .collect();
+            let test = crate::fusion::test_samples(grid, s.seed);
             let fusion = crate::fusion::Fusion::new(&s.fl, key, dirt::KINDS, dirt::FEATURES, test);
             b.fusion = Some((fusion, access_point(grid)));
         }
@@ -258,15 +251,7 @@ impl Broker {
                     match verdict {
                         Ok(()) => {
                             delivered += 1;
-                            self.pending
-                                .entry(Tick(due))
-                                .or_default()
-                                .entry(*to)
-                                .or_default()
-                                .push(Delivered {
-                                    from,
-                                    bytes: frame.clone(),
-                                });
+                            queue_delivery(&mut self.pending, Tick(due), *to, from, frame);
                         }
                         Err(reason) => {
                             tracing::debug!(
@@ -326,15 +311,7 @@ impl Broker {
                     match verdict {
                         Ok(()) => {
                             delivered += 1;
-                            self.pending
-                                .entry(Tick(due))
-                                .or_default()
-                                .entry(*to)
-                                .or_default()
-                                .push(Delivered {
-                                    from: CENTER,
-                                    bytes: bytes.clone(),
-                                });
+                            queue_delivery(&mut self.pending, Tick(due), *to, CENTER, &bytes);
                         }
                         Err(reason) => *dropped.entry(reason).or_default() += 1,
                     }
@@ -386,6 +363,25 @@ impl Broker {
         self.totals.add(&done);
         Closed { inboxes, done }
     }
+}
+
+/// Puts a copy of `bytes` from `from` in `to`'s inbox of tick `due`.
+fn queue_delivery(
+    pending: &mut BTreeMap<Tick, BTreeMap<AgentId, Vec<Delivered>>>,
+    due: Tick,
+    to: AgentId,
+    from: AgentId,
+    bytes: &[u8],
+) {
+    pending
+        .entry(due)
+        .or_default()
+        .entry(to)
+        .or_default()
+        .push(Delivered {
+            from,
+            bytes: bytes.to_vec(),
+        });
 }
 
 /// Counts one aired frame of `kind`: `(kind, count, bytes, largest)`, one entry per kind.

@@ -17,6 +17,18 @@ use robowire_proto::learning::{GlobalModel, ModelUpdate, Weights, KEY_LEN};
 use robowire_proto::scenario::{Aggregator, FlConfig};
 use std::collections::BTreeMap;
 
+/// The world's held-out test set for a run on `grid` seeded `seed`, as model samples.
+pub fn test_samples(grid: &robowire_world::map::Grid, seed: u64) -> Vec<Sample> {
+    robowire_world::dirt::Dirt::new(grid, seed)
+        .test_set()
+        .into_iter()
+        .map(|t| Sample {
+            x: t.x.to_vec(),
+            y: t.y,
+        })
+        .collect()
+}
+
 /// Why an update was rejected.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Rejection {

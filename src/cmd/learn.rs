@@ -15,7 +15,6 @@ use rand::SeedableRng;
 use robowire_agent::learn::dirt::{FEATURES, KINDS};
 use robowire_agent::learn::softmax::{Sample, Softmax, TrainParams};
 use robowire_proto::scenario::{Aggregator, FlMode, MediumKind, Scenario};
-use robowire_world::dirt::Dirt;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -165,20 +164,8 @@ impl LearnCmd {
             .with_context(|| format!("--out {}", self.out.display()))?;
         let runs: Vec<Run> =
             super::pool::map(&cells, super::pool::jobs(self.jobs), "learn", |(k, s)| {
-                let test: Vec<Sample> = Dirt::new(&grid, s.seed)
-                    .test_set()
-                    .into_iter()
-                    .map(|t| Sample {
-                        x: t.x.to_vec(),
-                        y: t.y,
-                    })
-                    .collect();
-                let p = TrainParams {
-                    lr: s.fl.lr,
-                    epochs: s.fl.epochs,
-                    batch: s.fl.batch as usize,
-                    l2: s.fl.l2,
-                };
+                let test = robowire_broker::fusion::test_samples(&grid, s.seed);
+                let p = TrainParams::from_config(&s.fl);
                 let mut central = Softmax::zeros(KINDS, FEATURES);
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5c3);
                 let mut curve = Vec::new();

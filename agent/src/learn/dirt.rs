@@ -127,15 +127,6 @@ impl Learner {
         Some(mode)
     }
 
-    fn params(&self) -> TrainParams {
-        TrainParams {
-            lr: self.cfg.lr,
-            epochs: self.cfg.epochs,
-            batch: self.cfg.batch as usize,
-            l2: self.cfg.l2,
-        }
-    }
-
     /// At a round's first tick: trains locally (`local`, `central`, `fedavg`) and, with
     /// `fedavg`, returns the update to send (weights and sample count, signed).
     pub fn round(&mut self, now: Tick) -> Option<ModelUpdate> {
@@ -149,7 +140,7 @@ impl Learner {
             return None;
         }
         self.round = (now.0 / r) as u32;
-        let p = self.params();
+        let p = TrainParams::from_config(&self.cfg);
         self.model.train(&self.samples, &p, &mut self.rng);
         if self.cfg.mode != FlMode::Fedavg {
             return None;

@@ -34,6 +34,18 @@ pub struct TrainParams {
     pub l2: f64,
 }
 
+impl TrainParams {
+    /// The `[fl]` table's training parameters.
+    pub fn from_config(c: &robowire_proto::scenario::FlConfig) -> TrainParams {
+        TrainParams {
+            lr: c.lr,
+            epochs: c.epochs,
+            batch: c.batch as usize,
+            l2: c.l2,
+        }
+    }
+}
+
 impl Default for TrainParams {
     fn default() -> Self {
         TrainParams {
