@@ -27,6 +27,12 @@ pub fn fresh_key() -> [u8; KEY_LEN] {
 pub fn write_key(path: &Path, key: &[u8; KEY_LEN]) -> Result<()> {
     use std::io::Write;
     use std::os::unix::fs::OpenOptionsExt;
+    // A reused run folder holds the last run's key: a new run gets a new one, created afresh
+    // so its mode is 0600 from the start.
+    if path.exists() {
+        std::fs::remove_file(path)
+            .with_context(|| format!("{}: cannot replace the old key file", path.display()))?;
+    }
     let mut f = std::fs::OpenOptions::new()
         .write(true)
         .create_new(true)

@@ -167,3 +167,35 @@ fn bad_learning_flags_and_key_files_are_refused_with_the_flag_or_file_named() {
         text(&o)
     );
 }
+
+#[test]
+fn a_reused_run_folder_gets_a_fresh_owner_only_key() {
+    let dir = TempDir::new("fl-reuse");
+    let out = dir.join("run").display().to_string();
+    let key = dir.join("run").join("fl.key");
+    let mut keys = Vec::new();
+    for k in 0..2 {
+        let d = TestDomain::new(&format!("fl-reuse{k}"));
+        let o = robowire(&[
+            "run",
+            "-q",
+            "--agents",
+            "2",
+            "--max-ticks",
+            "30",
+            "--out",
+            &out,
+            "--domain",
+            &d.name,
+        ]);
+        assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", text(&o));
+        use std::os::unix::fs::PermissionsExt;
+        assert_eq!(
+            std::fs::metadata(&key).unwrap().permissions().mode() & 0o777,
+            0o600
+        );
+        keys.push(std::fs::read_to_string(&key).unwrap());
+        assert!(d.leftovers().is_empty());
+    }
+    assert_ne!(keys[0], keys[1], "every run has its own key");
+}
