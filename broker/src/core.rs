@@ -576,4 +576,75 @@ mod tests {
         assert_eq!(closed.done.taken.len(), 1);
         assert_eq!(closed.done.taken[0].agent, A1);
     }
+
+    #[test]
+    fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reaches_everyone() {
+        use robowire_proto::learning::{GlobalModel, ModelUpdate, Weights};
+        use robowire_proto::scenario::{FlMode, MediumKind, Scenario};
+        let grid = robowire_world::map::Grid::from_rows(&["@@@@@@", "@....@", "@@@@@@"]).unwrap();
+        let mut s = Scenario::default();
+        s.medium.kind = MediumKind::Ideal;
+        s.fl.mode = FlMode::Fedavg;
+        s.fl.round = 10;
+        s.fl.deadline = 2;
+        let key = [5; robowire_proto::learning::KEY_LEN];
+        let mut sut = Broker::with_fusion(&s, &grid, key);
+        let frame = |from: AgentId, t: u64, body: FrameBody| {
+            codec::encode_frame(&RadioFrame {
+                header: FrameHeader {
+                    sender: from,
+                    tick: Tick(t),
+                    seq: 0,
+                },
+                body,
+            })
+        };
+        let w = Weights::F32(vec![0.1; 21]);
+        let update = frame(
+            A0,
+            10,
+            FrameBody::Update(ModelUpdate::signed(&key, A0, 1, 7, w.clone())),
+        );
+        let forged = frame(
+            A1,
+            10,
+            FrameBody::Global(GlobalModel {
+                round: 1,
+                weights: w,
+            }),
+        );
+        let live = [A0, A1, A2];
+        let poses = |t| TickStart {
+            poses: vec![Pos::new(1, 1), Pos::new(2, 1), Pos::new(3, 1)],
+            ..start(t, &live)
+        };
+        let c = sut.step(
+            &poses(10),
+            &[(A0, step(10, vec![update])), (A1, step(10, vec![forged]))],
+        );
+        assert!(
+            c.inboxes.iter().all(|(_, i)| i.frames.is_empty()),
+            "no peer hears either frame"
+        );
+        assert_eq!(
+            c.done.frames_dropped,
+            vec![(DropReason::Malformed, 2)],
+            "forged, per receiver"
+        );
+        assert_eq!(c.done.fl.updates_sent, 1);
+        let c = sut.step(&poses(11), &[]);
+        assert_eq!(c.done.fl.updates_received, 1);
+        let c = sut.step(&poses(12), &[]);
+        let (round, aggregated, _, _) = c.done.fl.round.expect("the deadline 10 + 2");
+        assert_eq!((round, aggregated), (1, 1));
+        for (a, inbox) in &c.inboxes {
+            assert_eq!(inbox.frames.len(), 1, "agent {a} gets the global model");
+            assert_eq!(inbox.frames[0].from, CENTER);
+            let f = codec::decode_frame(&inbox.frames[0].bytes).unwrap();
+            assert!(matches!(
+                f.body,
+                FrameBody::Global(GlobalModel { round: 1, .. })
+            ));
+        }
+    }
 }
