@@ -145,7 +145,6 @@ impl Broker {
         let mut bytes = 0u64;
         let mut dropped: BTreeMap<DropReason, u32> = BTreeMap::new();
         let mut fl = FlTick::default();
-        let mut bytes_sent_center = 0u64;
         let due = t.0 + self.timing.latency;
         // Frames join their sender's queue; a full queue drops its oldest frame. With unlimited
         // airtime everything airs this tick, so nothing waits and the bound does not apply.
@@ -287,7 +286,7 @@ impl Broker {
             if let Some(g) = fusion.tick(t.0) {
                 let rep = fusion.history.last().expect("a round just closed");
                 fl.round = Some((rep.round, rep.aggregated, rep.accuracy, rep.loss));
-                let bytes = codec::encode_frame(&RadioFrame {
+                let global = codec::encode_frame(&RadioFrame {
                     header: FrameHeader {
                         sender: CENTER,
                         tick: t,
@@ -296,27 +295,27 @@ impl Broker {
                     body: FrameBody::Global(g),
                 });
                 sent += 1;
-                fl.bytes += bytes.len() as u64;
-                count_kind(&mut fl.kinds, "global", bytes.len());
+                fl.bytes += global.len() as u64;
+                count_kind(&mut fl.kinds, "global", global.len());
                 for (k, to) in start.live.iter().enumerate() {
                     let verdict = self.medium.judge(&Link {
                         from: CENTER,
                         from_pos: *ap,
                         to: *to,
                         to_pos: start.poses[k],
-                        bytes: bytes.len(),
+                        bytes: global.len(),
                         tick: t.0,
                         nonce: 0,
                     });
                     match verdict {
                         Ok(()) => {
                             delivered += 1;
-                            queue_delivery(&mut self.pending, Tick(due), *to, CENTER, &bytes);
+                            queue_delivery(&mut self.pending, Tick(due), *to, CENTER, &global);
                         }
                         Err(reason) => *dropped.entry(reason).or_default() += 1,
                     }
                 }
-                bytes_sent_center += bytes.len() as u64;
+                bytes += global.len() as u64;
             }
         }
         let next = t.next();
@@ -357,7 +356,7 @@ impl Broker {
             frames_sent: sent,
             frames_delivered: delivered,
             frames_dropped: dropped.into_iter().collect(),
-            bytes_sent: bytes + bytes_sent_center,
+            bytes_sent: bytes,
             fl,
         };
         self.totals.add(&done);

@@ -98,14 +98,21 @@ pub struct GlobalModel {
     pub weights: Weights,
 }
 
-fn mac_of(key: &[u8; KEY_LEN], sender: AgentId, round: u32, samples: u32, w: &Weights) -> [u8; 32] {
+/// The HMAC state over (sender, round, samples, weights), before finalising or verifying.
+fn mac_state(
+    key: &[u8; KEY_LEN],
+    sender: AgentId,
+    round: u32,
+    samples: u32,
+    w: &Weights,
+) -> Hmac<Sha256> {
     let mut m = <Hmac<Sha256> as Mac>::new_from_slice(key).expect("HMAC takes any key length");
     m.update(b"robowire-update-v1");
     m.update(&sender.0.to_le_bytes());
     m.update(&round.to_le_bytes());
     m.update(&samples.to_le_bytes());
     m.update(&w.bytes());
-    m.finalize().into_bytes().into()
+    m
 }
 
 impl ModelUpdate {
@@ -117,7 +124,10 @@ impl ModelUpdate {
         samples: u32,
         weights: Weights,
     ) -> ModelUpdate {
-        let mac = mac_of(key, sender, round, samples, &weights);
+        let mac = mac_state(key, sender, round, samples, &weights)
+            .finalize()
+            .into_bytes()
+            .into();
         ModelUpdate {
             round,
             samples,
@@ -128,13 +138,9 @@ impl ModelUpdate {
 
     /// The MAC is right for `sender` under `key` (compared in constant time).
     pub fn verify(&self, key: &[u8; KEY_LEN], sender: AgentId) -> bool {
-        let mut m = <Hmac<Sha256> as Mac>::new_from_slice(key).expect("any key length");
-        m.update(b"robowire-update-v1");
-        m.update(&sender.0.to_le_bytes());
-        m.update(&self.round.to_le_bytes());
-        m.update(&self.samples.to_le_bytes());
-        m.update(&self.weights.bytes());
-        m.verify_slice(&self.mac).is_ok()
+        mac_state(key, sender, self.round, self.samples, &self.weights)
+            .verify_slice(&self.mac)
+            .is_ok()
     }
 }
 

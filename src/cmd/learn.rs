@@ -132,11 +132,6 @@ struct Run {
     curve: Vec<(u32, f64)>,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 impl LearnCmd {
     /// Runs the experiment.
     pub fn execute(self) -> Result<ExitCode> {
@@ -258,7 +253,7 @@ impl LearnCmd {
         writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|")?;
         for (k, setting) in self.settings.iter().enumerate() {
             let g: Vec<&Run> = runs.iter().filter(|r| r.setting == k).collect();
-            let f = |x: &dyn Fn(&Run) -> f64| median(g.iter().map(|r| x(r)).collect());
+            let f = |x: &dyn Fn(&Run) -> f64| super::median_f64(g.iter().map(|r| x(r)).collect());
             let fl = |r: &Run| r.summary.fl.clone().expect("typed dirt");
             writeln!(
                 md,
@@ -299,7 +294,7 @@ impl LearnCmd {
                     .map(|i| {
                         (
                             g[0].curve[i].0 as f64,
-                            100.0 * median(g.iter().map(|r| r.curve[i].1).collect()),
+                            100.0 * super::median_f64(g.iter().map(|r| r.curve[i].1).collect()),
                         )
                     })
                     .collect();

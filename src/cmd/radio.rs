@@ -128,11 +128,6 @@ struct Run {
     found: Vec<u64>,
 }
 
-fn median(mut v: Vec<Option<u64>>) -> Option<u64> {
-    v.sort_by_key(|x| x.unwrap_or(u64::MAX));
-    v[v.len() / 2]
-}
-
 impl RadioCmd {
     /// Runs the experiment.
     pub fn execute(self) -> Result<ExitCode> {
@@ -202,7 +197,7 @@ impl RadioCmd {
         std::fs::write(self.out.join("radio.csv"), csv)?;
         // radio.md
         let group = |k: usize| runs.iter().filter(move |r| r.setting == k);
-        let t100 = |k: usize| median(group(k).map(|r| r.summary.ticks_to_100).collect());
+        let t100 = |k: usize| super::median_opt(group(k).map(|r| r.summary.ticks_to_100).collect());
         let none = self
             .settings
             .iter()
@@ -228,11 +223,8 @@ impl RadioCmd {
         writeln!(md, "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|")?;
         for (k, setting) in self.settings.iter().enumerate() {
             let g: Vec<&Run> = group(k).collect();
-            let med_f = |f: &dyn Fn(&Run) -> f64| {
-                let mut v: Vec<f64> = g.iter().map(|r| f(r)).collect();
-                v.sort_by(f64::total_cmp);
-                v[v.len() / 2]
-            };
+            let med_f =
+                |f: &dyn Fn(&Run) -> f64| super::median_f64(g.iter().map(|r| f(r)).collect());
             let show = |t: Option<u64>| t.map_or("not reached".into(), |t| t.to_string());
             let t = t100(k);
             let vs = match (t, none) {
@@ -246,7 +238,7 @@ impl RadioCmd {
                 md,
                 "| {} | {} | {} | {} | {:.0} | {:.2} | {:.0} / {:.0} / {:.0} | {:.0} ({:.0}) | {} | {} |",
                 setting.name(),
-                show(median(g.iter().map(|r| r.summary.ticks_to_95).collect())),
+                show(super::median_opt(g.iter().map(|r| r.summary.ticks_to_95).collect())),
                 show(t),
                 vs,
                 med_f(&|r| r.summary.bytes_sent as f64 / r.summary.ticks.max(1) as f64),
@@ -261,7 +253,7 @@ impl RadioCmd {
                 med_f(&|r| r.summary.offsets_found.values().sum::<u64>() as f64),
                 med_f(&|r| r.summary.offsets_found.get("match").copied().unwrap_or(0) as f64),
                 g.iter().map(|r| r.summary.offsets_wrong).sum::<u64>(),
-                show(median(g.iter().map(|r| r.summary.first_offset_tick).collect())),
+                show(super::median_opt(g.iter().map(|r| r.summary.first_offset_tick).collect())),
             )?;
         }
         writeln!(

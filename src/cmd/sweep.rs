@@ -47,12 +47,6 @@ struct Run {
     curve: Vec<f32>,
 }
 
-fn median_u64(mut v: Vec<Option<u64>>) -> Option<u64> {
-    // "not reached" sorts last, as infinity.
-    v.sort_by_key(|x| x.unwrap_or(u64::MAX));
-    v[v.len() / 2]
-}
-
 impl SweepCmd {
     /// Runs the grid.
     pub fn execute(self) -> Result<ExitCode> {
@@ -163,8 +157,10 @@ impl SweepCmd {
                         })
                         .collect();
                     lb = group[0].summary.lower_bound;
-                    let t95 = median_u64(group.iter().map(|r| r.summary.ticks_to_95).collect());
-                    let t100 = median_u64(group.iter().map(|r| r.summary.ticks_to_100).collect());
+                    let t95 =
+                        super::median_opt(group.iter().map(|r| r.summary.ticks_to_95).collect());
+                    let t100 =
+                        super::median_opt(group.iter().map(|r| r.summary.ticks_to_100).collect());
                     let show =
                         |t: Option<u64>| t.map_or("not reached".to_string(), |t| t.to_string());
                     let ratio = t100.map_or(String::new(), |t| {

@@ -43,7 +43,6 @@ pub struct Learner {
     /// Kinds learned from a wrong mode, for the second attempt.
     known: HashMap<Pos, u8>,
     rng: ChaCha8Rng,
-    round: u32,
     /// The newest global round adopted.
     adopted: Option<u32>,
     /// Modes chosen, and how many were right.
@@ -64,7 +63,6 @@ impl Learner {
             pending: None,
             known: HashMap::new(),
             rng: ChaCha8Rng::seed_from_u64(0x1ea7 ^ id.0 as u64),
-            round: 0,
             adopted: None,
             modes_chosen: 0,
             modes_wrong: 0,
@@ -139,7 +137,7 @@ impl Learner {
         {
             return None;
         }
-        self.round = (now.0 / r) as u32;
+        let round = (now.0 / r) as u32;
         let p = TrainParams::from_config(&self.cfg);
         self.model.train(&self.samples, &p, &mut self.rng);
         if self.cfg.mode != FlMode::Fedavg {
@@ -157,7 +155,7 @@ impl Learner {
         Some(ModelUpdate::signed(
             &self.key,
             self.id,
-            self.round,
+            round,
             self.samples.len() as u32,
             weights,
         ))
