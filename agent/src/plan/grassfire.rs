@@ -132,6 +132,39 @@ impl Grassfire {
         goals
     }
 
+    /// Numbers every cell reachable from any of `sources` through cells for which `passable`
+    /// holds with its distance in moves to the nearest source (a multi-source wavefront: the
+    /// geodesic Voronoi distance of a set of robots). Sources outside the map's bounds are
+    /// skipped; read the result with [`Grassfire::distance`]. Paths are not meaningful after
+    /// a flood.
+    pub fn flood(&mut self, belief: &Belief, sources: &[Pos], passable: impl Fn(Pos) -> bool) {
+        self.reset(belief, sources.first().copied().unwrap_or_default());
+        let g = self.generation;
+        for s in sources {
+            if let Some(i) = self.index(*s) {
+                if self.stamp[i] != g {
+                    self.stamp[i] = g;
+                    self.dist[i] = 0;
+                    self.queue.push_back(i);
+                }
+            }
+        }
+        while let Some(i) = self.queue.pop_front() {
+            let d = self.dist[i];
+            let p = self.pos(i);
+            for a in Action::MOVES {
+                let n = p.step(a);
+                if let Some(j) = self.index(n) {
+                    if self.stamp[j] != g && passable(n) {
+                        self.stamp[j] = g;
+                        self.dist[j] = d + 1;
+                        self.queue.push_back(j);
+                    }
+                }
+            }
+        }
+    }
+
     /// The path from the source (excluded) to `goal` (included), reconstructed backwards from
     /// the goal by stepping each time to a neighbour numbered one less, ties at random. Empty
     /// when the last search did not reach `goal`.

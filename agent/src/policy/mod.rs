@@ -82,14 +82,6 @@ impl View<'_> {
         })
     }
 
-    /// `p`, `dist` moves away from this agent, lies in a peer's territory: some aligned peer
-    /// stands nearer to it (Manhattan distance from its last beacon, a lower bound of its path)
-    /// than this agent's path. Cells are split like a Voronoi partition, so robots spread
-    /// out instead of racing for the same dirt.
-    pub fn yields(&self, p: Pos, dist: u32) -> bool {
-        self.peer_pos.iter().any(|q| q.manhattan(p) < dist)
-    }
-
     /// Moves into free neighbour cells without a robot.
     pub fn open_moves(&self) -> Vec<Action> {
         Action::MOVES

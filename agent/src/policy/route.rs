@@ -21,6 +21,12 @@ pub struct Route {
     /// The cell it is heading for.
     pub goal: Option<Pos>,
     blocked_by_robot: u32,
+    /// Distances from the nearest aligned peer over the known free cells ([`Route::yields`]).
+    peers: Grassfire,
+    /// The tick and peer cells `peers` was flooded for.
+    peers_for: Option<(u64, Vec<Pos>)>,
+    /// Peers standing on cells this agent does not know as free: judged by Manhattan distance.
+    peers_off_map: Vec<Pos>,
 }
 
 impl Route {
@@ -54,17 +60,62 @@ impl Route {
         })
     }
 
+    /// `p`, `dist` moves away from this agent, lies in a peer's territory: some aligned peer
+    /// stands nearer to it than this agent by a path over the cells this agent knows free
+    /// (from the peer's last beacon; a peer on a cell this agent does not know counts by
+    /// Manhattan distance). Cells are split like a geodesic Voronoi partition, so robots
+    /// spread out instead of racing for the same dirt, and a peer behind a wall does not take
+    /// a room it would need a long detour to reach. The peers' wavefront is spread once per
+    /// tick, on first use.
+    pub fn yields(&mut self, view: &View<'_>, p: Pos, dist: u32) -> bool {
+        if view.peer_pos.is_empty() {
+            return false;
+        }
+        Self::flood_peers(&mut self.peers, &mut self.peers_for, &mut self.peers_off_map, view);
+        Self::peer_nearer(&self.peers, &self.peers_off_map, p, dist)
+    }
+
+    fn flood_peers(
+        field: &mut Grassfire,
+        done: &mut Option<(u64, Vec<Pos>)>,
+        off_map: &mut Vec<Pos>,
+        view: &View<'_>,
+    ) {
+        if done
+            .as_ref()
+            .is_some_and(|(t, q)| *t == view.tick.0 && q.as_slice() == view.peer_pos)
+        {
+            return;
+        }
+        let b = view.belief;
+        let (on, off): (Vec<Pos>, Vec<Pos>) = view.peer_pos.iter().partition(|q| b.is_free(**q));
+        field.flood(b, &on, |q| b.is_free(q));
+        *off_map = off;
+        *done = Some((view.tick.0, view.peer_pos.to_vec()));
+    }
+
+    fn peer_nearer(field: &Grassfire, off_map: &[Pos], p: Pos, dist: u32) -> bool {
+        field.distance(p).is_some_and(|d| d < dist) || off_map.iter().any(|q| q.manhattan(p) < dist)
+    }
+
     /// The nearest cells believed dirty or, when none is reachable, the nearest frontier cells
     /// (all at the smallest distance, for the caller's tie break). Robots next to the agent
     /// block their cells for this search. With sharing, cells in a peer's territory
-    /// ([`View::yields`]) or near a goal a peer holds ([`View::claimed_by_other`]) are left to
+    /// ([`Route::yields`]) or near a goal a peer holds ([`View::claimed_by_other`]) are left to
     /// the peer while other cells of the kind remain.
     pub fn nearest_dirty_or_frontier(&mut self, view: &View<'_>) -> Vec<Pos> {
         let b = view.belief;
         let here = view.pos;
         let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
-        let mine = |p: Pos, d: u32| !view.yields(p, d) && !view.claimed_by_other(p);
         let shared = !view.peer_pos.is_empty() || !view.claims.is_empty();
+        if !view.peer_pos.is_empty() {
+            Self::flood_peers(&mut self.peers, &mut self.peers_for, &mut self.peers_off_map, view);
+        }
+        let (peers, off_map) = (&self.peers, &self.peers_off_map);
+        let mine = |p: Pos, d: u32| {
+            (view.peer_pos.is_empty() || !Self::peer_nearer(peers, off_map, p, d))
+                && !view.claimed_by_other(p)
+        };
         let kinds: [&dyn Fn(Pos) -> bool; 2] = [&|p| b.believed_dirty(p), &|p| b.is_frontier(p)];
         for kind in kinds {
             if shared {

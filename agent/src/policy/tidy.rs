@@ -92,10 +92,9 @@ impl Policy for Tidy {
         }
         // Re-plan whenever a dirty neighbour shows up: it may be a better (more enclosed)
         // choice than the rest of the old path.
+        let left = self.route.path.len() as u32;
         let usable = self.route.goal.is_some_and(|g| {
-            Self::worth(b, g)
-                && !view.claimed_by_other(g)
-                && !view.yields(g, self.route.path.len() as u32)
+            Self::worth(b, g) && !view.claimed_by_other(g) && !self.route.yields(view, g, left)
         }) && self.route.next_is_open(view)
             && self
                 .route
