@@ -29,6 +29,12 @@ struct Cell {
     dirty_log_odds: f32,
     /// One past the tick of the last dirty reading (0: never read dirty).
     read_dirty: u32,
+    /// Read at least once.
+    read: bool,
+    /// An aligned peer said it cleaned the cell.
+    peer_cleaned: bool,
+    /// Known free from a peer's map only, not yet read by this agent.
+    unsure: bool,
 }
 
 /// The private occupancy grid with dirt beliefs. Indexing is dense: the grid is a rectangle
@@ -48,6 +54,8 @@ pub struct Belief {
     now: u32,
     /// Facts learned since the last [`Belief::take_changes`], for map sharing.
     changes: Vec<(Pos, robowire_proto::frame::CellFact)>,
+    /// Cells whose first reading was clean, with that tick (see [`Belief::found_clean`]).
+    found_clean: Vec<(Pos, u64)>,
 }
 
 impl Belief {
@@ -72,6 +80,7 @@ impl Belief {
             known_blocked: 0,
             now: 0,
             changes: Vec::new(),
+            found_clean: Vec::new(),
         };
         b.mark_free(Pos::new(0, 0));
         b
@@ -152,6 +161,24 @@ impl Belief {
         self.cell(p).known
     }
 
+    /// Records a cell a peer knows free: known free, but not believed dirty until this agent
+    /// reads it itself (the peer may have cleaned it since).
+    pub fn mark_free_unsure(&mut self, p: Pos) {
+        if self.known(p) == Known::Unknown {
+            self.mark_free(p);
+            let c = self.cell_mut(p);
+            c.dirty_log_odds = f32::NEG_INFINITY;
+            c.unsure = true;
+        }
+    }
+
+    /// Known free from a peer's map only ([`Belief::mark_free_unsure`]): never read by this
+    /// agent, and no aligned peer said it cleaned it.
+    pub fn unsure(&self, p: Pos) -> bool {
+        let c = self.cell(p);
+        c.unsure && !c.read && !c.peer_cleaned && !c.visited
+    }
+
     /// Known free.
     pub fn is_free(&self, p: Pos) -> bool {
         self.known(p) == Known::Free
@@ -221,7 +248,14 @@ impl Belief {
     /// this agent never stood on it.
     pub fn mark_cleaned_by_peer(&mut self, p: Pos) {
         self.mark_free(p);
-        self.cell_mut(p).dirty_log_odds = f32::NEG_INFINITY;
+        let c = self.cell_mut(p);
+        c.dirty_log_odds = f32::NEG_INFINITY;
+        c.peer_cleaned = true;
+    }
+
+    /// An aligned peer said it cleaned `p` ([`Belief::mark_cleaned_by_peer`]).
+    pub fn peer_cleaned(&self, p: Pos) -> bool {
+        self.cell(p).peer_cleaned
     }
 
     /// Forgets the changes recorded after the first `len` (facts merged from peers are not
@@ -272,6 +306,12 @@ impl Belief {
         if dirty {
             c.read_dirty = c.read_dirty.max(now.saturating_add(1));
         }
+        let first = !c.read;
+        c.read = true;
+        if first && !dirty && !c.visited {
+            self.found_clean.push((p, now as u64));
+        }
+        let c = self.cell_mut(p);
         if c.visited {
             return;
         }
@@ -319,6 +359,15 @@ impl Belief {
     pub fn last_read_dirty(&self, p: Pos) -> Option<u64> {
         let r = self.cell(p).read_dirty;
         (r > 0).then(|| r as u64 - 1)
+    }
+
+    /// The cells whose first reading was clean although this agent had not stood on them,
+    /// with the tick of that reading. Every free cell is dirty at t = 0, so with exact
+    /// readings some peer cleaned each of them before that tick: the evidence grid matching
+    /// by cleaning looks for ([`crate::comm::matching`]). With noisy readings a clean reading
+    /// proves nothing, and the list is not used.
+    pub fn found_clean(&self) -> &[(Pos, u64)] {
+        &self.found_clean
     }
 
     /// Cells known free or blocked.

@@ -90,8 +90,12 @@ pub struct AgentStats {
     pub offsets_rendezvous: u64,
     /// Offsets found by composing a peer's offsets.
     pub offsets_relayed: u64,
-    /// Offsets found by grid matching.
+    /// Offsets found by grid matching (occupancy).
     pub offsets_matched: u64,
+    /// Offsets taken from a peer's beacon listing this agent.
+    pub offsets_mirrored: u64,
+    /// Offsets proposed by both sides from cleaning evidence.
+    pub offsets_cleaning: u64,
     /// Grid matches tried.
     pub matches_tried: u64,
     /// Grid matches refused as ambiguous.
@@ -121,13 +125,34 @@ pub struct Agent {
     peer_maps: BTreeMap<AgentId, PeerMap>,
     merged: BTreeSet<AgentId>,
     map_seq: u32,
-    /// Per unaligned peer: the tick of the last grid match tried and the sizes of both maps then.
-    tried: BTreeMap<AgentId, (Tick, usize, usize)>,
+    /// Per unaligned peer: the tick of the last grid match tried and what both maps held then.
+    tried: BTreeMap<AgentId, Tried>,
+    /// Per unaligned peer: the last proposal of its checked against this agent's evidence.
+    checked: BTreeMap<AgentId, (Pos, Tick)>,
     learner: crate::learn::dirt::Learner,
 }
 
 /// Fewest ticks between two grid matches against one peer.
 pub const MATCH_EVERY: u64 = 10;
+
+/// A peer's proposal of this agent's offset (by cleaning evidence) is confirmed when this
+/// agent's own evidence supports it with at least this many found-clean cells the peer had
+/// cleaned by then (and nothing refutes it). Measured: of 8020 checks in 108 runs (`tidy`, 8
+/// agents, 27 seeds × ideal, fixed 0.3, disk 10, multiwall), 191 were of a wrong offset, and
+/// each of those had a support of 0 on the checking side; 4 leaves a margin.
+pub const CHECK_SUPPORT: u32 = 4;
+
+/// A match is tried again once this many more cells were found already clean.
+pub const FOUND_CLEAN_RETRY: usize = 8;
+
+/// What both maps held at the last grid match tried against a peer.
+#[derive(Clone, Copy, Debug)]
+struct Tried {
+    tick: Tick,
+    theirs: usize,
+    mine: usize,
+    found: usize,
+}
 
 /// The seed of agent `id`'s random stream in a run seeded `seed`.
 pub fn agent_seed(seed: u64, id: AgentId) -> u64 {
@@ -151,6 +176,7 @@ impl Agent {
             merged: BTreeSet::new(),
             map_seq: 0,
             tried: BTreeMap::new(),
+            checked: BTreeMap::new(),
             learner: crate::learn::dirt::Learner::new(&cfg.fl, cfg.id, cfg.key),
             cfg,
         }
@@ -193,6 +219,8 @@ impl Agent {
             Method::Rendezvous => self.stats.offsets_rendezvous += 1,
             Method::Relayed => self.stats.offsets_relayed += 1,
             Method::Matched => self.stats.offsets_matched += 1,
+            Method::Mirrored => self.stats.offsets_mirrored += 1,
+            Method::Cleaning => self.stats.offsets_cleaning += 1,
             Method::Oracle => {}
         }
         if let Some(o) = self.align.offset(peer) {
@@ -257,48 +285,149 @@ impl Agent {
     }
 
     /// Tries grid matching against at most one unaligned peer whose map, or this agent's own,
-    /// grew by a quarter since the last try (and not sooner than [`MATCH_EVERY`] ticks).
+    /// grew by a quarter since the last try, or since which this agent found new cells already
+    /// clean (and not sooner than [`MATCH_EVERY`] ticks).
     fn try_match(&mut self, now: Tick) {
         use crate::comm::matching::{find_offset, BitGrid, Match, MatchParams};
-        let params = MatchParams::default();
+        let mut params = MatchParams::default();
+        if self.belief.noisy() {
+            // A clean reading may be wrong: no evidence by cleaning.
+            params.min_overlap_cleaning = 0;
+        }
+        let least = match params.min_overlap_cleaning {
+            0 => params.min_overlap,
+            c => c.min(params.min_overlap),
+        } as usize;
         let mine_len = self.belief.known_cells();
-        if mine_len < params.min_overlap as usize {
+        if mine_len < least {
             return;
         }
+        // Cells found clean that an aligned peer cleaned are explained already: they are no
+        // evidence about anyone else.
+        let found: Vec<(Pos, u64)> = if params.min_overlap_cleaning > 0 {
+            let b = &self.belief;
+            b.found_clean()
+                .iter()
+                .copied()
+                .filter(|(p, _)| !b.peer_cleaned(*p))
+                .collect()
+        } else {
+            Vec::new()
+        };
         let grown = |now_len: usize, then: usize| now_len > then + then / 4;
         let due = self.peer_maps.iter().find(|(peer, map)| {
             self.align.offset(**peer).is_none()
-                && map.len() >= params.min_overlap as usize
-                && self.tried.get(*peer).is_none_or(|(t, theirs, mine)| {
-                    t.0 + MATCH_EVERY <= now.0
-                        && (grown(map.len(), *theirs) || grown(mine_len, *mine))
+                && map.len() >= least
+                && self.tried.get(*peer).is_none_or(|was| {
+                    was.tick.0 + MATCH_EVERY <= now.0
+                        && (grown(map.len(), was.theirs)
+                            || grown(mine_len, was.mine)
+                            || found.len() >= was.found + FOUND_CLEAN_RETRY)
                 })
         });
         let Some((&peer, map)) = due else {
             return;
         };
-        let theirs = BitGrid::from_cells(&map.occupancy());
-        self.tried.insert(peer, (now, map.len(), mine_len));
-        let mine = BitGrid::from_cells(&self.belief.occupancy());
+        let mut theirs = BitGrid::from_cells(&map.occupancy());
+        self.tried.insert(
+            peer,
+            Tried {
+                tick: now,
+                theirs: map.len(),
+                mine: mine_len,
+                found: found.len(),
+            },
+        );
+        let mut mine = BitGrid::from_cells(&self.belief.occupancy());
+        if !found.is_empty() {
+            mine.mark(found.iter().map(|(p, _)| *p));
+            theirs.mark(map.cleaned().map(|(p, _)| p));
+        }
         self.stats.matches_tried += 1;
-        // A cell the peer had cleaned by tick t must not be one I read dirty at t or later.
-        let cleaned: Vec<(Pos, Tick)> = map.cleaned().collect();
         let belief = &self.belief;
-        let refutes = |o: Pos| {
-            cleaned
-                .iter()
-                .filter(|(p, t)| belief.last_read_dirty(p.plus(o)).is_some_and(|r| r >= t.0))
-                .count() as u32
-        };
-        match find_offset(&mine, &theirs, &params, refutes) {
+        let evidence = |o: Pos| Self::evidence(belief, map, &found, o);
+        match find_offset(&mine, &theirs, &params, evidence) {
             Match::Found(s) => {
                 if self.align.matched(now, peer, s.offset) {
                     self.log_found(peer, crate::comm::align::Method::Matched, now);
                 }
             }
-            Match::Ambiguous(_) => self.stats.matches_ambiguous += 1,
+            Match::Proposed(s) => {
+                self.align.propose(peer, Some(s.offset));
+            }
+            Match::Ambiguous(_) => {
+                self.align.propose(peer, None);
+                self.stats.matches_ambiguous += 1;
+            }
             Match::NoMatch => {}
         }
+    }
+
+    /// Checks at most one unaligned peer's proposal of this agent's offset against this
+    /// agent's own evidence; if it holds, proposes the mirror offset, so both take it.
+    fn check_proposals(&mut self, now: Tick) {
+        use crate::comm::matching::{score_at, BitGrid};
+        if self.belief.noisy() {
+            return;
+        }
+        let me = self.cfg.id;
+        let due = self.peers.iter().find_map(|(a, seen)| {
+            if self.align.offset(*a).is_some() {
+                return None;
+            }
+            let o = seen.beacon.proposals.iter().find(|(x, _)| *x == me)?.1;
+            let o = Pos::new(-o.x, -o.y);
+            let fresh = self
+                .checked
+                .get(a)
+                .is_none_or(|(p, t)| *p != o || t.0 + MATCH_EVERY <= now.0);
+            (self.align.proposal(*a) != Some(o) && fresh).then_some((*a, o))
+        });
+        let Some((peer, o)) = due else {
+            return;
+        };
+        self.checked.insert(peer, (o, now));
+        let Some(map) = self.peer_maps.get(&peer) else {
+            return;
+        };
+        let found: Vec<(Pos, u64)> = self
+            .belief
+            .found_clean()
+            .iter()
+            .copied()
+            .filter(|(p, _)| !self.belief.peer_cleaned(*p))
+            .collect();
+        let s = score_at(
+            &BitGrid::from_cells(&self.belief.occupancy()),
+            &BitGrid::from_cells(&map.occupancy()),
+            o,
+        );
+        let e = Self::evidence(&self.belief, map, &found, o);
+        if s.conflicts == 0 && e.refutations == 0 && e.support >= CHECK_SUPPORT {
+            self.align.propose(peer, Some(o));
+        }
+    }
+
+    /// What `map`'s cleaning says about offset `o` (see [`crate::comm::matching::Evidence`]).
+    fn evidence(
+        belief: &Belief,
+        map: &PeerMap,
+        found: &[(Pos, u64)],
+        o: Pos,
+    ) -> crate::comm::matching::Evidence {
+        let mut e = crate::comm::matching::Evidence::default();
+        for (p, t) in map.cleaned() {
+            match belief.last_read_dirty(p.plus(o)) {
+                Some(r) if r >= t.0 => e.refutations += 1,
+                Some(_) => e.passes += 1,
+                None => {}
+            }
+        }
+        e.support = found
+            .iter()
+            .filter(|(q, r)| map.cleaned_at(q.minus(o)).is_some_and(|t| t.0 <= *r))
+            .count() as u32;
+        e
     }
 
     /// Folds aligned peers' facts into the own map: cleaned cells become clean (R−), obstacles
@@ -320,7 +449,7 @@ impl Agent {
                 self.stats.facts_merged += 1;
                 match f {
                     CellFact::Cleaned => self.belief.mark_cleaned_by_peer(q),
-                    CellFact::Free => self.belief.mark_free(q),
+                    CellFact::Free => self.belief.mark_free_unsure(q),
                     CellFact::Obstacle if self.belief.known(q) == Known::Free => {
                         self.stats.facts_conflicting += 1;
                     }
@@ -407,6 +536,7 @@ impl Agent {
         let mut peer_pos = Vec::new();
         if share && self.cfg.align == AlignMode::RendezvousMatch {
             self.try_match(obs.tick);
+            self.check_proposals(obs.tick);
         }
         if share {
             self.merge_peers();
@@ -434,6 +564,7 @@ impl Agent {
                 pos: self.pos,
                 goal: self.last.goal,
                 offsets: self.align.known(),
+                proposals: self.align.proposals(),
             };
             frames.push(self.frame(obs.tick, FrameBody::Beacon(beacon)));
             let changes = self.belief.take_changes();
@@ -460,6 +591,7 @@ impl Agent {
                     pos: self.pos,
                     goal: self.last.goal,
                     offsets: Vec::new(),
+                    proposals: Vec::new(),
                 };
                 frames.push(self.frame(obs.tick, FrameBody::Beacon(beacon)));
             }

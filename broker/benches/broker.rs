@@ -39,6 +39,7 @@ fn steps(n: usize, tick: Tick) -> Vec<(AgentId, AgentStep)> {
                         .filter(|b| *b as usize != a)
                         .map(|b| (AgentId(b), Pos::new(b as i32, -(b as i32))))
                         .collect(),
+                    proposals: Vec::new(),
                 }),
             };
             let delta = RadioFrame {

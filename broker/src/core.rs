@@ -429,6 +429,7 @@ mod tests {
                 pos: Pos::new(1, 1),
                 goal: None,
                 offsets: vec![],
+                proposals: vec![],
             }),
         })
     }

@@ -19,7 +19,7 @@ use thiserror::Error;
 /// The first four bytes of every message between processes.
 pub const MAGIC: [u8; 4] = *b"RWIR";
 /// The wire version; bumped whenever any message or frame changes shape.
-pub const VERSION: u16 = 4;
+pub const VERSION: u16 = 5;
 /// The largest message or frame the decoder accepts.
 pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
 const HEADER_BYTES: usize = 6;
@@ -238,6 +238,7 @@ mod tests {
                 pos: Pos::new(-1, 2),
                 goal: None,
                 offsets: vec![(AgentId(4), Pos::new(3, -7))],
+                proposals: vec![(AgentId(2), Pos::new(0, 9))],
             }),
         };
         let bytes = encode_frame(&frame);

@@ -31,6 +31,9 @@ pub struct Beacon {
     /// `(agent, origin of that agent's frame in the sender's frame)` for every offset the
     /// sender knows.
     pub offsets: Vec<(AgentId, Pos)>,
+    /// Offsets the sender found by cleaning evidence alone, in the same form: each waits for
+    /// the other agent to find the mirror offset from its own evidence before either uses it.
+    pub proposals: Vec<(AgentId, Pos)>,
 }
 
 /// What a cell is known to be. Facts only ever go one way (a cell never turns dirty again, an

@@ -6,6 +6,11 @@
 //!   of tick t says it stood at b (its frame): `offset(B) = q − b`, exactly.
 //! - **Relayed**: B's beacon lists the offsets B knows; if B knows C at `o` (C's origin in B's
 //!   frame), C's origin in mine is `o + offset(B)` — offsets compose transitively.
+//! - **Mirrored**: B's beacon lists my origin in its frame at `o` (B found it, say by grid
+//!   matching): B's origin in mine is `−o`.
+//! - **Cleaning**: I proposed `o` for B from cleaning evidence alone
+//!   ([`crate::comm::matching`]); B's beacon proposes `−o` for me from its own evidence. Two
+//!   independent fits that agree: both take it.
 
 use robowire_proto::frame::Beacon;
 use robowire_proto::geom::Pos;
@@ -21,6 +26,10 @@ pub enum Method {
     Relayed,
     /// By matching a peer's map against one's own ([`crate::comm::matching`]).
     Matched,
+    /// The peer's beacon lists my origin in its frame.
+    Mirrored,
+    /// Proposed by both from cleaning evidence, each from its own ([`crate::comm::matching`]).
+    Cleaning,
     /// Told by the world (upper-bound experiments only).
     Oracle,
 }
@@ -35,6 +44,8 @@ pub struct Alignment {
     /// When each offset was found (the tick of the beacon or observation it came with).
     found_at: BTreeMap<AgentId, Tick>,
     sightings: VecDeque<(Tick, AgentId, Pos)>,
+    /// Offsets found by cleaning evidence alone, waiting for the peer's mirror proposal.
+    proposed: BTreeMap<AgentId, Pos>,
 }
 
 impl Method {
@@ -44,6 +55,8 @@ impl Method {
             Method::Rendezvous => "rendezvous",
             Method::Relayed => "relayed",
             Method::Matched => "match",
+            Method::Mirrored => "mirrored",
+            Method::Cleaning => "cleaning",
             Method::Oracle => "oracle",
         }
     }
@@ -83,6 +96,23 @@ impl Alignment {
                 found.push((from, Method::Rendezvous));
             }
         }
+        if !self.offsets.contains_key(&from) {
+            let mine = |(a, o): &(AgentId, Pos)| (*a == me).then_some(Pos::new(-o.x, -o.y));
+            if let Some(o) = beacon.offsets.iter().find_map(mine) {
+                self.offsets.insert(from, (o, Method::Mirrored));
+                self.found_at.insert(from, sent);
+                found.push((from, Method::Mirrored));
+            } else if let Some(o) = beacon.proposals.iter().find_map(mine) {
+                if self.proposed.get(&from) == Some(&o) {
+                    self.offsets.insert(from, (o, Method::Cleaning));
+                    self.found_at.insert(from, sent);
+                    found.push((from, Method::Cleaning));
+                }
+            }
+        }
+        if found.iter().any(|(a, _)| *a == from) {
+            self.proposed.remove(&from);
+        }
         if let Some((via, _)) = self.offsets.get(&from).copied() {
             for (c, o) in &beacon.offsets {
                 if *c != me && !self.offsets.contains_key(c) {
@@ -95,11 +125,35 @@ impl Alignment {
         found
     }
 
+    /// Sets (or, with `None`, withdraws) this agent's proposal for `a`'s offset, found by
+    /// cleaning evidence alone. Ignored once the offset is known.
+    pub fn propose(&mut self, a: AgentId, offset: Option<Pos>) {
+        match offset {
+            Some(o) if !self.offsets.contains_key(&a) => {
+                self.proposed.insert(a, o);
+            }
+            _ => {
+                self.proposed.remove(&a);
+            }
+        }
+    }
+
+    /// This agent's proposal for `a`, if any.
+    pub fn proposal(&self, a: AgentId) -> Option<Pos> {
+        self.proposed.get(&a).copied()
+    }
+
+    /// The proposals, for my beacons.
+    pub fn proposals(&self) -> Vec<(AgentId, Pos)> {
+        self.proposed.iter().map(|(a, p)| (*a, *p)).collect()
+    }
+
     /// Records the offset of `a` found by grid matching at tick `t`; false if already known.
     pub fn matched(&mut self, t: Tick, a: AgentId, offset: Pos) -> bool {
         if self.offsets.contains_key(&a) {
             return false;
         }
+        self.proposed.remove(&a);
         self.offsets.insert(a, (offset, Method::Matched));
         self.found_at.insert(a, t);
         true
@@ -154,6 +208,7 @@ mod tests {
             pos,
             goal: None,
             offsets,
+            proposals: Vec::new(),
         }
     }
 

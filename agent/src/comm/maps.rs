@@ -90,6 +90,16 @@ impl PeerMap {
         self.cleaned_by.iter().map(|(p, t)| (*p, *t))
     }
 
+    /// The earliest frame tick that said the peer had cleaned `p`, if any.
+    pub fn cleaned_at(&self, p: Pos) -> Option<Tick> {
+        self.cleaned_by.get(&p).copied()
+    }
+
+    /// Cells the peer cleaned, as heard.
+    pub fn cleaned_len(&self) -> usize {
+        self.cleaned_by.len()
+    }
+
     /// Cells known.
     pub fn len(&self) -> usize {
         self.facts.len()

@@ -35,7 +35,11 @@ pub struct BitGrid {
     words: usize,
     free: Vec<u64>,
     wall: Vec<u64>,
+    /// A second layer of cells for matching by cleaning: in my grid the cells I found already
+    /// clean, in the peer's grid the cells it cleaned.
+    marks: Vec<u64>,
     known: usize,
+    marked: usize,
 }
 
 impl BitGrid {
@@ -60,7 +64,9 @@ impl BitGrid {
             words,
             free: vec![0; words * height],
             wall: vec![0; words * height],
+            marks: vec![0; words * height],
             known: cells.len(),
+            marked: 0,
         };
         for (p, free) in cells {
             let x = (p.x - lo.x) as usize;
@@ -78,6 +84,28 @@ impl BitGrid {
     /// Known cells.
     pub fn known(&self) -> usize {
         self.known
+    }
+
+    /// Sets the mark layer's bit of every cell of `cells` inside the grid (see [`Score::marked`]).
+    pub fn mark(&mut self, cells: impl IntoIterator<Item = Pos>) {
+        for p in cells {
+            let (x, y) = (p.x - self.min.x, p.y - self.min.y);
+            if x < 0 || y < 0 || x as usize >= self.width || y as usize >= self.height {
+                continue;
+            }
+            let (x, y) = (x as usize, y as usize);
+            let i = y * self.words + x / 64;
+            let bit = 1u64 << (x % 64);
+            if self.marks[i] & bit == 0 {
+                self.marks[i] |= bit;
+                self.marked += 1;
+            }
+        }
+    }
+
+    /// Marked cells.
+    pub fn marked(&self) -> usize {
+        self.marked
     }
 
     /// 64 cells of row `y` from column `start` (negative or past the end: unknown, zero bits).
@@ -110,17 +138,28 @@ pub struct MatchParams {
     /// An offset within this many conflicts of the best, with the minimum overlap, makes the
     /// match ambiguous.
     pub slack: u32,
+    /// Matching by cleaning: fewest agreeing cells in the overlap (0: off).
+    pub min_overlap_cleaning: u32,
+    /// Matching by cleaning: fewest agreeing blocked cells in the overlap.
+    pub min_walls_cleaning: u32,
+    /// Matching by cleaning: fewest of my found-clean cells the peer had cleaned before
+    /// ([`Evidence::support`]).
+    pub min_support: u32,
 }
 
 impl Default for MatchParams {
-    /// 450 agreeing cells (more than a small room) with 90 walls; one conflict of slack. On
-    /// the default floor, whose rooms and desks repeat, 300 / 60 accepted a wrong offset in 4
-    /// of 90 runs (`robowire radio`, 9 seeds × 10 settings); 450 / 90 none in 270.
+    /// By occupancy: 450 agreeing cells (more than a small room) with 90 walls; one conflict
+    /// of slack. On the default floor, whose rooms and desks repeat, 300 / 60 accepted a wrong
+    /// offset in 4 of 90 runs (`robowire radio`, 9 seeds × 10 settings); 450 / 90 none in 270.
+    /// By cleaning: 120 agreeing cells and 24 cells of support (see the module doc).
     fn default() -> Self {
         MatchParams {
             min_overlap: 450,
             min_walls: 90,
             slack: 1,
+            min_overlap_cleaning: 120,
+            min_walls_cleaning: 20,
+            min_support: 24,
         }
     }
 }
@@ -136,6 +175,22 @@ pub struct Score {
     pub walls: u32,
     /// Free-on-blocked cells.
     pub conflicts: u32,
+    /// Marked on marked cells: my found-clean cells on cells the peer cleaned, times ignored
+    /// (an upper bound of [`Evidence::support`]).
+    pub marked: u32,
+}
+
+/// What the facts beyond occupancy say about one offset (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Evidence {
+    /// Facts the offset cannot explain: a cell the peer had cleaned by tick t on a cell I
+    /// read dirty at t or later. One refutes the offset.
+    pub refutations: u32,
+    /// Facts only a right offset explains: cells I found already clean (first reading clean,
+    /// never stood on) on cells the peer had cleaned by then.
+    pub support: u32,
+    /// Tests passed: cells the peer cleaned at t that I read dirty, last before t.
+    pub passes: u32,
 }
 
 /// What matching concluded.
@@ -143,6 +198,9 @@ pub struct Score {
 pub enum Match {
     /// One offset, conflict-free, with enough overlap, and no rival.
     Found(Score),
+    /// One offset by cleaning evidence alone (rule 2): to be proposed to the peer, and taken
+    /// only when the peer's own evidence gives the mirror offset.
+    Proposed(Score),
     /// More than one offset fits: refused. Holds the fitting offsets (at most a few).
     Ambiguous(Vec<Score>),
     /// No offset has the overlap needed (or the best one has conflicts).
@@ -156,6 +214,7 @@ fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> S
         agree: 0,
         walls: 0,
         conflicts: 0,
+        marked: 0,
     };
     // Their row y_t is my row y_t + (offset.y + theirs.min.y − mine.min.y); columns likewise.
     let dy = (offset.y + theirs.min.y - mine.min.y) as i64;
@@ -167,6 +226,7 @@ fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> S
     if y0 >= y1 || x0 >= x1 {
         return s;
     }
+    let marks = mine.marked > 0 && theirs.marked > 0;
     let (k0, k1) = ((x0 / 64) as usize, ((x1 - 1) / 64) as usize);
     for my in y0..y1 {
         let ty = (my - dy) as usize;
@@ -184,6 +244,13 @@ fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> S
             let w = (mw & tw).count_ones();
             s.walls += w;
             s.agree += (mf & tf).count_ones() + w;
+            if marks {
+                let mm = mine.marks[my * mine.words + k];
+                if mm != 0 {
+                    s.marked +=
+                        (mm & BitGrid::bits(&theirs.marks, theirs.words, ty, start)).count_ones();
+                }
+            }
         }
         if s.conflicts > max_conflicts {
             return s;
@@ -192,18 +259,37 @@ fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> S
     s
 }
 
-/// Finds the offset of `theirs` in `mine` (see the module doc for the rule). `refutes(o)`
-/// counts the evidence against offset `o` beyond occupancy (0: none); refuted fits are dropped.
+/// Scores one offset (all conflicts counted).
+pub fn score_at(mine: &BitGrid, theirs: &BitGrid, offset: Pos) -> Score {
+    score(mine, theirs, offset, u32::MAX)
+}
+
+/// Most fits by occupancy kept before the match is called ambiguous.
+const MAX_FITS: usize = 8;
+/// Most candidates by cleaning kept before the match is called ambiguous.
+const MAX_CANDIDATES: usize = 64;
+
+/// Finds the offset of `theirs` in `mine` (see the module doc for the rules). `evidence(o)`
+/// weighs offset `o` beyond occupancy; it is asked only for offsets that fit by occupancy.
 pub fn find_offset(
     mine: &BitGrid,
     theirs: &BitGrid,
     p: &MatchParams,
-    refutes: impl Fn(Pos) -> u32,
+    evidence: impl Fn(Pos) -> Evidence,
 ) -> Match {
-    if mine.known < p.min_overlap as usize || theirs.known < p.min_overlap as usize {
+    let cleaning = p.min_overlap_cleaning > 0 && mine.marked > 0 && theirs.marked > 0;
+    let least = if cleaning {
+        p.min_overlap.min(p.min_overlap_cleaning)
+    } else {
+        p.min_overlap
+    };
+    if mine.known < least as usize || theirs.known < least as usize {
         return Match::NoMatch;
     }
+    // Rule 1 (occupancy) fits, and rule 2 (cleaning) candidates.
     let mut fits: Vec<Score> = Vec::new();
+    let mut candidates: Vec<Score> = Vec::new();
+    let mut too_many = (false, false);
     // Offsets at which the bounding boxes overlap: my column x = their column x + o.x.
     let ox = (mine.min.x - theirs.min.x - theirs.width as i32 + 1)
         ..=(mine.min.x + mine.width as i32 - 1 - theirs.min.x);
@@ -212,20 +298,73 @@ pub fn find_offset(
     for y in oy {
         for x in ox.clone() {
             let s = score(mine, theirs, Pos::new(x, y), p.slack);
-            if s.conflicts <= p.slack && s.agree >= p.min_overlap && s.walls >= p.min_walls {
-                fits.push(s);
-                if fits.len() > 8 {
-                    return Match::Ambiguous(fits);
+            if s.conflicts > p.slack {
+                continue;
+            }
+            if s.agree >= p.min_overlap && s.walls >= p.min_walls {
+                if fits.len() == MAX_FITS {
+                    too_many.0 = true;
+                } else {
+                    fits.push(s);
+                }
+            }
+            if cleaning
+                && s.agree >= p.min_overlap_cleaning
+                && s.walls >= p.min_walls_cleaning
+                && 2 * s.marked >= p.min_support
+            {
+                if candidates.len() == MAX_CANDIDATES {
+                    too_many.1 = true;
+                } else {
+                    candidates.push(s);
                 }
             }
         }
     }
-    fits.retain(|s| refutes(s.offset) == 0);
-    match fits.as_slice() {
+    if too_many.0 && (!cleaning || too_many.1) {
+        fits.extend(candidates);
+        return Match::Ambiguous(fits);
+    }
+    // Rule 1: the one unrefuted occupancy fit.
+    let by_occupancy = if too_many.0 {
+        Match::Ambiguous(fits.clone())
+    } else {
+        fits.retain(|s| evidence(s.offset).refutations == 0);
+        match fits.as_slice() {
+            [] => Match::NoMatch,
+            [one] if one.conflicts == 0 => Match::Found(*one),
+            [_] => Match::NoMatch,
+            _ => Match::Ambiguous(fits.clone()),
+        }
+    };
+    if !cleaning || too_many.1 {
+        return by_occupancy;
+    }
+    // Rule 2: the one unrefuted candidate with enough support, every rival under half of it.
+    let mut weighed: Vec<(Score, u32)> = candidates
+        .into_iter()
+        .filter_map(|s| {
+            let e = evidence(s.offset);
+            (e.refutations == 0 && 2 * e.support >= p.min_support).then_some((s, e.support))
+        })
+        .collect();
+    weighed.sort_by_key(|(s, support)| std::cmp::Reverse((*support, s.agree)));
+    let by_cleaning = match weighed.as_slice() {
         [] => Match::NoMatch,
-        [one] if one.conflicts == 0 => Match::Found(*one),
-        [_] => Match::NoMatch,
-        _ => Match::Ambiguous(fits),
+        [(best, support), rest @ ..]
+            if best.conflicts == 0 && *support >= p.min_support && rest.is_empty() =>
+        {
+            Match::Found(*best)
+        }
+        [(_, support), ..] if *support < p.min_support => Match::NoMatch,
+        _ => Match::Ambiguous(weighed.iter().map(|(s, _)| *s).collect()),
+    };
+    match (by_occupancy, by_cleaning) {
+        (Match::Found(a), Match::Found(b)) if a.offset != b.offset => Match::Ambiguous(vec![a, b]),
+        (Match::Found(a), _) => Match::Found(a),
+        (_, Match::Found(b)) => Match::Proposed(b),
+        (Match::Ambiguous(f), _) | (_, Match::Ambiguous(f)) => Match::Ambiguous(f),
+        _ => Match::NoMatch,
     }
 }
 
@@ -288,6 +427,9 @@ mod tests {
         min_overlap: 60,
         min_walls: 15,
         slack: 1,
+        min_overlap_cleaning: 0,
+        min_walls_cleaning: 0,
+        min_support: 0,
     };
 
     #[test]
@@ -305,7 +447,7 @@ mod tests {
             &theirs.iter().map(String::as_str).collect::<Vec<_>>(),
             Pos::new(25, 9),
         ));
-        match find_offset(&a, &b, &SMALL, |_| 0) {
+        match find_offset(&a, &b, &SMALL, |_| Evidence::default()) {
             Match::Found(s) => {
                 assert_eq!(s.offset, Pos::new(23, 8));
                 assert_eq!(s.conflicts, 0);
@@ -329,7 +471,10 @@ mod tests {
             Pos::new(0, 0),
         ));
         // The true overlap, columns 9..12, has 36 cells, fewer than 60.
-        assert_eq!(find_offset(&a, &b, &SMALL, |_| 0), Match::NoMatch);
+        assert_eq!(
+            find_offset(&a, &b, &SMALL, |_| Evidence::default()),
+            Match::NoMatch
+        );
     }
 
     #[test]
@@ -355,8 +500,11 @@ mod tests {
             min_overlap: 30,
             min_walls: 10,
             slack: 1,
+            min_overlap_cleaning: 0,
+            min_walls_cleaning: 0,
+            min_support: 0,
         };
-        match find_offset(&a, &b, &p, |_| 0) {
+        match find_offset(&a, &b, &p, |_| Evidence::default()) {
             Match::Ambiguous(fits) => {
                 let zero: Vec<Pos> = fits
                     .iter()
@@ -372,7 +520,10 @@ mod tests {
         // Time tells them apart: if the peer had cleaned its room's cell (2, 1) (its frame) by
         // tick 5 and I read my room 2's cell (2, 1) + (10, 2) dirty at tick 9, the shift is
         // refuted and the truth remains.
-        let refutes = |o: Pos| u32::from(o == Pos::new(10, 2));
+        let refutes = |o: Pos| Evidence {
+            refutations: u32::from(o == Pos::new(10, 2)),
+            support: 0,
+        };
         assert!(
             matches!(find_offset(&a, &b, &p, refutes), Match::Found(s) if s.offset == Pos::new(3, 2))
         );
@@ -383,7 +534,7 @@ mod tests {
             Pos::new(1, 1),
         ));
         assert!(
-            matches!(find_offset(&a, &b, &p, |_| 0), Match::Found(s) if s.offset == Pos::new(3, 2))
+            matches!(find_offset(&a, &b, &p, |_| Evidence::default()), Match::Found(s) if s.offset == Pos::new(3, 2))
         );
     }
 }

@@ -24,6 +24,8 @@ pub struct Grassfire {
     generation: u32,
     queue: VecDeque<usize>,
     source: Pos,
+    /// After a flood: the index of the nearest source of every numbered cell.
+    owner: Vec<u16>,
 }
 
 impl Grassfire {
@@ -139,12 +141,16 @@ impl Grassfire {
     /// a flood.
     pub fn flood(&mut self, belief: &Belief, sources: &[Pos], passable: impl Fn(Pos) -> bool) {
         self.reset(belief, sources.first().copied().unwrap_or_default());
+        if self.owner.len() != self.dist.len() {
+            self.owner = vec![0; self.dist.len()];
+        }
         let g = self.generation;
-        for s in sources {
+        for (k, s) in sources.iter().enumerate() {
             if let Some(i) = self.index(*s) {
                 if self.stamp[i] != g {
                     self.stamp[i] = g;
                     self.dist[i] = 0;
+                    self.owner[i] = k as u16;
                     self.queue.push_back(i);
                 }
             }
@@ -158,11 +164,19 @@ impl Grassfire {
                     if self.stamp[j] != g && passable(n) {
                         self.stamp[j] = g;
                         self.dist[j] = d + 1;
+                        self.owner[j] = self.owner[i];
                         self.queue.push_back(j);
                     }
                 }
             }
         }
+    }
+
+    /// After [`Grassfire::flood`]: the index (in `sources`) of the source nearest to `p`.
+    pub fn owner(&self, p: Pos) -> Option<usize> {
+        self.index(p)
+            .filter(|i| self.stamp[*i] == self.generation)
+            .map(|i| self.owner[i] as usize)
     }
 
     /// The path from the source (excluded) to `goal` (included), reconstructed backwards from

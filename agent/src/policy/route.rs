@@ -71,7 +71,12 @@ impl Route {
         if view.peer_pos.is_empty() {
             return false;
         }
-        Self::flood_peers(&mut self.peers, &mut self.peers_for, &mut self.peers_off_map, view);
+        Self::flood_peers(
+            &mut self.peers,
+            &mut self.peers_for,
+            &mut self.peers_off_map,
+            view,
+        );
         Self::peer_nearer(&self.peers, &self.peers_off_map, p, dist)
     }
 
@@ -109,31 +114,97 @@ impl Route {
         let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
         let shared = !view.peer_pos.is_empty() || !view.claims.is_empty();
         if !view.peer_pos.is_empty() {
-            Self::flood_peers(&mut self.peers, &mut self.peers_for, &mut self.peers_off_map, view);
+            Self::flood_peers(
+                &mut self.peers,
+                &mut self.peers_for,
+                &mut self.peers_off_map,
+                view,
+            );
         }
-        let (peers, off_map) = (&self.peers, &self.peers_off_map);
-        let mine = |p: Pos, d: u32| {
-            (view.peer_pos.is_empty() || !Self::peer_nearer(peers, off_map, p, d))
-                && !view.claimed_by_other(p)
-        };
         let kinds: [&dyn Fn(Pos) -> bool; 2] = [&|p| b.believed_dirty(p), &|p| b.is_frontier(p)];
-        for kind in kinds {
-            if shared {
-                let goals = self.fire.search_by_distance(b, here, passable, |p, d| {
-                    p != here && kind(p) && mine(p, d)
-                });
+        let hs2 = !view.peer_pos.is_empty();
+        // (kind, only mine)
+        let plan: Vec<(usize, bool)> = if !shared {
+            vec![(0, false), (1, false)]
+        } else {
+            vec![(0, true), (1, true), (0, false), (1, false)]
+        };
+        for (k, only_mine) in plan {
+            if shared && !only_mine && k == 0 {
+                let goals = self.help(view);
                 if !goals.is_empty() {
                     return goals;
                 }
             }
-            let goals = self
-                .fire
-                .search(b, here, passable, |p| p != here && kind(p));
+            let kind = kinds[k];
+            let goals = if only_mine {
+                let (peers, off_map) = (&self.peers, &self.peers_off_map);
+                let mine = |p: Pos, d: u32| {
+                    (view.peer_pos.is_empty() || !Self::peer_nearer(peers, off_map, p, d))
+                        && !view.claimed_by_other(p)
+                };
+                self.fire.search_by_distance(b, here, passable, |p, d| {
+                    p != here && (kind(p) || (hs2 && k == 1 && b.unsure(p))) && mine(p, d)
+                })
+            } else {
+                self.fire
+                    .search(b, here, passable, |p| p != here && kind(p))
+            };
             if !goals.is_empty() {
                 return goals;
             }
         }
         Vec::new()
+    }
+
+    /// With nothing left in its own territory: the work cell (believed dirty, known only from
+    /// a peer, or frontier) where help is worth most — in the territory of the peer with the
+    /// largest backlog of work cells, less the moves to get there; empty when no help arrives
+    /// before the peer would be done.
+    fn help(&mut self, view: &View<'_>) -> Vec<Pos> {
+        let b = view.belief;
+        if view.peer_pos.is_empty() {
+            return Vec::new();
+        }
+        Self::flood_peers(
+            &mut self.peers,
+            &mut self.peers_for,
+            &mut self.peers_off_map,
+            view,
+        );
+        let on: Vec<Pos> = view
+            .peer_pos
+            .iter()
+            .copied()
+            .filter(|q| b.is_free(*q))
+            .collect();
+        let work = |p: Pos| b.believed_dirty(p) || b.unsure(p) || b.is_frontier(p);
+        let mut backlog = vec![0i64; on.len()];
+        let mut cells = Vec::new();
+        b.for_each_free(|p| {
+            if work(p) {
+                if let Some(o) = self.peers.owner(p) {
+                    backlog[o] += 1;
+                    cells.push((p, o));
+                }
+            }
+        });
+        let here = view.pos;
+        let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
+        self.fire.search(b, here, passable, |_| false);
+        let best = cells
+            .iter()
+            .filter(|(p, _)| *p != here)
+            .filter_map(|(p, o)| Some((backlog[*o] - self.fire.distance(*p)? as i64, *p)))
+            .max_by_key(|(v, p)| (*v, std::cmp::Reverse(*p)));
+        match best {
+            Some((v, p)) if v > 0 => {
+                // Re-number from here so the path to the chosen cell can be read off.
+                self.fire.search(b, here, passable, |q| q == p);
+                vec![p]
+            }
+            _ => Vec::new(),
+        }
     }
 
     /// Heads for `goal` (or nowhere) along a path reconstructed from the last search.
