@@ -549,4 +549,33 @@ mod tests {
         );
         assert_eq!(sut.last_read_dirty(Pos::new(5, 5)), None);
     }
+
+    #[test]
+    fn cells_first_read_clean_are_found_clean() {
+        let mut sut = Belief::new(0.0);
+        sut.now = 7;
+        sut.read(Pos::new(1, 0), false); // first reading clean: someone cleaned it
+        sut.read(Pos::new(2, 0), true); // first reading dirty
+        sut.now = 9;
+        sut.read(Pos::new(2, 0), false); // clean later: not found clean
+        sut.read(Pos::new(1, 0), false); // a second clean reading adds nothing
+        sut.mark_cleaned(Pos::new(3, 0)); // cleaned by this agent before any reading
+        sut.read(Pos::new(3, 0), false);
+        assert_eq!(sut.found_clean(), &[(Pos::new(1, 0), 7)]);
+    }
+
+    #[test]
+    fn a_peers_free_cell_is_unsure_until_read() {
+        let mut sut = Belief::new(0.0);
+        let p = Pos::new(4, 4);
+        sut.mark_free_unsure(p);
+        assert!(sut.is_free(p) && sut.unsure(p) && !sut.believed_dirty(p));
+        sut.read(p, true);
+        assert!(!sut.unsure(p) && sut.believed_dirty(p));
+        // A cell this agent knows already is left as it is.
+        let q = Pos::new(5, 4);
+        sut.read(q, true);
+        sut.mark_free_unsure(q);
+        assert!(!sut.unsure(q) && sut.believed_dirty(q));
+    }
 }

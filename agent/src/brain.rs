@@ -417,10 +417,8 @@ impl Agent {
     ) -> crate::comm::matching::Evidence {
         let mut e = crate::comm::matching::Evidence::default();
         for (p, t) in map.cleaned() {
-            match belief.last_read_dirty(p.plus(o)) {
-                Some(r) if r >= t.0 => e.refutations += 1,
-                Some(_) => e.passes += 1,
-                None => {}
+            if belief.last_read_dirty(p.plus(o)).is_some_and(|r| r >= t.0) {
+                e.refutations += 1;
             }
         }
         e.support = found

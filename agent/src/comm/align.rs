@@ -260,4 +260,48 @@ mod tests {
         assert_eq!(sut.offset(C), Some(Pos::new(-4, 7)));
         assert_eq!(sut.offset(A), None);
     }
+
+    #[test]
+    fn a_peer_listing_my_origin_gives_its_offset() {
+        // B's beacon says my (A's) origin is at (6, −4) in B's frame: B's origin is at
+        // (−6, 4) in mine.
+        let mut sut = Alignment::default();
+        let found = sut.heard(
+            A,
+            B,
+            Tick(3),
+            &beacon(Pos::new(0, 0), vec![(A, Pos::new(6, -4))]),
+        );
+        assert_eq!(found, vec![(B, Method::Mirrored)]);
+        assert_eq!(sut.offset(B), Some(Pos::new(-6, 4)));
+    }
+
+    #[test]
+    fn proposals_are_taken_only_when_both_sides_agree() {
+        let mut sut = Alignment::default();
+        sut.propose(B, Some(Pos::new(-6, 4)));
+        assert_eq!(sut.proposals(), vec![(B, Pos::new(-6, 4))]);
+        let with = |p: Pos| Beacon {
+            pos: Pos::new(0, 0),
+            goal: None,
+            offsets: vec![],
+            proposals: vec![(A, p)],
+        };
+        // B proposes another offset for me: nothing is taken.
+        assert!(sut.heard(A, B, Tick(4), &with(Pos::new(5, -4))).is_empty());
+        assert_eq!(sut.offset(B), None);
+        // B proposes the mirror of mine: both fits agree, it is taken and my proposal dropped.
+        let found = sut.heard(A, B, Tick(5), &with(Pos::new(6, -4)));
+        assert_eq!(found, vec![(B, Method::Cleaning)]);
+        assert_eq!(sut.offset(B), Some(Pos::new(-6, 4)));
+        assert!(sut.proposals().is_empty());
+        // A withdrawn proposal is not taken.
+        sut.propose(C, Some(Pos::new(1, 1)));
+        sut.propose(C, None);
+        let c = Beacon {
+            proposals: vec![(A, Pos::new(-1, -1))],
+            ..with(Pos::new(0, 0))
+        };
+        assert!(sut.heard(A, C, Tick(6), &c).is_empty());
+    }
 }

@@ -189,8 +189,6 @@ pub struct Evidence {
     /// Facts only a right offset explains: cells I found already clean (first reading clean,
     /// never stood on) on cells the peer had cleaned by then.
     pub support: u32,
-    /// Tests passed: cells the peer cleaned at t that I read dirty, last before t.
-    pub passes: u32,
 }
 
 /// What matching concluded.
@@ -536,5 +534,74 @@ mod tests {
         assert!(
             matches!(find_offset(&a, &b, &p, |_| Evidence::default()), Match::Found(s) if s.offset == Pos::new(3, 2))
         );
+    }
+
+    #[test]
+    fn cleaning_evidence_proposes_the_twin_that_occupancy_cannot_tell() {
+        // The twin rooms again: by occupancy the peer's room fits my room 1 (the truth, (3, 2))
+        // and my room 2 ((10, 2)) alike. I found every free cell of both rooms already clean;
+        // the peer cleaned every free cell of its room (18: 6 + 4 + 6 in rows 1–3, and the two
+        // doors), so both offsets have 18 marked cells on marked cells.
+        const TWINS: [&str; 5] = [
+            "###.######.####",
+            "#......#......#",
+            "#..##..#..##..#",
+            "#......#......#",
+            "###.######.####",
+        ];
+        let free_of = |rows: &[&str], origin: Pos| -> Vec<Pos> {
+            cells(rows, origin)
+                .into_iter()
+                .filter(|(_, free)| *free)
+                .map(|(p, _)| p)
+                .collect()
+        };
+        let mut a = BitGrid::from_cells(&cells(&TWINS, Pos::new(1, 1)));
+        a.mark(free_of(&TWINS, Pos::new(1, 1)));
+        let theirs = part(&TWINS, 0..8, 0..5);
+        let theirs: Vec<&str> = theirs.iter().map(String::as_str).collect();
+        let mut b = BitGrid::from_cells(&cells(&theirs, Pos::new(4, 3)));
+        b.mark(free_of(&theirs, Pos::new(4, 3)));
+        assert_eq!(b.marked(), 18);
+        let p = MatchParams {
+            min_overlap: 30,
+            min_walls: 10,
+            slack: 1,
+            min_overlap_cleaning: 30,
+            min_walls_cleaning: 10,
+            min_support: 12,
+        };
+        // Times tell: the peer had cleaned its room before I found my room 1 clean (support
+        // 18), but after I found room 2 clean (support 0). Only the truth is proposed — to be
+        // confirmed by the peer, not taken outright.
+        let timed = |o: Pos| Evidence {
+            refutations: 0,
+            support: if o == Pos::new(3, 2) { 18 } else { 0 },
+        };
+        match find_offset(&a, &b, &p, timed) {
+            Match::Proposed(s) => {
+                assert_eq!(s.offset, Pos::new(3, 2));
+                assert_eq!(s.marked, 18);
+            }
+            other => panic!("expected a proposal, got {other:?}"),
+        }
+        // If room 2's cells are also supported by more than half the minimum, it is a rival.
+        let both = |o: Pos| Evidence {
+            refutations: 0,
+            support: if o == Pos::new(3, 2) { 18 } else { 6 },
+        };
+        assert!(matches!(
+            find_offset(&a, &b, &p, both),
+            Match::Ambiguous(f) if f.len() == 2
+        ));
+        // Support below the minimum proposes nothing, and occupancy's refusal stands.
+        let weak = |o: Pos| Evidence {
+            refutations: 0,
+            support: u32::from(o == Pos::new(3, 2)) * 11,
+        };
+        assert!(matches!(
+            find_offset(&a, &b, &p, weak),
+            Match::Ambiguous(f) if f.len() == 2
+        ));
     }
 }

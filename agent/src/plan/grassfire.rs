@@ -316,4 +316,27 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         assert!(sut.path_to(Pos::new(2, 0), &mut rng).is_empty());
     }
+
+    #[test]
+    fn a_flood_numbers_cells_by_the_nearest_source() {
+        // Sources at (0, 0) and (6, 0) of a corridor with a wall stub under (3, 0):
+        //   S . . . . . S
+        //   . . . # . . .
+        // Top row: distances 0 1 2 3 2 1 0, (3, 0) tied at 3, owned by the first source to
+        // reach it (source 0, scanned first). (3, 1) is a wall; (2, 1) is 3 from source 0.
+        let (b, _, _) = belief(&["S.....G", "...#..."]);
+        let mut sut = Grassfire::new();
+        sut.flood(&b, &[Pos::new(0, 0), Pos::new(6, 0)], |p| b.is_free(p));
+        let row: Vec<Option<u32>> = (0..7).map(|x| sut.distance(Pos::new(x, 0))).collect();
+        assert_eq!(
+            row,
+            [0, 1, 2, 3, 2, 1, 0].map(Some).to_vec(),
+            "distance to the nearest source"
+        );
+        assert_eq!(sut.owner(Pos::new(1, 0)), Some(0));
+        assert_eq!(sut.owner(Pos::new(4, 0)), Some(1));
+        assert_eq!(sut.owner(Pos::new(3, 0)), Some(0));
+        assert_eq!(sut.distance(Pos::new(2, 1)), Some(3));
+        assert_eq!(sut.distance(Pos::new(3, 1)), None);
+    }
 }

@@ -226,3 +226,82 @@ impl Route {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::belief::Belief;
+    use robowire_proto::ids::{AgentId, Tick};
+    use robowire_proto::world_to_agent::{Neighbour, Observation};
+
+    fn obs() -> Observation {
+        let n = Neighbour {
+            blocked: false,
+            robot: None,
+            dirty: false,
+        };
+        Observation {
+            tick: Tick(1),
+            here_dirty: false,
+            neighbours: [n; 4],
+            last: None,
+            oracle: Vec::new(),
+            broker_alive: true,
+            features: None,
+        }
+    }
+
+    /// A hallway two cells high, x = 0..=20, read clean, with dirty cells at `dirty`.
+    fn hall(dirty: &[Pos]) -> Belief {
+        let mut b = Belief::new(0.0);
+        for x in 0..=20 {
+            for y in 0..=1 {
+                let p = Pos::new(x, y);
+                b.read(p, dirty.contains(&p));
+            }
+            b.mark_obstacle(Pos::new(x, -1));
+            b.mark_obstacle(Pos::new(x, 2));
+        }
+        b.mark_obstacle(Pos::new(-1, 0));
+        b.mark_obstacle(Pos::new(-1, 1));
+        b.mark_obstacle(Pos::new(21, 0));
+        b.mark_obstacle(Pos::new(21, 1));
+        b
+    }
+
+    #[test]
+    fn a_robot_with_nothing_of_its_own_helps_the_peer_with_the_largest_backlog() {
+        // Me at (0, 0); peer P at (4, 0) has one dirty cell, (5, 0); peer Q at (8, 0) has the
+        // 20 cells x = 9..=18 of both rows. Every dirty cell is nearer to a peer than to me.
+        // Helping P: backlog 1 − 5 moves < 0; helping Q: 20 − 9 moves to (9, 0) = 11, the
+        // best (any other cell of Q's is as much backlog and farther).
+        let mut dirty = vec![Pos::new(5, 0)];
+        for x in 9..=18 {
+            dirty.push(Pos::new(x, 0));
+            dirty.push(Pos::new(x, 1));
+        }
+        let b = hall(&dirty);
+        let o = obs();
+        let peers = [Pos::new(4, 0), Pos::new(8, 0)];
+        let view = View {
+            tick: Tick(1),
+            pos: Pos::new(0, 0),
+            belief: &b,
+            obs: &o,
+            me: AgentId(0),
+            claims: &[],
+            peer_pos: &peers,
+        };
+        let mut sut = Route::default();
+        assert!(sut.yields(&view, Pos::new(5, 0), 5), "P is 1 move from it");
+        assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![Pos::new(9, 0)]);
+        // The path to it can be read off the search.
+        let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
+        sut.set(Some(Pos::new(9, 0)), &mut rng);
+        assert_eq!(sut.path.len(), 9);
+        // With Q's backlog gone, no help pays: the nearest dirty cell is taken as before.
+        let b = hall(&[Pos::new(5, 0)]);
+        let view = View { belief: &b, ..view };
+        assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![Pos::new(5, 0)]);
+    }
+}
