@@ -90,7 +90,7 @@ fn grassfire(c: &mut Criterion) {
 /// default floor, the peer's the right 100 (37 columns overlap), both with walls, in frames
 /// 20 cells apart.
 fn grid_match(c: &mut Criterion) {
-    use robowire_agent::comm::matching::{find_offset, BitGrid, Match, MatchParams};
+    use robowire_agent::comm::matching::{find_offset, BitGrid, Evidence, Match, MatchParams};
     let grid = Grid::default_floor();
     let cells = |xs: std::ops::Range<i32>, origin: Pos| -> Vec<(Pos, bool)> {
         (0..grid.len())
@@ -103,11 +103,11 @@ fn grid_match(c: &mut Criterion) {
     let theirs = BitGrid::from_cells(&cells(63..163, Pos::new(30, 5)));
     let params = MatchParams::default();
     assert!(matches!(
-        find_offset(&mine, &theirs, &params, |_| 0),
+        find_offset(&mine, &theirs, &params, |_| Evidence::default()),
         Match::Found(s) if s.offset == Pos::new(20, 0)
     ));
     c.bench_function("grid_match_default_floor_100x49_each", |b| {
-        b.iter(|| find_offset(&mine, &theirs, &params, |_| 0))
+        b.iter(|| find_offset(&mine, &theirs, &params, |_| Evidence::default()))
     });
 }
 
