@@ -44,15 +44,15 @@ pub struct ScenarioArgs {
     /// Agents send a position beacon every this many ticks, 0 = never [scenario default: 10]
     #[arg(long, allow_negative_numbers = true)]
     pub beacon_period: Option<i64>,
-    /// Sharing over the radio: none or share [scenario default: none]
+    /// Sharing over the radio: none or share [scenario default: share]
     #[arg(long)]
     pub comm: Option<robowire_proto::scenario::CommMode>,
-    /// How offsets between robots' frames are found: rendezvous+match (side by side, and grid
-    /// matching of received maps), rendezvous, or oracle (ground truth, for upper bounds)
-    /// [scenario default: rendezvous+match]
+    /// How offsets between robots' frames are found: rendezvous+match (side by side, composed,
+    /// and matching received maps by occupancy and by cleaning), rendezvous, or oracle (ground
+    /// truth, for upper bounds) [scenario default: rendezvous+match]
     #[arg(long)]
     pub align: Option<robowire_proto::scenario::AlignMode>,
-    /// Wireless medium: ideal, fixed, disk or multiwall [scenario default: ideal]
+    /// Wireless medium: ideal, fixed, disk or multiwall [scenario default: multiwall]
     #[arg(long)]
     pub medium: Option<robowire_proto::scenario::MediumKind>,
     /// Packet error rate of the fixed medium, in [0, 1] [scenario default: 0.1]

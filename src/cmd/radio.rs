@@ -167,7 +167,7 @@ impl RadioCmd {
         let mut csv = String::from(
             "setting,seed,ticks_to_95,ticks_to_100,frames_sent,frames_delivered,\
              dropped_loss,dropped_range,dropped_queue,dropped_malformed,bytes_sent,\
-             bytes_per_tick,offsets_found,offsets_match,offsets_wrong,first_offset_tick\n",
+             bytes_per_tick,offsets_found,offsets_match,offsets_cleaning,offsets_wrong,first_offset_tick\n",
         );
         for r in runs {
             let s = &r.summary;
@@ -175,7 +175,7 @@ impl RadioCmd {
             let opt = |v: Option<u64>| v.map_or(String::new(), |v| v.to_string());
             writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{},{}",
                 self.settings[r.setting].name(),
                 s.seed,
                 opt(s.ticks_to_95),
@@ -190,6 +190,7 @@ impl RadioCmd {
                 s.bytes_sent as f64 / s.ticks.max(1) as f64,
                 s.offsets_found.values().sum::<u64>(),
                 s.offsets_found.get("match").copied().unwrap_or(0),
+                s.offsets_found.get("cleaning").copied().unwrap_or(0),
                 s.offsets_wrong,
                 opt(s.first_offset_tick),
             )?;
@@ -218,7 +219,7 @@ impl RadioCmd {
         writeln!(
             md,
             "| setting | ticks to 95 % | ticks to 100 % | vs none | bytes/tick | delivered/sent | \
-             dropped (loss/range/queue) | offsets found (match) | offsets wrong | first offset |"
+             dropped (loss/range/queue) | offsets found (match / cleaning) | offsets wrong | first offset |"
         )?;
         writeln!(md, "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|")?;
         for (k, setting) in self.settings.iter().enumerate() {
@@ -236,7 +237,7 @@ impl RadioCmd {
             let drop = |r: &Run, key: &str| r.summary.frames_dropped.get(key).copied().unwrap_or(0);
             writeln!(
                 md,
-                "| {} | {} | {} | {} | {:.0} | {:.2} | {:.0} / {:.0} / {:.0} | {:.0} ({:.0}) | {} | {} |",
+                "| {} | {} | {} | {} | {:.0} | {:.2} | {:.0} / {:.0} / {:.0} | {:.0} ({:.0} / {:.0}) | {} | {} |",
                 setting.name(),
                 show(super::median_opt(g.iter().map(|r| r.summary.ticks_to_95).collect())),
                 show(t),
@@ -252,6 +253,7 @@ impl RadioCmd {
                 med_f(&|r| drop(r, "queue") as f64),
                 med_f(&|r| r.summary.offsets_found.values().sum::<u64>() as f64),
                 med_f(&|r| r.summary.offsets_found.get("match").copied().unwrap_or(0) as f64),
+                med_f(&|r| r.summary.offsets_found.get("cleaning").copied().unwrap_or(0) as f64),
                 g.iter().map(|r| r.summary.offsets_wrong).sum::<u64>(),
                 show(super::median_opt(g.iter().map(|r| r.summary.first_offset_tick).collect())),
             )?;
