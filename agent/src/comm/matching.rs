@@ -402,6 +402,16 @@ mod tests {
         "##############################",
     ];
 
+    /// Two rooms alike side by side (room 1: columns 0..=7, room 2: 7..=14, the same furniture
+    /// and door).
+    const TWINS: [&str; 5] = [
+        "###.######.####",
+        "#......#......#",
+        "#..##..#..##..#",
+        "#......#......#",
+        "###.######.####",
+    ];
+
     /// The part of `rows` inside columns `xs` and rows `ys`, the rest unknown.
     fn part(rows: &[&str], xs: std::ops::Range<usize>, ys: std::ops::Range<usize>) -> Vec<String> {
         rows.iter()
@@ -481,13 +491,6 @@ mod tests {
         // furniture and door). I know both; the peer knows room 1 only. Its room fits my room 1
         // (the truth) and my room 2 (shifted by 7) with no conflict and 40 agreeing cells each:
         // nothing tells them apart, so the match is refused.
-        const TWINS: [&str; 5] = [
-            "###.######.####",
-            "#......#......#",
-            "#..##..#..##..#",
-            "#......#......#",
-            "###.######.####",
-        ];
         let a = BitGrid::from_cells(&cells(&TWINS, Pos::new(1, 1)));
         let theirs = part(&TWINS, 0..8, 0..5);
         let b = BitGrid::from_cells(&cells(
@@ -542,13 +545,6 @@ mod tests {
         // and my room 2 ((10, 2)) alike. I found every free cell of both rooms already clean;
         // the peer cleaned every free cell of its room (18: 6 + 4 + 6 in rows 1–3, and the two
         // doors), so both offsets have 18 marked cells on marked cells.
-        const TWINS: [&str; 5] = [
-            "###.######.####",
-            "#......#......#",
-            "#..##..#..##..#",
-            "#......#......#",
-            "###.######.####",
-        ];
         let free_of = |rows: &[&str], origin: Pos| -> Vec<Pos> {
             cells(rows, origin)
                 .into_iter()

@@ -56,6 +56,7 @@ impl Grassfire {
             self.height = h;
             self.dist = vec![0; w * h];
             self.stamp = vec![0; w * h];
+            self.owner = vec![0; w * h];
             self.generation = 0;
         }
         self.generation = self.generation.wrapping_add(1);
@@ -120,18 +121,26 @@ impl Grassfire {
             if d == goal_dist {
                 continue;
             }
-            for a in Action::MOVES {
-                let n = p.step(a);
-                if let Some(j) = self.index(n) {
-                    if self.stamp[j] != g && passable(n) {
-                        self.stamp[j] = g;
-                        self.dist[j] = d + 1;
-                        self.queue.push_back(j);
-                    }
+            self.spread(i, &passable);
+        }
+        goals
+    }
+
+    /// Numbers the unnumbered passable neighbours of cell `i` one more than it (and gives them
+    /// its owner), and queues them.
+    fn spread(&mut self, i: usize, passable: &impl Fn(Pos) -> bool) {
+        let (g, d, p) = (self.generation, self.dist[i], self.pos(i));
+        for a in Action::MOVES {
+            let n = p.step(a);
+            if let Some(j) = self.index(n) {
+                if self.stamp[j] != g && passable(n) {
+                    self.stamp[j] = g;
+                    self.dist[j] = d + 1;
+                    self.owner[j] = self.owner[i];
+                    self.queue.push_back(j);
                 }
             }
         }
-        goals
     }
 
     /// Numbers every cell reachable from any of `sources` through cells for which `passable`
@@ -141,9 +150,6 @@ impl Grassfire {
     /// a flood.
     pub fn flood(&mut self, belief: &Belief, sources: &[Pos], passable: impl Fn(Pos) -> bool) {
         self.reset(belief, sources.first().copied().unwrap_or_default());
-        if self.owner.len() != self.dist.len() {
-            self.owner = vec![0; self.dist.len()];
-        }
         let g = self.generation;
         for (k, s) in sources.iter().enumerate() {
             if let Some(i) = self.index(*s) {
@@ -156,19 +162,7 @@ impl Grassfire {
             }
         }
         while let Some(i) = self.queue.pop_front() {
-            let d = self.dist[i];
-            let p = self.pos(i);
-            for a in Action::MOVES {
-                let n = p.step(a);
-                if let Some(j) = self.index(n) {
-                    if self.stamp[j] != g && passable(n) {
-                        self.stamp[j] = g;
-                        self.dist[j] = d + 1;
-                        self.owner[j] = self.owner[i];
-                        self.queue.push_back(j);
-                    }
-                }
-            }
+            self.spread(i, &passable);
         }
     }
 

@@ -82,23 +82,10 @@ mod tests {
     use crate::belief::Belief;
     use rand::SeedableRng;
     use robowire_proto::ids::Tick;
-    use robowire_proto::world_to_agent::{Neighbour, Observation};
+    use robowire_proto::world_to_agent::Observation;
 
     fn obs() -> Observation {
-        let n = Neighbour {
-            blocked: false,
-            robot: None,
-            dirty: false,
-        };
-        Observation {
-            tick: Tick(1),
-            here_dirty: false,
-            neighbours: [n; 4],
-            last: None,
-            oracle: Vec::new(),
-            broker_alive: false,
-            features: None,
-        }
+        crate::policy::test_observation()
     }
 
     /// The agent's view standing at its origin, with no peers.

@@ -160,3 +160,22 @@ pub fn make(kind: PolicyKind, p: &PolicyParams) -> Box<dyn Policy> {
         PolicyKind::Tidy => Box::new(Tidy::new()),
     }
 }
+
+/// An observation at tick 1 with four free, clean neighbours and no robots, for tests.
+#[cfg(test)]
+pub(crate) fn test_observation() -> Observation {
+    let n = robowire_proto::world_to_agent::Neighbour {
+        blocked: false,
+        robot: None,
+        dirty: false,
+    };
+    Observation {
+        tick: Tick(1),
+        here_dirty: false,
+        neighbours: [n; 4],
+        last: None,
+        oracle: Vec::new(),
+        broker_alive: false,
+        features: None,
+    }
+}

@@ -232,23 +232,10 @@ mod tests {
     use super::*;
     use crate::belief::Belief;
     use robowire_proto::ids::{AgentId, Tick};
-    use robowire_proto::world_to_agent::{Neighbour, Observation};
+    use robowire_proto::world_to_agent::Observation;
 
     fn obs() -> Observation {
-        let n = Neighbour {
-            blocked: false,
-            robot: None,
-            dirty: false,
-        };
-        Observation {
-            tick: Tick(1),
-            here_dirty: false,
-            neighbours: [n; 4],
-            last: None,
-            oracle: Vec::new(),
-            broker_alive: true,
-            features: None,
-        }
+        crate::policy::test_observation()
     }
 
     /// A hallway two cells high, x = 0..=20, read clean, with dirty cells at `dirty`.
