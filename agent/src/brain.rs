@@ -302,15 +302,8 @@ impl Agent {
         if mine_len < least {
             return;
         }
-        // Cells found clean that an aligned peer cleaned are explained already: they are no
-        // evidence about anyone else.
-        let found: Vec<(Pos, u64)> = if params.min_overlap_cleaning > 0 {
-            let b = &self.belief;
-            b.found_clean()
-                .iter()
-                .copied()
-                .filter(|(p, _)| !b.peer_cleaned(*p))
-                .collect()
+        let found = if params.min_overlap_cleaning > 0 {
+            self.unexplained_found_clean()
         } else {
             Vec::new()
         };
@@ -390,13 +383,7 @@ impl Agent {
         let Some(map) = self.peer_maps.get(&peer) else {
             return;
         };
-        let found: Vec<(Pos, u64)> = self
-            .belief
-            .found_clean()
-            .iter()
-            .copied()
-            .filter(|(p, _)| !self.belief.peer_cleaned(*p))
-            .collect();
+        let found = self.unexplained_found_clean();
         let s = score_at(
             &BitGrid::from_cells(&self.belief.occupancy()),
             &BitGrid::from_cells(&map.occupancy()),
@@ -406,6 +393,17 @@ impl Agent {
         if s.conflicts == 0 && e.refutations == 0 && e.support >= CHECK_SUPPORT {
             self.align.propose(peer, Some(o));
         }
+    }
+
+    /// The cells this agent found already clean that no aligned peer said it cleaned: those
+    /// are explained, and no evidence about anyone else.
+    fn unexplained_found_clean(&self) -> Vec<(Pos, u64)> {
+        let b = &self.belief;
+        b.found_clean()
+            .iter()
+            .copied()
+            .filter(|(p, _)| !b.peer_cleaned(*p))
+            .collect()
     }
 
     /// What `map`'s cleaning says about offset `o` (see [`crate::comm::matching::Evidence`]).
@@ -429,7 +427,8 @@ impl Agent {
     }
 
     /// Folds aligned peers' facts into the own map: cleaned cells become clean (R−), obstacles
-    /// enter the grid unless this agent knows the cell free, free cells become known.
+    /// enter the grid unless this agent knows the cell free, free cells become known free but
+    /// unsure ([`Belief::mark_free_unsure`]).
     fn merge_peers(&mut self) {
         let keep = self.belief.changes_len();
         for (peer, map) in self.peer_maps.iter_mut() {

@@ -21,12 +21,55 @@ pub struct Route {
     /// The cell it is heading for.
     pub goal: Option<Pos>,
     blocked_by_robot: u32,
-    /// Distances from the nearest aligned peer over the known free cells ([`Route::yields`]).
-    peers: Grassfire,
-    /// The tick and peer cells `peers` was flooded for.
-    peers_for: Option<(u64, Vec<Pos>)>,
+    /// The aligned peers' territories ([`Route::yields`]).
+    peers: Territories,
+}
+
+/// Who is nearest to each cell among the aligned peers: distances and owners from one
+/// multi-source grassfire over the cells this agent knows free, spread once per tick.
+#[derive(Clone, Debug, Default)]
+struct Territories {
+    field: Grassfire,
+    /// The tick and peer cells `field` was spread for.
+    spread_for: Option<(u64, Vec<Pos>)>,
     /// Peers standing on cells this agent does not know as free: judged by Manhattan distance.
-    peers_off_map: Vec<Pos>,
+    off_map: Vec<Pos>,
+}
+
+impl Territories {
+    /// Spreads the wavefront from the view's peers, unless done already this tick.
+    fn update(&mut self, view: &View<'_>) {
+        if self
+            .spread_for
+            .as_ref()
+            .is_some_and(|(t, q)| *t == view.tick.0 && q.as_slice() == view.peer_pos)
+        {
+            return;
+        }
+        let b = view.belief;
+        let (on, off): (Vec<Pos>, Vec<Pos>) = view.peer_pos.iter().partition(|q| b.is_free(**q));
+        self.field.flood(b, &on, |q| b.is_free(q));
+        self.off_map = off;
+        self.spread_for = Some((view.tick.0, view.peer_pos.to_vec()));
+    }
+
+    /// Some peer is fewer than `dist` moves from `p` (after [`Territories::update`]).
+    fn nearer(&self, p: Pos, dist: u32) -> bool {
+        self.field.distance(p).is_some_and(|d| d < dist)
+            || self.off_map.iter().any(|q| q.manhattan(p) < dist)
+    }
+
+    /// The peer (index among those on known cells) nearest to `p`, if the wave reached it.
+    fn owner(&self, p: Pos) -> Option<usize> {
+        self.field.owner(p)
+    }
+
+    /// Peers on cells this agent knows free (the flood's sources).
+    fn on_map(&self) -> usize {
+        self.spread_for
+            .as_ref()
+            .map_or(0, |(_, q)| q.len() - self.off_map.len())
+    }
 }
 
 impl Route {
@@ -71,59 +114,28 @@ impl Route {
         if view.peer_pos.is_empty() {
             return false;
         }
-        Self::flood_peers(
-            &mut self.peers,
-            &mut self.peers_for,
-            &mut self.peers_off_map,
-            view,
-        );
-        Self::peer_nearer(&self.peers, &self.peers_off_map, p, dist)
-    }
-
-    fn flood_peers(
-        field: &mut Grassfire,
-        done: &mut Option<(u64, Vec<Pos>)>,
-        off_map: &mut Vec<Pos>,
-        view: &View<'_>,
-    ) {
-        if done
-            .as_ref()
-            .is_some_and(|(t, q)| *t == view.tick.0 && q.as_slice() == view.peer_pos)
-        {
-            return;
-        }
-        let b = view.belief;
-        let (on, off): (Vec<Pos>, Vec<Pos>) = view.peer_pos.iter().partition(|q| b.is_free(**q));
-        field.flood(b, &on, |q| b.is_free(q));
-        *off_map = off;
-        *done = Some((view.tick.0, view.peer_pos.to_vec()));
-    }
-
-    fn peer_nearer(field: &Grassfire, off_map: &[Pos], p: Pos, dist: u32) -> bool {
-        field.distance(p).is_some_and(|d| d < dist) || off_map.iter().any(|q| q.manhattan(p) < dist)
+        self.peers.update(view);
+        self.peers.nearer(p, dist)
     }
 
     /// The nearest cells believed dirty or, when none is reachable, the nearest frontier cells
     /// (all at the smallest distance, for the caller's tie break). Robots next to the agent
     /// block their cells for this search. With sharing, cells in a peer's territory
     /// ([`Route::yields`]) or near a goal a peer holds ([`View::claimed_by_other`]) are left to
-    /// the peer while other cells of the kind remain.
+    /// the peer: the order is its own dirty cells, its own frontier and unsure cells (known
+    /// only from a peer's map), then help for the most loaded peer (`help`), then any
+    /// dirty cell, then any frontier cell.
     pub fn nearest_dirty_or_frontier(&mut self, view: &View<'_>) -> Vec<Pos> {
         let b = view.belief;
         let here = view.pos;
         let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
         let shared = !view.peer_pos.is_empty() || !view.claims.is_empty();
-        if !view.peer_pos.is_empty() {
-            Self::flood_peers(
-                &mut self.peers,
-                &mut self.peers_for,
-                &mut self.peers_off_map,
-                view,
-            );
+        let fresh_peers = !view.peer_pos.is_empty();
+        if fresh_peers {
+            self.peers.update(view);
         }
         let kinds: [&dyn Fn(Pos) -> bool; 2] = [&|p| b.believed_dirty(p), &|p| b.is_frontier(p)];
-        let hs2 = !view.peer_pos.is_empty();
-        // (kind, only mine)
+        // (kind, only cells of its own territory)
         let plan: Vec<(usize, bool)> = if !shared {
             vec![(0, false), (1, false)]
         } else {
@@ -138,13 +150,14 @@ impl Route {
             }
             let kind = kinds[k];
             let goals = if only_mine {
-                let (peers, off_map) = (&self.peers, &self.peers_off_map);
+                let peers = &self.peers;
                 let mine = |p: Pos, d: u32| {
-                    (view.peer_pos.is_empty() || !Self::peer_nearer(peers, off_map, p, d))
-                        && !view.claimed_by_other(p)
+                    (!fresh_peers || !peers.nearer(p, d)) && !view.claimed_by_other(p)
                 };
+                // Cells known only from a peer count as work with the peers' places fresh.
+                let unsure = |p: Pos| fresh_peers && k == 1 && b.unsure(p);
                 self.fire.search_by_distance(b, here, passable, |p, d| {
-                    p != here && (kind(p) || (hs2 && k == 1 && b.unsure(p))) && mine(p, d)
+                    p != here && (kind(p) || unsure(p)) && mine(p, d)
                 })
             } else {
                 self.fire
@@ -166,20 +179,9 @@ impl Route {
         if view.peer_pos.is_empty() {
             return Vec::new();
         }
-        Self::flood_peers(
-            &mut self.peers,
-            &mut self.peers_for,
-            &mut self.peers_off_map,
-            view,
-        );
-        let on: Vec<Pos> = view
-            .peer_pos
-            .iter()
-            .copied()
-            .filter(|q| b.is_free(*q))
-            .collect();
+        self.peers.update(view);
         let work = |p: Pos| b.believed_dirty(p) || b.unsure(p) || b.is_frontier(p);
-        let mut backlog = vec![0i64; on.len()];
+        let mut backlog = vec![0i64; self.peers.on_map()];
         let mut cells = Vec::new();
         b.for_each_free(|p| {
             if work(p) {
