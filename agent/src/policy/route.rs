@@ -124,7 +124,9 @@ impl Route {
     /// ([`Route::yields`]) or near a goal a peer holds ([`View::claimed_by_other`]) are left to
     /// the peer: the order is its own dirty cells, its own frontier and unsure cells (known
     /// only from a peer's map), then help for the most loaded peer (`help`), then any
-    /// dirty cell, then any frontier cell.
+    /// dirty cell, then any frontier cell, and last any unsure cell: a robot with nothing else
+    /// to do goes to read them, so no dirty cell is left that only a peer (perhaps a dead
+    /// one) ever saw.
     pub fn nearest_dirty_or_frontier(&mut self, view: &View<'_>) -> Vec<Pos> {
         let b = view.belief;
         let here = view.pos;
@@ -134,12 +136,17 @@ impl Route {
         if fresh_peers {
             self.peers.update(view);
         }
-        let kinds: [&dyn Fn(Pos) -> bool; 2] = [&|p| b.believed_dirty(p), &|p| b.is_frontier(p)];
+        let kinds: [&dyn Fn(Pos) -> bool; 3] =
+            [&|p| b.believed_dirty(p), &|p| b.is_frontier(p), &|p| {
+                b.unsure(p)
+            }];
         // (kind, only cells of its own territory)
         let plan: Vec<(usize, bool)> = if !shared {
-            vec![(0, false), (1, false)]
+            vec![(0, false), (1, false), (2, false)]
         } else {
-            vec![(0, true), (1, true), (0, false), (1, false)]
+            // Unsure cells come last of all: a robot with nothing else to do reads them, so a
+            // dirty cell only a peer (perhaps a dead one) ever saw is not left for good.
+            vec![(0, true), (1, true), (0, false), (1, false), (2, false)]
         };
         for (k, only_mine) in plan {
             if shared && !only_mine && k == 0 {
@@ -292,5 +299,49 @@ mod tests {
         let b = hall(&[Pos::new(5, 0)]);
         let view = View { belief: &b, ..view };
         assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![Pos::new(5, 0)]);
+    }
+
+    #[test]
+    fn a_cell_known_only_from_a_peer_is_read_when_nothing_else_is_left() {
+        // Everything read clean but (15, 1), which only a peer's map told of, and no fresh
+        // peer: it is not believed dirty, yet it is the last work there is, so it is the goal.
+        let p = Pos::new(15, 1);
+        let mut b = Belief::new(0.0);
+        b.mark_free_unsure(p);
+        let walls = hall(&[]);
+        for y in -1..=2 {
+            for x in -1..=21 {
+                let q = Pos::new(x, y);
+                match walls.known(q) {
+                    crate::belief::Known::Obstacle => b.mark_obstacle(q),
+                    _ if q != p => b.read(q, false),
+                    _ => {}
+                }
+            }
+        }
+        assert!(b.unsure(p) && !b.believed_dirty(p));
+        let o = obs();
+        let claims = [crate::policy::Claim {
+            goal: Pos::new(19, 0),
+            holder: AgentId(1),
+            holder_dist: 0,
+        }];
+        let view = View {
+            tick: Tick(1),
+            pos: Pos::new(0, 0),
+            belief: &b,
+            obs: &o,
+            me: AgentId(0),
+            claims: &claims,
+            peer_pos: &[],
+        };
+        let mut sut = Route::default();
+        assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![p]);
+        // Without sharing too.
+        let view = View {
+            claims: &[],
+            ..view
+        };
+        assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![p]);
     }
 }
