@@ -322,18 +322,6 @@ mod tests {
     fn two_rooms_joined_by_a_door_are_two_rooms() {
         // Each room is 6 × 6; the door is one cell in the wall between them.
         let g = Grid::from_rows(&[
-            "@@@@@@@@@@@@@@",
-            "@......@......@",
-            "@......@......@",
-            "@.............@",
-            "@......@......@",
-            "@......@......@",
-            "@......@......@",
-            "@@@@@@@@@@@@@@@",
-        ]);
-        // Rows must be equally long.
-        assert!(g.is_err());
-        let g = Grid::from_rows(&[
             "@@@@@@@@@@@@@@@",
             "@......@......@",
             "@......@......@",

@@ -247,6 +247,24 @@ mod tests {
         crate::policy::test_observation()
     }
 
+    /// Agent 0's view at tick 1, standing at (0, 0).
+    fn at_origin<'a>(
+        belief: &'a Belief,
+        obs: &'a Observation,
+        claims: &'a [crate::policy::Claim],
+        peer_pos: &'a [Pos],
+    ) -> View<'a> {
+        View {
+            tick: Tick(1),
+            pos: Pos::new(0, 0),
+            belief,
+            obs,
+            me: AgentId(0),
+            claims,
+            peer_pos,
+        }
+    }
+
     /// A hallway two cells high, x = 0..=20, read clean, with dirty cells at `dirty`.
     fn hall(dirty: &[Pos]) -> Belief {
         let mut b = Belief::new(0.0);
@@ -279,15 +297,7 @@ mod tests {
         let b = hall(&dirty);
         let o = obs();
         let peers = [Pos::new(4, 0), Pos::new(8, 0)];
-        let view = View {
-            tick: Tick(1),
-            pos: Pos::new(0, 0),
-            belief: &b,
-            obs: &o,
-            me: AgentId(0),
-            claims: &[],
-            peer_pos: &peers,
-        };
+        let view = at_origin(&b, &o, &[], &peers);
         let mut sut = Route::default();
         assert!(sut.yields(&view, Pos::new(5, 0), 5), "P is 1 move from it");
         assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![Pos::new(9, 0)]);
@@ -326,15 +336,7 @@ mod tests {
             holder: AgentId(1),
             holder_dist: 0,
         }];
-        let view = View {
-            tick: Tick(1),
-            pos: Pos::new(0, 0),
-            belief: &b,
-            obs: &o,
-            me: AgentId(0),
-            claims: &claims,
-            peer_pos: &[],
-        };
+        let view = at_origin(&b, &o, &claims, &[]);
         let mut sut = Route::default();
         assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![p]);
         // Without sharing too.
