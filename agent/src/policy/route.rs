@@ -4,12 +4,19 @@
 
 use super::{Decision, View};
 use crate::plan::grassfire::Grassfire;
+use crate::plan::unknown::unknown_behind;
 use rand::seq::SliceRandom;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::world_to_agent::Blocker;
 use std::collections::VecDeque;
+
+/// How much help one never-sensed cell behind a peer's frontier calls for, against 1 for a
+/// known work cell. Unknown cells include walls and pillars not yet seen; measured with
+/// `robowire radio` (27 seeds, `--settings none,ideal --fl none`), counting them at 1/2 took
+/// the median ticks to 100 % from 1105 to 1083 (1/4 and 1 did no better).
+pub const UNKNOWN_WORTH: f64 = 0.5;
 
 /// A goal and the path to it.
 #[derive(Clone, Debug, Default)]
@@ -179,8 +186,10 @@ impl Route {
 
     /// With nothing left in its own territory: the work cell (believed dirty, known only from
     /// a peer, or frontier) where help is worth most — in the territory of the peer with the
-    /// largest backlog of work cells, less the moves to get there; empty when no help arrives
-    /// before the peer would be done.
+    /// largest backlog, less the moves to get there; empty when no help arrives before the
+    /// peer would be done. A peer's backlog is its work cells plus [`UNKNOWN_WORTH`] of the
+    /// never-sensed cells behind its frontier cells ([`unknown_behind`]): a peer next to a
+    /// room nobody has entered has the room still to do.
     fn help(&mut self, view: &View<'_>) -> Vec<Pos> {
         let b = view.belief;
         if view.peer_pos.is_empty() {
@@ -188,26 +197,31 @@ impl Route {
         }
         self.peers.update(view);
         let work = |p: Pos| b.believed_dirty(p) || b.unsure(p) || b.is_frontier(p);
-        let mut backlog = vec![0i64; self.peers.on_map()];
+        let mut backlog = vec![0.0; self.peers.on_map()];
         let mut cells = Vec::new();
         b.for_each_free(|p| {
             if work(p) {
                 if let Some(o) = self.peers.owner(p) {
-                    backlog[o] += 1;
+                    backlog[o] += 1.0;
                     cells.push((p, o));
                 }
             }
         });
+        for (p, unseen) in unknown_behind(b) {
+            if let Some(o) = self.peers.owner(p) {
+                backlog[o] += UNKNOWN_WORTH * unseen;
+            }
+        }
         let here = view.pos;
         let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
         self.fire.search(b, here, passable, |_| false);
         let best = cells
             .iter()
             .filter(|(p, _)| *p != here)
-            .filter_map(|(p, o)| Some((backlog[*o] - self.fire.distance(*p)? as i64, *p)))
-            .max_by_key(|(v, p)| (*v, std::cmp::Reverse(*p)));
+            .filter_map(|(p, o)| Some((backlog[*o] - f64::from(self.fire.distance(*p)?), *p)))
+            .max_by(|(v, p), (w, q)| v.total_cmp(w).then(q.cmp(p)));
         match best {
-            Some((v, p)) if v > 0 => {
+            Some((v, p)) if v > 0.0 => {
                 // Re-number from here so the path to the chosen cell can be read off.
                 self.fire.search(b, here, passable, |q| q == p);
                 vec![p]
@@ -309,6 +323,37 @@ mod tests {
         let b = hall(&[Pos::new(5, 0)]);
         let view = View { belief: &b, ..view };
         assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![Pos::new(5, 0)]);
+    }
+
+    #[test]
+    fn a_helper_counts_the_unknown_behind_a_peers_frontier() {
+        // The hallway x = 0..=20 again, but its east end opens onto never-sensed cells: a wall
+        // seen at (40, 0) stretches the known rectangle to x = 40, so the unknown piece is
+        // x = 21..=39 by y = -1..=2 (76 cells) plus (40, -1), (40, 1), (40, 2): 79 cells,
+        // shared by its two frontier cells (20, 0) and (20, 1).
+        // Me at (0, 0); peer P at (6, 0) has the 8 dirty cells x = 7..=10; peer Q at (16, 0)
+        // has the 4 dirty cells x = 17..=18 and the 2 frontier cells.
+        // Helping P: backlog 8 - 7 moves to (7, 0) = 1. Helping Q: 6 + 79 / 2 = 45.5, less
+        // 17 moves to (17, 0) = 28.5: Q. Counting known cells only, Q would be 6 - 17 < 0.
+        let mut b = Belief::new(0.0);
+        for x in 0..=20 {
+            for y in 0..=1 {
+                let p = Pos::new(x, y);
+                b.read(p, (7..=10).contains(&x) || (17..=18).contains(&x));
+            }
+            b.mark_obstacle(Pos::new(x, -1));
+            b.mark_obstacle(Pos::new(x, 2));
+        }
+        b.mark_obstacle(Pos::new(-1, 0));
+        b.mark_obstacle(Pos::new(-1, 1));
+        b.mark_obstacle(Pos::new(40, 0));
+        let behind: f64 = unknown_behind(&b).iter().map(|(_, v)| v).sum();
+        assert_eq!(behind, 79.0);
+        let o = obs();
+        let peers = [Pos::new(6, 0), Pos::new(16, 0)];
+        let view = at_origin(&b, &o, &[], &peers);
+        let mut sut = Route::default();
+        assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![Pos::new(17, 0)]);
     }
 
     #[test]

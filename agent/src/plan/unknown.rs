@@ -1,0 +1,159 @@
+//! How much of the floor lies unseen behind each frontier cell. The robots sense only their
+//! four neighbours, so a room nobody has entered is, on every map, a door's worth of frontier
+//! cells and nothing else: counted cell by cell, a peer sitting next to two untouched rooms
+//! looks no busier than one with a few dirty cells left. This module gives every frontier cell
+//! a share of the never-sensed cells behind it, so a helper can weigh what is still to be
+//! found as well as what is known to be dirty.
+//!
+//! The never-sensed cells inside the rectangle spanned by the known cells (the floor seen so
+//! far) are split into 4-connected pieces; each piece's size is shared equally among the known
+//! free cells next to it. Cells outside the rectangle do not count: nothing says the floor goes
+//! on there.
+
+use crate::belief::{Belief, Known};
+use robowire_proto::geom::{Action, Pos};
+use std::collections::VecDeque;
+
+/// Every known free cell next to a never-sensed cell of the known rectangle, with its share of
+/// the unknown cells behind it: `sum over the pieces p next to it of size(p) / frontier(p)`,
+/// where `frontier(p)` counts the known free cells next to `p`. The shares add up to the
+/// number of never-sensed cells in the rectangle that touch some frontier cell.
+pub fn unknown_behind(b: &Belief) -> Vec<(Pos, f64)> {
+    let (min, w, h) = b.bounds();
+    let mut lo = Pos::new(i32::MAX, i32::MAX);
+    let mut hi = Pos::new(i32::MIN, i32::MIN);
+    for y in 0..h as i32 {
+        for x in 0..w as i32 {
+            let p = Pos::new(min.x + x, min.y + y);
+            if b.known(p) != Known::Unknown {
+                lo = Pos::new(lo.x.min(p.x), lo.y.min(p.y));
+                hi = Pos::new(hi.x.max(p.x), hi.y.max(p.y));
+            }
+        }
+    }
+    if lo.x > hi.x {
+        return Vec::new();
+    }
+    let width = (hi.x - lo.x + 1) as usize;
+    let index = |p: Pos| {
+        (p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y)
+            .then(|| (p.y - lo.y) as usize * width + (p.x - lo.x) as usize)
+    };
+    // Label the pieces.
+    const NONE: u32 = u32::MAX;
+    let mut piece = vec![NONE; width * (hi.y - lo.y + 1) as usize];
+    let mut size: Vec<f64> = Vec::new();
+    let mut queue = VecDeque::new();
+    for y in lo.y..=hi.y {
+        for x in lo.x..=hi.x {
+            let p = Pos::new(x, y);
+            let i = index(p).expect("inside the rectangle");
+            if piece[i] != NONE || b.known(p) != Known::Unknown {
+                continue;
+            }
+            let label = size.len() as u32;
+            piece[i] = label;
+            queue.push_back(p);
+            let mut n = 0.0;
+            while let Some(q) = queue.pop_front() {
+                n += 1.0;
+                for a in Action::MOVES {
+                    let r = q.step(a);
+                    if let Some(j) = index(r) {
+                        if piece[j] == NONE && b.known(r) == Known::Unknown {
+                            piece[j] = label;
+                            queue.push_back(r);
+                        }
+                    }
+                }
+            }
+            size.push(n);
+        }
+    }
+    // The pieces next to each free cell (each once), and how many free cells each piece has.
+    let mut frontier = vec![0.0; size.len()];
+    let mut cells: Vec<(Pos, Vec<u32>)> = Vec::new();
+    b.for_each_free(|p| {
+        let mut next: Vec<u32> = Action::MOVES
+            .iter()
+            .filter_map(|a| index(p.step(*a)).map(|j| piece[j]))
+            .filter(|l| *l != NONE)
+            .collect();
+        next.sort_unstable();
+        next.dedup();
+        if !next.is_empty() {
+            for l in &next {
+                frontier[*l as usize] += 1.0;
+            }
+            cells.push((p, next));
+        }
+    });
+    cells
+        .into_iter()
+        .map(|(p, next)| {
+            let share = next
+                .iter()
+                .map(|l| size[*l as usize] / frontier[*l as usize])
+                .sum();
+            (p, share)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hand-drawn map: `#` obstacle, `.` free (read clean), `?` never sensed.
+    fn belief(rows: &[&str]) -> Belief {
+        let mut b = Belief::new(0.0);
+        for (y, r) in rows.iter().enumerate() {
+            for (x, c) in r.chars().enumerate() {
+                let p = Pos::new(x as i32, y as i32);
+                match c {
+                    '#' => b.mark_obstacle(p),
+                    '.' => b.read(p, false),
+                    '?' => {}
+                    _ => unreachable!(),
+                }
+            }
+        }
+        b
+    }
+
+    #[test]
+    fn unknown_pieces_are_shared_among_the_free_cells_next_to_them() {
+        // Piece A = the 2 x 2 block (3..=4, 1..=2), next to the free cells (2,1), (2,2) and
+        // (5,1): 4 cells over 3 frontier cells, 4/3 each. Piece B = (1,3) and (2,3), next to
+        // (1,2) and (2,2): 2/2 = 1 each. (2,2) touches both: 4/3 + 1 = 7/3. (5,1) also
+        // touches (6,1), outside the known rectangle (x = 0..=5): no share for it. (1,1)
+        // touches no unknown cell and is not listed.
+        let b = belief(&[
+            "######", //
+            "#..??.", //
+            "#..??#", //
+            "#??###", //
+        ]);
+        let mut got = unknown_behind(&b);
+        got.sort_by_key(|(p, _)| (p.y, p.x));
+        let want = [
+            (Pos::new(2, 1), 4.0 / 3.0),
+            (Pos::new(5, 1), 4.0 / 3.0),
+            (Pos::new(1, 2), 1.0),
+            (Pos::new(2, 2), 7.0 / 3.0),
+        ];
+        assert_eq!(got.len(), want.len(), "{got:?}");
+        for ((p, v), (q, w)) in got.iter().zip(want) {
+            assert_eq!(*p, q);
+            assert!((v - w).abs() < 1e-12, "{p:?}: {v} != {w}");
+        }
+        let total: f64 = got.iter().map(|(_, v)| v).sum();
+        assert!((total - 6.0).abs() < 1e-12, "all six unknown cells, once");
+    }
+
+    #[test]
+    fn nothing_known_nothing_behind() {
+        assert!(unknown_behind(&Belief::new(0.0)).is_empty());
+        assert!(unknown_behind(&belief(&["#.#", "..."])).is_empty());
+    }
+}
