@@ -13,9 +13,10 @@ use robowire_proto::world_to_agent::Blocker;
 use std::collections::VecDeque;
 
 /// How much help one never-sensed cell behind a peer's frontier calls for, against 1 for a
-/// known work cell. Unknown cells include walls and pillars not yet seen; measured with
-/// `robowire radio` (27 seeds, `--settings none,ideal --fl none`), counting them at 1/2 took
-/// the median ticks to 100 % from 1105 to 1083 (1/4 and 1 did no better).
+/// known work cell (unknown cells include walls and pillars not yet seen). Measured with
+/// `robowire radio --seeds 27 --fl none --settings none,ideal`: median ticks to 100 % 1105
+/// without it, 1095 at 1/2, 1099 at 1/4, 1091 at 1 (the three within the seeds' noise); with
+/// `--align oracle` 1052 without it, 1022 at 1/2.
 pub const UNKNOWN_WORTH: f64 = 0.5;
 
 /// A goal and the path to it.
