@@ -282,6 +282,14 @@ mod tests {
 
     /// A hallway two cells high, x = 0..=20, read clean, with dirty cells at `dirty`.
     fn hall(dirty: &[Pos]) -> Belief {
+        let mut b = hall_open_east(dirty);
+        b.mark_obstacle(Pos::new(21, 0));
+        b.mark_obstacle(Pos::new(21, 1));
+        b
+    }
+
+    /// [`hall`] with its east end, x = 21, never sensed.
+    fn hall_open_east(dirty: &[Pos]) -> Belief {
         let mut b = Belief::new(0.0);
         for x in 0..=20 {
             for y in 0..=1 {
@@ -293,8 +301,6 @@ mod tests {
         }
         b.mark_obstacle(Pos::new(-1, 0));
         b.mark_obstacle(Pos::new(-1, 1));
-        b.mark_obstacle(Pos::new(21, 0));
-        b.mark_obstacle(Pos::new(21, 1));
         b
     }
 
@@ -336,17 +342,11 @@ mod tests {
         // has the 4 dirty cells x = 17..=18 and the 2 frontier cells.
         // Helping P: backlog 8 - 7 moves to (7, 0) = 1. Helping Q: 6 + 79 / 2 = 45.5, less
         // 17 moves to (17, 0) = 28.5: Q. Counting known cells only, Q would be 6 - 17 < 0.
-        let mut b = Belief::new(0.0);
-        for x in 0..=20 {
-            for y in 0..=1 {
-                let p = Pos::new(x, y);
-                b.read(p, (7..=10).contains(&x) || (17..=18).contains(&x));
-            }
-            b.mark_obstacle(Pos::new(x, -1));
-            b.mark_obstacle(Pos::new(x, 2));
-        }
-        b.mark_obstacle(Pos::new(-1, 0));
-        b.mark_obstacle(Pos::new(-1, 1));
+        let dirty: Vec<Pos> = [7, 8, 9, 10, 17, 18]
+            .into_iter()
+            .flat_map(|x| [Pos::new(x, 0), Pos::new(x, 1)])
+            .collect();
+        let mut b = hall_open_east(&dirty);
         b.mark_obstacle(Pos::new(40, 0));
         let behind: f64 = unknown_behind(&b).iter().map(|(_, v)| v).sum();
         assert_eq!(behind, 79.0);
