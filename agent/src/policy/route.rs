@@ -3,6 +3,7 @@
 //! that keep blocking each other step aside at random.
 
 use super::{Decision, View};
+use crate::belief::Belief;
 use crate::plan::grassfire::Grassfire;
 use crate::plan::unknown::unknown_behind;
 use rand::seq::SliceRandom;
@@ -10,6 +11,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::world_to_agent::Blocker;
+use std::cell::{Cell, RefCell};
 use std::collections::VecDeque;
 
 /// How much help one never-sensed cell behind a peer's frontier calls for, against 1 for a
@@ -34,18 +36,24 @@ pub struct Route {
 }
 
 /// Who is nearest to each cell among the aligned peers: distances and owners from one
-/// multi-source grassfire over the cells this agent knows free, spread once per tick.
+/// multi-source grassfire over the cells this agent knows free, spread at most once per tick
+/// and only when a question needs it (a path is never shorter than the Manhattan distance, so
+/// a peer that far cannot be nearer).
 #[derive(Clone, Debug, Default)]
 struct Territories {
-    field: Grassfire,
-    /// The tick and peer cells `field` was spread for.
+    field: RefCell<Grassfire>,
+    /// `field` holds this tick's wavefront.
+    spread: Cell<bool>,
+    /// The tick and peer cells the territories are for.
     spread_for: Option<(u64, Vec<Pos>)>,
+    /// Peers standing on cells this agent knows free: the wavefront's sources.
+    on_map: Vec<Pos>,
     /// Peers standing on cells this agent does not know as free: judged by Manhattan distance.
     off_map: Vec<Pos>,
 }
 
 impl Territories {
-    /// Spreads the wavefront from the view's peers, unless done already this tick.
+    /// Takes the view's peers, unless done already this tick.
     fn update(&mut self, view: &View<'_>) {
         if self
             .spread_for
@@ -55,28 +63,42 @@ impl Territories {
             return;
         }
         let b = view.belief;
-        let (on, off): (Vec<Pos>, Vec<Pos>) = view.peer_pos.iter().partition(|q| b.is_free(**q));
-        self.field.flood(b, &on, |q| b.is_free(q));
-        self.off_map = off;
+        (self.on_map, self.off_map) = view.peer_pos.iter().partition(|q| b.is_free(**q));
+        self.spread.set(false);
         self.spread_for = Some((view.tick.0, view.peer_pos.to_vec()));
     }
 
+    /// Spreads the peers' wavefront over `b`, unless done already for this update.
+    fn spread(&self, b: &Belief) {
+        if !self.spread.get() {
+            self.field
+                .borrow_mut()
+                .flood(b, &self.on_map, |q| b.is_free(q));
+            self.spread.set(true);
+        }
+    }
+
     /// Some peer is fewer than `dist` moves from `p` (after [`Territories::update`]).
-    fn nearer(&self, p: Pos, dist: u32) -> bool {
-        self.field.distance(p).is_some_and(|d| d < dist)
-            || self.off_map.iter().any(|q| q.manhattan(p) < dist)
+    fn nearer(&self, b: &Belief, p: Pos, dist: u32) -> bool {
+        if self.off_map.iter().any(|q| q.manhattan(p) < dist) {
+            return true;
+        }
+        if self.on_map.iter().all(|q| q.manhattan(p) >= dist) {
+            return false;
+        }
+        self.spread(b);
+        self.field.borrow().distance(p).is_some_and(|d| d < dist)
     }
 
     /// The peer (index among those on known cells) nearest to `p`, if the wave reached it.
-    fn owner(&self, p: Pos) -> Option<usize> {
-        self.field.owner(p)
+    fn owner(&self, b: &Belief, p: Pos) -> Option<usize> {
+        self.spread(b);
+        self.field.borrow().owner(p)
     }
 
     /// Peers on cells this agent knows free (the flood's sources).
     fn on_map(&self) -> usize {
-        self.spread_for
-            .as_ref()
-            .map_or(0, |(_, q)| q.len() - self.off_map.len())
+        self.on_map.len()
     }
 }
 
@@ -123,7 +145,7 @@ impl Route {
             return false;
         }
         self.peers.update(view);
-        self.peers.nearer(p, dist)
+        self.peers.nearer(view.belief, p, dist)
     }
 
     /// The nearest cells believed dirty or, when none is reachable, the nearest frontier cells
@@ -167,7 +189,7 @@ impl Route {
             let goals = if only_mine {
                 let peers = &self.peers;
                 let mine = |p: Pos, d: u32| {
-                    (!fresh_peers || !peers.nearer(p, d)) && !view.claimed_by_other(p)
+                    (!fresh_peers || !peers.nearer(b, p, d)) && !view.claimed_by_other(p)
                 };
                 // Cells known only from a peer count as work with the peers' places fresh.
                 let unsure = |p: Pos| fresh_peers && k == 1 && b.unsure(p);
@@ -202,14 +224,14 @@ impl Route {
         let mut cells = Vec::new();
         b.for_each_free(|p| {
             if work(p) {
-                if let Some(o) = self.peers.owner(p) {
+                if let Some(o) = self.peers.owner(b, p) {
                     backlog[o] += 1.0;
                     cells.push((p, o));
                 }
             }
         });
         for (p, unseen) in unknown_behind(b) {
-            if let Some(o) = self.peers.owner(p) {
+            if let Some(o) = self.peers.owner(b, p) {
                 backlog[o] += UNKNOWN_WORTH * unseen;
             }
         }
