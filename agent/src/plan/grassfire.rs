@@ -126,48 +126,6 @@ impl Grassfire {
         goals
     }
 
-    /// Several goal tests in one wave, in priority order: for each test, the cells at the
-    /// smallest distance that pass it, in scan order — what [`Grassfire::search_by_distance`]
-    /// gives for that test alone (the cells nearer than a test's first goals are the same
-    /// whatever the test, and so is the order they are taken in). The wave stops after the
-    /// first test's goal layer, since nothing else is asked for then; otherwise it numbers the
-    /// whole reachable area, as [`Grassfire::search`] with no goal does.
-    pub fn search_each(
-        &mut self,
-        belief: &Belief,
-        source: Pos,
-        passable: impl Fn(Pos) -> bool,
-        tests: &[&dyn Fn(Pos, u32) -> bool],
-    ) -> Vec<Vec<Pos>> {
-        let mut goals = vec![Vec::new(); tests.len()];
-        let mut goal_dist = vec![u32::MAX; tests.len()];
-        self.reset(belief, source);
-        let Some(s) = self.index(source) else {
-            return goals;
-        };
-        let g = self.generation;
-        self.stamp[s] = g;
-        self.dist[s] = 0;
-        self.queue.push_back(s);
-        while let Some(i) = self.queue.pop_front() {
-            let d = self.dist[i];
-            if d > goal_dist[0] {
-                break;
-            }
-            let p = self.pos(i);
-            if d > 0 {
-                for (k, test) in tests.iter().enumerate() {
-                    if d <= goal_dist[k] && test(p, d) {
-                        goal_dist[k] = d;
-                        goals[k].push(p);
-                    }
-                }
-            }
-            self.spread(i, &passable);
-        }
-        goals
-    }
-
     /// Numbers the unnumbered passable neighbours of cell `i` one more than it (and gives them
     /// its owner), and queues them.
     fn spread(&mut self, i: usize, passable: &impl Fn(Pos) -> bool) {
@@ -351,39 +309,6 @@ mod tests {
             .is_empty());
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         assert!(sut.path_to(Pos::new(2, 0), &mut rng).is_empty());
-    }
-
-    #[test]
-    fn one_wave_answers_several_goal_tests_as_separate_searches_would() {
-        //   S . a . b
-        //   . # . . .
-        //   . . b . a
-        // From S = (0, 0): a at (2, 0) is 2 moves away and (4, 2) 6; b at (4, 0) and (2, 2)
-        // are both 4.
-        let (b, s, _) = belief(&["S....", ".#...", "....."]);
-        let a_cells = [Pos::new(2, 0), Pos::new(4, 2)];
-        let b_cells = [Pos::new(4, 0), Pos::new(2, 2)];
-        let is_a = |p: Pos, _: u32| a_cells.contains(&p);
-        let is_b = |p: Pos, _: u32| b_cells.contains(&p);
-        let mut sut = Grassfire::new();
-        let alone_b = sut.search_by_distance(&b, s, |p| b.is_free(p), is_b);
-        assert_eq!(sut.distance(Pos::new(4, 0)), Some(4));
-        let mut want_b = alone_b.clone();
-        want_b.sort();
-        assert_eq!(want_b, vec![Pos::new(2, 2), Pos::new(4, 0)]);
-        // b first: a's nearest layer is found on the way; the wave stops after b's layer.
-        let each = sut.search_each(&b, s, |p| b.is_free(p), &[&is_b, &is_a]);
-        assert_eq!(each, vec![alone_b.clone(), vec![Pos::new(2, 0)]]);
-        assert_eq!(sut.distance(Pos::new(4, 2)), None, "6 moves: not reached");
-        // a first: the wave stops after layer 2, before any b.
-        let each = sut.search_each(&b, s, |p| b.is_free(p), &[&is_a, &is_b]);
-        assert_eq!(each, vec![vec![Pos::new(2, 0)], vec![]]);
-        assert_eq!(sut.distance(Pos::new(4, 0)), None, "not reached");
-        // A first test that nothing passes: the whole area is numbered.
-        let never = |_: Pos, _: u32| false;
-        let each = sut.search_each(&b, s, |p| b.is_free(p), &[&never, &is_b, &is_a]);
-        assert_eq!(each, vec![vec![], alone_b, vec![Pos::new(2, 0)]]);
-        assert_eq!(sut.distance(Pos::new(4, 2)), Some(6), "numbered to the end");
     }
 
     #[test]

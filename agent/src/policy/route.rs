@@ -178,42 +178,30 @@ impl Route {
             // dirty cell only a peer (perhaps a dead one) ever saw is not left for good.
             vec![(0, true), (1, true), (0, false), (1, false), (2, false)]
         };
-        // One wave answers every step (see `Grassfire::search_each`).
-        let peers = &self.peers;
-        let mine =
-            |p: Pos, d: u32| (!fresh_peers || !peers.nearer(b, p, d)) && !view.claimed_by_other(p);
-        let mine = &mine;
-        type Test<'t> = Box<dyn Fn(Pos, u32) -> bool + 't>;
-        let tests: Vec<Test<'_>> = plan
-            .iter()
-            .map(|&(k, only_mine)| -> Test<'_> {
-                let kind = kinds[k];
-                if only_mine {
-                    // Cells known only from a peer count as work with the peers' places fresh.
-                    Box::new(move |p, d| {
-                        p != here
-                            && (kind(p) || (fresh_peers && k == 1 && b.unsure(p)))
-                            && mine(p, d)
-                    })
-                } else {
-                    Box::new(move |p, _| p != here && kind(p))
-                }
-            })
-            .collect();
-        let refs: Vec<&dyn Fn(Pos, u32) -> bool> = tests.iter().map(|t| t.as_ref()).collect();
-        let mut found = self.fire.search_each(b, here, passable, &refs);
-        drop(refs);
-        drop(tests);
-        for (step, (k, only_mine)) in plan.into_iter().enumerate() {
+        for (k, only_mine) in plan {
             if shared && !only_mine && k == 0 {
-                // Nothing of its own was found, so the wave numbered all it can reach.
                 let goals = self.help(view);
                 if !goals.is_empty() {
                     return goals;
                 }
             }
-            if !found[step].is_empty() {
-                return std::mem::take(&mut found[step]);
+            let kind = kinds[k];
+            let goals = if only_mine {
+                let peers = &self.peers;
+                let mine = |p: Pos, d: u32| {
+                    (!fresh_peers || !peers.nearer(b, p, d)) && !view.claimed_by_other(p)
+                };
+                // Cells known only from a peer count as work with the peers' places fresh.
+                let unsure = |p: Pos| fresh_peers && k == 1 && b.unsure(p);
+                self.fire.search_by_distance(b, here, passable, |p, d| {
+                    p != here && (kind(p) || unsure(p)) && mine(p, d)
+                })
+            } else {
+                self.fire
+                    .search(b, here, passable, |p| p != here && kind(p))
+            };
+            if !goals.is_empty() {
+                return goals;
             }
         }
         Vec::new()
@@ -224,8 +212,7 @@ impl Route {
     /// largest backlog, less the moves to get there; empty when no help arrives before the
     /// peer would be done. A peer's backlog is its work cells plus [`UNKNOWN_WORTH`] of the
     /// never-sensed cells behind its frontier cells ([`unknown_behind`]): a peer next to a
-    /// room nobody has entered has the room still to do. Reads the distances from a search
-    /// from here that numbered the whole reachable area (the path to the cell is read off it).
+    /// room nobody has entered has the room still to do.
     fn help(&mut self, view: &View<'_>) -> Vec<Pos> {
         let b = view.belief;
         if view.peer_pos.is_empty() {
@@ -249,13 +236,19 @@ impl Route {
             }
         }
         let here = view.pos;
+        let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
+        self.fire.search(b, here, passable, |_| false);
         let best = cells
             .iter()
             .filter(|(p, _)| *p != here)
             .filter_map(|(p, o)| Some((backlog[*o] - f64::from(self.fire.distance(*p)?), *p)))
             .max_by(|(v, p), (w, q)| v.total_cmp(w).then(q.cmp(p)));
         match best {
-            Some((v, p)) if v > 0.0 => vec![p],
+            Some((v, p)) if v > 0.0 => {
+                // Re-number from here so the path to the chosen cell can be read off.
+                self.fire.search(b, here, passable, |q| q == p);
+                vec![p]
+            }
             _ => Vec::new(),
         }
     }
