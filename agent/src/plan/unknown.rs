@@ -70,19 +70,21 @@ pub fn unknown_behind(b: &Belief) -> Vec<(Pos, f64)> {
             size.push(n);
         }
     }
-    // The pieces next to each free cell (each once), and how many free cells each piece has.
+    // The pieces next to each free cell (each once, `NONE` for none), and how many free cells
+    // each piece has.
     let mut frontier = vec![0.0; size.len()];
-    let mut cells: Vec<(Pos, Vec<u32>)> = Vec::new();
+    let mut cells: Vec<(Pos, [u32; 4])> = Vec::new();
     b.for_each_free(|p| {
-        let mut next: Vec<u32> = Action::MOVES
-            .iter()
-            .filter_map(|a| index(p.step(*a)).map(|j| piece[j]))
-            .filter(|l| *l != NONE)
-            .collect();
-        next.sort_unstable();
-        next.dedup();
-        if !next.is_empty() {
-            for l in &next {
+        let mut next = [NONE; 4];
+        for (k, a) in Action::MOVES.iter().enumerate() {
+            let l = index(p.step(*a)).map_or(NONE, |j| piece[j]);
+            if !next[..k].contains(&l) {
+                next[k] = l;
+            }
+        }
+        next.sort_unstable(); // shares add up in label order
+        if next[0] != NONE {
+            for l in next.iter().filter(|l| **l != NONE) {
                 frontier[*l as usize] += 1.0;
             }
             cells.push((p, next));
@@ -93,6 +95,7 @@ pub fn unknown_behind(b: &Belief) -> Vec<(Pos, f64)> {
         .map(|(p, next)| {
             let share = next
                 .iter()
+                .filter(|l| **l != NONE)
                 .map(|l| size[*l as usize] / frontier[*l as usize])
                 .sum();
             (p, share)

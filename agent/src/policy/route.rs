@@ -276,7 +276,6 @@ impl Route {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::belief::Belief;
     use robowire_proto::ids::{AgentId, Tick};
     use robowire_proto::world_to_agent::Observation;
 
