@@ -3,7 +3,9 @@
 //! and no absolute position; everything here is in its own frame.
 
 use robowire_proto::geom::{Action, Pos};
+use robowire_proto::ids::Tick;
 use robowire_proto::world_to_agent::Observation;
+use std::collections::HashMap;
 
 /// What the agent knows of one cell.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -54,6 +56,10 @@ pub struct Belief {
     now: u32,
     /// Facts learned since the last [`Belief::take_changes`], for map sharing.
     changes: Vec<(Pos, robowire_proto::frame::CellFact)>,
+    /// Cells this agent cleaned, each with the first tick after the one it stood there (clean
+    /// from then on): dated facts for keyframes. Kept apart from the cells, which stay small
+    /// for the searches that scan them.
+    clean_from: HashMap<Pos, u32>,
     /// Cells whose first reading was clean, with that tick (see [`Belief::found_clean`]).
     found_clean: Vec<(Pos, u64)>,
 }
@@ -81,6 +87,7 @@ impl Belief {
             now: 0,
             changes: Vec::new(),
             found_clean: Vec::new(),
+            clean_from: HashMap::new(),
         };
         b.mark_free(Pos::new(0, 0));
         b
@@ -239,8 +246,14 @@ impl Belief {
         c.visited = true;
         c.dirty_log_odds = f32::NEG_INFINITY;
         if first {
-            self.changes
-                .push((p, robowire_proto::frame::CellFact::Cleaned));
+            // Called with the next tick's outcome, before that tick's observation: `now` is
+            // still the tick it stood here, so the cell is clean from `now + 1`.
+            let from = self.now.saturating_add(1);
+            self.clean_from.insert(p, from);
+            self.changes.push((
+                p,
+                robowire_proto::frame::CellFact::Cleaned(Tick(u64::from(from))),
+            ));
         }
     }
 
@@ -284,7 +297,10 @@ impl Belief {
                 let c = self.cells[y * self.width + x];
                 let p = Pos::new(x as i32 + self.min.x, y as i32 + self.min.y);
                 match c.known {
-                    Known::Free if c.visited => out.push((p, CellFact::Cleaned)),
+                    Known::Free if c.visited => {
+                        let from = self.clean_from.get(&p).copied().unwrap_or(0);
+                        out.push((p, CellFact::Cleaned(Tick(u64::from(from)))))
+                    }
                     Known::Free => out.push((p, CellFact::Free)),
                     Known::Obstacle => out.push((p, CellFact::Obstacle)),
                     Known::Unknown => {}
@@ -475,6 +491,31 @@ mod tests {
             !sut.is_frontier(Pos::new(1, 0)),
             "an obstacle is no frontier"
         );
+    }
+
+    #[test]
+    fn a_cleaned_cell_is_dated_from_the_tick_after_it_was_stood_on() {
+        // Observed at tick 7 standing on (0, 0); the outcome of tick 7 (read at tick 8,
+        // before that tick's observation) says it cleaned the cell: clean from tick 8, in the
+        // delta and in every later keyframe.
+        use robowire_proto::frame::CellFact;
+        let mut sut = Belief::new(0.0);
+        let mut o = obs([false; 4], [false; 4]);
+        o.tick = Tick(7);
+        sut.observe(Pos::new(0, 0), &o);
+        sut.take_changes();
+        sut.mark_cleaned(Pos::new(0, 0));
+        assert_eq!(
+            sut.take_changes(),
+            vec![(Pos::new(0, 0), CellFact::Cleaned(Tick(8)))]
+        );
+        o.tick = Tick(60);
+        sut.observe(Pos::new(0, 0), &o);
+        sut.mark_cleaned(Pos::new(0, 0));
+        assert!(sut.take_changes().is_empty(), "cleaned once, dated once");
+        assert!(sut
+            .all_facts()
+            .contains(&(Pos::new(0, 0), CellFact::Cleaned(Tick(8)))));
     }
 
     #[test]

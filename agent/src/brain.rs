@@ -445,7 +445,7 @@ impl Agent {
                 let q = p.plus(off);
                 self.stats.facts_merged += 1;
                 match f {
-                    CellFact::Cleaned => self.belief.mark_cleaned_by_peer(q),
+                    CellFact::Cleaned(_) => self.belief.mark_cleaned_by_peer(q),
                     CellFact::Free => self.belief.mark_free_unsure(q),
                     CellFact::Obstacle if self.belief.known(q) == Known::Free => {
                         self.stats.facts_conflicting += 1;

@@ -44,8 +44,10 @@ pub enum CellFact {
     Free,
     /// Sensed blocked.
     Obstacle,
-    /// Cleaned by the sender.
-    Cleaned,
+    /// Cleaned by the sender: clean from this tick on (the first tick whose observation
+    /// showed it clean), so a keyframe or a frame resent after a loss still dates the
+    /// cleaning exactly, as grid matching's time test needs.
+    Cleaned(Tick),
 }
 
 /// Cells the sender learned or cleaned, in its own frame.

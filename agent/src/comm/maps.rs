@@ -28,10 +28,12 @@ pub fn split(cells: &[(Pos, CellFact)], seq: &mut u32, keyframe: bool) -> Vec<Ma
     out
 }
 
-/// The stronger of two facts about one cell: an obstacle or a cleaned cell outranks "free".
+/// The stronger of two facts about one cell: an obstacle or a cleaned cell outranks "free";
+/// of two dates of one cleaning, the earlier holds.
 pub fn merge(old: CellFact, new: CellFact) -> CellFact {
     match (old, new) {
         (CellFact::Free, n) => n,
+        (CellFact::Cleaned(a), CellFact::Cleaned(b)) => CellFact::Cleaned(a.min(b)),
         (o, _) => o,
     }
 }
@@ -40,7 +42,8 @@ pub fn merge(old: CellFact, new: CellFact) -> CellFact {
 #[derive(Clone, Debug, Default)]
 pub struct PeerMap {
     facts: HashMap<Pos, CellFact>,
-    /// For cells the peer cleaned: the earliest frame tick that said so (clean by then).
+    /// For cells the peer cleaned: the earliest tick it was clean from, as dated by the
+    /// peer's facts (never later than the frame that said so).
     cleaned_by: HashMap<Pos, Tick>,
     unmerged: Vec<(Pos, CellFact)>,
     next_seq: Option<u32>,
@@ -58,9 +61,11 @@ impl PeerMap {
         self.missed += missed;
         self.next_seq = Some(self.next_seq.map_or(d.seq + 1, |n| n.max(d.seq + 1)));
         for (p, f) in &d.cells {
-            if *f == CellFact::Cleaned {
-                let t = self.cleaned_by.entry(*p).or_insert(sent);
-                *t = (*t).min(sent);
+            if let CellFact::Cleaned(at) = f {
+                // No fact is newer than its frame.
+                let at = (*at).min(sent);
+                let t = self.cleaned_by.entry(*p).or_insert(at);
+                *t = (*t).min(at);
             }
             // Only news is queued for merging: a new cell, or a stronger fact about a known one.
             match self.facts.get(p).copied() {
@@ -85,12 +90,12 @@ impl PeerMap {
         self.facts.get(&p).copied()
     }
 
-    /// The cells the peer cleaned, each with the earliest tick a frame said so.
+    /// The cells the peer cleaned, each with the earliest tick it was clean from.
     pub fn cleaned(&self) -> impl Iterator<Item = (Pos, Tick)> + '_ {
         self.cleaned_by.iter().map(|(p, t)| (*p, *t))
     }
 
-    /// The earliest frame tick that said the peer had cleaned `p`, if any.
+    /// The earliest tick the peer's facts say `p` was clean from, if it cleaned `p`.
     pub fn cleaned_at(&self, p: Pos) -> Option<Tick> {
         self.cleaned_by.get(&p).copied()
     }
@@ -162,36 +167,45 @@ mod tests {
     fn a_lost_delta_is_counted_and_recovered_by_the_next_keyframe() {
         let mut seq = 0;
         let d1 = split(&[(Pos::new(1, 0), CellFact::Free)], &mut seq, false);
-        let d2 = split(&[(Pos::new(2, 0), CellFact::Cleaned)], &mut seq, false); // lost
+        let d2 = split(
+            &[(Pos::new(2, 0), CellFact::Cleaned(Tick(2)))],
+            &mut seq,
+            false,
+        ); // lost
         let d3 = split(&[(Pos::new(3, 0), CellFact::Obstacle)], &mut seq, false);
         let key = split(
             &[
-                (Pos::new(1, 0), CellFact::Cleaned),
-                (Pos::new(2, 0), CellFact::Cleaned),
+                (Pos::new(1, 0), CellFact::Cleaned(Tick(3))),
+                (Pos::new(2, 0), CellFact::Cleaned(Tick(2))),
                 (Pos::new(3, 0), CellFact::Obstacle),
             ],
             &mut seq,
             true,
         );
         let mut sut = PeerMap::default();
-        assert_eq!(sut.apply(&d1[0], Tick(0)), 0);
+        assert_eq!(sut.apply(&d1[0], Tick(1)), 0);
         assert_eq!(
-            sut.apply(&d3[0], Tick(0)),
+            sut.apply(&d3[0], Tick(3)),
             1,
             "one delta missing before this one"
         );
         assert_eq!(sut.fact(Pos::new(2, 0)), None);
         drop(d2);
-        sut.apply(&key[0], Tick(0));
+        sut.apply(&key[0], Tick(50));
         assert_eq!(
             sut.fact(Pos::new(2, 0)),
-            Some(CellFact::Cleaned),
+            Some(CellFact::Cleaned(Tick(2))),
             "recovered"
         );
         assert_eq!(
             sut.fact(Pos::new(1, 0)),
-            Some(CellFact::Cleaned),
+            Some(CellFact::Cleaned(Tick(3))),
             "free became cleaned"
+        );
+        assert_eq!(
+            sut.cleaned_at(Pos::new(2, 0)),
+            Some(Tick(2)),
+            "the keyframe of tick 50 dates the lost delta's cleaning at tick 2, not 50"
         );
         assert_eq!(sut.missed(), 1);
     }
@@ -223,14 +237,14 @@ mod tests {
         sut.apply(
             &MapDelta {
                 seq: 2,
-                cells: vec![(Pos::new(1, 0), CellFact::Cleaned)],
+                cells: vec![(Pos::new(1, 0), CellFact::Cleaned(Tick(0)))],
                 keyframe: None,
             },
             Tick(0),
         );
         assert_eq!(
             sut.take_unmerged(),
-            vec![(Pos::new(1, 0), CellFact::Cleaned)]
+            vec![(Pos::new(1, 0), CellFact::Cleaned(Tick(0)))]
         );
     }
 
@@ -240,7 +254,7 @@ mod tests {
         sut.apply(
             &MapDelta {
                 seq: 5,
-                cells: vec![(Pos::new(0, 0), CellFact::Cleaned)],
+                cells: vec![(Pos::new(0, 0), CellFact::Cleaned(Tick(0)))],
                 keyframe: None,
             },
             Tick(0),
@@ -253,26 +267,37 @@ mod tests {
             },
             Tick(0),
         );
-        assert_eq!(sut.fact(Pos::new(0, 0)), Some(CellFact::Cleaned));
+        assert_eq!(sut.fact(Pos::new(0, 0)), Some(CellFact::Cleaned(Tick(0))));
         assert_eq!(sut.missed(), 0, "an old frame arriving late is no gap");
     }
 
     #[test]
-    fn a_cleaned_cell_keeps_the_earliest_tick_a_frame_said_so() {
-        // The delta of tick 12 says (1, 0) is cleaned; a keyframe of tick 50 repeats it and a
-        // late delta of tick 9 (delayed) also does: the cell was clean by tick 9.
+    fn a_cleaned_cell_keeps_the_earliest_tick_it_was_clean_from() {
+        // The cell was cleaned in tick 8, so it is clean from tick 9: a delta of tick 9 says
+        // so; a keyframe of tick 50 repeats it, and a frame of tick 7 that claims tick 9 (no
+        // fact is newer than its frame) dates it at 7 at the latest.
         let mut sut = PeerMap::default();
-        let cleaned = |seq| MapDelta {
+        let cleaned = |seq, from| MapDelta {
             seq,
-            cells: vec![(Pos::new(1, 0), CellFact::Cleaned)],
+            cells: vec![(Pos::new(1, 0), CellFact::Cleaned(Tick(from)))],
             keyframe: None,
         };
-        sut.apply(&cleaned(1), Tick(12));
-        sut.apply(&cleaned(2), Tick(50));
-        sut.apply(&cleaned(0), Tick(9));
+        sut.apply(&cleaned(1, 9), Tick(9));
+        assert_eq!(sut.cleaned_at(Pos::new(1, 0)), Some(Tick(9)));
+        sut.apply(&cleaned(2, 9), Tick(50));
+        assert_eq!(sut.cleaned_at(Pos::new(1, 0)), Some(Tick(9)));
+        sut.apply(&cleaned(0, 9), Tick(7));
         assert_eq!(
             sut.cleaned().collect::<Vec<_>>(),
-            vec![(Pos::new(1, 0), Tick(9))]
+            vec![(Pos::new(1, 0), Tick(7))]
+        );
+        assert_eq!(
+            merge(CellFact::Cleaned(Tick(9)), CellFact::Cleaned(Tick(4))),
+            CellFact::Cleaned(Tick(4))
+        );
+        assert_eq!(
+            merge(CellFact::Cleaned(Tick(4)), CellFact::Free),
+            CellFact::Cleaned(Tick(4))
         );
     }
 }
