@@ -5,7 +5,7 @@
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::ids::Tick;
 use robowire_proto::world_to_agent::Observation;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 /// What the agent knows of one cell.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -87,7 +87,7 @@ impl Belief {
             now: 0,
             changes: Vec::new(),
             found_clean: Vec::new(),
-            clean_from: HashMap::new(),
+            clean_from: HashMap::default(),
         };
         b.mark_free(Pos::new(0, 0));
         b

@@ -7,7 +7,7 @@
 use robowire_proto::frame::{CellFact, MapDelta};
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::Tick;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 /// The most cells one map frame carries (about 5 bytes each on the wire).
 pub const MAX_CELLS_PER_FRAME: usize = 128;

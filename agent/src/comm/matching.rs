@@ -40,6 +40,10 @@ pub struct BitGrid {
     marks: Vec<u64>,
     known: usize,
     marked: usize,
+    /// Known cells above and left of each corner: `known_before[y * (width + 1) + x]` counts
+    /// the known cells of rows `..y` and columns `..x` (a summed-area table), so the known
+    /// cells of any rectangle cost four look-ups.
+    known_before: Vec<u32>,
 }
 
 impl BitGrid {
@@ -67,6 +71,7 @@ impl BitGrid {
             marks: vec![0; words * height],
             known: cells.len(),
             marked: 0,
+            known_before: Vec::new(),
         };
         for (p, free) in cells {
             let x = (p.x - lo.x) as usize;
@@ -78,7 +83,25 @@ impl BitGrid {
                 g.wall[i] |= bit;
             }
         }
+        let w1 = width + 1;
+        g.known_before = vec![0; w1 * (height + 1)];
+        for y in 0..height {
+            let mut row = 0;
+            for x in 0..width {
+                let i = y * words + x / 64;
+                let bit = 1u64 << (x % 64);
+                row += u32::from((g.free[i] | g.wall[i]) & bit != 0);
+                g.known_before[(y + 1) * w1 + x + 1] = g.known_before[y * w1 + x + 1] + row;
+            }
+        }
         g
+    }
+
+    /// Known cells in columns `x0..x1` and rows `y0..y1` (grid-local, within the grid).
+    fn known_in(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> u32 {
+        let w1 = self.width + 1;
+        let at = |x: usize, y: usize| self.known_before[y * w1 + x];
+        at(x1, y1) + at(x0, y0) - at(x0, y1) - at(x1, y0)
     }
 
     /// Known cells.
@@ -257,6 +280,28 @@ fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> S
     s
 }
 
+/// The fewer of the two grids' known cells inside their overlap at `offset` (0 when the
+/// bounding boxes do not overlap): a bound on [`Score::agree`].
+fn overlap_known(mine: &BitGrid, theirs: &BitGrid, offset: Pos) -> u32 {
+    let dy = (offset.y + theirs.min.y - mine.min.y) as i64;
+    let dx = (offset.x + theirs.min.x - mine.min.x) as i64;
+    let y0 = dy.max(0);
+    let y1 = (dy + theirs.height as i64).min(mine.height as i64);
+    let x0 = dx.max(0);
+    let x1 = (dx + theirs.width as i64).min(mine.width as i64);
+    if y0 >= y1 || x0 >= x1 {
+        return 0;
+    }
+    let m = mine.known_in(x0 as usize, y0 as usize, x1 as usize, y1 as usize);
+    let t = theirs.known_in(
+        (x0 - dx) as usize,
+        (y0 - dy) as usize,
+        (x1 - dx) as usize,
+        (y1 - dy) as usize,
+    );
+    m.min(t)
+}
+
 /// Scores one offset (all conflicts counted).
 pub fn score_at(mine: &BitGrid, theirs: &BitGrid, offset: Pos) -> Score {
     score(mine, theirs, offset, u32::MAX)
@@ -295,6 +340,11 @@ pub fn find_offset(
         ..=(mine.min.y + mine.height as i32 - 1 - theirs.min.y);
     for y in oy {
         for x in ox.clone() {
+            // Agreeing cells are known in both grids: an overlap with fewer known cells on
+            // either side than the least threshold can be neither a fit nor a candidate.
+            if overlap_known(mine, theirs, Pos::new(x, y)) < least {
+                continue;
+            }
             let s = score(mine, theirs, Pos::new(x, y), p.slack);
             if s.conflicts > p.slack {
                 continue;
@@ -439,6 +489,30 @@ mod tests {
         min_walls_cleaning: 0,
         min_support: 0,
     };
+
+    #[test]
+    fn the_known_cells_of_an_overlap_bound_the_agreeing_ones() {
+        // Mine (origin at its top left): 6 known cells in two rows.
+        //   ".#. "      x 0..4, y 0..2
+        //   " ..#"
+        // Theirs: 4 known cells, "..", "#." (origin at its top left).
+        let a = BitGrid::from_cells(&cells(&[".#. ", " ..#"], Pos::new(0, 0)));
+        let b = BitGrid::from_cells(&cells(&["..", "#."], Pos::new(0, 0)));
+        assert_eq!(a.known_in(0, 0, 4, 2), 6);
+        assert_eq!(a.known_in(1, 0, 3, 2), 4, "columns 1..3: '#.' and '..'");
+        assert_eq!(a.known_in(3, 0, 4, 1), 0, "the unknown top right cell");
+        // At offset (1, 0) their 2 × 2 lies on my columns 1..3: 4 known of mine, 4 of theirs;
+        // at (3, 1) only their top left cell lies on mine (my (3, 1), known): min(1, 1) = 1;
+        // at (2, 0) it covers my columns 2..4 ('. ' and '.#': 3 known) and all of theirs (4).
+        assert_eq!(overlap_known(&a, &b, Pos::new(1, 0)), 4);
+        assert_eq!(overlap_known(&a, &b, Pos::new(3, 1)), 1);
+        assert_eq!(overlap_known(&a, &b, Pos::new(2, 0)), 3);
+        assert_eq!(overlap_known(&a, &b, Pos::new(9, 9)), 0, "no overlap");
+        for (x, y) in [(1, 0), (3, 1), (2, 0), (0, 0), (-1, 1)] {
+            let s = score_at(&a, &b, Pos::new(x, y));
+            assert!(s.agree + s.conflicts <= overlap_known(&a, &b, Pos::new(x, y)));
+        }
+    }
 
     #[test]
     fn two_overlapping_partial_maps_give_the_true_offset() {
