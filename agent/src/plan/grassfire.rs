@@ -22,7 +22,8 @@ pub struct Grassfire {
     dist: Vec<u32>,
     stamp: Vec<u32>,
     generation: u32,
-    queue: VecDeque<usize>,
+    /// Cells to spread from, with their positions (saving a division per cell).
+    queue: VecDeque<(usize, Pos)>,
     source: Pos,
     /// After a flood: the index of the nearest source of every numbered cell.
     owner: Vec<u16>,
@@ -39,13 +40,6 @@ impl Grassfire {
         let y = p.y - self.min.y;
         (x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height)
             .then(|| y as usize * self.width + x as usize)
-    }
-
-    fn pos(&self, i: usize) -> Pos {
-        Pos::new(
-            (i % self.width) as i32 + self.min.x,
-            (i / self.width) as i32 + self.min.y,
-        )
     }
 
     fn reset(&mut self, belief: &Belief, source: Pos) {
@@ -104,15 +98,14 @@ impl Grassfire {
         let g = self.generation;
         self.stamp[s] = g;
         self.dist[s] = 0;
-        self.queue.push_back(s);
+        self.queue.push_back((s, source));
         let mut goals = Vec::new();
         let mut goal_dist = u32::MAX;
-        while let Some(i) = self.queue.pop_front() {
+        while let Some((i, p)) = self.queue.pop_front() {
             let d = self.dist[i];
             if d > goal_dist {
                 break;
             }
-            let p = self.pos(i);
             if d > 0 && is_goal(p, d) {
                 goal_dist = d;
                 goals.push(p);
@@ -121,24 +114,31 @@ impl Grassfire {
             if d == goal_dist {
                 continue;
             }
-            self.spread(i, &passable);
+            self.spread(i, p, &passable);
         }
         goals
     }
 
     /// Numbers the unnumbered passable neighbours of cell `i` one more than it (and gives them
     /// its owner), and queues them.
-    fn spread(&mut self, i: usize, passable: &impl Fn(Pos) -> bool) {
-        let (g, d, p) = (self.generation, self.dist[i], self.pos(i));
+    fn spread(&mut self, i: usize, p: Pos, passable: &impl Fn(Pos) -> bool) {
+        let (g, d) = (self.generation, self.dist[i]);
+        let (x, y) = ((p.x - self.min.x) as usize, (p.y - self.min.y) as usize);
         for a in Action::MOVES {
+            // The neighbour's index from this cell's, when it lies inside the bounds.
+            let j = match a.delta() {
+                (0, -1) if y > 0 => i - self.width,
+                (0, 1) if y + 1 < self.height => i + self.width,
+                (-1, 0) if x > 0 => i - 1,
+                (1, 0) if x + 1 < self.width => i + 1,
+                _ => continue,
+            };
             let n = p.step(a);
-            if let Some(j) = self.index(n) {
-                if self.stamp[j] != g && passable(n) {
-                    self.stamp[j] = g;
-                    self.dist[j] = d + 1;
-                    self.owner[j] = self.owner[i];
-                    self.queue.push_back(j);
-                }
+            if self.stamp[j] != g && passable(n) {
+                self.stamp[j] = g;
+                self.dist[j] = d + 1;
+                self.owner[j] = self.owner[i];
+                self.queue.push_back((j, n));
             }
         }
     }
@@ -157,12 +157,12 @@ impl Grassfire {
                     self.stamp[i] = g;
                     self.dist[i] = 0;
                     self.owner[i] = k as u16;
-                    self.queue.push_back(i);
+                    self.queue.push_back((i, *s));
                 }
             }
         }
-        while let Some(i) = self.queue.pop_front() {
-            self.spread(i, &passable);
+        while let Some((i, p)) = self.queue.pop_front() {
+            self.spread(i, p, &passable);
         }
     }
 
