@@ -228,6 +228,35 @@ pub enum Match {
     NoMatch,
 }
 
+/// Where two grids overlap at an offset, in my grid's local columns `x0..x1` and rows `y0..y1`;
+/// their local column is mine − `dx`, their row mine − `dy`.
+struct Overlap {
+    dx: i64,
+    dy: i64,
+    x0: i64,
+    x1: i64,
+    y0: i64,
+    y1: i64,
+}
+
+impl Overlap {
+    /// The overlap of `theirs` shifted by `offset` with `mine`, if their bounding boxes meet.
+    fn at(mine: &BitGrid, theirs: &BitGrid, offset: Pos) -> Option<Overlap> {
+        // Their row y_t is my row y_t + (offset.y + theirs.min.y − mine.min.y); columns likewise.
+        let dy = (offset.y + theirs.min.y - mine.min.y) as i64;
+        let dx = (offset.x + theirs.min.x - mine.min.x) as i64;
+        let o = Overlap {
+            dx,
+            dy,
+            x0: dx.max(0),
+            x1: (dx + theirs.width as i64).min(mine.width as i64),
+            y0: dy.max(0),
+            y1: (dy + theirs.height as i64).min(mine.height as i64),
+        };
+        (o.y0 < o.y1 && o.x0 < o.x1).then_some(o)
+    }
+}
+
 /// Scores `theirs` shifted by `offset` against `mine`, stopping once conflicts pass `max_conflicts`.
 fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> Score {
     let mut s = Score {
@@ -237,16 +266,10 @@ fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> S
         conflicts: 0,
         marked: 0,
     };
-    // Their row y_t is my row y_t + (offset.y + theirs.min.y − mine.min.y); columns likewise.
-    let dy = (offset.y + theirs.min.y - mine.min.y) as i64;
-    let dx = (offset.x + theirs.min.x - mine.min.x) as i64;
-    let y0 = dy.max(0);
-    let y1 = (dy + theirs.height as i64).min(mine.height as i64);
-    let x0 = dx.max(0);
-    let x1 = (dx + theirs.width as i64).min(mine.width as i64);
-    if y0 >= y1 || x0 >= x1 {
+    let Some(o) = Overlap::at(mine, theirs, offset) else {
         return s;
-    }
+    };
+    let (dx, dy, x0, x1, y0, y1) = (o.dx, o.dy, o.x0, o.x1, o.y0, o.y1);
     let marks = mine.marked > 0 && theirs.marked > 0;
     let (k0, k1) = ((x0 / 64) as usize, ((x1 - 1) / 64) as usize);
     for my in y0..y1 {
@@ -283,21 +306,15 @@ fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> S
 /// The fewer of the two grids' known cells inside their overlap at `offset` (0 when the
 /// bounding boxes do not overlap): a bound on [`Score::agree`].
 fn overlap_known(mine: &BitGrid, theirs: &BitGrid, offset: Pos) -> u32 {
-    let dy = (offset.y + theirs.min.y - mine.min.y) as i64;
-    let dx = (offset.x + theirs.min.x - mine.min.x) as i64;
-    let y0 = dy.max(0);
-    let y1 = (dy + theirs.height as i64).min(mine.height as i64);
-    let x0 = dx.max(0);
-    let x1 = (dx + theirs.width as i64).min(mine.width as i64);
-    if y0 >= y1 || x0 >= x1 {
+    let Some(o) = Overlap::at(mine, theirs, offset) else {
         return 0;
-    }
-    let m = mine.known_in(x0 as usize, y0 as usize, x1 as usize, y1 as usize);
+    };
+    let m = mine.known_in(o.x0 as usize, o.y0 as usize, o.x1 as usize, o.y1 as usize);
     let t = theirs.known_in(
-        (x0 - dx) as usize,
-        (y0 - dy) as usize,
-        (x1 - dx) as usize,
-        (y1 - dy) as usize,
+        (o.x0 - o.dx) as usize,
+        (o.y0 - o.dy) as usize,
+        (o.x1 - o.dx) as usize,
+        (o.y1 - o.dy) as usize,
     );
     m.min(t)
 }
