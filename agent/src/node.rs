@@ -9,11 +9,10 @@ use robowire_proto::codec::{Envelope, Message, Origin};
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
-use robowire_proto::transport::{Domain, Endpoint, PeerState, Shape, TransportError, Wake};
+use robowire_proto::transport::{Domain, Endpoint, PeerState, Shape, Wake};
 use robowire_proto::world_to_agent::Observation;
 use std::collections::BTreeMap;
 use std::time::Instant;
-use thiserror::Error;
 use tracing::{debug, info, info_span, warn};
 
 use robowire_proto::services::{HELLO_EVERY, POLL, WORLD_CHECK_EVERY};
@@ -40,18 +39,7 @@ pub struct AgentNodeConfig {
 }
 
 /// Why the agent process failed.
-#[derive(Debug, Error)]
-pub enum AgentNodeError {
-    /// iceoryx2 failed.
-    #[error(transparent)]
-    Transport(#[from] TransportError),
-    /// The world process is gone.
-    #[error("the world process is gone (last tick seen: {0})")]
-    WorldGone(u64),
-    /// SIGINT or SIGTERM.
-    #[error("stopped by a termination signal")]
-    Terminated,
-}
+pub type AgentNodeError = robowire_proto::transport::FollowerError;
 
 /// Runs the agent until the world says the run is over.
 pub fn run(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {

@@ -9,12 +9,11 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
 use robowire_proto::transport::{
-    Domain, Endpoint, Inlet, Outlet, PeerState, Ringer, Shape, Sleeper, TransportError, Wake,
+    Domain, Endpoint, Inlet, Outlet, PeerState, Ringer, Shape, Sleeper, Wake,
 };
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
-use thiserror::Error;
 use tracing::{debug, info, info_span, warn};
 
 use robowire_proto::services::{HELLO_EVERY, POLL, WORLD_CHECK_EVERY};
@@ -35,18 +34,7 @@ pub struct BrokerNodeConfig {
 }
 
 /// Why the broker process failed.
-#[derive(Debug, Error)]
-pub enum BrokerNodeError {
-    /// iceoryx2 failed.
-    #[error(transparent)]
-    Transport(#[from] TransportError),
-    /// The world process is gone.
-    #[error("the world process is gone (last tick seen: {0})")]
-    WorldGone(u64),
-    /// SIGINT or SIGTERM.
-    #[error("stopped by a termination signal")]
-    Terminated,
-}
+pub type BrokerNodeError = robowire_proto::transport::FollowerError;
 
 struct Ports {
     steps: Inlet,

@@ -21,6 +21,20 @@ mod wake;
 use thiserror::Error;
 pub use wake::{Bell, Ipc, Ringer, Sleeper, Wake, TIMER_EVENT, TIMER_PERIOD};
 
+/// Why a process that follows the world's ticks (an agent or the broker) failed.
+#[derive(Debug, Error)]
+pub enum FollowerError {
+    /// iceoryx2 failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The world process is gone.
+    #[error("the world process is gone (last tick seen: {0})")]
+    WorldGone(u64),
+    /// SIGINT or SIGTERM.
+    #[error("stopped by a termination signal")]
+    Terminated,
+}
+
 /// A failure of the transport, with the service or node it concerns.
 #[derive(Debug, Error)]
 pub enum TransportError {
