@@ -298,7 +298,7 @@ impl Belief {
                 let p = Pos::new(x as i32 + self.min.x, y as i32 + self.min.y);
                 match c.known {
                     Known::Free if c.visited => {
-                        let from = self.clean_from.get(&p).copied().unwrap_or(0);
+                        let from = self.clean_from[&p]; // dated by `mark_cleaned`
                         out.push((p, CellFact::Cleaned(Tick(u64::from(from)))))
                     }
                     Known::Free => out.push((p, CellFact::Free)),

@@ -40,10 +40,6 @@ pub struct BitGrid {
     marks: Vec<u64>,
     known: usize,
     marked: usize,
-    /// Known cells above and left of each corner: `known_before[y * (width + 1) + x]` counts
-    /// the known cells of rows `..y` and columns `..x` (a summed-area table), so the known
-    /// cells of any rectangle cost four look-ups.
-    known_before: Vec<u32>,
 }
 
 impl BitGrid {
@@ -71,7 +67,6 @@ impl BitGrid {
             marks: vec![0; words * height],
             known: cells.len(),
             marked: 0,
-            known_before: Vec::new(),
         };
         for (p, free) in cells {
             let x = (p.x - lo.x) as usize;
@@ -83,25 +78,7 @@ impl BitGrid {
                 g.wall[i] |= bit;
             }
         }
-        let w1 = width + 1;
-        g.known_before = vec![0; w1 * (height + 1)];
-        for y in 0..height {
-            let mut row = 0;
-            for x in 0..width {
-                let i = y * words + x / 64;
-                let bit = 1u64 << (x % 64);
-                row += u32::from((g.free[i] | g.wall[i]) & bit != 0);
-                g.known_before[(y + 1) * w1 + x + 1] = g.known_before[y * w1 + x + 1] + row;
-            }
-        }
         g
-    }
-
-    /// Known cells in columns `x0..x1` and rows `y0..y1` (grid-local, within the grid).
-    fn known_in(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> u32 {
-        let w1 = self.width + 1;
-        let at = |x: usize, y: usize| self.known_before[y * w1 + x];
-        at(x1, y1) + at(x0, y0) - at(x0, y1) - at(x1, y0)
     }
 
     /// Known cells.
@@ -228,6 +205,37 @@ pub enum Match {
     NoMatch,
 }
 
+/// A grid's known cells as a summed-area table, built for the exhaustive search only: the
+/// entry at corner `(x, y)` counts the known cells of rows `..y` and columns `..x`, so the
+/// known cells of any rectangle cost four look-ups.
+struct KnownTable {
+    w1: usize,
+    before: Vec<u32>,
+}
+
+impl KnownTable {
+    fn of(g: &BitGrid) -> KnownTable {
+        let w1 = g.width + 1;
+        let mut before = vec![0; w1 * (g.height + 1)];
+        for y in 0..g.height {
+            let mut row = 0;
+            for x in 0..g.width {
+                let i = y * g.words + x / 64;
+                let bit = 1u64 << (x % 64);
+                row += u32::from((g.free[i] | g.wall[i]) & bit != 0);
+                before[(y + 1) * w1 + x + 1] = before[y * w1 + x + 1] + row;
+            }
+        }
+        KnownTable { w1, before }
+    }
+
+    /// Known cells in columns `x0..x1` and rows `y0..y1` (grid-local, within the grid).
+    fn known_in(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> u32 {
+        let at = |x: usize, y: usize| self.before[y * self.w1 + x];
+        at(x1, y1) + at(x0, y0) - at(x0, y1) - at(x1, y0)
+    }
+}
+
 /// Where two grids overlap at an offset, in my grid's local columns `x0..x1` and rows `y0..y1`;
 /// their local column is mine − `dx`, their row mine − `dy`.
 struct Overlap {
@@ -305,12 +313,16 @@ fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> S
 
 /// The fewer of the two grids' known cells inside their overlap at `offset` (0 when the
 /// bounding boxes do not overlap): a bound on [`Score::agree`].
-fn overlap_known(mine: &BitGrid, theirs: &BitGrid, offset: Pos) -> u32 {
+fn overlap_known(
+    (mine, my_known): (&BitGrid, &KnownTable),
+    (theirs, their_known): (&BitGrid, &KnownTable),
+    offset: Pos,
+) -> u32 {
     let Some(o) = Overlap::at(mine, theirs, offset) else {
         return 0;
     };
-    let m = mine.known_in(o.x0 as usize, o.y0 as usize, o.x1 as usize, o.y1 as usize);
-    let t = theirs.known_in(
+    let m = my_known.known_in(o.x0 as usize, o.y0 as usize, o.x1 as usize, o.y1 as usize);
+    let t = their_known.known_in(
         (o.x0 - o.dx) as usize,
         (o.y0 - o.dy) as usize,
         (o.x1 - o.dx) as usize,
@@ -351,6 +363,7 @@ pub fn find_offset(
     let mut candidates: Vec<Score> = Vec::new();
     let mut too_many = (false, false);
     // Offsets at which the bounding boxes overlap: my column x = their column x + o.x.
+    let (my_known, their_known) = (KnownTable::of(mine), KnownTable::of(theirs));
     let ox = (mine.min.x - theirs.min.x - theirs.width as i32 + 1)
         ..=(mine.min.x + mine.width as i32 - 1 - theirs.min.x);
     let oy = (mine.min.y - theirs.min.y - theirs.height as i32 + 1)
@@ -359,7 +372,7 @@ pub fn find_offset(
         for x in ox.clone() {
             // Agreeing cells are known in both grids: an overlap with fewer known cells on
             // either side than the least threshold can be neither a fit nor a candidate.
-            if overlap_known(mine, theirs, Pos::new(x, y)) < least {
+            if overlap_known((mine, &my_known), (theirs, &their_known), Pos::new(x, y)) < least {
                 continue;
             }
             let s = score(mine, theirs, Pos::new(x, y), p.slack);
@@ -515,19 +528,21 @@ mod tests {
         // Theirs: 4 known cells, "..", "#." (origin at its top left).
         let a = BitGrid::from_cells(&cells(&[".#. ", " ..#"], Pos::new(0, 0)));
         let b = BitGrid::from_cells(&cells(&["..", "#."], Pos::new(0, 0)));
-        assert_eq!(a.known_in(0, 0, 4, 2), 6);
-        assert_eq!(a.known_in(1, 0, 3, 2), 4, "columns 1..3: '#.' and '..'");
-        assert_eq!(a.known_in(3, 0, 4, 1), 0, "the unknown top right cell");
+        let (ka, kb) = (KnownTable::of(&a), KnownTable::of(&b));
+        assert_eq!(ka.known_in(0, 0, 4, 2), 6);
+        assert_eq!(ka.known_in(1, 0, 3, 2), 4, "columns 1..3: '#.' and '..'");
+        assert_eq!(ka.known_in(3, 0, 4, 1), 0, "the unknown top right cell");
+        let overlap_known = |o: Pos| overlap_known((&a, &ka), (&b, &kb), o);
         // At offset (1, 0) their 2 × 2 lies on my columns 1..3: 4 known of mine, 4 of theirs;
         // at (3, 1) only their top left cell lies on mine (my (3, 1), known): min(1, 1) = 1;
         // at (2, 0) it covers my columns 2..4 ('. ' and '.#': 3 known) and all of theirs (4).
-        assert_eq!(overlap_known(&a, &b, Pos::new(1, 0)), 4);
-        assert_eq!(overlap_known(&a, &b, Pos::new(3, 1)), 1);
-        assert_eq!(overlap_known(&a, &b, Pos::new(2, 0)), 3);
-        assert_eq!(overlap_known(&a, &b, Pos::new(9, 9)), 0, "no overlap");
+        assert_eq!(overlap_known(Pos::new(1, 0)), 4);
+        assert_eq!(overlap_known(Pos::new(3, 1)), 1);
+        assert_eq!(overlap_known(Pos::new(2, 0)), 3);
+        assert_eq!(overlap_known(Pos::new(9, 9)), 0, "no overlap");
         for (x, y) in [(1, 0), (3, 1), (2, 0), (0, 0), (-1, 1)] {
             let s = score_at(&a, &b, Pos::new(x, y));
-            assert!(s.agree + s.conflicts <= overlap_known(&a, &b, Pos::new(x, y)));
+            assert!(s.agree + s.conflicts <= overlap_known(Pos::new(x, y)));
         }
     }
 
