@@ -20,6 +20,16 @@
 //! closure and drops refuted fits before deciding; noisy readings can only refute the truth
 //! (a refusal), never make a false fit pass.
 //!
+//! Matching by cleaning (rule 2) weighs the cells I found already clean (first reading clean,
+//! never stood on: someone cleaned them before). An offset that puts them on cells the peer
+//! had cleaned by then is *supported* by them; one that puts them on cells the peer knows but
+//! had not cleaned leaves them *unexplained* (a third robot's work under the right offset).
+//! A candidate must **explain at least half** of the found-clean cells the peer knows
+//! ([`Evidence::explains_half`]): two rooms alike, both partly cleaned along their walls, give
+//! a wrong fit some support by chance, but it leaves more of my found-clean cells to nobody.
+//! (The agent adds two checks of its own, on the peer's group and on evidence shared between
+//! proposals: `brain.rs`.)
+//!
 //! The search is exhaustive over every offset at which the grids' bounding boxes overlap, with
 //! bit rows (64 cells per word) and an early exit once an offset has more than `slack`
 //! conflicts, so a typical offset costs a few word operations.
@@ -151,15 +161,18 @@ impl Default for MatchParams {
     /// By occupancy: 450 agreeing cells (more than a small room) with 90 walls; one conflict
     /// of slack. On the default floor, whose rooms and desks repeat, 300 / 60 accepted a wrong
     /// offset in 4 of 90 runs (`robowire radio`, 9 seeds × 10 settings); 450 / 90 none in 270.
-    /// By cleaning: 120 agreeing cells and 24 cells of support (see the module doc).
+    /// By cleaning: 60 agreeing cells with 10 walls and 12 cells of support. At 120 / 20 / 24
+    /// without the unexplained-cell rule (module doc), `robowire radio --seeds 81` (810 runs)
+    /// accepted one wrong offset (seed 69 over `ideal`, 22 columns off, composed to 24); at
+    /// 60 / 10 / 12 without it, 14 in the 270 runs of 27 seeds; with it, none in 810.
     fn default() -> Self {
         MatchParams {
             min_overlap: 450,
             min_walls: 90,
             slack: 1,
-            min_overlap_cleaning: 120,
-            min_walls_cleaning: 20,
-            min_support: 24,
+            min_overlap_cleaning: 60,
+            min_walls_cleaning: 10,
+            min_support: 12,
         }
     }
 }
@@ -189,6 +202,17 @@ pub struct Evidence {
     /// Facts only a right offset explains: cells I found already clean (first reading clean,
     /// never stood on) on cells the peer had cleaned by then.
     pub support: u32,
+    /// Facts a right offset leaves to a third robot: cells I found already clean on cells the
+    /// peer knows but had not cleaned by then.
+    pub unexplained: u32,
+}
+
+impl Evidence {
+    /// The peer explains at least half of the found-clean cells it knows
+    /// (`support ≥ unexplained`).
+    pub fn explains_half(&self) -> bool {
+        self.support >= self.unexplained
+    }
 }
 
 /// What matching concluded.
@@ -418,12 +442,14 @@ pub fn find_offset(
     if !cleaning || too_many.1 {
         return by_occupancy;
     }
-    // Rule 2: the one unrefuted candidate with enough support, every rival under half of it.
+    // Rule 2: the one unrefuted candidate with enough support that explains at least half of
+    // the found-clean cells the peer knows, every rival under half of its support.
     let mut weighed: Vec<(Score, u32)> = candidates
         .into_iter()
         .filter_map(|s| {
             let e = evidence(s.offset);
-            (e.refutations == 0 && 2 * e.support >= p.min_support).then_some((s, e.support))
+            (e.refutations == 0 && 2 * e.support >= p.min_support && e.explains_half())
+                .then_some((s, e.support))
         })
         .collect();
     weighed.sort_by_key(|(s, support)| std::cmp::Reverse((*support, s.agree)));
@@ -629,7 +655,7 @@ mod tests {
         // refuted and the truth remains.
         let refutes = |o: Pos| Evidence {
             refutations: u32::from(o == Pos::new(10, 2)),
-            support: 0,
+            ..Evidence::default()
         };
         assert!(
             matches!(find_offset(&a, &b, &p, refutes), Match::Found(s) if s.offset == Pos::new(3, 2))
@@ -677,8 +703,8 @@ mod tests {
         // 18), but after I found room 2 clean (support 0). Only the truth is proposed — to be
         // confirmed by the peer, not taken outright.
         let timed = |o: Pos| Evidence {
-            refutations: 0,
             support: if o == Pos::new(3, 2) { 18 } else { 0 },
+            ..Evidence::default()
         };
         match find_offset(&a, &b, &p, timed) {
             Match::Proposed(s) => {
@@ -689,8 +715,8 @@ mod tests {
         }
         // If room 2's cells are also supported by more than half the minimum, it is a rival.
         let both = |o: Pos| Evidence {
-            refutations: 0,
             support: if o == Pos::new(3, 2) { 18 } else { 6 },
+            ..Evidence::default()
         };
         assert!(matches!(
             find_offset(&a, &b, &p, both),
@@ -698,12 +724,71 @@ mod tests {
         ));
         // Support below the minimum proposes nothing, and occupancy's refusal stands.
         let weak = |o: Pos| Evidence {
-            refutations: 0,
             support: u32::from(o == Pos::new(3, 2)) * 11,
+            ..Evidence::default()
         };
         assert!(matches!(
             find_offset(&a, &b, &p, weak),
             Match::Ambiguous(f) if f.len() == 2
         ));
+    }
+
+    #[test]
+    fn a_fit_that_leaves_most_found_clean_cells_to_nobody_is_dropped() {
+        // The twin rooms and marks of the test above. Room 2 has as much support as the truth
+        // (18: say its walls were cleaned alike), but puts 19 other found-clean cells on cells
+        // the peer knows and never cleaned; the truth leaves 18 such cells (a third robot's
+        // work). 18 ≥ 18: the truth explains half and is proposed; 18 < 19: room 2 does not,
+        // and is no rival.
+        let free_of = |rows: &[&str], origin: Pos| -> Vec<Pos> {
+            cells(rows, origin)
+                .into_iter()
+                .filter(|(_, free)| *free)
+                .map(|(p, _)| p)
+                .collect()
+        };
+        let mut a = BitGrid::from_cells(&cells(&TWINS, Pos::new(1, 1)));
+        a.mark(free_of(&TWINS, Pos::new(1, 1)));
+        let theirs = part(&TWINS, 0..8, 0..5);
+        let theirs: Vec<&str> = theirs.iter().map(String::as_str).collect();
+        let mut b = BitGrid::from_cells(&cells(&theirs, Pos::new(4, 3)));
+        b.mark(free_of(&theirs, Pos::new(4, 3)));
+        let p = MatchParams {
+            min_overlap: 30,
+            min_walls: 10,
+            slack: 1,
+            min_overlap_cleaning: 30,
+            min_walls_cleaning: 10,
+            min_support: 12,
+        };
+        let truth = Pos::new(3, 2);
+        let evidence = |unexplained_truth: u32| {
+            move |o: Pos| Evidence {
+                refutations: 0,
+                support: 18,
+                unexplained: if o == truth { unexplained_truth } else { 19 },
+            }
+        };
+        match find_offset(&a, &b, &p, evidence(18)) {
+            Match::Proposed(s) => assert_eq!(s.offset, truth),
+            other => panic!("expected a proposal, got {other:?}"),
+        }
+        // With both below half, cleaning proposes nothing and occupancy's refusal stands.
+        assert!(matches!(
+            find_offset(&a, &b, &p, evidence(19)),
+            Match::Ambiguous(f) if f.len() == 2
+        ));
+        assert!(Evidence {
+            refutations: 0,
+            support: 2,
+            unexplained: 2
+        }
+        .explains_half());
+        assert!(!Evidence {
+            refutations: 0,
+            support: 2,
+            unexplained: 3
+        }
+        .explains_half());
     }
 }
