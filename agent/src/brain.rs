@@ -100,6 +100,11 @@ pub struct AgentStats {
     pub matches_tried: u64,
     /// Grid matches refused as ambiguous.
     pub matches_ambiguous: u64,
+    /// Grid matches (or proposals) refused because the peer's aligned group refutes them.
+    pub matches_refused: u64,
+    /// Proposals withdrawn or not made because their found-clean cells support a proposal to
+    /// another peer.
+    pub proposals_withdrawn: u64,
     /// Peer facts merged into the own map.
     pub facts_merged: u64,
     /// Peer obstacles that contradicted a cell this agent knows free (ignored).
@@ -348,6 +353,7 @@ impl Agent {
             Match::Proposed(s) if self.group_agrees(peer, s.offset, &mine) => {
                 let support = Self::supporting(map, &found, s.offset);
                 let (stands, beaten) = self.against_other_proposals(peer, &support, &found);
+                self.stats.proposals_withdrawn += (beaten.len() + usize::from(!stands)) as u64;
                 for q in beaten {
                     self.align.propose(q, None);
                 }
@@ -355,7 +361,7 @@ impl Agent {
             }
             Match::Found(_) | Match::Proposed(_) => {
                 self.align.propose(peer, None);
-                self.stats.matches_ambiguous += 1;
+                self.stats.matches_refused += 1;
             }
             Match::Ambiguous(_) => {
                 self.align.propose(peer, None);
@@ -404,6 +410,7 @@ impl Agent {
         {
             let support = Self::supporting(map, &found, o);
             let (stands, beaten) = self.against_other_proposals(peer, &support, &found);
+            self.stats.proposals_withdrawn += (beaten.len() + usize::from(!stands)) as u64;
             for q in beaten {
                 self.align.propose(q, None);
             }
