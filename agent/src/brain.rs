@@ -425,9 +425,14 @@ impl Agent {
     fn supporting(map: &PeerMap, found: &[(Pos, u64)], o: Pos) -> Vec<Pos> {
         found
             .iter()
-            .filter(|(q, r)| map.cleaned_at(q.minus(o)).is_some_and(|t| t.0 <= *r))
+            .filter(|(q, r)| Self::supports(map, q.minus(o), *r))
             .map(|(q, _)| *q)
             .collect()
+    }
+
+    /// The peer had cleaned its cell `c` by tick `r`, when this agent found it clean.
+    fn supports(map: &PeerMap, c: Pos, r: u64) -> bool {
+        map.cleaned_at(c).is_some_and(|t| t.0 <= r)
     }
 
     /// Weighs a proposal for `peer` resting on the found-clean cells `support` against this
@@ -546,7 +551,7 @@ impl Agent {
         }
         for (q, r) in found {
             let c = q.minus(o);
-            if map.cleaned_at(c).is_some_and(|t| t.0 <= *r) {
+            if Self::supports(map, c, *r) {
                 e.support += 1;
             } else if map.fact(c).is_some() {
                 e.unexplained += 1;
