@@ -671,12 +671,9 @@ mod tests {
         );
     }
 
-    #[test]
-    fn cleaning_evidence_proposes_the_twin_that_occupancy_cannot_tell() {
-        // The twin rooms again: by occupancy the peer's room fits my room 1 (the truth, (3, 2))
-        // and my room 2 ((10, 2)) alike. I found every free cell of both rooms already clean;
-        // the peer cleaned every free cell of its room (18: 6 + 4 + 6 in rows 1–3, and the two
-        // doors), so both offsets have 18 marked cells on marked cells.
+    /// The twin rooms with every free cell marked: mine (both rooms, found clean) and the
+    /// peer's (room 1, cleaned), and thresholds of 30 cells, 10 walls and support 12.
+    fn marked_twins() -> (BitGrid, BitGrid, MatchParams) {
         let free_of = |rows: &[&str], origin: Pos| -> Vec<Pos> {
             cells(rows, origin)
                 .into_iter()
@@ -690,7 +687,6 @@ mod tests {
         let theirs: Vec<&str> = theirs.iter().map(String::as_str).collect();
         let mut b = BitGrid::from_cells(&cells(&theirs, Pos::new(4, 3)));
         b.mark(free_of(&theirs, Pos::new(4, 3)));
-        assert_eq!(b.marked(), 18);
         let p = MatchParams {
             min_overlap: 30,
             min_walls: 10,
@@ -699,6 +695,17 @@ mod tests {
             min_walls_cleaning: 10,
             min_support: 12,
         };
+        (a, b, p)
+    }
+
+    #[test]
+    fn cleaning_evidence_proposes_the_twin_that_occupancy_cannot_tell() {
+        // The twin rooms again: by occupancy the peer's room fits my room 1 (the truth, (3, 2))
+        // and my room 2 ((10, 2)) alike. I found every free cell of both rooms already clean;
+        // the peer cleaned every free cell of its room (18: 6 + 4 + 6 in rows 1–3, and the two
+        // doors), so both offsets have 18 marked cells on marked cells.
+        let (a, b, p) = marked_twins();
+        assert_eq!(b.marked(), 18);
         // Times tell: the peer had cleaned its room before I found my room 1 clean (support
         // 18), but after I found room 2 clean (support 0). Only the truth is proposed — to be
         // confirmed by the peer, not taken outright.
@@ -740,27 +747,7 @@ mod tests {
         // the peer knows and never cleaned; the truth leaves 18 such cells (a third robot's
         // work). 18 ≥ 18: the truth explains half and is proposed; 18 < 19: room 2 does not,
         // and is no rival.
-        let free_of = |rows: &[&str], origin: Pos| -> Vec<Pos> {
-            cells(rows, origin)
-                .into_iter()
-                .filter(|(_, free)| *free)
-                .map(|(p, _)| p)
-                .collect()
-        };
-        let mut a = BitGrid::from_cells(&cells(&TWINS, Pos::new(1, 1)));
-        a.mark(free_of(&TWINS, Pos::new(1, 1)));
-        let theirs = part(&TWINS, 0..8, 0..5);
-        let theirs: Vec<&str> = theirs.iter().map(String::as_str).collect();
-        let mut b = BitGrid::from_cells(&cells(&theirs, Pos::new(4, 3)));
-        b.mark(free_of(&theirs, Pos::new(4, 3)));
-        let p = MatchParams {
-            min_overlap: 30,
-            min_walls: 10,
-            slack: 1,
-            min_overlap_cleaning: 30,
-            min_walls_cleaning: 10,
-            min_support: 12,
-        };
+        let (a, b, p) = marked_twins();
         let truth = Pos::new(3, 2);
         let evidence = |unexplained_truth: u32| {
             move |o: Pos| Evidence {
