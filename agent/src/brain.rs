@@ -343,7 +343,7 @@ impl Agent {
         }
         self.stats.matches_tried += 1;
         let belief = &self.belief;
-        let evidence = |o: Pos| Self::evidence(belief, map, &found, o);
+        let evidence = |o: Pos| crate::comm::evidence::evidence(belief, map, &found, o);
         match find_offset(&mine, &theirs, &params, evidence) {
             Match::Found(s) if self.group_agrees(peer, s.offset, &mine) => {
                 if self.align.matched(now, peer, s.offset) {
@@ -351,7 +351,7 @@ impl Agent {
                 }
             }
             Match::Proposed(s) if self.group_agrees(peer, s.offset, &mine) => {
-                let support = Self::supporting(map, &found, s.offset);
+                let support = crate::comm::evidence::supporting(map, &found, s.offset);
                 let (stands, beaten) = self.against_other_proposals(peer, &support, &found);
                 self.stats.proposals_withdrawn += (beaten.len() + usize::from(!stands)) as u64;
                 for q in beaten {
@@ -401,14 +401,14 @@ impl Agent {
         let found = self.unexplained_found_clean();
         let mine = BitGrid::from_cells(&self.belief.occupancy());
         let s = score_at(&mine, &BitGrid::from_cells(&map.occupancy()), o);
-        let e = Self::evidence(&self.belief, map, &found, o);
+        let e = crate::comm::evidence::evidence(&self.belief, map, &found, o);
         if s.conflicts == 0
             && e.refutations == 0
             && e.support >= CHECK_SUPPORT
             && e.explains_half()
             && self.group_agrees(peer, o, &mine)
         {
-            let support = Self::supporting(map, &found, o);
+            let support = crate::comm::evidence::supporting(map, &found, o);
             let (stands, beaten) = self.against_other_proposals(peer, &support, &found);
             self.stats.proposals_withdrawn += (beaten.len() + usize::from(!stands)) as u64;
             for q in beaten {
@@ -420,23 +420,8 @@ impl Agent {
         }
     }
 
-    /// The found-clean cells of `found` that support offset `o` of `map`'s peer: cells the
-    /// peer had cleaned by the time this agent found them clean ([`Agent::evidence`]).
-    fn supporting(map: &PeerMap, found: &[(Pos, u64)], o: Pos) -> Vec<Pos> {
-        found
-            .iter()
-            .filter(|(q, r)| Self::supports(map, q.minus(o), *r))
-            .map(|(q, _)| *q)
-            .collect()
-    }
-
-    /// The peer had cleaned its cell `c` by tick `r`, when this agent found it clean.
-    fn supports(map: &PeerMap, c: Pos, r: u64) -> bool {
-        map.cleaned_at(c).is_some_and(|t| t.0 <= r)
-    }
-
     /// Weighs a proposal for `peer` resting on the found-clean cells `support` against this
-    /// agent's other proposals (to unaligned peers, [`Agent::weigh_shared`]). Returns whether
+    /// agent's other proposals (to unaligned peers, [`crate::comm::evidence::weigh_shared`]). Returns whether
     /// the proposal for `peer` stands, and the other proposals to withdraw.
     fn against_other_proposals(
         &self,
@@ -449,45 +434,23 @@ impl Agent {
             .proposals()
             .into_iter()
             .filter(|(q, _)| *q != peer && self.align.offset(*q).is_none())
-            .filter_map(|(q, oq)| Some((q, Self::supporting(self.peer_maps.get(&q)?, found, oq))))
+            .filter_map(|(q, oq)| {
+                Some((
+                    q,
+                    crate::comm::evidence::supporting(self.peer_maps.get(&q)?, found, oq),
+                ))
+            })
             .collect();
-        Self::weigh_shared(support, &others)
-    }
-
-    /// A proposal resting on the found-clean cells `support`, against `others` (each another
-    /// peer's proposal with its supporting cells): when one rests on the same cells (shared
-    /// cells at least half of the smaller support), one piece of evidence places two peers —
-    /// how two rooms alike, cleaned alike along their walls, fool matching by cleaning. The
-    /// one with at least twice the other's support stands; otherwise neither does. Returns
-    /// whether the proposal stands, and the others to withdraw.
-    fn weigh_shared(support: &[Pos], others: &[(AgentId, Vec<Pos>)]) -> (bool, Vec<AgentId>) {
-        let mine: BTreeSet<Pos> = support.iter().copied().collect();
-        let mut stands = true;
-        let mut beaten = Vec::new();
-        for (q, theirs) in others {
-            let shared = theirs.iter().filter(|p| mine.contains(p)).count();
-            if shared == 0 || 2 * shared < mine.len().min(theirs.len()) {
-                continue;
-            }
-            if mine.len() >= 2 * theirs.len() {
-                beaten.push(*q);
-            } else if theirs.len() >= 2 * mine.len() {
-                stands = false;
-            } else {
-                beaten.push(*q);
-                stands = false;
-            }
-        }
-        (stands, beaten)
+        crate::comm::evidence::weigh_shared(support, &others)
     }
 
     /// A candidate offset `o` of `peer` also holds for the agents `peer` is aligned with (as
-    /// its last beacon lists them; see [`Agent::group_agrees_with`]).
+    /// its last beacon lists them; see [`crate::comm::evidence::group_agrees_with`]).
     fn group_agrees(&self, peer: AgentId, o: Pos, mine: &crate::comm::matching::BitGrid) -> bool {
         let Some(seen) = self.peers.get(&peer) else {
             return true;
         };
-        Self::group_agrees_with(
+        crate::comm::evidence::group_agrees_with(
             self.cfg.id,
             &seen.beacon.offsets,
             o,
@@ -496,33 +459,6 @@ impl Agent {
             &self.belief,
             mine,
         )
-    }
-
-    /// Whether offset `o` of a peer that lists `listed` (its aligned agents' origins in its
-    /// frame) holds for them too: each offset it implies, composed as relaying would, must
-    /// equal the one this agent already knows (`known`), or else fit that agent's map as
-    /// heard (`maps`) with no conflict against `mine` and no refutation by time. A wrong fit
-    /// of one peer's map (two rooms alike) rarely carries its whole group's maps along.
-    fn group_agrees_with(
-        me: AgentId,
-        listed: &[(AgentId, Pos)],
-        o: Pos,
-        known: impl Fn(AgentId) -> Option<Pos>,
-        maps: &BTreeMap<AgentId, PeerMap>,
-        belief: &Belief,
-        mine: &crate::comm::matching::BitGrid,
-    ) -> bool {
-        use crate::comm::matching::{score_at, BitGrid};
-        listed.iter().filter(|(c, _)| *c != me).all(|(c, via)| {
-            let implied = via.plus(o);
-            if let Some(k) = known(*c) {
-                return k == implied;
-            }
-            maps.get(c).is_none_or(|map| {
-                score_at(mine, &BitGrid::from_cells(&map.occupancy()), implied).conflicts == 0
-                    && Self::evidence(belief, map, &[], implied).refutations == 0
-            })
-        })
     }
 
     /// The cells this agent found already clean that no aligned peer said it cleaned: those
@@ -534,30 +470,6 @@ impl Agent {
             .copied()
             .filter(|(p, _)| !b.peer_cleaned(*p))
             .collect()
-    }
-
-    /// What `map`'s cleaning says about offset `o` (see [`crate::comm::matching::Evidence`]).
-    fn evidence(
-        belief: &Belief,
-        map: &PeerMap,
-        found: &[(Pos, u64)],
-        o: Pos,
-    ) -> crate::comm::matching::Evidence {
-        let mut e = crate::comm::matching::Evidence::default();
-        for (p, t) in map.cleaned() {
-            if belief.last_read_dirty(p.plus(o)).is_some_and(|r| r >= t.0) {
-                e.refutations += 1;
-            }
-        }
-        for (q, r) in found {
-            let c = q.minus(o);
-            if Self::supports(map, c, *r) {
-                e.support += 1;
-            } else if map.fact(c).is_some() {
-                e.unexplained += 1;
-            }
-        }
-        e
     }
 
     /// Folds aligned peers' facts into the own map: cleaned cells become clean (R−), obstacles
@@ -733,130 +645,5 @@ impl Agent {
             frames,
             mode,
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use robowire_proto::frame::MapDelta;
-
-    #[test]
-    fn evidence_weighs_found_clean_cells_by_what_the_peer_knows_of_them() {
-        // Offset o = (5, 0): the peer's cell p is my cell p + o. The peer cleaned its (-4, 0)
-        // by tick 4, its (-3, 0) by tick 12 and its (0, 0) by tick 3, and knows (-2, 0) free.
-        let o = Pos::new(5, 0);
-        let mut map = PeerMap::default();
-        let facts = vec![
-            (Pos::new(-4, 0), CellFact::Cleaned(Tick(4))),
-            (Pos::new(-3, 0), CellFact::Cleaned(Tick(12))),
-            (Pos::new(0, 0), CellFact::Cleaned(Tick(3))),
-            (Pos::new(-2, 0), CellFact::Free),
-        ];
-        map.apply(
-            &MapDelta {
-                seq: 0,
-                cells: facts,
-                keyframe: None,
-            },
-            Tick(12),
-        );
-        // I found (1, 0), (2, 0), (3, 0) and (9, 9) clean at tick 10.
-        let found = [
-            (Pos::new(1, 0), 10),
-            (Pos::new(2, 0), 10),
-            (Pos::new(3, 0), 10),
-            (Pos::new(9, 9), 10),
-        ];
-        let mut belief = Belief::new(0.0);
-        let e = Agent::evidence(&belief, &map, &found, o);
-        // (1, 0): cleaned by 4 ≤ 10, support. (2, 0): cleaned only at 12, after I found it
-        // clean, and (3, 0): known free, never cleaned: both unexplained. (9, 9): the peer
-        // knows nothing there, so it says nothing.
-        assert_eq!((e.refutations, e.support, e.unexplained), (0, 1, 2));
-        assert!(!e.explains_half());
-        // I read (5, 0) dirty at tick 6 — after the peer had cleaned it (tick 3): refuted.
-        let mut obs = crate::policy::test_observation();
-        obs.tick = Tick(6);
-        obs.here_dirty = true;
-        belief.observe(Pos::new(5, 0), &obs);
-        assert_eq!(Agent::evidence(&belief, &map, &found, o).refutations, 1);
-    }
-
-    #[test]
-    fn a_candidate_must_hold_for_the_peers_group() {
-        use crate::comm::matching::BitGrid;
-        // I (agent 0) know a hallway y = 0, x = 0..=9, with walls at y = -1 and y = 1, and I
-        // know agent 3's origin at (20, 0). Candidate: peer 1's origin at o = (4, 0). Peer 1
-        // lists agent 2 at (1, 0) and agent 3 at (16, 0) (origins in its frame), so o implies
-        // agent 2 at (5, 0) and agent 3 at (20, 0): the latter agrees with what I know.
-        let me = AgentId(0);
-        let mut belief = Belief::new(0.0);
-        for x in 0..=9 {
-            belief.read(Pos::new(x, 0), true);
-            belief.mark_obstacle(Pos::new(x, -1));
-            belief.mark_obstacle(Pos::new(x, 1));
-        }
-        let mine = BitGrid::from_cells(&belief.occupancy());
-        let known = |c: AgentId| (c == AgentId(3)).then_some(Pos::new(20, 0));
-        let listed = [(AgentId(2), Pos::new(1, 0)), (AgentId(3), Pos::new(16, 0))];
-        let o = Pos::new(4, 0);
-        let mut maps = BTreeMap::new();
-        // No map of agent 2 heard: nothing to check it against.
-        let agrees = |maps: &BTreeMap<AgentId, PeerMap>, listed: &[(AgentId, Pos)]| {
-            Agent::group_agrees_with(me, listed, o, known, maps, &belief, &mine)
-        };
-        assert!(agrees(&maps, &listed));
-        // Agent 2 knows its (0, 0)..(2, 0) free: at (5, 0) they fall on my free hallway.
-        let delta = |cells: Vec<(Pos, CellFact)>| MapDelta {
-            seq: 0,
-            cells,
-            keyframe: None,
-        };
-        let mut two = PeerMap::default();
-        two.apply(
-            &delta((0..=2).map(|x| (Pos::new(x, 0), CellFact::Free)).collect()),
-            Tick(1),
-        );
-        maps.insert(AgentId(2), two.clone());
-        assert!(agrees(&maps, &listed));
-        // A free cell at its (1, -1) lands on my wall (6, -1): a conflict refuses the candidate.
-        two.apply(&delta(vec![(Pos::new(1, -1), CellFact::Free)]), Tick(2));
-        maps.insert(AgentId(2), two);
-        assert!(!agrees(&maps, &listed));
-        // A listed offset that contradicts one I know refuses it, maps or not.
-        let contradicting = [(AgentId(3), Pos::new(15, 0))];
-        assert!(!agrees(&BTreeMap::new(), &contradicting));
-        // Its own entry for me is not a group member.
-        assert!(agrees(&BTreeMap::new(), &[(me, Pos::new(-4, 0))]));
-    }
-
-    #[test]
-    fn one_piece_of_evidence_places_one_peer() {
-        let cells = |xs: std::ops::Range<i32>| -> Vec<Pos> { xs.map(|x| Pos::new(x, 0)).collect() };
-        let a = AgentId(1);
-        // My proposal rests on 10 cells, x = 0..10. Peer 1's on 8 cells, x = 4..12, 6 of them
-        // shared: 2 · 6 = 12 ≥ min(10, 8) = 8, and neither has twice the other's support
-        // (10 < 16, 8 < 20): both are withdrawn.
-        let mine = cells(0..10);
-        assert_eq!(
-            Agent::weigh_shared(&mine, &[(a, cells(4..12))]),
-            (false, vec![a])
-        );
-        // 5 cells, all shared: 10 ≥ 2 · 5, mine stands and peer 1's is withdrawn.
-        assert_eq!(
-            Agent::weigh_shared(&mine, &[(a, cells(0..5))]),
-            (true, vec![a])
-        );
-        // 30 cells of which 10 shared: 30 ≥ 2 · 10, theirs stands and mine is not made.
-        assert_eq!(
-            Agent::weigh_shared(&mine, &[(a, cells(-20..10))]),
-            (false, vec![])
-        );
-        // 2 shared of 30: 2 · 2 = 4 < min(10, 30) = 10, other evidence: both stand.
-        assert_eq!(
-            Agent::weigh_shared(&mine, &[(a, cells(8..38))]),
-            (true, vec![])
-        );
     }
 }

@@ -28,7 +28,7 @@
 //! ([`Evidence::explains_half`]): two rooms alike, both partly cleaned along their walls, give
 //! a wrong fit some support by chance, but it leaves more of my found-clean cells to nobody.
 //! (The agent adds two checks of its own, on the peer's group and on evidence shared between
-//! proposals: `brain.rs`.)
+//! proposals: [`super::evidence`].)
 //!
 //! The search is exhaustive over every offset at which the grids' bounding boxes overlap, with
 //! bit rows (64 cells per word) and an early exit once an offset has more than `slack`

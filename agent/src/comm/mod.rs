@@ -2,5 +2,6 @@
 //! references, merging what peers know.
 
 pub mod align;
+pub mod evidence;
 pub mod maps;
 pub mod matching;
