@@ -69,3 +69,31 @@ fn grid_matching_aligns_robots_that_never_met_and_sharing_finishes_sooner() {
         assert_eq!(share["frames_dropped"][reason], 0, "{reason} listed");
     }
 }
+
+#[test]
+fn rooms_alike_do_not_fool_matching_by_cleaning() {
+    // Seed 69 over an ideal medium: before the unexplained-cell rule, matching by cleaning put
+    // robot 6's map 22 columns off in robot 5's (two rooms alike, both cleaned along their
+    // walls) and composition spread it to 24 wrong offsets; the run took 2264 ticks.
+    let dir = TempDir::new("share-alike");
+    let s = run(
+        &dir,
+        "alike",
+        &[
+            "--agents", "8", "--seed", "69", "--medium", "ideal", "--fl", "none",
+        ],
+    );
+    assert_eq!(s["offsets_wrong"], 0, "{}", s["offsets_found"]);
+    let found: u64 = s["offsets_found"]
+        .as_object()
+        .expect("offsets by method")
+        .values()
+        .filter_map(|v| v.as_u64())
+        .sum();
+    assert_eq!(
+        found, 56,
+        "every ordered pair aligned: {}",
+        s["offsets_found"]
+    );
+    assert!(s["offsets_found"]["cleaning"].as_u64().unwrap_or(0) > 0);
+}
