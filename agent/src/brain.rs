@@ -352,11 +352,7 @@ impl Agent {
             }
             Match::Proposed(s) if self.group_agrees(peer, s.offset, &mine) => {
                 let support = crate::comm::evidence::supporting(map, &found, s.offset);
-                let (stands, beaten) = self.against_other_proposals(peer, &support, &found);
-                self.stats.proposals_withdrawn += (beaten.len() + usize::from(!stands)) as u64;
-                for q in beaten {
-                    self.align.propose(q, None);
-                }
+                let stands = self.against_other_proposals(peer, &support, &found);
                 self.align.propose(peer, stands.then_some(s.offset));
             }
             Match::Found(_) | Match::Proposed(_) => {
@@ -409,26 +405,21 @@ impl Agent {
             && self.group_agrees(peer, o, &mine)
         {
             let support = crate::comm::evidence::supporting(map, &found, o);
-            let (stands, beaten) = self.against_other_proposals(peer, &support, &found);
-            self.stats.proposals_withdrawn += (beaten.len() + usize::from(!stands)) as u64;
-            for q in beaten {
-                self.align.propose(q, None);
-            }
-            if stands {
+            if self.against_other_proposals(peer, &support, &found) {
                 self.align.propose(peer, Some(o));
             }
         }
     }
 
     /// Weighs a proposal for `peer` resting on the found-clean cells `support` against this
-    /// agent's other proposals (to unaligned peers, [`crate::comm::evidence::weigh_shared`]). Returns whether
-    /// the proposal for `peer` stands, and the other proposals to withdraw.
+    /// agent's other proposals (to unaligned peers, [`crate::comm::evidence::weigh_shared`]):
+    /// withdraws the others it beats and returns whether the proposal for `peer` stands.
     fn against_other_proposals(
-        &self,
+        &mut self,
         peer: AgentId,
         support: &[Pos],
         found: &[(Pos, u64)],
-    ) -> (bool, Vec<AgentId>) {
+    ) -> bool {
         let others: Vec<(AgentId, Vec<Pos>)> = self
             .align
             .proposals()
@@ -441,7 +432,12 @@ impl Agent {
                 ))
             })
             .collect();
-        crate::comm::evidence::weigh_shared(support, &others)
+        let (stands, beaten) = crate::comm::evidence::weigh_shared(support, &others);
+        self.stats.proposals_withdrawn += (beaten.len() + usize::from(!stands)) as u64;
+        for q in beaten {
+            self.align.propose(q, None);
+        }
+        stands
     }
 
     /// A candidate offset `o` of `peer` also holds for the agents `peer` is aligned with (as
