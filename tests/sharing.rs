@@ -97,3 +97,24 @@ fn rooms_alike_do_not_fool_matching_by_cleaning() {
     );
     assert!(s["offsets_found"]["cleaning"].as_u64().unwrap_or(0) > 0);
 }
+
+#[test]
+fn q_cep_robots_share_without_stopping_or_dodging_each_other_for_good() {
+    // Seed 5, q-cep, ideal medium: before cells known only from a peer's map counted as not yet
+    // cleaned, five robots stopped (no positive cell left in their reward maps) beside rooms
+    // only peers had seen the doors of, and three dodged each other in lockstep on planned
+    // trips; the run ended at max-ticks 20000 with 79 % clean. Without sharing it takes 7861.
+    let dir = TempDir::new("share-cep");
+    let common = [
+        "--agents", "8", "--seed", "5", "--medium", "ideal", "--fl", "none", "--policy", "q-cep",
+    ];
+    let none = run(&dir, "none", &[&common[..], &["--comm", "none"]].concat());
+    let share = run(&dir, "share", &[&common[..], &["--comm", "share"]].concat());
+    assert_eq!(share["coverage"], 1.0, "{}", share["end"]);
+    assert_eq!(share["offsets_wrong"], 0);
+    let (t_none, t_share) = (
+        none["ticks_to_100"].as_u64().unwrap(),
+        share["ticks_to_100"].as_u64().unwrap(),
+    );
+    assert!(t_share < t_none, "share {t_share} vs none {t_none}");
+}

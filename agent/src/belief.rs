@@ -215,6 +215,15 @@ impl Belief {
         c.known == Known::Free && !c.visited && c.dirty_log_odds > -1e-3
     }
 
+    /// R+ in the reward map of the Q-learning policies (Eq. 8.17: a cell "not yet cleaned"):
+    /// believed dirty, or known free only from an aligned peer's map that did not say it
+    /// cleaned it ([`Belief::unsure`]). With sharing, a peer's map brings cells this agent never
+    /// sensed; counting them R− would make the book's step 3 (no positive cell left: stop)
+    /// stop every robot while rooms whose doors only peers have seen are still dirty.
+    pub fn uncleaned(&self, p: Pos) -> bool {
+        self.believed_dirty(p) || self.unsure(p)
+    }
+
     /// Readings are noisy (pe > 0), so a cell read clean may still be dirty.
     pub fn noisy(&self) -> bool {
         self.weight.is_finite()
@@ -618,5 +627,29 @@ mod tests {
         sut.read(q, true);
         sut.mark_free_unsure(q);
         assert!(!sut.unsure(q) && sut.believed_dirty(q));
+    }
+
+    #[test]
+    fn a_cell_not_yet_cleaned_is_positive_until_someone_is_known_to_have_cleaned_it() {
+        let mut sut = Belief::new(0.0);
+        let (peer_only, read_clean, by_peer, mine) = (
+            Pos::new(1, 0),
+            Pos::new(2, 0),
+            Pos::new(3, 0),
+            Pos::new(4, 0),
+        );
+        for p in [peer_only, read_clean, by_peer] {
+            sut.mark_free_unsure(p);
+        }
+        sut.read(mine, true);
+        assert!(sut.uncleaned(peer_only) && !sut.believed_dirty(peer_only));
+        assert!(sut.uncleaned(mine));
+        sut.read(read_clean, false);
+        sut.mark_cleaned_by_peer(by_peer);
+        sut.mark_cleaned(mine);
+        for p in [read_clean, by_peer, mine] {
+            assert!(!sut.uncleaned(p), "{p}");
+        }
+        assert!(!sut.uncleaned(Pos::new(9, 9)), "an unknown cell");
     }
 }

@@ -11,6 +11,7 @@ use crate::learn::blocksize::BlockSize;
 use crate::learn::qlearning::QParams;
 use crate::plan::grassfire::Grassfire;
 use rand::seq::SliceRandom;
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use robowire_proto::geom::{Action, Pos};
 use std::collections::VecDeque;
@@ -69,6 +70,26 @@ impl Exhaustive {
         -self.learner.params.r_minus
     }
 
+    /// The grassfire search of Fig. 8.10: the nearest cells with a positive reward, by moves
+    /// through known free cells no robot stands on. With sharing, cells near a goal a peer
+    /// holds with a better claim ([`View::claimed_by_other`]) are left to it unless no other
+    /// positive cell is reachable.
+    pub fn nearest_positive(&mut self, view: &View<'_>) -> Vec<Pos> {
+        let b = view.belief;
+        let here = view.pos;
+        let passable = |q: Pos| b.is_free(q) && !view.robot_at(q);
+        let positive = |q: Pos| q != here && b.uncleaned(q);
+        if !view.claims.is_empty() {
+            let goals = self.fire.search(b, here, passable, |q| {
+                positive(q) && !view.claimed_by_other(q)
+            });
+            if !goals.is_empty() {
+                return goals;
+            }
+        }
+        self.fire.search(b, here, passable, positive)
+    }
+
     fn finish_valuing(&mut self, rng: &mut ChaCha8Rng) {
         if let Some(v) = self.valuing.take() {
             self.nb.update(v.gain, v.cost, rng);
@@ -118,8 +139,20 @@ impl Policy for Exhaustive {
                     self.phase = Phase::Learning;
                     self.idle_moves = 0;
                 }
-                Some(next) if b.believed_dirty(goal) && b.is_free(next) && !view.robot_at(next) => {
-                    if let Some(a) = Action::between(view.pos, next).filter(|a| *a != Action::Stay)
+                Some(next)
+                    if b.uncleaned(goal) && b.is_free(next) && !view.claimed_by_other(goal) =>
+                {
+                    if view.robot_at(next) {
+                        // Robots that all plan a way round each other every tick can dodge
+                        // in lockstep for good (three q-cep robots did, for 16 000 ticks);
+                        // waiting with probability 1/2 breaks the symmetry.
+                        if rng.gen_bool(0.5) {
+                            let mut d = self.learner.commit(view, Action::Stay);
+                            d.goal = Some(goal);
+                            return d;
+                        }
+                    } else if let Some(a) =
+                        Action::between(view.pos, next).filter(|a| *a != Action::Stay)
                     {
                         let mut d = self.learner.commit(view, a);
                         d.goal = Some(goal);
@@ -134,18 +167,12 @@ impl Policy for Exhaustive {
             return self.learner.commit(view, Action::Stay);
         }
         if self.idle_moves > self.nb.current() {
-            let here = view.pos;
-            let goals = self.fire.search(
-                b,
-                here,
-                |q| b.is_free(q) && !view.robot_at(q),
-                |q| q != here && b.believed_dirty(q),
-            );
+            let goals = self.nearest_positive(view);
             if let Some(goal) = goals.choose(rng).copied() {
                 let path: VecDeque<Pos> = self.fire.path_to(goal, rng).into();
-                if let Some(a) = path.front().and_then(|n| Action::between(here, *n)) {
+                if let Some(a) = path.front().and_then(|n| Action::between(view.pos, *n)) {
                     self.phase = Phase::Trip {
-                        start: here,
+                        start: view.pos,
                         goal,
                         path,
                     };
@@ -156,5 +183,98 @@ impl Policy for Exhaustive {
             }
         }
         self.learner.choose(view, rng)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::belief::Belief;
+    use crate::policy::Claim;
+    use rand::SeedableRng;
+    use robowire_proto::ids::{AgentId, Tick};
+    use robowire_proto::world_to_agent::Observation;
+
+    /// A hallway two cells high, x = −3..=5, read clean, with dirty cells at `dirty`.
+    fn hall(dirty: &[Pos]) -> Belief {
+        let mut b = Belief::new(0.0);
+        for x in -3..=5 {
+            for y in 0..=1 {
+                let p = Pos::new(x, y);
+                b.read(p, dirty.contains(&p));
+            }
+        }
+        b
+    }
+
+    fn view<'a>(b: &'a Belief, o: &'a Observation, claims: &'a [Claim]) -> View<'a> {
+        View {
+            tick: Tick(1),
+            pos: Pos::new(0, 0),
+            belief: b,
+            obs: o,
+            me: AgentId(0),
+            claims,
+            peer_pos: &[],
+        }
+    }
+
+    #[test]
+    fn the_grassfire_leaves_a_cell_a_closer_peer_claims_unless_it_is_the_only_one() {
+        let (east, west) = (Pos::new(2, 0), Pos::new(-2, 0));
+        let b = hall(&[east, west]);
+        let o = crate::policy::test_observation();
+        let mut sut = Exhaustive::new(QParams::default(), 4, 40);
+        let mut both = sut.nearest_positive(&view(&b, &o, &[]));
+        both.sort();
+        assert_eq!(both, vec![west, east]);
+        let claims = [Claim {
+            goal: east,
+            holder: AgentId(1),
+            holder_dist: 0,
+        }];
+        assert_eq!(sut.nearest_positive(&view(&b, &o, &claims)), vec![west]);
+        let b = hall(&[east]);
+        assert_eq!(sut.nearest_positive(&view(&b, &o, &claims)), vec![east]);
+    }
+
+    #[test]
+    fn a_trip_blocked_by_a_robot_waits_half_the_time_and_otherwise_goes_round_it() {
+        // On a trip east to (4, 0) along y = 0, a robot stands on (1, 0). Waiting keeps the
+        // trip; replanning (the agent has lingered long) finds the way round through y = 1.
+        let goal = Pos::new(4, 0);
+        let b = hall(&[goal]);
+        let mut o = crate::policy::test_observation();
+        let east = Action::MOVES
+            .iter()
+            .position(|a| *a == Action::between(Pos::new(0, 0), Pos::new(1, 0)).unwrap())
+            .unwrap();
+        o.neighbours[east].robot = Some(AgentId(1));
+        let up = Action::between(Pos::new(0, 0), Pos::new(0, 1)).unwrap();
+        let mut trip = Exhaustive::new(QParams::default(), 4, 40);
+        trip.idle_moves = 1000;
+        trip.phase = Phase::Trip {
+            start: Pos::new(-3, 0),
+            goal,
+            path: (1..=4).map(|x| Pos::new(x, 0)).collect(),
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let n = 2000;
+        let mut waited = 0;
+        for _ in 0..n {
+            let mut sut = trip.clone();
+            let d = sut.decide(&view(&b, &o, &[]), &mut rng);
+            assert_eq!(d.goal, Some(goal));
+            match d.action {
+                Action::Stay => {
+                    waited += 1;
+                    assert!(matches!(sut.phase, Phase::Trip { .. }));
+                }
+                a => assert_eq!(a, up, "round the robot"),
+            }
+        }
+        // 0.5 ± 3σ, σ = sqrt(0.25 / 2000) = 0.011.
+        let share = waited as f64 / n as f64;
+        assert!((share - 0.5).abs() < 0.034, "{share}");
     }
 }

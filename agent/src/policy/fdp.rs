@@ -17,16 +17,23 @@ use rand_chacha::ChaCha8Rng;
 use robowire_proto::geom::{Action, Pos};
 
 /// The nearest positive cells within Manhattan distance `depth` of `view.pos`, by moves inside
-/// the window (all cells at the smallest distance, for an even tie break).
+/// the window (all cells at the smallest distance, for an even tie break). With sharing, cells
+/// near a goal a peer holds with a better claim ([`View::claimed_by_other`]) are left to it
+/// unless the window holds no other positive cell.
 pub fn nearest_positive_within(fire: &mut Grassfire, view: &View<'_>, depth: u32) -> Vec<Pos> {
     let b = view.belief;
     let here = view.pos;
-    fire.search(
-        b,
-        here,
-        |p| b.is_free(p) && here.manhattan(p) <= depth && !view.robot_at(p),
-        |p| p != here && b.believed_dirty(p),
-    )
+    let window = |p: Pos| b.is_free(p) && here.manhattan(p) <= depth && !view.robot_at(p);
+    let positive = |p: Pos| p != here && b.uncleaned(p);
+    if !view.claims.is_empty() {
+        let goals = fire.search(b, here, window, |p| {
+            positive(p) && !view.claimed_by_other(p)
+        });
+        if !goals.is_empty() {
+            return goals;
+        }
+    }
+    fire.search(b, here, window, positive)
 }
 
 /// Fixed depth planning over Q-learning.
@@ -160,5 +167,36 @@ mod tests {
             .planned_step(&view, &mut rng)
             .unwrap();
         assert_eq!((a, goal), (Action::Back, Pos::new(0, 4)));
+    }
+
+    #[test]
+    fn fdp_leaves_a_cell_a_closer_peer_claims_unless_nothing_else_is_in_the_window() {
+        let b = room();
+        let o = obs();
+        // A peer 1 move from (2, 0) holds it: closer than this agent's 2.
+        let claims = [crate::policy::Claim {
+            goal: Pos::new(2, 0),
+            holder: robowire_proto::ids::AgentId(1),
+            holder_dist: 1,
+        }];
+        let view = View {
+            claims: &claims,
+            ..at_origin(&b, &o)
+        };
+        let mut sut = FixedDepth::new(QParams::default(), 3);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..50 {
+            let (a, goal) = sut.planned_step(&view, &mut rng).unwrap();
+            assert_eq!((a, goal), (Action::Left, Pos::new(-2, 0)));
+        }
+        // With (-2, 0) clean the claimed cell is the only one left: it is taken.
+        let mut b = room();
+        b.read(Pos::new(-2, 0), false);
+        let view = View {
+            claims: &claims,
+            ..at_origin(&b, &o)
+        };
+        let (a, goal) = sut.planned_step(&view, &mut rng).unwrap();
+        assert_eq!((a, goal), (Action::Right, Pos::new(2, 0)));
     }
 }

@@ -20,19 +20,18 @@ pub fn action_set(view: &View<'_>) -> Vec<Action> {
     a
 }
 
-/// Whether the agent's reward map still holds a positive cell (one believed dirty other than
-/// the cell it stands on). Every known free cell was sensed from a reachable neighbour, so a
-/// positive cell is a reachable one.
+/// Whether the agent's reward map still holds a positive cell (one not yet cleaned,
+/// [`crate::belief::Belief::uncleaned`], other than the cell it stands on). Every cell the
+/// agent sensed itself was sensed from a reachable neighbour; a cell known only from a peer's
+/// map may lie beyond cells this agent does not know, so the planners may find no path to it
+/// and leave it to the ε-greedy walk.
 pub fn has_positive(view: &View<'_>) -> bool {
     let b = view.belief;
-    if Action::MOVES
-        .iter()
-        .any(|a| b.believed_dirty(view.pos.step(*a)))
-    {
+    if Action::MOVES.iter().any(|a| b.uncleaned(view.pos.step(*a))) {
         return true;
     }
     let mut any = false;
-    b.for_each_free(|p| any |= p != view.pos && b.believed_dirty(p));
+    b.for_each_free(|p| any |= p != view.pos && b.uncleaned(p));
     any
 }
 
@@ -66,13 +65,13 @@ impl QLearner {
     }
 
     /// Records the step about to be taken, with its reward from the reward map (Eq. 8.17):
-    /// entering a cell believed dirty earns R+, anything else (a clean cell, staying on the
-    /// cell being cleaned now) R−.
+    /// entering a cell not yet cleaned ([`crate::belief::Belief::uncleaned`]) earns R+,
+    /// anything else (a clean cell, staying on the cell being cleaned now) R−.
     pub fn commit(&mut self, view: &View<'_>, action: Action) -> Decision {
         let target = view.pos.step(action);
         let r = reward(
             &self.params,
-            action != Action::Stay && view.belief.believed_dirty(target),
+            action != Action::Stay && view.belief.uncleaned(target),
         );
         self.pending = Some((view.pos, action, r));
         Decision { action, goal: None }
@@ -115,5 +114,39 @@ impl super::Policy for QPolicy {
             return self.learner.commit(view, Action::Stay);
         }
         self.learner.choose(view, rng)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::belief::Belief;
+    use robowire_proto::ids::{AgentId, Tick};
+
+    #[test]
+    fn a_q_robot_does_not_stop_while_a_peers_map_holds_cells_nobody_said_were_cleaned() {
+        // Everything this agent sensed is clean; an aligned peer's map adds (5, 0), which
+        // nobody reported cleaned.
+        let mut b = Belief::new(0.0);
+        for x in -1..=1 {
+            b.read(Pos::new(x, 0), false);
+        }
+        let o = crate::policy::test_observation();
+        let view = |b: &Belief| {
+            has_positive(&View {
+                tick: Tick(1),
+                pos: Pos::new(0, 0),
+                belief: b,
+                obs: &o,
+                me: AgentId(0),
+                claims: &[],
+                peer_pos: &[],
+            })
+        };
+        assert!(!view(&b), "all clean: the book's step 3 stops");
+        b.mark_free_unsure(Pos::new(5, 0));
+        assert!(view(&b));
+        b.mark_cleaned_by_peer(Pos::new(5, 0));
+        assert!(!view(&b), "the peer said it cleaned it");
     }
 }
