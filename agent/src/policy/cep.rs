@@ -5,7 +5,7 @@
 //! `A ≤ NB ≤ B` from the value of each trip (Eq. 8.24–8.26, see [`BlockSize`]). Every step
 //! still updates the Q-table.
 
-use super::qlearn::{has_positive, QLearner};
+use super::qlearn::{has_positive, nearest_positive, QLearner};
 use super::{Decision, Policy, View};
 use crate::learn::blocksize::BlockSize;
 use crate::learn::qlearning::QParams;
@@ -70,24 +70,11 @@ impl Exhaustive {
         -self.learner.params.r_minus
     }
 
-    /// The grassfire search of Fig. 8.10: the nearest cells with a positive reward, by moves
-    /// through known free cells no robot stands on. With sharing, cells near a goal a peer
-    /// holds with a better claim ([`View::claimed_by_other`]) are left to it unless no other
-    /// positive cell is reachable.
+    /// The grassfire search of Fig. 8.10: the nearest positive cells by moves through known
+    /// free cells no robot stands on, claims left to closer peers ([`nearest_positive`]).
     pub fn nearest_positive(&mut self, view: &View<'_>) -> Vec<Pos> {
         let b = view.belief;
-        let here = view.pos;
-        let passable = |q: Pos| b.is_free(q) && !view.robot_at(q);
-        let positive = |q: Pos| q != here && b.uncleaned(q);
-        if !view.claims.is_empty() {
-            let goals = self.fire.search(b, here, passable, |q| {
-                positive(q) && !view.claimed_by_other(q)
-            });
-            if !goals.is_empty() {
-                return goals;
-            }
-        }
-        self.fire.search(b, here, passable, positive)
+        nearest_positive(&mut self.fire, view, |q| b.is_free(q) && !view.robot_at(q))
     }
 
     fn finish_valuing(&mut self, rng: &mut ChaCha8Rng) {

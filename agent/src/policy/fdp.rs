@@ -8,7 +8,7 @@
 //! inside the window), so the agent never steps into a wall towards a cell behind it; a cell
 //! inside the window that is reachable only by leaving the window is left to Q-learning.
 
-use super::qlearn::{has_positive, QLearner};
+use super::qlearn::{has_positive, nearest_positive, QLearner};
 use super::{Decision, Policy, View};
 use crate::learn::qlearning::QParams;
 use crate::plan::grassfire::Grassfire;
@@ -23,17 +23,9 @@ use robowire_proto::geom::{Action, Pos};
 pub fn nearest_positive_within(fire: &mut Grassfire, view: &View<'_>, depth: u32) -> Vec<Pos> {
     let b = view.belief;
     let here = view.pos;
-    let window = |p: Pos| b.is_free(p) && here.manhattan(p) <= depth && !view.robot_at(p);
-    let positive = |p: Pos| p != here && b.uncleaned(p);
-    if !view.claims.is_empty() {
-        let goals = fire.search(b, here, window, |p| {
-            positive(p) && !view.claimed_by_other(p)
-        });
-        if !goals.is_empty() {
-            return goals;
-        }
-    }
-    fire.search(b, here, window, positive)
+    nearest_positive(fire, view, |p| {
+        b.is_free(p) && here.manhattan(p) <= depth && !view.robot_at(p)
+    })
 }
 
 /// Fixed depth planning over Q-learning.

@@ -4,6 +4,7 @@
 
 use super::{Decision, View};
 use crate::learn::qlearning::{reward, QParams, QTable};
+use crate::plan::grassfire::Grassfire;
 use rand_chacha::ChaCha8Rng;
 use robowire_proto::geom::{Action, Pos};
 
@@ -33,6 +34,29 @@ pub fn has_positive(view: &View<'_>) -> bool {
     let mut any = false;
     b.for_each_free(|p| any |= p != view.pos && b.uncleaned(p));
     any
+}
+
+/// The planners' search (`q-fdp`'s window, `q-cep`'s grassfire): the nearest cells not yet
+/// cleaned ([`crate::belief::Belief::uncleaned`]) by moves over `passable`, all at the
+/// smallest distance. With sharing, cells near a goal a peer holds with a better claim
+/// ([`View::claimed_by_other`]) are left to it unless no other such cell is in reach.
+pub fn nearest_positive(
+    fire: &mut Grassfire,
+    view: &View<'_>,
+    passable: impl Fn(Pos) -> bool + Copy,
+) -> Vec<Pos> {
+    let b = view.belief;
+    let here = view.pos;
+    let positive = |p: Pos| p != here && b.uncleaned(p);
+    if !view.claims.is_empty() {
+        let goals = fire.search(b, here, passable, |p| {
+            positive(p) && !view.claimed_by_other(p)
+        });
+        if !goals.is_empty() {
+            return goals;
+        }
+    }
+    fire.search(b, here, passable, positive)
 }
 
 /// Q-learning state of one agent.
