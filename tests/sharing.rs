@@ -118,3 +118,48 @@ fn q_cep_robots_share_without_stopping_or_dodging_each_other_for_good() {
     );
     assert!(t_share < t_none, "share {t_share} vs none {t_none}");
 }
+
+#[test]
+fn radio_writes_its_table_csv_and_figures_with_paired_changes() {
+    let dir = TempDir::new("radio-cmd");
+    let small = dir.join("small.map");
+    write_small_map(&small);
+    let out = dir.join("radio");
+    let o = robowire(&[
+        "radio",
+        "--map",
+        &small.display().to_string(),
+        "--agents",
+        "4",
+        "--seeds",
+        "2",
+        "--settings",
+        "none,ideal,fixed:0.5",
+        "--fl",
+        "none",
+        "--jobs",
+        "2",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let csv = std::fs::read_to_string(out.join("radio.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3 * 2, "{csv}");
+    let md = std::fs::read_to_string(out.join("radio.md")).unwrap();
+    assert!(md.contains("| paired vs none |"), "{md}");
+    for setting in ["ideal", "fixed:0.5"] {
+        let row = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| {setting} |")))
+            .unwrap_or_else(|| panic!("no row for {setting}: {md}"));
+        assert!(row.contains(" %, slower ") && row.contains("/2"), "{row}");
+    }
+    for f in [
+        "ticks-over-per.svg",
+        "ticks-over-per.png",
+        "offsets-over-time.svg",
+        "offsets-over-time.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+}

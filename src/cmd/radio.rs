@@ -199,11 +199,14 @@ impl RadioCmd {
         // radio.md
         let group = |k: usize| runs.iter().filter(move |r| r.setting == k);
         let t100 = |k: usize| super::median_opt(group(k).map(|r| r.summary.ticks_to_100).collect());
-        let none = self
-            .settings
-            .iter()
-            .position(|s| *s == Setting::None)
-            .and_then(t100);
+        let none_k = self.settings.iter().position(|s| *s == Setting::None);
+        let none = none_k.and_then(t100);
+        let seeds_of = |k: usize| -> Vec<(u64, Option<u64>)> {
+            group(k)
+                .map(|r| (r.summary.seed, r.summary.ticks_to_100))
+                .collect()
+        };
+        let base_seeds = none_k.map(seeds_of).unwrap_or_default();
         let mut md = String::new();
         let cmd: Vec<String> = std::env::args().collect();
         writeln!(
@@ -218,10 +221,11 @@ impl RadioCmd {
         )?;
         writeln!(
             md,
-            "| setting | ticks to 95 % | ticks to 100 % | vs none | bytes/tick | delivered/sent | \
-             dropped (loss/range/queue) | offsets found (match / cleaning) | offsets wrong | first offset |"
+            "| setting | ticks to 95 % | ticks to 100 % | vs none | paired vs none | bytes/tick | \
+             delivered/sent | dropped (loss/range/queue) | offsets found (match / cleaning) | \
+             offsets wrong | first offset |"
         )?;
-        writeln!(md, "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|")?;
+        writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|")?;
         for (k, setting) in self.settings.iter().enumerate() {
             let g: Vec<&Run> = group(k).collect();
             let med_f =
@@ -234,14 +238,31 @@ impl RadioCmd {
                 }
                 _ => String::new(),
             };
+            let pair = match super::paired(&base_seeds, &seeds_of(k)) {
+                Some(p) if *setting != Setting::None => {
+                    let mut cell = format!(
+                        "{:+.1} ± {:.1} %, slower {}/{}",
+                        100.0 * p.mean,
+                        100.0 * p.se,
+                        p.slower,
+                        p.n
+                    );
+                    if p.unfinished > 0 {
+                        write!(cell, ", {} unfinished", p.unfinished)?;
+                    }
+                    cell
+                }
+                _ => String::new(),
+            };
             let drop = |r: &Run, key: &str| r.summary.frames_dropped.get(key).copied().unwrap_or(0);
             writeln!(
                 md,
-                "| {} | {} | {} | {} | {:.0} | {:.2} | {:.0} / {:.0} / {:.0} | {:.0} ({:.0} / {:.0}) | {} | {} |",
+                "| {} | {} | {} | {} | {} | {:.0} | {:.2} | {:.0} / {:.0} / {:.0} | {:.0} ({:.0} / {:.0}) | {} | {} |",
                 setting.name(),
                 show(super::median_opt(g.iter().map(|r| r.summary.ticks_to_95).collect())),
                 show(t),
                 vs,
+                pair,
                 med_f(&|r| r.summary.bytes_sent as f64 / r.summary.ticks.max(1) as f64),
                 med_f(&|r| {
                     let s = &r.summary;
@@ -260,8 +281,10 @@ impl RadioCmd {
         }
         writeln!(
             md,
-            "\n`delivered/sent` is deliveries per frame and possible receiver; `offsets wrong` is \
-             the sum over all seeds; the rest are medians over seeds."
+            "\n`paired vs none` is the mean over seeds of each seed's change in ticks to 100 % \
+             against `none` on the same seed, ± its standard error, and on how many seeds the \
+             setting was slower; `delivered/sent` is deliveries per frame and possible receiver; \
+             `offsets wrong` is the sum over all seeds; the rest are medians over seeds."
         )?;
         std::fs::write(self.out.join("radio.md"), &md)?;
         print!("{md}");
