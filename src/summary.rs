@@ -73,8 +73,21 @@ pub struct Summary {
     pub wrong_mode_ticks: Option<u64>,
     /// With typed dirt: right modes over all mode choices on dirty cells.
     pub mode_accuracy: Option<f64>,
+    /// How the robots spent their ticks (robot-ticks), before the tick that reached 95 % clean
+    /// and from it on.
+    pub time_use: TimeUseSummary,
     /// Federated learning (`None` without typed dirt).
     pub fl: Option<FlSummary>,
+}
+
+/// The `time_use` object of `summary.json`: robot-ticks by what each did
+/// ([`robowire_world::sim::TimeUse`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TimeUseSummary {
+    /// The ticks before the one that reached 95 % clean (all, if it was never reached).
+    pub before_95: robowire_world::sim::TimeUse,
+    /// From the tick that reached 95 % on.
+    pub from_95: robowire_world::sim::TimeUse,
 }
 
 /// The `fl` object of `summary.json`.
@@ -173,6 +186,10 @@ impl Summary {
                 .mode
                 .typed()
                 .then(|| o.right_modes as f64 / (o.right_modes + o.wrong_mode_ticks).max(1) as f64),
+            time_use: TimeUseSummary {
+                before_95: o.time_use[0],
+                from_95: o.time_use[1],
+            },
             fl: r.fl.as_ref().map(|e| {
                 let f = &r.medium.fl;
                 let fed = s.fl.mode == robowire_proto::scenario::FlMode::Fedavg;
@@ -240,6 +257,7 @@ impl Summary {
              to 95 %     {t95}\n\
              to 100 %    {t100}{ratio}\n\
              coverage    {cov:.2} % after {ticks} ticks ({end})\n\
+             time        {time}\n\
              faults      {late} late steps, {dead} dead agents, {bl} ticks without broker\n\
              radio       {medium}: {sent} frames sent, {deliv} delivered, {dropped} dropped, {bytes} bytes\n\
              {align}\
@@ -259,6 +277,27 @@ impl Summary {
             cov = 100.0 * self.coverage,
             ticks = self.ticks,
             end = self.end.as_deref().unwrap_or("stopped"),
+            time = {
+                let u = |t: &robowire_world::sim::TimeUse| {
+                    let wrong = if t.wrong_mode > 0 {
+                        format!(", {} wrong mode", t.wrong_mode)
+                    } else {
+                        String::new()
+                    };
+                    format!(
+                        "{} cleaning{wrong}, {} over clean floor, {} blocked, {} idle",
+                        t.cleaning,
+                        t.travel,
+                        t.blocked_by_robot + t.blocked_other,
+                        t.idle
+                    )
+                };
+                format!(
+                    "robot-ticks {} (from 95 %: {})",
+                    u(&self.time_use.before_95),
+                    u(&self.time_use.from_95)
+                )
+            },
             late = self.late_steps,
             dead = self.dead_agents,
             bl = self.brokerless_ticks,

@@ -145,6 +145,11 @@ fn radio_writes_its_table_csv_and_figures_with_paired_changes() {
     assert!(o.status.success(), "{}", text(&o));
     let csv = std::fs::read_to_string(out.join("radio.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 2, "{csv}");
+    assert!(csv
+        .lines()
+        .next()
+        .unwrap()
+        .ends_with(",travel_before_95,travel_from_95,blocked,idle"));
     let md = std::fs::read_to_string(out.join("radio.md")).unwrap();
     assert!(md.contains("| paired vs none |"), "{md}");
     for setting in ["ideal", "fixed:0.5"] {

@@ -167,15 +167,17 @@ impl RadioCmd {
         let mut csv = String::from(
             "setting,seed,ticks_to_95,ticks_to_100,frames_sent,frames_delivered,\
              dropped_loss,dropped_range,dropped_queue,dropped_malformed,bytes_sent,\
-             bytes_per_tick,offsets_found,offsets_match,offsets_cleaning,offsets_wrong,first_offset_tick\n",
+             bytes_per_tick,offsets_found,offsets_match,offsets_cleaning,offsets_wrong,first_offset_tick,\
+             travel_before_95,travel_from_95,blocked,idle\n",
         );
         for r in runs {
             let s = &r.summary;
             let d = |k: &str| s.frames_dropped.get(k).copied().unwrap_or(0);
             let opt = |v: Option<u64>| v.map_or(String::new(), |v| v.to_string());
+            let u = &s.time_use;
             writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{},{},{},{},{},{}",
                 self.settings[r.setting].name(),
                 s.seed,
                 opt(s.ticks_to_95),
@@ -193,6 +195,13 @@ impl RadioCmd {
                 s.offsets_found.get("cleaning").copied().unwrap_or(0),
                 s.offsets_wrong,
                 opt(s.first_offset_tick),
+                u.before_95.travel,
+                u.from_95.travel,
+                u.before_95.blocked_by_robot
+                    + u.before_95.blocked_other
+                    + u.from_95.blocked_by_robot
+                    + u.from_95.blocked_other,
+                u.before_95.idle + u.from_95.idle,
             )?;
         }
         std::fs::write(self.out.join("radio.csv"), csv)?;
@@ -221,11 +230,15 @@ impl RadioCmd {
         )?;
         writeln!(
             md,
-            "| setting | ticks to 95 % | ticks to 100 % | vs none | paired vs none | bytes/tick | \
-             delivered/sent | dropped (loss/range/queue) | offsets found (match / cleaning) | \
-             offsets wrong | first offset |"
+            "| setting | ticks to 95 % | ticks to 100 % | vs none | paired vs none | \
+             over clean floor per robot (to 95 % + after) | bytes/tick | delivered/sent | \
+             dropped (loss/range/queue) | offsets found (match / cleaning) | offsets wrong | \
+             first offset |"
         )?;
-        writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|")?;
+        writeln!(
+            md,
+            "|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|"
+        )?;
         for (k, setting) in self.settings.iter().enumerate() {
             let g: Vec<&Run> = group(k).collect();
             let med_f =
@@ -257,12 +270,14 @@ impl RadioCmd {
             let drop = |r: &Run, key: &str| r.summary.frames_dropped.get(key).copied().unwrap_or(0);
             writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {:.0} | {:.2} | {:.0} / {:.0} / {:.0} | {:.0} ({:.0} / {:.0}) | {} | {} |",
+                "| {} | {} | {} | {} | {} | {:.0} + {:.0} | {:.0} | {:.2} | {:.0} / {:.0} / {:.0} | {:.0} ({:.0} / {:.0}) | {} | {} |",
                 setting.name(),
                 show(super::median_opt(g.iter().map(|r| r.summary.ticks_to_95).collect())),
                 show(t),
                 vs,
                 pair,
+                med_f(&|r| r.summary.time_use.before_95.travel as f64 / f64::from(base.agents.max(1))),
+                med_f(&|r| r.summary.time_use.from_95.travel as f64 / f64::from(base.agents.max(1))),
                 med_f(&|r| r.summary.bytes_sent as f64 / r.summary.ticks.max(1) as f64),
                 med_f(&|r| {
                     let s = &r.summary;
@@ -283,7 +298,8 @@ impl RadioCmd {
             md,
             "\n`paired vs none` is the mean over seeds of each seed's change in ticks to 100 % \
              against `none` on the same seed, ± its standard error, and on how many seeds the \
-             setting was slower; `delivered/sent` is deliveries per frame and possible receiver; \
+             setting was slower; `over clean floor` counts the ticks a robot moved off a cell \
+             it did not clean, before the tick that reached 95 % and from it on; `delivered/sent` is deliveries per frame and possible receiver; \
              `offsets wrong` is the sum over all seeds; the rest are medians over seeds."
         )?;
         std::fs::write(self.out.join("radio.md"), &md)?;

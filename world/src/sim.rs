@@ -115,6 +115,35 @@ pub struct StepReport {
     pub end: Option<EndReason>,
 }
 
+/// How the robots spent their ticks: one count per live robot and tick, by what the tick did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TimeUse {
+    /// It cleaned the dirty cell it stood on.
+    pub cleaning: u64,
+    /// It stood on a dirty cell with the wrong cleaning mode (typed dirt), cleaning nothing.
+    pub wrong_mode: u64,
+    /// It stood on a clean cell and moved: walking over clean floor.
+    pub travel: u64,
+    /// It stood on a clean cell and another robot blocked its move.
+    pub blocked_by_robot: u64,
+    /// It stood on a clean cell and an obstacle blocked its move, or its step came too late.
+    pub blocked_other: u64,
+    /// It stood on a clean cell and chose to stay.
+    pub idle: u64,
+}
+
+impl TimeUse {
+    /// All robot-ticks counted.
+    pub fn total(&self) -> u64 {
+        self.cleaning
+            + self.wrong_mode
+            + self.travel
+            + self.blocked_by_robot
+            + self.blocked_other
+            + self.idle
+    }
+}
+
 /// The figures of a finished (or stopped) run that both engines must agree on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WorldOutcome {
@@ -138,6 +167,9 @@ pub struct WorldOutcome {
     pub wrong_mode_ticks: u64,
     /// With typed dirt: dirty cells cleaned with the right mode.
     pub right_modes: u64,
+    /// How the robots spent the ticks before the one that reached 95 % clean (all of them when
+    /// it was never reached), and from that tick on.
+    pub time_use: [TimeUse; 2],
     /// Hex SHA-256 (first 16 bytes) of every tick's `(tick, agent, pose, action)` sequence.
     pub trace_digest: String,
 }
@@ -167,6 +199,7 @@ pub struct World {
     dirt: Option<crate::dirt::Dirt>,
     wrong_mode_ticks: u64,
     right_modes: u64,
+    time_use: [TimeUse; 2],
 }
 
 /// Clean cells needed for a coverage fraction: `ceil(fraction · total)`, robust to the binary
@@ -257,6 +290,7 @@ impl World {
             dirt,
             wrong_mode_ticks: 0,
             right_modes: 0,
+            time_use: [TimeUse::default(); 2],
             origins: starts.clone(),
             oracle: cfg.oracle,
             target: cells_for(cfg.target_coverage, reachable_count).max(1),
@@ -512,6 +546,15 @@ impl World {
             if moved {
                 self.robots[i].pos = p.step(applied);
             }
+            let u = &mut self.time_use[usize::from(self.ticks_to_95.is_some())];
+            match (cleaned_by[i], wrong[i], blocker) {
+                (true, _, _) => u.cleaning += 1,
+                (false, Some(_), _) => u.wrong_mode += 1,
+                _ if moved => u.travel += 1,
+                (_, _, Some(Blocker::Robot(_))) => u.blocked_by_robot += 1,
+                (_, _, Some(_)) => u.blocked_other += 1,
+                (_, _, None) => u.idle += 1,
+            }
             self.robots[i].last = Some(Outcome {
                 action: applied,
                 moved,
@@ -572,6 +615,7 @@ impl World {
             end: self.end,
             wrong_mode_ticks: self.wrong_mode_ticks,
             right_modes: self.right_modes,
+            time_use: self.time_use,
             trace_digest: d[..16].iter().map(|b| format!("{b:02x}")).collect(),
         }
     }

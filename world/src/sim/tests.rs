@@ -233,3 +233,37 @@ fn cells_for_rounds_up_but_not_past_exact_products() {
     assert_eq!(cells_for(0.95, 101), 96);
     assert_eq!(cells_for(1.0, 7), 7);
 }
+
+#[test]
+fn every_robot_tick_is_counted_once_by_what_it_did() {
+    // Corridor row y = 1, x = 1..=4. A0 at (1, 1), A1 at (2, 1).
+    // Tick 1: A0 follows A1 east (a chain: both move); both clean their start cells.
+    // Tick 2: A0 on (2, 1), clean, runs into A1, which stays on (3, 1) and cleans it.
+    // Tick 3: A0 walks into the wall north; A1 stays on its now clean cell.
+    // Tick 4: A0, on clean (2, 1), walks west: travel; A1 idle again.
+    let g = corridor();
+    let mut sut = World::new(g, &cfg(vec![Pos::new(1, 1), Pos::new(2, 1)])).unwrap();
+    let r = sut.step(&[(A0, Some(Action::Right)), (A1, Some(Action::Right))]);
+    assert_eq!(r.cleaned, 2);
+    sut.step(&[(A0, Some(Action::Right)), (A1, Some(Action::Stay))]);
+    sut.step(&[(A0, Some(Action::Forward)), (A1, Some(Action::Stay))]);
+    sut.step(&[(A0, Some(Action::Left)), (A1, Some(Action::Stay))]);
+    let [before, after] = sut.outcome().time_use;
+    assert_eq!(
+        before,
+        TimeUse {
+            cleaning: 3,
+            wrong_mode: 0,
+            travel: 1,
+            blocked_by_robot: 1,
+            blocked_other: 1,
+            idle: 2,
+        }
+    );
+    assert_eq!(before.total(), 2 * 4);
+    assert_eq!(
+        after,
+        TimeUse::default(),
+        "95 % (7 of 7 cells) never reached"
+    );
+}
