@@ -376,8 +376,77 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (if m <= 2 { y + 1 } else { y }, m, d)
 }
 
+/// A file a run writes into its run folder: the processes' logs and stderr, the world's result,
+/// the summary, the process table and the robots' samples (`scenario.toml` and `fl.key` are
+/// rewritten by every run and are not listed).
+pub fn is_run_file(name: &str) -> bool {
+    let numbered = |prefix: &str, suffix: &str| {
+        name.strip_prefix(prefix)
+            .and_then(|rest| rest.strip_suffix(suffix))
+            .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+    };
+    matches!(
+        name,
+        "world.jsonl"
+            | "broker.jsonl"
+            | "launcher.jsonl"
+            | "world.stderr"
+            | "broker.stderr"
+            | "world.result.json"
+            | "summary.json"
+            | "processes.json"
+    ) || numbered("agent-", ".jsonl")
+        || numbered("agent-", ".stderr")
+        || numbered("samples-agent-", ".json")
+}
+
+/// Removes an earlier run's files ([`is_run_file`]) from `run_dir`, so a reused `--out`
+/// folder holds one run: the logs are appended to (a restarted agent adds to its own), and
+/// two runs' `offset_found` events in one log counted every offset twice. Returns how many
+/// files it removed.
+pub fn clear_run_files(run_dir: &Path) -> Result<usize> {
+    let mut removed = 0;
+    let entries = std::fs::read_dir(run_dir)
+        .with_context(|| format!("--out {}: cannot list the run folder", run_dir.display()))?;
+    for entry in entries {
+        let entry = entry?;
+        let name = entry.file_name();
+        if entry.file_type()?.is_file() && name.to_str().is_some_and(is_run_file) {
+            std::fs::remove_file(entry.path())
+                .with_context(|| format!("cannot remove {}", entry.path().display()))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn the_files_of_a_run_are_known_by_name_and_nothing_else_is() {
+        for name in [
+            "world.jsonl",
+            "broker.stderr",
+            "summary.json",
+            "agent-0.jsonl",
+            "agent-63.stderr",
+            "samples-agent-7.json",
+        ] {
+            assert!(is_run_file(name), "{name}");
+        }
+        for name in [
+            "scenario.toml",
+            "fl.key",
+            "agent-.jsonl",
+            "agent-x.jsonl",
+            "agent-1.json",
+            "notes.md",
+            "samples-agent-2.jsonl",
+        ] {
+            assert!(!is_run_file(name), "{name}");
+        }
+    }
     use super::*;
 
     #[test]

@@ -50,6 +50,26 @@ fn eight_agent_processes_clean_the_default_floor_and_match_the_in_process_twin()
         sa["frames_delivered"].as_u64().unwrap() > 0,
         "beacons travel end to end"
     );
+    // Every live robot-tick is counted once by what it did, and the robots cleaned each cell once.
+    let use_of = |part: &str, key: &str| sa["time_use"][part][key].as_u64().unwrap();
+    let keys = [
+        "cleaning",
+        "wrong_mode",
+        "travel",
+        "blocked_by_robot",
+        "blocked_other",
+        "idle",
+    ];
+    let robot_ticks: u64 = ["before_95", "from_95"]
+        .iter()
+        .flat_map(|part| keys.iter().map(move |k| use_of(part, k)))
+        .sum();
+    assert_eq!(robot_ticks, 8 * sa["ticks"].as_u64().unwrap());
+    assert_eq!(
+        use_of("before_95", "cleaning") + use_of("from_95", "cleaning"),
+        6760
+    );
+    assert!(use_of("from_95", "cleaning") > 0);
     assert_eq!(summary(&c)["engine"], "in-process");
     assert_eq!(
         comparable(sa.clone()),
@@ -408,4 +428,36 @@ fn clean_removes_a_domains_leftovers_but_not_while_it_is_in_use() {
     let o = robowire(&["clean", "--domain", &d.name]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+}
+
+#[test]
+fn a_reused_run_folder_holds_the_new_run_only() {
+    // The logs are appended to (a restarted agent adds to its own log); before an earlier
+    // run's files were cleared, the second run into one folder counted every offset twice.
+    let dir = TempDir::new("reuse");
+    let args = ["--fl", "none", "--medium", "ideal", "--max-ticks", "400"];
+    let mut summaries = Vec::new();
+    let mut log_lines = Vec::new();
+    for k in 0..2 {
+        let d = TestDomain::new(&format!("reuse-{k}"));
+        let (o, out) = run_in(&dir, "run", Some(&d), &args);
+        assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", text(&o));
+        summaries.push(comparable(summary(&out)));
+        log_lines.push(
+            std::fs::read_to_string(out.join("agent-0.jsonl"))
+                .unwrap()
+                .lines()
+                .count(),
+        );
+        assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+    }
+    let found: u64 = summaries[0]["offsets_found"]
+        .as_object()
+        .unwrap()
+        .values()
+        .filter_map(|v| v.as_u64())
+        .sum();
+    assert!(found > 0, "some offsets by tick 400");
+    assert_eq!(summaries[0], summaries[1], "the same run, counted once");
+    assert_eq!(log_lines[0], log_lines[1]);
 }

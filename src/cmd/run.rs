@@ -167,6 +167,13 @@ impl RunCmd {
         std::fs::create_dir_all(&run_dir).with_context(|| {
             format!("--out {}: cannot create the run folder", run_dir.display())
         })?;
+        let removed = launcher::clear_run_files(&run_dir)?;
+        if removed > 0 && !self.quiet {
+            eprintln!(
+                "--out {}: replacing the {removed} files of an earlier run",
+                run_dir.display()
+            );
+        }
         std::fs::write(run_dir.join("scenario.toml"), s.to_toml())
             .with_context(|| format!("cannot write {}", run_dir.join("scenario.toml").display()))?;
         logging::init(Some(&run_dir.join("launcher.jsonl")), "info")?;
