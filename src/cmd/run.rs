@@ -22,7 +22,8 @@ use std::time::{Duration, Instant};
 pub struct RunCmd {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Run folder [default: runs/<UTC time>-<seed>]
+    /// Run folder; an earlier run's logs and results in it are replaced [default:
+    /// runs/<UTC time>-<seed>]
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// iceoryx2 domain of the run's processes [default: a fresh unique name]
