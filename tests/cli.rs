@@ -155,3 +155,69 @@ fn a_disconnected_map_is_accepted_with_a_warning_and_counts_reachable_cells() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("warning"));
     assert_eq!(summary(std::path::Path::new(&out))["free_cells"], 9);
 }
+
+#[test]
+fn sweep_and_learn_write_their_tables_and_figures() {
+    let dir = TempDir::new("experiments");
+    let small = dir.join("small.map");
+    write_small_map(&small);
+    let small = small.display().to_string();
+    let sweep = dir.join("sweep");
+    let o = robowire(&[
+        "sweep",
+        "--map",
+        &small,
+        "--policies",
+        "tidy,frontier",
+        "--agents-list",
+        "1,2",
+        "--seeds",
+        "2",
+        "--pe-list",
+        "0",
+        "--fl",
+        "none",
+        "--comm",
+        "none",
+        "--jobs",
+        "2",
+        "--out",
+        &sweep.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let csv = std::fs::read_to_string(sweep.join("sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 2 * 2, "{csv}");
+    assert!(csv.lines().next().unwrap().contains("time_use"));
+    let md = std::fs::read_to_string(sweep.join("results.md")).unwrap();
+    assert!(
+        md.contains("tidy: ticks to 95 %") && md.contains("frontier: ticks to 95 %"),
+        "{md}"
+    );
+    for f in ["coverage-n1-pe0.svg", "coverage-n2-pe0.png"] {
+        assert!(sweep.join(f).is_file(), "{f}");
+    }
+    let learn = dir.join("learn");
+    let o = robowire(&[
+        "learn",
+        "--map",
+        &small,
+        "--agents",
+        "2",
+        "--settings",
+        "local,fedavg",
+        "--seeds",
+        "2",
+        "--max-ticks",
+        "300",
+        "--jobs",
+        "2",
+        "--out",
+        &learn.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let csv = std::fs::read_to_string(learn.join("learn.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 2, "{csv}");
+    let md = std::fs::read_to_string(learn.join("learn.md")).unwrap();
+    assert!(md.contains("| local") && md.contains("| fedavg"), "{md}");
+    assert!(learn.join("accuracy-per-round-per0.svg").is_file());
+}
