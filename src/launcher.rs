@@ -422,6 +422,7 @@ pub fn clear_run_files(run_dir: &Path) -> Result<usize> {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
 
     #[test]
     fn the_files_of_a_run_are_known_by_name_and_nothing_else_is() {
@@ -447,7 +448,6 @@ mod tests {
             assert!(!is_run_file(name), "{name}");
         }
     }
-    use super::*;
 
     #[test]
     fn civil_dates_are_right_around_leap_years() {

@@ -288,7 +288,7 @@ impl Summary {
                         "{} cleaning{wrong}, {} over clean floor, {} blocked, {} idle",
                         t.cleaning,
                         t.travel,
-                        t.blocked_by_robot + t.blocked_other,
+                        t.blocked(),
                         t.idle
                     )
                 };

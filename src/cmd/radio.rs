@@ -197,10 +197,7 @@ impl RadioCmd {
                 opt(s.first_offset_tick),
                 u.before_95.travel,
                 u.from_95.travel,
-                u.before_95.blocked_by_robot
-                    + u.before_95.blocked_other
-                    + u.from_95.blocked_by_robot
-                    + u.from_95.blocked_other,
+                u.before_95.blocked() + u.from_95.blocked(),
                 u.before_95.idle + u.from_95.idle,
             )?;
         }
@@ -299,7 +296,8 @@ impl RadioCmd {
             "\n`paired vs none` is the mean over seeds of each seed's change in ticks to 100 % \
              against `none` on the same seed, ± its standard error, and on how many seeds the \
              setting was slower; `over clean floor` counts the ticks a robot moved off a cell \
-             it did not clean, before the tick that reached 95 % and from it on; `delivered/sent` is deliveries per frame and possible receiver; \
+             it did not clean, before the tick that reached 95 % and from it on; \
+             `delivered/sent` is deliveries per frame and possible receiver; \
              `offsets wrong` is the sum over all seeds; the rest are medians over seeds."
         )?;
         std::fs::write(self.out.join("radio.md"), &md)?;

@@ -133,14 +133,14 @@ pub struct TimeUse {
 }
 
 impl TimeUse {
+    /// Ticks whose move was blocked, by a robot or otherwise.
+    pub fn blocked(&self) -> u64 {
+        self.blocked_by_robot + self.blocked_other
+    }
+
     /// All robot-ticks counted.
     pub fn total(&self) -> u64 {
-        self.cleaning
-            + self.wrong_mode
-            + self.travel
-            + self.blocked_by_robot
-            + self.blocked_other
-            + self.idle
+        self.cleaning + self.wrong_mode + self.travel + self.blocked() + self.idle
     }
 }
 
