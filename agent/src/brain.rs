@@ -367,8 +367,14 @@ impl Agent {
         }
     }
 
-    /// Checks at most one unaligned peer's proposal of this agent's offset against this
-    /// agent's own evidence; if it holds, proposes the mirror offset, so both take it.
+    /// Checks at most one unaligned peer's proposal against this agent's own evidence: a
+    /// proposal of this agent's offset, or of the offset of an agent this one knows (then it
+    /// implies the peer's offset here too). If it holds, proposes the peer's offset, so both
+    /// take it ([`crate::comm::align`]). A proposal through the group must explain two thirds
+    /// of the found-clean cells the peer knows, not half: at half, `robowire radio --agents 8
+    /// --seeds 81 --fl none` accepted one wrong offset this way (fixed PER 0.9, seed 61: a
+    /// check with support 12 against 10 unexplained, 22 columns off, composed to 24); at two
+    /// thirds, none in its 810 runs.
     fn check_proposals(&mut self, now: Tick) {
         use crate::comm::matching::{score_at, BitGrid};
         if self.belief.noisy() {
@@ -379,15 +385,28 @@ impl Agent {
             if self.align.offset(*a).is_some() {
                 return None;
             }
-            let o = seen.beacon.proposals.iter().find(|(x, _)| *x == me)?.1;
-            let o = Pos::new(-o.x, -o.y);
-            let fresh = self
-                .checked
-                .get(a)
-                .is_none_or(|(p, t)| *p != o || t.0 + MATCH_EVERY <= now.0);
-            (self.align.proposal(*a) != Some(o) && fresh).then_some((*a, o))
+            // A proposal for me, or for an agent I know at `k`: it puts the peer's origin at
+            // `k − p` in my frame (`k` = 0 for me).
+            let placed = |(x, p): &(AgentId, Pos)| {
+                let k = if *x == me {
+                    Pos::new(0, 0)
+                } else {
+                    self.align.offset(*x)?
+                };
+                Some((*x != me, k.minus(*p)))
+            };
+            let mut candidates: Vec<(bool, Pos)> =
+                seen.beacon.proposals.iter().filter_map(placed).collect();
+            candidates.sort_by_key(|(via_group, _)| *via_group);
+            candidates.into_iter().find_map(|(via_group, o)| {
+                let fresh = self
+                    .checked
+                    .get(a)
+                    .is_none_or(|(p, t)| *p != o || t.0 + MATCH_EVERY <= now.0);
+                (self.align.proposal(*a) != Some(o) && fresh).then_some((*a, o, via_group))
+            })
         });
-        let Some((peer, o)) = due else {
+        let Some((peer, o, via_group)) = due else {
             return;
         };
         self.checked.insert(peer, (o, now));
@@ -401,7 +420,11 @@ impl Agent {
         if s.conflicts == 0
             && e.refutations == 0
             && e.support >= CHECK_SUPPORT
-            && e.explains_half()
+            && if via_group {
+                e.explains_two_thirds()
+            } else {
+                e.explains_half()
+            }
             && self.group_agrees(peer, o, &mine)
         {
             let support = crate::comm::evidence::supporting(map, &found, o);

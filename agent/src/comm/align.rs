@@ -10,7 +10,9 @@
 //!   matching): B's origin in mine is `−o`.
 //! - **Cleaning**: I proposed `o` for B from cleaning evidence alone
 //!   ([`crate::comm::matching`]); B's beacon proposes `−o` for me from its own evidence. Two
-//!   independent fits that agree: both take it.
+//!   independent fits that agree: both take it. The second fit may also come from B's group:
+//!   an agent C that knows B checks my proposal for B against its own evidence and proposes
+//!   my offset in its frame; the two agree through C's offset of B (`Alignment::agreed`).
 
 use robowire_proto::frame::Beacon;
 use robowire_proto::geom::Pos;
@@ -102,16 +104,11 @@ impl Alignment {
                 self.offsets.insert(from, (o, Method::Mirrored));
                 self.found_at.insert(from, sent);
                 found.push((from, Method::Mirrored));
-            } else if let Some(o) = beacon.proposals.iter().find_map(mine) {
-                if self.proposed.get(&from) == Some(&o) {
-                    self.offsets.insert(from, (o, Method::Cleaning));
-                    self.found_at.insert(from, sent);
-                    found.push((from, Method::Cleaning));
-                }
+            } else if let Some(o) = self.agreed(me, from, beacon) {
+                self.offsets.insert(from, (o, Method::Cleaning));
+                self.found_at.insert(from, sent);
+                found.push((from, Method::Cleaning));
             }
-        }
-        if found.iter().any(|(a, _)| *a == from) {
-            self.proposed.remove(&from);
         }
         if let Some((via, _)) = self.offsets.get(&from).copied() {
             for (c, o) in &beacon.offsets {
@@ -122,7 +119,45 @@ impl Alignment {
                 }
             }
         }
+        for (a, _) in &found {
+            self.proposed.remove(a);
+        }
         found
+    }
+
+    /// The offset of `from` (its origin in my frame) on which its beacon and my proposals
+    /// agree, each side resting on its own cleaning evidence, if any:
+    /// - I proposed `y` for `from`, and `from` proposes the origin of an agent X at `p` in its
+    ///   frame, where I know X at `k` (`k` = 0 for X = me): my proposal puts X at `y + p`, so
+    ///   the two agree when `y + p = k` (for X = me, `y = −p`: the two robots' mirror
+    ///   proposals).
+    /// - `from` proposes my origin at `x` in its frame, so its own origin is at `y = −x` in
+    ///   mine, and lists X at `k` in its frame (X = `from` itself at 0): that puts X at
+    ///   `k + y` in mine, so the two agree when my proposal for X is `k + y`.
+    ///
+    /// The second fit need not be the peer's own: an agent of its group, one that knows the
+    /// agent proposed, may make it.
+    fn agreed(&self, me: AgentId, from: AgentId, beacon: &Beacon) -> Option<Pos> {
+        if let Some(y) = self.proposed.get(&from) {
+            let placed = |(x, p): &(AgentId, Pos)| {
+                let k = if *x == me {
+                    Some(Pos::new(0, 0))
+                } else {
+                    self.offset(*x)
+                }?;
+                (k.minus(*p) == *y).then_some(*y)
+            };
+            if let Some(y) = beacon.proposals.iter().find_map(placed) {
+                return Some(y);
+            }
+        }
+        let x = beacon.proposals.iter().find(|(a, _)| *a == me)?.1;
+        let y = Pos::new(-x.x, -x.y);
+        let listed = std::iter::once((from, Pos::new(0, 0))).chain(beacon.offsets.iter().copied());
+        listed
+            .filter(|(c, _)| *c != me)
+            .any(|(c, k)| self.proposed.get(&c) == Some(&k.plus(y)))
+            .then_some(y)
     }
 
     /// Sets (or, with `None`, withdraws) this agent's proposal for `a`'s offset, found by
@@ -303,5 +338,69 @@ mod tests {
             ..with(Pos::new(0, 0))
         };
         assert!(sut.heard(A, C, Tick(6), &c).is_empty());
+    }
+
+    /// True origins for the group tests: A at (3, 7), B at (10, 0), C at (0, 0).
+    const D: AgentId = AgentId(3);
+
+    #[test]
+    fn an_agent_of_the_peers_group_can_confirm_a_proposal() {
+        // I am C and know B's origin at k = (10, 0). A proposes B's origin in its frame at
+        // p = (10, 0) − (3, 7) = (7, −7); my own evidence put A's origin at y = k − p = (3, 7)
+        // in mine, and I proposed that. A's proposal and mine agree through B: I take A.
+        let mut sut = Alignment::default();
+        sut.told(Tick(1), &[(B, Pos::new(10, 0))]);
+        sut.propose(A, Some(Pos::new(3, 7)));
+        let from_a = |p: Pos| Beacon {
+            pos: Pos::new(0, 0),
+            goal: None,
+            offsets: vec![],
+            proposals: vec![(B, p)],
+        };
+        // A puts B one column off: the two fits disagree, nothing is taken.
+        assert!(sut
+            .heard(C, A, Tick(4), &from_a(Pos::new(8, -7)))
+            .is_empty());
+        assert_eq!(sut.offset(A), None);
+        let found = sut.heard(C, A, Tick(5), &from_a(Pos::new(7, -7)));
+        assert_eq!(found, vec![(A, Method::Cleaning)]);
+        assert_eq!(sut.offset(A), Some(Pos::new(3, 7)));
+        assert!(sut.proposals().is_empty());
+    }
+
+    #[test]
+    fn a_proposal_confirmed_by_the_peers_group_places_the_whole_group() {
+        // I am A and proposed B's origin at (7, −7) in my frame. C knows B at (10, 0) and,
+        // from its own evidence, proposes my origin at (3, 7) in its frame: C's origin is at
+        // (−3, −7) in mine, which puts B at (10, 0) + (−3, −7) = (7, −7), my proposal. I take
+        // C, then B (relayed through C) and D (which C also knows, at (4, 4)).
+        let from_c = |b_at: Pos| Beacon {
+            pos: Pos::new(0, 0),
+            goal: None,
+            offsets: vec![(B, b_at), (D, Pos::new(4, 4))],
+            proposals: vec![(A, Pos::new(3, 7))],
+        };
+        let mut sut = Alignment::default();
+        sut.propose(B, Some(Pos::new(7, -7)));
+        // C knows B elsewhere: the fits disagree.
+        assert!(sut
+            .heard(A, C, Tick(4), &from_c(Pos::new(11, 0)))
+            .is_empty());
+        let found = sut.heard(A, C, Tick(5), &from_c(Pos::new(10, 0)));
+        assert_eq!(
+            found,
+            vec![
+                (C, Method::Cleaning),
+                (B, Method::Relayed),
+                (D, Method::Relayed)
+            ]
+        );
+        assert_eq!(sut.offset(C), Some(Pos::new(-3, -7)));
+        assert_eq!(sut.offset(B), Some(Pos::new(7, -7)));
+        assert_eq!(sut.offset(D), Some(Pos::new(1, -3)));
+        assert!(
+            sut.proposals().is_empty(),
+            "B's proposal is dropped once B is known"
+        );
     }
 }

@@ -213,6 +213,12 @@ impl Evidence {
     pub fn explains_half(&self) -> bool {
         self.support >= self.unexplained
     }
+
+    /// The peer explains at least two thirds of the found-clean cells it knows
+    /// (`support ≥ 2 · unexplained`).
+    pub fn explains_two_thirds(&self) -> bool {
+        self.support >= 2 * self.unexplained
+    }
 }
 
 /// What matching concluded.
@@ -545,6 +551,21 @@ mod tests {
         min_walls_cleaning: 0,
         min_support: 0,
     };
+
+    #[test]
+    fn evidence_explains_half_or_two_thirds() {
+        // 12 found-clean cells explained against 10 left to a third robot: 12 / 22 = 0.55,
+        // more than half but less than two thirds; 20 against 10 is exactly two thirds.
+        let e = |support, unexplained| Evidence {
+            refutations: 0,
+            support,
+            unexplained,
+        };
+        assert!(e(12, 10).explains_half() && !e(12, 10).explains_two_thirds());
+        assert!(e(20, 10).explains_two_thirds() && !e(19, 10).explains_two_thirds());
+        assert!(!e(9, 10).explains_half());
+        assert!(e(0, 0).explains_two_thirds(), "nothing to explain");
+    }
 
     #[test]
     fn the_known_cells_of_an_overlap_bound_the_agreeing_ones() {
