@@ -132,8 +132,9 @@ pub struct Agent {
     map_seq: u32,
     /// Per unaligned peer: the tick of the last grid match tried and what both maps held then.
     tried: BTreeMap<AgentId, Tried>,
-    /// Per unaligned peer: the last proposal of its checked against this agent's evidence.
-    checked: BTreeMap<AgentId, (Pos, Tick)>,
+    /// Unaligned peers' proposals (the peer and the offset they imply for it here) checked
+    /// against this agent's evidence in the last [`MATCH_EVERY`] ticks, and when.
+    checked: BTreeMap<(AgentId, Pos), Tick>,
     learner: crate::learn::dirt::Learner,
 }
 
@@ -401,15 +402,18 @@ impl Agent {
             candidates.into_iter().find_map(|(via_group, o)| {
                 let fresh = self
                     .checked
-                    .get(a)
-                    .is_none_or(|(p, t)| *p != o || t.0 + MATCH_EVERY <= now.0);
+                    .get(&(*a, o))
+                    .is_none_or(|t| t.0 + MATCH_EVERY <= now.0);
                 (self.align.proposal(*a) != Some(o) && fresh).then_some((*a, o, via_group))
             })
         });
         let Some((peer, o, via_group)) = due else {
             return;
         };
-        self.checked.insert(peer, (o, now));
+        // One memo per offset, so a peer whose beacon implies several offsets here does not
+        // take every check from the other peers.
+        self.checked.retain(|_, t| t.0 + MATCH_EVERY > now.0);
+        self.checked.insert((peer, o), now);
         let Some(map) = self.peer_maps.get(&peer) else {
             return;
         };
