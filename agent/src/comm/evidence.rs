@@ -2,16 +2,45 @@
 //! functions of this agent's belief and the maps it has heard (the agent runs them in
 //! `brain.rs`; `matching.rs` holds the search itself).
 //!
-//! - [`evidence`]: refutations by time, support and unexplained found-clean cells.
+//! - [`Evidence`] and [`evidence`]: refutations by time, support and unexplained found-clean
+//!   cells.
 //! - [`weigh_shared`]: one piece of evidence places one peer.
 //! - [`group_agrees_with`]: a candidate also holds for the peer's aligned group.
 
 use super::maps::PeerMap;
-use super::matching::{score_at, BitGrid, Evidence};
+use super::matching::{score_at, BitGrid};
 use crate::belief::Belief;
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::AgentId;
 use std::collections::{BTreeMap, BTreeSet};
+
+/// What the facts beyond occupancy say about one offset (see [`super::matching`]'s module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Evidence {
+    /// Facts the offset cannot explain: a cell the peer had cleaned by tick t on a cell I
+    /// read dirty at t or later. One refutes the offset.
+    pub refutations: u32,
+    /// Facts only a right offset explains: cells I found already clean (first reading clean,
+    /// never stood on) on cells the peer had cleaned by then.
+    pub support: u32,
+    /// Facts a right offset leaves to a third robot: cells I found already clean on cells the
+    /// peer knows but had not cleaned by then.
+    pub unexplained: u32,
+}
+
+impl Evidence {
+    /// The peer explains at least half of the found-clean cells it knows
+    /// (`support ≥ unexplained`).
+    pub fn explains_half(&self) -> bool {
+        self.support >= self.unexplained
+    }
+
+    /// The peer explains at least two thirds of the found-clean cells it knows
+    /// (`support ≥ 2 · unexplained`).
+    pub fn explains_two_thirds(&self) -> bool {
+        self.support >= 2 * self.unexplained
+    }
+}
 
 /// What `map`'s cleaning says about offset `o` (see [`Evidence`]).
 pub fn evidence(belief: &Belief, map: &PeerMap, found: &[(Pos, u64)], o: Pos) -> Evidence {
@@ -105,6 +134,21 @@ mod tests {
     use super::*;
     use robowire_proto::frame::{CellFact, MapDelta};
     use robowire_proto::ids::Tick;
+
+    #[test]
+    fn evidence_explains_half_or_two_thirds() {
+        // 12 found-clean cells explained against 10 left to a third robot: 12 / 22 = 0.55,
+        // more than half but less than two thirds; 20 against 10 is exactly two thirds.
+        let e = |support, unexplained| Evidence {
+            refutations: 0,
+            support,
+            unexplained,
+        };
+        assert!(e(12, 10).explains_half() && !e(12, 10).explains_two_thirds());
+        assert!(e(20, 10).explains_two_thirds() && !e(19, 10).explains_two_thirds());
+        assert!(!e(9, 10).explains_half());
+        assert!(e(0, 0).explains_two_thirds(), "nothing to explain");
+    }
 
     #[test]
     fn evidence_weighs_found_clean_cells_by_what_the_peer_knows_of_them() {

@@ -36,6 +36,8 @@
 
 use robowire_proto::geom::Pos;
 
+pub use super::evidence::Evidence;
+
 /// A grid of known cells as bit rows.
 #[derive(Clone, Debug)]
 pub struct BitGrid {
@@ -191,34 +193,6 @@ pub struct Score {
     /// Marked on marked cells: my found-clean cells on cells the peer cleaned, times ignored
     /// (an upper bound of [`Evidence::support`]).
     pub marked: u32,
-}
-
-/// What the facts beyond occupancy say about one offset (see the module doc).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub struct Evidence {
-    /// Facts the offset cannot explain: a cell the peer had cleaned by tick t on a cell I
-    /// read dirty at t or later. One refutes the offset.
-    pub refutations: u32,
-    /// Facts only a right offset explains: cells I found already clean (first reading clean,
-    /// never stood on) on cells the peer had cleaned by then.
-    pub support: u32,
-    /// Facts a right offset leaves to a third robot: cells I found already clean on cells the
-    /// peer knows but had not cleaned by then.
-    pub unexplained: u32,
-}
-
-impl Evidence {
-    /// The peer explains at least half of the found-clean cells it knows
-    /// (`support ≥ unexplained`).
-    pub fn explains_half(&self) -> bool {
-        self.support >= self.unexplained
-    }
-
-    /// The peer explains at least two thirds of the found-clean cells it knows
-    /// (`support ≥ 2 · unexplained`).
-    pub fn explains_two_thirds(&self) -> bool {
-        self.support >= 2 * self.unexplained
-    }
 }
 
 /// What matching concluded.
@@ -551,21 +525,6 @@ mod tests {
         min_walls_cleaning: 0,
         min_support: 0,
     };
-
-    #[test]
-    fn evidence_explains_half_or_two_thirds() {
-        // 12 found-clean cells explained against 10 left to a third robot: 12 / 22 = 0.55,
-        // more than half but less than two thirds; 20 against 10 is exactly two thirds.
-        let e = |support, unexplained| Evidence {
-            refutations: 0,
-            support,
-            unexplained,
-        };
-        assert!(e(12, 10).explains_half() && !e(12, 10).explains_two_thirds());
-        assert!(e(20, 10).explains_two_thirds() && !e(19, 10).explains_two_thirds());
-        assert!(!e(9, 10).explains_half());
-        assert!(e(0, 0).explains_two_thirds(), "nothing to explain");
-    }
 
     #[test]
     fn the_known_cells_of_an_overlap_bound_the_agreeing_ones() {

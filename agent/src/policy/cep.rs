@@ -71,7 +71,7 @@ impl Exhaustive {
     }
 
     /// The grassfire search of Fig. 8.10: the nearest positive cells by moves through known
-    /// free cells no robot stands on, claims left to closer peers ([`nearest_positive`]).
+    /// free cells no robot stands on, claims left to closer peers (`qlearn::nearest_positive`).
     pub fn nearest_positive(&mut self, view: &View<'_>) -> Vec<Pos> {
         let b = view.belief;
         nearest_positive(&mut self.fire, view, |q| b.is_free(q) && !view.robot_at(q))
