@@ -340,7 +340,8 @@ mod tests {
         assert!(sut.heard(A, C, Tick(6), &c).is_empty());
     }
 
-    /// True origins for the group tests: A at (3, 7), B at (10, 0), C at (0, 0).
+    /// A fourth agent, for the group tests (whose true origins are A at (3, 7), B at (10, 0)
+    /// and C at (0, 0)).
     const D: AgentId = AgentId(3);
 
     #[test]
