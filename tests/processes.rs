@@ -437,18 +437,16 @@ fn a_reused_run_folder_holds_the_new_run_only() {
     let dir = TempDir::new("reuse");
     let args = ["--fl", "none", "--medium", "ideal", "--max-ticks", "400"];
     let mut summaries = Vec::new();
-    let mut log_lines = Vec::new();
     for k in 0..2 {
         let d = TestDomain::new(&format!("reuse-{k}"));
         let (o, out) = run_in(&dir, "run", Some(&d), &args);
         assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", text(&o));
         summaries.push(comparable(summary(&out)));
-        log_lines.push(
-            std::fs::read_to_string(out.join("agent-0.jsonl"))
-                .unwrap()
-                .lines()
-                .count(),
-        );
+        // One shutdown line: the log holds this run only. (Not the line count: a loaded
+        // machine may add a warning line to one run and not the other.)
+        let log = std::fs::read_to_string(out.join("agent-0.jsonl")).unwrap();
+        let shutdowns = log.lines().filter(|l| l.contains("agent_shutdown")).count();
+        assert_eq!(shutdowns, 1, "run {k}'s agent-0.jsonl:\n{log}");
         assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
     }
     let found: u64 = summaries[0]["offsets_found"]
@@ -459,5 +457,4 @@ fn a_reused_run_folder_holds_the_new_run_only() {
         .sum();
     assert!(found > 0, "some offsets by tick 400");
     assert_eq!(summaries[0], summaries[1], "the same run, counted once");
-    assert_eq!(log_lines[0], log_lines[1]);
 }

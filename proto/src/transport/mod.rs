@@ -120,6 +120,12 @@ impl Domain {
         config.global.set_root_path(
             &Path::new(root.as_bytes()).map_err(|_| TransportError::BadDomain(name.to_string()))?,
         );
+        // A node going down would otherwise clean up the domain's dead nodes, and one caught
+        // without readable details with iceoryx2's global default config: the wrong domain, and
+        // a "No config file was loaded" warning in the process's log at random. Dead nodes are
+        // cleaned by `Domain::nodes` (with their own config) and the launcher cleans the
+        // domain at the end of a run.
+        config.global.node.cleanup_dead_nodes_on_destruction = false;
         Ok(Domain {
             name: name.to_string(),
             config,
@@ -157,7 +163,8 @@ impl Domain {
     }
 
     /// The state of every node of the domain by name, without creating a node. Dead nodes'
-    /// stale resources (ports, shared memory) are removed on the way.
+    /// stale resources (ports, shared memory) are removed on the way, with the dead node's own
+    /// config.
     pub fn nodes(&self) -> Result<Vec<(String, PeerState)>, TransportError> {
         let mut found = Vec::new();
         let mut dead = Vec::new();
@@ -169,10 +176,15 @@ impl Domain {
                     }
                 }
                 NodeState::Dead(view) => {
+                    // Only a dead node whose details are readable is cleaned up: without them
+                    // iceoryx2 would clean with its global default config, not this domain's
+                    // (and, loading that config mid-run, log a "No config file was loaded"
+                    // warning into the logs at random). A node caught while it removes its own
+                    // files has no details; the launcher cleans the domain at the end anyway.
                     if let Some(d) = view.details() {
                         found.push((d.name().to_string(), PeerState::Dead));
+                        dead.push(view);
                     }
-                    dead.push(view);
                 }
                 NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
             }
