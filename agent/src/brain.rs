@@ -386,20 +386,8 @@ impl Agent {
             if self.align.offset(*a).is_some() {
                 return None;
             }
-            // A proposal for me, or for an agent I know at `k`: it puts the peer's origin at
-            // `k − p` in my frame (`k` = 0 for me).
-            let placed = |(x, p): &(AgentId, Pos)| {
-                let k = if *x == me {
-                    Pos::new(0, 0)
-                } else {
-                    self.align.offset(*x)?
-                };
-                Some((*x != me, k.minus(*p)))
-            };
-            let mut candidates: Vec<(bool, Pos)> =
-                seen.beacon.proposals.iter().filter_map(placed).collect();
-            candidates.sort_by_key(|(via_group, _)| *via_group);
-            candidates.into_iter().find_map(|(via_group, o)| {
+            let candidates = self.align.implied_by(me, &seen.beacon);
+            candidates.into_iter().find_map(|(o, via_group)| {
                 let fresh = self
                     .checked
                     .get(&(*a, o))

@@ -139,16 +139,8 @@ impl Alignment {
     /// agent proposed, may make it.
     fn agreed(&self, me: AgentId, from: AgentId, beacon: &Beacon) -> Option<Pos> {
         if let Some(y) = self.proposed.get(&from) {
-            let placed = |(x, p): &(AgentId, Pos)| {
-                let k = if *x == me {
-                    Some(Pos::new(0, 0))
-                } else {
-                    self.offset(*x)
-                }?;
-                (k.minus(*p) == *y).then_some(*y)
-            };
-            if let Some(y) = beacon.proposals.iter().find_map(placed) {
-                return Some(y);
+            if self.implied_by(me, beacon).iter().any(|(o, _)| o == y) {
+                return Some(*y);
             }
         }
         let x = beacon.proposals.iter().find(|(a, _)| *a == me)?.1;
@@ -158,6 +150,27 @@ impl Alignment {
             .filter(|(c, _)| *c != me)
             .any(|(c, k)| self.proposed.get(&c) == Some(&k.plus(y)))
             .then_some(y)
+    }
+
+    /// Where the proposals in a peer's `beacon` put the peer's origin in my frame: a proposal
+    /// of an agent X's origin at `p` in the peer's frame, where I know X at `k` (`k` = 0 for
+    /// X = me), puts it at `k − p`. Each comes with whether it went through another agent (the
+    /// peer's group) rather than me; the ones addressed to me come first.
+    pub fn implied_by(&self, me: AgentId, beacon: &Beacon) -> Vec<(Pos, bool)> {
+        let mut implied: Vec<(Pos, bool)> = beacon
+            .proposals
+            .iter()
+            .filter_map(|(x, p)| {
+                let k = if *x == me {
+                    Pos::new(0, 0)
+                } else {
+                    self.offset(*x)?
+                };
+                Some((k.minus(*p), *x != me))
+            })
+            .collect();
+        implied.sort_by_key(|(_, via_group)| *via_group);
+        implied
     }
 
     /// Sets (or, with `None`, withdraws) this agent's proposal for `a`'s offset, found by
@@ -343,6 +356,29 @@ mod tests {
     /// A fourth agent, for the group tests (whose true origins are A at (3, 7), B at (10, 0)
     /// and C at (0, 0)).
     const D: AgentId = AgentId(3);
+
+    #[test]
+    fn a_peers_proposals_place_its_origin_here_directly_first() {
+        // I am C at (0, 0) and know B at (10, 0). A's beacon proposes B at (7, −7), D (whom I
+        // do not know) at (1, 1) and me at (−3, −7) in A's frame: A's origin is at
+        // −(−3, −7) = (3, 7) by the proposal for me, and at (10, 0) − (7, −7) = (3, 7) through B.
+        let mut sut = Alignment::default();
+        sut.told(Tick(1), &[(B, Pos::new(10, 0))]);
+        let from_a = Beacon {
+            pos: Pos::new(0, 0),
+            goal: None,
+            offsets: vec![],
+            proposals: vec![
+                (B, Pos::new(7, -7)),
+                (D, Pos::new(1, 1)),
+                (C, Pos::new(-3, -7)),
+            ],
+        };
+        assert_eq!(
+            sut.implied_by(C, &from_a),
+            vec![(Pos::new(3, 7), false), (Pos::new(3, 7), true)]
+        );
+    }
 
     #[test]
     fn an_agent_of_the_peers_group_can_confirm_a_proposal() {
