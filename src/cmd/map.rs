@@ -1,6 +1,6 @@
 //! `robowire map`: floor inspection.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use robowire_world::map::Grid;
 use std::path::PathBuf;
@@ -22,6 +22,12 @@ enum MapWhat {
     },
     /// Print the embedded default floor in MovingAI format
     Default,
+    /// Write the generated map corpus (every family, small and large) as MovingAI files
+    Corpus {
+        /// Output folder
+        #[arg(long, value_name = "DIR", default_value = "maps/corpus")]
+        out: PathBuf,
+    },
 }
 
 impl MapCmd {
@@ -36,7 +42,29 @@ impl MapCmd {
                 println!("map {name}\n{}", grid.stats());
             }
             MapWhat::Default => print!("{}", robowire_world::map::DEFAULT_FLOOR),
+            MapWhat::Corpus { out } => write_corpus(&out)?,
         }
         Ok(ExitCode::SUCCESS)
     }
+}
+
+/// Writes every generated floor of the corpus into `out`, one `NAME.map` each.
+fn write_corpus(out: &std::path::Path) -> Result<()> {
+    use robowire_world::corpus::{generate, CORPUS};
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    for spec in CORPUS {
+        let grid = generate(spec);
+        let path = out.join(format!("{}.map", spec.name()));
+        std::fs::write(&path, grid.to_movingai())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        let s = grid.stats();
+        println!(
+            "{}  {} x {}, {} free",
+            path.display(),
+            s.width,
+            s.height,
+            s.free
+        );
+    }
+    Ok(())
 }

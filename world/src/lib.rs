@@ -23,6 +23,7 @@
 //! ```
 
 pub mod alignment_check;
+pub mod corpus;
 pub mod dirt;
 pub mod map;
 pub mod moves;

@@ -92,6 +92,17 @@ impl Grid {
         Grid::parse(&text, "<rows>")
     }
 
+    /// A grid of `width` × `height` cells from a row-major blocked flag per cell; for
+    /// generators. Panics when `blocked` does not hold `width · height` flags.
+    pub fn from_blocked(width: usize, height: usize, blocked: Vec<bool>) -> Grid {
+        assert_eq!(blocked.len(), width * height, "one flag per cell");
+        Grid {
+            width,
+            height,
+            blocked,
+        }
+    }
+
     /// The embedded default floor.
     pub fn default_floor() -> Grid {
         Grid::parse(DEFAULT_FLOOR, "<embedded default>").expect("the embedded floor parses")
