@@ -111,7 +111,7 @@ fn random_finishes_with_four_agents() {
 #[test]
 fn a_fixed_seed_gives_a_fixed_trace_for_every_policy() {
     let expected = [
-        ("tidy", "07216babcce32602e472d54349e78ba0"),
+        ("tidy", "126bc4bd74c84a1261eee88603e9c4ea"),
         ("frontier", "246c45e44be3ead1885140228cfcb6f9"),
         ("q", "2552c36ce866a69e350e76f0f9321f0f"),
         ("q-fdp", "a932eff4351541a4e841b80d4e01d100"),

@@ -4,6 +4,7 @@
 mod util;
 
 mod cli;
+mod corpus;
 mod learning;
 mod policies;
 mod processes;

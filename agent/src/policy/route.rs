@@ -31,6 +31,10 @@ pub struct Route {
     /// The cell it is heading for.
     pub goal: Option<Pos>,
     blocked_by_robot: u32,
+    /// Its cell and known-cell count one tick ago and two ticks ago ([`Route::begin`]).
+    trail: [Option<(Pos, usize)>; 2],
+    /// The last tick cleaned the cell it stood on.
+    cleaned_last: bool,
     /// The aligned peers' territories ([`Route::yields`]).
     peers: Territories,
 }
@@ -106,9 +110,22 @@ impl Route {
     /// The start of a tick: drops the cell just reached and, when another robot blocked the
     /// last two moves, with probability 1/2 forgets the path and steps aside at random (two
     /// robots facing each other would otherwise wait forever).
+    ///
+    /// A robot back on the cell it stood on two ticks ago, having moved, cleaned nothing and
+    /// learned no cell since, turned round only because robots next to it changed its plan:
+    /// robots side by side in a corridor two cells wide each plan around the others through
+    /// the free column, all step over at once, and plan back, for ever (8 `tidy` robots on
+    /// `maze-w2-large` stalled at 79.6 % this way). It then waits this tick with probability
+    /// 1/2, so the robots no longer move in lockstep.
     pub fn begin(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Option<Decision> {
         if self.path.front() == Some(&view.pos) {
             self.path.pop_front();
+        }
+        if self.turned_round(view) && rng.gen_bool(0.5) {
+            return Some(Decision {
+                action: Action::Stay,
+                goal: self.goal,
+            });
         }
         match view.obs.last.and_then(|o| o.blocker) {
             Some(Blocker::Robot(_)) => self.blocked_by_robot += 1,
@@ -124,6 +141,19 @@ impl Route {
             }
         }
         None
+    }
+
+    /// Records this tick's cell and says whether the robot is back where it stood two ticks
+    /// ago with nothing cleaned or learned in between (see [`Route::begin`]).
+    fn turned_round(&mut self, view: &View<'_>) -> bool {
+        let now = (view.pos, view.belief.known_cells());
+        let last = view.obs.last;
+        let cleaned = last.is_some_and(|o| o.cleaned);
+        let moved = last.is_some_and(|o| o.moved);
+        let back = moved && !cleaned && !self.cleaned_last && self.trail[0] == Some(now);
+        self.trail = [self.trail[1], Some(now)];
+        self.cleaned_last = cleaned;
+        back
     }
 
     /// The path's next cell is a neighbour, known free, and no robot stands on it.
@@ -323,6 +353,68 @@ mod tests {
         b.mark_obstacle(Pos::new(-1, 0));
         b.mark_obstacle(Pos::new(-1, 1));
         b
+    }
+
+    #[test]
+    fn a_robot_back_where_it_stood_two_ticks_ago_with_nothing_new_has_turned_round() {
+        // In the clean hallway: (0, 0) → (1, 0) → (0, 0), moving each tick, nothing cleaned,
+        // no cell learned: turned round on the third tick. Cleaning on the way, or a cell
+        // learned (the known count differs), or a step that did not move, is not.
+        let b = hall(&[]);
+        let mut o = obs();
+        let moved = robowire_proto::world_to_agent::Outcome {
+            action: Action::Right,
+            moved: true,
+            blocker: None,
+            cleaned: false,
+            wrong_mode: None,
+        };
+        o.last = Some(moved);
+        let at = |x: i32| View {
+            pos: Pos::new(x, 0),
+            ..at_origin(&b, &o, &[], &[])
+        };
+        let mut sut = Route::default();
+        assert!(!sut.turned_round(&at(0)));
+        assert!(!sut.turned_round(&at(1)));
+        assert!(sut.turned_round(&at(0)));
+        assert!(sut.turned_round(&at(1)), "and again the next tick");
+        let mut cleaned = o.clone();
+        cleaned.last = Some(robowire_proto::world_to_agent::Outcome {
+            cleaned: true,
+            ..moved
+        });
+        let mut sut = Route::default();
+        assert!(!sut.turned_round(&at(0)));
+        assert!(!sut.turned_round(&View {
+            obs: &cleaned,
+            ..at(1)
+        }));
+        assert!(!sut.turned_round(&at(0)), "it cleaned (1, 0) on the way");
+        let mut more = b.clone();
+        more.mark_obstacle(Pos::new(0, 5));
+        let mut sut = Route::default();
+        assert!(!sut.turned_round(&at(0)));
+        assert!(!sut.turned_round(&at(1)));
+        assert!(
+            !sut.turned_round(&View {
+                belief: &more,
+                ..at(0)
+            }),
+            "it learned a cell"
+        );
+        let mut stayed = o.clone();
+        stayed.last = Some(robowire_proto::world_to_agent::Outcome {
+            moved: false,
+            ..moved
+        });
+        let mut sut = Route::default();
+        assert!(!sut.turned_round(&at(0)));
+        assert!(!sut.turned_round(&at(0)));
+        assert!(!sut.turned_round(&View {
+            obs: &stayed,
+            ..at(0)
+        }));
     }
 
     #[test]

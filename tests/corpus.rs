@@ -1,0 +1,108 @@
+//! The robots on the map corpus (`maps/corpus/`), not only on the floor they were tuned on:
+//! the path-planning policies finish every small floor with and without radio, sharing
+//! accepts no wrong offset there, and the maze where robots once moved in lockstep for ever
+//! is finished.
+
+use crate::util::*;
+use std::path::{Path, PathBuf};
+
+/// The small floors of the corpus: every generated family and the MovingAI maps of 32 × 32.
+fn small_floors() -> Vec<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus");
+    let mut maps: Vec<PathBuf> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with("-small.map"))
+        .collect();
+    for m in [
+        "room-32-32-4",
+        "random-32-32-10",
+        "random-32-32-20",
+        "maze-32-32-2",
+        "maze-32-32-4",
+        "empty-32-32",
+    ] {
+        maps.push(root.join(format!("movingai/{m}.map")));
+    }
+    maps.sort();
+    assert!(maps.len() >= 18, "{maps:?}");
+    maps
+}
+
+/// Runs 8 robots in-process and returns the summary; the run must reach 100 %.
+fn covers(dir: &TempDir, map: &Path, policy: &str, comm: &[&str], seed: u64) -> serde_json::Value {
+    let name = map.file_stem().unwrap().to_string_lossy();
+    let out = dir.join(&format!("{name}-{policy}-{}-{seed}", comm[1]));
+    let (map_s, out_s, seed_s) = (
+        map.display().to_string(),
+        out.display().to_string(),
+        seed.to_string(),
+    );
+    let mut args = vec![
+        "run",
+        "-q",
+        "--in-process",
+        "--map",
+        &map_s,
+        "--policy",
+        policy,
+        "--agents",
+        "8",
+        "--seed",
+        &seed_s,
+        "--fl",
+        "none",
+        "--max-ticks",
+        "20000",
+        "--out",
+        &out_s,
+    ];
+    args.extend(comm);
+    let o = robowire(&args);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{name} {policy} {comm:?} seed {seed}: {}",
+        text(&o)
+    );
+    summary(&out)
+}
+
+fn every_small_floor_is_finished_by(policy: &str) {
+    let dir = TempDir::new(policy);
+    for map in small_floors() {
+        for seed in 1..=2 {
+            covers(&dir, &map, policy, &["--comm", "none"], seed);
+            let s = covers(
+                &dir,
+                &map,
+                policy,
+                &["--comm", "share", "--medium", "ideal"],
+                seed,
+            );
+            assert_eq!(s["offsets_wrong"], 0, "{} seed {seed}: {s}", map.display());
+        }
+    }
+}
+
+#[test]
+fn tidy_finishes_every_small_corpus_floor_with_and_without_radio() {
+    every_small_floor_is_finished_by("tidy");
+}
+
+#[test]
+fn frontier_finishes_every_small_corpus_floor_with_and_without_radio() {
+    every_small_floor_is_finished_by("frontier");
+}
+
+#[test]
+fn robots_side_by_side_in_a_two_wide_maze_no_longer_move_in_lockstep() {
+    // Before the random wait of a robot that turned round with nothing learned, seeds 1, 3
+    // and 5 stalled here until max-ticks (at 79.6 % for seed 5): robots in a column planned
+    // around each other through the free column, all at once, back and forth.
+    let dir = TempDir::new("lockstep");
+    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus/maze-w2-large.map");
+    for seed in [1, 3, 5] {
+        covers(&dir, &map, "tidy", &["--comm", "none"], seed);
+    }
+}
