@@ -106,3 +106,21 @@ fn robots_side_by_side_in_a_two_wide_maze_no_longer_move_in_lockstep() {
         covers(&dir, &map, "tidy", &["--comm", "none"], seed);
     }
 }
+
+#[test]
+fn shelving_rows_no_longer_fool_matching_by_occupancy() {
+    // Before the repeats check, one occupancy match 8 rows (two shelving periods) or 12
+    // columns off, relayed through the group, gave 32 and 34 wrong offsets on these seeds.
+    let dir = TempDir::new("shelves");
+    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus/warehouse-large.map");
+    for seed in [1, 3] {
+        let s = covers(
+            &dir,
+            &map,
+            "tidy",
+            &["--comm", "share", "--medium", "ideal"],
+            seed,
+        );
+        assert_eq!(s["offsets_wrong"], 0, "seed {seed}: {s}");
+    }
+}

@@ -48,17 +48,22 @@ fn sharing_works_with_every_policy() {
 }
 
 #[test]
-fn grid_matching_aligns_robots_that_never_met_and_sharing_finishes_sooner() {
+fn every_pair_aligns_without_a_wrong_offset_and_sharing_finishes_sooner() {
+    // The office's rooms repeat, so occupancy alone places no peer here (see
+    // `agent::comm::repeats`): robots that never met align by cleaning and relaying.
     let dir = TempDir::new("share-match");
     let common = ["--agents", "8", "--seed", "2", "--medium", "ideal"];
     let none = run(&dir, "none", &[&common[..], &["--comm", "none"]].concat());
     let share = run(&dir, "share", &[&common[..], &["--comm", "share"]].concat());
     assert_eq!(share["align"], "rendezvous+match");
-    assert!(
-        share["offsets_found"]["match"].as_u64().unwrap_or(0) > 0,
-        "{}",
-        share["offsets_found"]
-    );
+    let found: u64 = share["offsets_found"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(found, 8 * 7, "{}", share["offsets_found"]);
+    assert!(share["offsets_found"]["cleaning"].as_u64().unwrap_or(0) > 0);
     assert_eq!(share["offsets_wrong"], 0);
     let (t_none, t_share) = (
         none["ticks_to_100"].as_u64().unwrap(),

@@ -377,7 +377,8 @@ impl Agent {
     /// check with support 12 against 10 unexplained, 22 columns off, composed to 24); at two
     /// thirds, none in its 810 runs.
     fn check_proposals(&mut self, now: Tick) {
-        use crate::comm::matching::{score_at, BitGrid};
+        use crate::comm::matching::{score_at, BitGrid, MatchParams};
+        use crate::comm::repeats::unrefuted_rival;
         if self.belief.noisy() {
             return;
         }
@@ -407,17 +408,21 @@ impl Agent {
         };
         let found = self.unexplained_found_clean();
         let mine = BitGrid::from_cells(&self.belief.occupancy());
-        let s = score_at(&mine, &BitGrid::from_cells(&map.occupancy()), o);
-        let e = crate::comm::evidence::evidence(&self.belief, map, &found, o);
-        if s.conflicts == 0
-            && e.refutations == 0
-            && e.support >= CHECK_SUPPORT
-            && if via_group {
-                e.explains_two_thirds()
-            } else {
-                e.explains_half()
-            }
+        let theirs = BitGrid::from_cells(&map.occupancy());
+        let holds = |o: Pos| {
+            let e = crate::comm::evidence::evidence(&self.belief, map, &found, o);
+            e.refutations == 0
+                && e.support >= CHECK_SUPPORT
+                && if via_group {
+                    e.explains_two_thirds()
+                } else {
+                    e.explains_half()
+                }
+        };
+        if score_at(&mine, &theirs, o).conflicts == 0
+            && holds(o)
             && self.group_agrees(peer, o, &mine)
+            && unrefuted_rival(&mine, &theirs, &MatchParams::default(), o, holds).is_none()
         {
             let support = crate::comm::evidence::supporting(map, &found, o);
             if self.against_other_proposals(peer, &support, &found) {

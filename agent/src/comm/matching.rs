@@ -35,6 +35,7 @@
 //! conflicts, so a typical offset costs a few word operations.
 
 use robowire_proto::geom::Pos;
+use std::ops::RangeInclusive;
 
 pub use super::evidence::Evidence;
 
@@ -212,13 +213,13 @@ pub enum Match {
 /// A grid's known cells as a summed-area table, built for the exhaustive search only: the
 /// entry at corner `(x, y)` counts the known cells of rows `..y` and columns `..x`, so the
 /// known cells of any rectangle cost four look-ups.
-struct KnownTable {
+pub(super) struct KnownTable {
     w1: usize,
     before: Vec<u32>,
 }
 
 impl KnownTable {
-    fn of(g: &BitGrid) -> KnownTable {
+    pub(super) fn of(g: &BitGrid) -> KnownTable {
         let w1 = g.width + 1;
         let mut before = vec![0; w1 * (g.height + 1)];
         for y in 0..g.height {
@@ -270,7 +271,7 @@ impl Overlap {
 }
 
 /// Scores `theirs` shifted by `offset` against `mine`, stopping once conflicts pass `max_conflicts`.
-fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> Score {
+pub(super) fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> Score {
     let mut s = Score {
         offset,
         agree: 0,
@@ -317,7 +318,7 @@ fn score(mine: &BitGrid, theirs: &BitGrid, offset: Pos, max_conflicts: u32) -> S
 
 /// The fewer of the two grids' known cells inside their overlap at `offset` (0 when the
 /// bounding boxes do not overlap): a bound on [`Score::agree`].
-fn overlap_known(
+pub(super) fn overlap_known(
     (mine, my_known): (&BitGrid, &KnownTable),
     (theirs, their_known): (&BitGrid, &KnownTable),
     offset: Pos,
@@ -338,6 +339,19 @@ fn overlap_known(
 /// Scores one offset (all conflicts counted).
 pub fn score_at(mine: &BitGrid, theirs: &BitGrid, offset: Pos) -> Score {
     score(mine, theirs, offset, u32::MAX)
+}
+
+/// The offsets at which the grids' bounding boxes overlap, columns and rows: my column x is
+/// their column x + o.x.
+pub(super) fn offsets_to_search(
+    mine: &BitGrid,
+    theirs: &BitGrid,
+) -> (RangeInclusive<i32>, RangeInclusive<i32>) {
+    let ox = (mine.min.x - theirs.min.x - theirs.width as i32 + 1)
+        ..=(mine.min.x + mine.width as i32 - 1 - theirs.min.x);
+    let oy = (mine.min.y - theirs.min.y - theirs.height as i32 + 1)
+        ..=(mine.min.y + mine.height as i32 - 1 - theirs.min.y);
+    (ox, oy)
 }
 
 /// Most fits by occupancy kept before the match is called ambiguous.
@@ -366,12 +380,8 @@ pub fn find_offset(
     let mut fits: Vec<Score> = Vec::new();
     let mut candidates: Vec<Score> = Vec::new();
     let mut too_many = (false, false);
-    // Offsets at which the bounding boxes overlap: my column x = their column x + o.x.
     let (my_known, their_known) = (KnownTable::of(mine), KnownTable::of(theirs));
-    let ox = (mine.min.x - theirs.min.x - theirs.width as i32 + 1)
-        ..=(mine.min.x + mine.width as i32 - 1 - theirs.min.x);
-    let oy = (mine.min.y - theirs.min.y - theirs.height as i32 + 1)
-        ..=(mine.min.y + mine.height as i32 - 1 - theirs.min.y);
+    let (ox, oy) = offsets_to_search(mine, theirs);
     for y in oy {
         for x in ox.clone() {
             // Agreeing cells are known in both grids: an overlap with fewer known cells on
@@ -420,7 +430,9 @@ pub fn find_offset(
         }
     };
     if !cleaning || too_many.1 {
-        return by_occupancy;
+        return survives_repeats(mine, theirs, p, by_occupancy, |o| {
+            evidence(o).refutations == 0
+        });
     }
     // Rule 2: the one unrefuted candidate with enough support that explains at least half of
     // the found-clean cells the peer knows, every rival under half of its support.
@@ -443,12 +455,38 @@ pub fn find_offset(
         [(_, support), ..] if *support < p.min_support => Match::NoMatch,
         _ => Match::Ambiguous(weighed.iter().map(|(s, _)| *s).collect()),
     };
-    match (by_occupancy, by_cleaning) {
-        (Match::Found(a), Match::Found(b)) if a.offset != b.offset => Match::Ambiguous(vec![a, b]),
-        (Match::Found(a), _) => Match::Found(a),
-        (_, Match::Found(b)) => Match::Proposed(b),
-        (Match::Ambiguous(f), _) | (_, Match::Ambiguous(f)) => Match::Ambiguous(f),
-        _ => Match::NoMatch,
+    let (chosen, by_cleaning_rule) = match (by_occupancy, by_cleaning) {
+        (Match::Found(a), Match::Found(b)) if a.offset != b.offset => {
+            return Match::Ambiguous(vec![a, b])
+        }
+        (Match::Found(a), _) => (Match::Found(a), false),
+        (_, Match::Found(b)) => (Match::Proposed(b), true),
+        (Match::Ambiguous(f), _) | (_, Match::Ambiguous(f)) => return Match::Ambiguous(f),
+        _ => return Match::NoMatch,
+    };
+    survives_repeats(mine, theirs, p, chosen, |o| {
+        let e = evidence(o);
+        e.refutations == 0
+            && (!by_cleaning_rule || (e.support >= p.min_support && e.explains_half()))
+    })
+}
+
+/// `chosen` (one offset, found or proposed) unless the floor repeats at a shift that leaves
+/// an alternative unrefuted ([`super::repeats`]); `stands(o)`: the evidence beyond occupancy
+/// does not rule `o` out under the rule that chose the offset.
+fn survives_repeats(
+    mine: &BitGrid,
+    theirs: &BitGrid,
+    p: &MatchParams,
+    chosen: Match,
+    stands: impl Fn(Pos) -> bool,
+) -> Match {
+    let (Match::Found(s) | Match::Proposed(s)) = &chosen else {
+        return chosen;
+    };
+    match super::repeats::unrefuted_rival(mine, theirs, p, s.offset, stands) {
+        None => chosen,
+        Some(rival) => Match::Ambiguous(vec![*s, score_at(mine, theirs, rival)]),
     }
 }
 

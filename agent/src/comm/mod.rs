@@ -5,3 +5,4 @@ pub mod align;
 pub mod evidence;
 pub mod maps;
 pub mod matching;
+pub mod repeats;
