@@ -11,7 +11,12 @@
 //! blocked (open floor matches anywhere), and it is **unique**: no other offset comes within
 //! [`MatchParams::slack`] conflicts of it with an overlap of at least the same minimum. A room
 //! whose furniture repeats, or two rooms alike, give several such offsets, and the match is
-//! refused rather than guessed ([`Match::Ambiguous`]).
+//! refused rather than guessed ([`Match::Ambiguous`]). Occupancy can refute an offset but not
+//! confirm it: the peer may stand where I have not looked, on cells that look the same (a
+//! twin wing). So a fit by occupancy is [`Match::Found`] only when my cleaning evidence also
+//! supports it (rule 2's support and half rules), and otherwise [`Match::Proposed`], for the
+//! peer's own evidence to confirm; and any offset must survive the floor's repeats
+//! ([`super::repeats`]).
 //!
 //! Occupancy alone cannot tell two rooms alike apart when each robot has seen only one of
 //! them. Time can: a fit is also **refuted** when it puts a cell the peer had cleaned by tick
@@ -424,7 +429,17 @@ pub fn find_offset(
         fits.retain(|s| evidence(s.offset).refutations == 0);
         match fits.as_slice() {
             [] => Match::NoMatch,
-            [one] if one.conflicts == 0 => Match::Found(*one),
+            // Occupancy can refute but never confirm: the peer may stand on cells I have
+            // not seen that look the same (a twin wing). Found only with my own cleaning
+            // evidence for it; otherwise proposed, for the peer's evidence to confirm.
+            [one] if one.conflicts == 0 => {
+                let e = evidence(one.offset);
+                if e.support >= p.min_support.max(1) && e.explains_half() {
+                    Match::Found(*one)
+                } else {
+                    Match::Proposed(*one)
+                }
+            }
             [_] => Match::NoMatch,
             _ => Match::Ambiguous(fits.clone()),
         }
@@ -460,6 +475,9 @@ pub fn find_offset(
             return Match::Ambiguous(vec![a, b])
         }
         (Match::Found(a), _) => (Match::Found(a), false),
+        (Match::Proposed(a), Match::Found(b)) if a.offset == b.offset => (Match::Proposed(a), true),
+        (Match::Proposed(a), Match::NoMatch) => (Match::Proposed(a), false),
+        (Match::Proposed(a), Match::Found(b)) => return Match::Ambiguous(vec![a, b]),
         (_, Match::Found(b)) => (Match::Proposed(b), true),
         (Match::Ambiguous(f), _) | (_, Match::Ambiguous(f)) => return Match::Ambiguous(f),
         _ => return Match::NoMatch,
@@ -605,15 +623,41 @@ mod tests {
             &theirs.iter().map(String::as_str).collect::<Vec<_>>(),
             Pos::new(25, 9),
         ));
+        // Occupancy alone proposes it (the peer's evidence is to confirm it).
         match find_offset(&a, &b, &SMALL, |_| Evidence::default()) {
-            Match::Found(s) => {
+            Match::Proposed(s) => {
                 assert_eq!(s.offset, Pos::new(23, 8));
                 assert_eq!(s.conflicts, 0);
                 // The overlap is columns 8..20 of all 12 rows: 144 cells, all known in both.
                 assert_eq!(s.agree, 144);
             }
-            other => panic!("expected a match, got {other:?}"),
+            other => panic!("expected a proposal, got {other:?}"),
         }
+        // With my own cleaning evidence for it (12 found-clean cells the peer had cleaned,
+        // none unexplained), it is found.
+        let support = |o: Pos| Evidence {
+            support: if o == Pos::new(23, 8) { 12 } else { 0 },
+            ..Evidence::default()
+        };
+        let sut = find_offset(&a, &b, &SMALL, support);
+        assert!(
+            matches!(sut, Match::Found(s) if s.offset == Pos::new(23, 8)),
+            "{sut:?}"
+        );
+        // Half of it unexplained is still enough; more is not.
+        let half = |o: Pos| Evidence {
+            unexplained: 12,
+            ..support(o)
+        };
+        assert!(matches!(find_offset(&a, &b, &SMALL, half), Match::Found(_)));
+        let less = |o: Pos| Evidence {
+            unexplained: 13,
+            ..support(o)
+        };
+        assert!(matches!(
+            find_offset(&a, &b, &SMALL, less),
+            Match::Proposed(_)
+        ));
     }
 
     #[test]
@@ -668,24 +712,27 @@ mod tests {
             }
             other => panic!("expected a refusal, got {other:?}"),
         }
-        // Time tells them apart: if the peer had cleaned its room's cell (2, 1) (its frame) by
-        // tick 5 and I read my room 2's cell (2, 1) + (10, 2) dirty at tick 9, the shift is
-        // refuted and the truth remains.
+        // Time refutes room 2 (the peer had cleaned its room's cell (2, 1), its frame, by
+        // tick 5 and I read my room 2's cell (2, 1) + (10, 2) dirty at tick 9), but my map
+        // repeats with shift 7: a third room at (3, 2) − (7, 0), where I know no cell, is not
+        // refuted, so the match is still refused.
         let refutes = |o: Pos| Evidence {
             refutations: u32::from(o == Pos::new(10, 2)),
             ..Evidence::default()
         };
+        let sut = find_offset(&a, &b, &p, refutes);
         assert!(
-            matches!(find_offset(&a, &b, &p, refutes), Match::Found(s) if s.offset == Pos::new(3, 2))
+            matches!(&sut, Match::Ambiguous(f) if f.iter().any(|s| s.offset == Pos::new(-4, 2))),
+            "{sut:?}"
         );
-        // The same peer map against my room 1 alone matches uniquely.
+        // The same peer map against my room 1 alone fits uniquely, and is proposed.
         let mine = part(&TWINS, 0..8, 0..5);
         let a = BitGrid::from_cells(&cells(
             &mine.iter().map(String::as_str).collect::<Vec<_>>(),
             Pos::new(1, 1),
         ));
         assert!(
-            matches!(find_offset(&a, &b, &p, |_| Evidence::default()), Match::Found(s) if s.offset == Pos::new(3, 2))
+            matches!(find_offset(&a, &b, &p, |_| Evidence::default()), Match::Proposed(s) if s.offset == Pos::new(3, 2))
         );
     }
 
