@@ -124,3 +124,54 @@ fn shelving_rows_no_longer_fool_matching_by_occupancy() {
         assert_eq!(s["offsets_wrong"], 0, "seed {seed}: {s}");
     }
 }
+
+#[test]
+fn radio_over_maps_writes_a_table_per_family_and_per_map() {
+    let dir = TempDir::new("radio-maps");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus");
+    let maps = format!(
+        "{},{}",
+        root.join("twin-small.map").display(),
+        root.join("movingai/maze-32-32-2.map").display()
+    );
+    let out = dir.join("radio").display().to_string();
+    let args = [
+        "radio",
+        "--maps",
+        &maps,
+        "--seeds",
+        "2",
+        "--settings",
+        "none,ideal",
+        "--fl",
+        "none",
+        "--out",
+        &out,
+    ];
+    let o = robowire(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    let md = std::fs::read_to_string(dir.join("radio/radio.md")).unwrap();
+    assert!(
+        md.contains("## Per family") && md.contains("## Per map"),
+        "{md}"
+    );
+    for row in [
+        "| twin | 1 | ideal |",
+        "| maze | 1 | ideal |",
+        "| twin-small | twin | 646 | ideal |",
+    ] {
+        assert!(md.contains(row), "{row} missing:\n{md}");
+    }
+    let csv = std::fs::read_to_string(dir.join("radio/maps.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 2, "{csv}");
+    assert!(dir.join("radio/twin-small/radio.csv").exists());
+    assert!(dir.join("radio/maze-32-32-2/radio.md").exists());
+    let bad = format!(
+        "{},{}",
+        root.join("twin-small.map").display(),
+        "no/such.map"
+    );
+    let o = robowire(&["radio", "--maps", &bad, "--seeds", "1", "--out", &out]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("no/such.map"), "{}", text(&o));
+}

@@ -5,6 +5,7 @@
 //! medium's PER, with `none` and `ideal` as reference lines) and `offsets-over-time.svg/png`
 //! (median share of ordered agent pairs whose offset is known, over ticks, per setting).
 
+use super::floors;
 use crate::engine;
 use crate::figure::{self, Chart};
 use crate::scenario_args::ScenarioArgs;
@@ -12,6 +13,7 @@ use crate::summary::Summary;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use robowire_proto::scenario::{CommMode, MediumKind, Scenario};
+use robowire_world::map::Grid;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -115,6 +117,11 @@ pub struct RadioCmd {
     /// Worker threads [default: all cores]
     #[arg(long)]
     jobs: Option<usize>,
+    /// Floors to run on instead of the scenario's, comma-separated: .map files, or folders of
+    /// them (e.g. maps/corpus); each gets its own subfolder of --out, and radio.md sums them
+    /// up per family and per map
+    #[arg(long, value_delimiter = ',', value_name = "FILE|DIR")]
+    maps: Vec<PathBuf>,
     /// The base scenario (agents, policy, map, pe, align, latency, airtime, ...); its comm,
     /// medium kind, PER, range and seed are replaced by the experiment's
     #[command(flatten)]
@@ -135,34 +142,130 @@ impl RadioCmd {
         if self.seeds == 0 {
             bail!("--seeds 0: need at least one seed");
         }
+        std::fs::create_dir_all(&self.out)
+            .with_context(|| format!("--out {}", self.out.display()))?;
+        if self.maps.is_empty() {
+            let runs = self.run_grid(&base, &grid)?;
+            self.write(&self.out, &base, &runs)?;
+            return Ok(ExitCode::SUCCESS);
+        }
+        let mut rows = Vec::new();
+        for path in floors::expand(&self.maps)? {
+            let grid = Grid::load(&path)?;
+            let mut b = base.clone();
+            b.map = path.display().to_string();
+            let runs = self.run_grid(&b, &grid)?;
+            self.write(&self.out.join(floors::stem(&path)), &b, &runs)?;
+            rows.push(self.map_row(&path, &grid, &runs));
+        }
+        self.write_maps(&base, &rows)?;
+        Ok(ExitCode::SUCCESS)
+    }
+
+    /// Every setting × seed on `grid`, in-process on the pool.
+    fn run_grid(&self, base: &Scenario, grid: &Grid) -> Result<Vec<Run>> {
         let mut cells = Vec::new();
         for (k, setting) in self.settings.iter().enumerate() {
             for seed in 1..=self.seeds {
-                let mut s = setting.apply(&base);
+                let mut s = setting.apply(base);
                 s.seed = seed;
                 s.starts.clear();
                 cells.push((k, s));
             }
         }
-        std::fs::create_dir_all(&self.out)
-            .with_context(|| format!("--out {}", self.out.display()))?;
-        let runs: Vec<Run> =
-            super::pool::map(&cells, super::pool::jobs(self.jobs), "radio", |(k, s)| {
-                let (r, found) = engine::run_with_offsets(s, grid.clone(), |_| {})?;
-                let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
-                let mut ticks: Vec<u64> = found.iter().map(|f| f.tick).collect();
-                ticks.sort_unstable();
-                Ok(Run {
-                    setting: *k,
-                    summary,
-                    found: ticks,
-                })
-            })?;
-        self.write(&base, &runs)?;
-        Ok(ExitCode::SUCCESS)
+        super::pool::map(&cells, super::pool::jobs(self.jobs), "radio", |(k, s)| {
+            let (r, found) = engine::run_with_offsets(s, grid.clone(), |_| {})?;
+            let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
+            let mut ticks: Vec<u64> = found.iter().map(|f| f.tick).collect();
+            ticks.sort_unstable();
+            Ok(Run {
+                setting: *k,
+                summary,
+                found: ticks,
+            })
+        })
     }
 
-    fn write(&self, base: &Scenario, runs: &[Run]) -> Result<()> {
+    /// One map's results per setting, for the tables over maps.
+    fn map_row(&self, path: &std::path::Path, grid: &Grid, runs: &[Run]) -> floors::MapRow {
+        let cells = (0..self.settings.len())
+            .map(|k| {
+                let g: Vec<&Run> = runs.iter().filter(|r| r.setting == k).collect();
+                let first = g.iter().map(|r| r.found.first().copied()).collect();
+                let last = g.iter().map(|r| r.found.last().copied()).collect();
+                floors::Cell {
+                    ticks: super::median_opt(g.iter().map(|r| r.summary.ticks_to_100).collect()),
+                    unfinished: g
+                        .iter()
+                        .filter(|r| r.summary.ticks_to_100.is_none())
+                        .count(),
+                    wrong: g.iter().map(|r| r.summary.offsets_wrong).sum(),
+                    first: super::median_opt(first),
+                    last: super::median_opt(last),
+                }
+            })
+            .collect();
+        floors::MapRow {
+            name: floors::stem(path),
+            free: grid.free_cells(),
+            cells,
+        }
+    }
+
+    /// radio.md and maps.csv over every map of `--maps`.
+    fn write_maps(&self, base: &Scenario, rows: &[floors::MapRow]) -> Result<()> {
+        let names: Vec<String> = self.settings.iter().map(Setting::name).collect();
+        let none_k = self.settings.iter().position(|s| *s == Setting::None);
+        let cmd: Vec<String> = std::env::args().collect();
+        let mut md = format!(
+            "Produced by `{}`: {} agents, policy {}, pe {}, align {}, {} maps, {} seeds each \
+             (medians over seeds; each map's own tables are in its folder).\n\n\
+             ## Per family\n\n{}\n## Per map\n\n{}",
+            cmd.join(" "),
+            base.agents,
+            base.policy.name(),
+            base.pe,
+            base.align.name(),
+            rows.len(),
+            self.seeds,
+            floors::family_table(&names, none_k, rows),
+            floors::map_table(&names, none_k, rows),
+        );
+        md.push_str(
+            "\n`vs none` is the change of the median ticks to 100 % against `none` on the same \
+             map; a family's is the median over its maps, with its worst map beside it. \
+             `offsets wrong` and `unfinished runs` are summed over seeds (and maps); `first / \
+             last offset` is the median tick at which the first and the last ordered pair of \
+             robots aligned.\n",
+        );
+        std::fs::create_dir_all(&self.out)?;
+        std::fs::write(self.out.join("radio.md"), &md)?;
+        let mut csv = String::from("map,family,free_cells,setting,ticks_to_100,unfinished,offsets_wrong,first_offset,last_offset\n");
+        let opt = |v: Option<u64>| v.map_or(String::new(), |v| v.to_string());
+        for r in rows {
+            for (k, c) in r.cells.iter().enumerate() {
+                writeln!(
+                    csv,
+                    "{},{},{},{},{},{},{},{},{}",
+                    r.name,
+                    robowire_world::corpus::family_of(&r.name),
+                    r.free,
+                    names[k],
+                    opt(c.ticks),
+                    c.unfinished,
+                    c.wrong,
+                    opt(c.first),
+                    opt(c.last)
+                )?;
+            }
+        }
+        std::fs::write(self.out.join("maps.csv"), csv)?;
+        eprintln!("radio: wrote {}/radio.md and maps.csv", self.out.display());
+        Ok(())
+    }
+
+    fn write(&self, out: &std::path::Path, base: &Scenario, runs: &[Run]) -> Result<()> {
+        std::fs::create_dir_all(out).with_context(|| format!("--out {}", out.display()))?;
         // radio.csv
         let mut csv = String::from(
             "setting,seed,ticks_to_95,ticks_to_100,frames_sent,frames_delivered,\
@@ -201,7 +304,7 @@ impl RadioCmd {
                 u.before_95.idle + u.from_95.idle,
             )?;
         }
-        std::fs::write(self.out.join("radio.csv"), csv)?;
+        std::fs::write(out.join("radio.csv"), csv)?;
         // radio.md
         let group = |k: usize| runs.iter().filter(move |r| r.setting == k);
         let t100 = |k: usize| super::median_opt(group(k).map(|r| r.summary.ticks_to_100).collect());
@@ -300,7 +403,7 @@ impl RadioCmd {
              `delivered/sent` is deliveries per frame and possible receiver; \
              `offsets wrong` is the sum over all seeds; the rest are medians over seeds."
         )?;
-        std::fs::write(self.out.join("radio.md"), &md)?;
+        std::fs::write(out.join("radio.md"), &md)?;
         print!("{md}");
         // ticks-over-per: the fixed medium's PER on x; none and ideal as flat references.
         let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
@@ -327,8 +430,8 @@ impl RadioCmd {
             series.insert("share, fixed PER".into(), per_line);
         }
         figure::chart(
-            &self.out.join("ticks-over-per.svg"),
-            &self.out.join("ticks-over-per.png"),
+            &out.join("ticks-over-per.svg"),
+            &out.join("ticks-over-per.png"),
             &Chart {
                 title: &format!(
                     "ticks to 100 % over PER, {} agents (median of {} seeds)",
@@ -364,8 +467,8 @@ impl RadioCmd {
             series.insert(setting.name(), line);
         }
         figure::chart(
-            &self.out.join("offsets-over-time.svg"),
-            &self.out.join("offsets-over-time.png"),
+            &out.join("offsets-over-time.svg"),
+            &out.join("offsets-over-time.png"),
             &Chart {
                 title: &format!(
                     "offsets known over time, {} agents (median of {} seeds)",
@@ -379,7 +482,7 @@ impl RadioCmd {
         )?;
         eprintln!(
             "radio: wrote {}/radio.csv, radio.md, ticks-over-per.svg/png, offsets-over-time.svg/png",
-            self.out.display()
+            out.display()
         );
         Ok(())
     }
