@@ -115,7 +115,7 @@ pub fn run_watched(
     let result = WorldResult {
         fl,
         origins: origins.iter().map(|p| [p.x, p.y]).collect(),
-        offsets: alignment_check::check(&found, &origins),
+        offsets: alignment_check::check(&found, &origins, world.tick().0 - 1),
         outcome: world.outcome(),
         medium: medium_totals,
         brokerless_ticks: 0,

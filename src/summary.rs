@@ -69,6 +69,9 @@ pub struct Summary {
     pub offsets_wrong: u64,
     /// The first tick any robot knew another's offset.
     pub first_offset_tick: Option<u64>,
+    /// Robot-ticks during which a robot held a wrong offset (should stay 0).
+    #[serde(default)]
+    pub wrong_offset_ticks: u64,
     /// With typed dirt: ticks a robot spent on a dirty cell with the wrong cleaning mode.
     pub wrong_mode_ticks: Option<u64>,
     /// With typed dirt: right modes over all mode choices on dirty cells.
@@ -180,6 +183,7 @@ impl Summary {
             offsets_found: r.offsets.found.clone(),
             offsets_wrong: r.offsets.wrong,
             first_offset_tick: r.offsets.first_tick,
+            wrong_offset_ticks: r.offsets.wrong_offset_ticks,
             wrong_mode_ticks: s.fl.mode.typed().then_some(o.wrong_mode_ticks),
             mode_accuracy: s
                 .fl
@@ -333,11 +337,12 @@ impl Summary {
                     .map(|(k, v)| format!("{v} {k}"))
                     .collect();
                 format!(
-                    "sharing     align {}: {} offsets found ({}), {} wrong, first at tick {}\n",
+                    "sharing     align {}: {} offsets found ({}), {} wrong ({} robot-ticks), first at tick {}\n",
                     self.align,
                     self.offsets_found.values().sum::<u64>(),
                     if found.is_empty() { "none".into() } else { found.join(", ") },
                     self.offsets_wrong,
+                    self.wrong_offset_ticks,
                     self.first_offset_tick
                         .map_or("-".to_string(), |t| t.to_string()),
                 )

@@ -112,6 +112,7 @@ fn offsets_from_logs(
     run_dir: &std::path::Path,
     agents: u16,
     origins: &[[i32; 2]],
+    ticks: u64,
 ) -> Result<robowire_world::alignment_check::OffsetStats> {
     use robowire_proto::geom::Pos;
     use robowire_world::alignment_check::{check, FoundOffset};
@@ -143,7 +144,7 @@ fn offsets_from_logs(
         }
     }
     let origins: Vec<Pos> = origins.iter().map(|[x, y]| Pos::new(*x, *y)).collect();
-    Ok(check(&found, &origins))
+    Ok(check(&found, &origins, ticks))
 }
 
 impl RunCmd {
@@ -222,7 +223,7 @@ impl RunCmd {
                 .with_context(|| format!("cannot read {}", path.display()))?;
             let mut r: WorldResult = serde_json::from_str(&text)
                 .with_context(|| format!("{} is corrupt", path.display()))?;
-            r.offsets = offsets_from_logs(&run_dir, s.agents, &r.origins)?;
+            r.offsets = offsets_from_logs(&run_dir, s.agents, &r.origins, r.outcome.ticks)?;
             if s.fl.mode.typed() {
                 // The agents' final models and samples, written into the run folder at the end
                 // (never sent over the medium); a dead agent's file may be missing.

@@ -29,11 +29,18 @@ pub struct OffsetStats {
     pub wrong: u64,
     /// The first tick any agent knew any offset.
     pub first_tick: Option<u64>,
+    /// Robot-ticks during which a robot held at least one wrong offset (should be 0): an offset
+    /// found in tick t is in use from tick t + 1 to the run's last tick (offsets are never
+    /// dropped once taken).
+    #[serde(default)]
+    pub wrong_offset_ticks: u64,
 }
 
-/// Checks every found offset against the world's `origins`.
-pub fn check(found: &[FoundOffset], origins: &[Pos]) -> OffsetStats {
+/// Checks every found offset against the world's `origins`; `ticks` is the number of ticks
+/// the run played.
+pub fn check(found: &[FoundOffset], origins: &[Pos], ticks: u64) -> OffsetStats {
     let mut s = OffsetStats::default();
+    let mut first_wrong: BTreeMap<u16, u64> = BTreeMap::new();
     for f in found {
         *s.found.entry(f.method.clone()).or_default() += 1;
         let truth = match (origins.get(f.peer as usize), origins.get(f.agent as usize)) {
@@ -42,9 +49,12 @@ pub fn check(found: &[FoundOffset], origins: &[Pos]) -> OffsetStats {
         };
         if truth != Some(f.offset) {
             s.wrong += 1;
+            let t = first_wrong.entry(f.agent).or_insert(f.tick);
+            *t = (*t).min(f.tick);
         }
         s.first_tick = Some(s.first_tick.map_or(f.tick, |t| t.min(f.tick)));
     }
+    s.wrong_offset_ticks = first_wrong.values().map(|t| ticks.saturating_sub(*t)).sum();
     s
 }
 
@@ -69,9 +79,16 @@ mod tests {
             method: "relayed".into(),
             tick: 12,
         };
-        let s = check(&[ok, bad], &origins);
-        assert_eq!(s.wrong, 1);
+        let later = FoundOffset {
+            tick: 40,
+            ..bad.clone()
+        };
+        let s = check(&[ok, bad, later], &origins, 100);
+        assert_eq!(s.wrong, 2);
         assert_eq!(s.found.get("rendezvous"), Some(&1));
         assert_eq!(s.first_tick, Some(12));
+        // Agent 1 held a wrong offset from tick 13 to 100: 88 robot-ticks (the second wrong
+        // one, from tick 40, adds none); agent 0's offset is right.
+        assert_eq!(s.wrong_offset_ticks, 88);
     }
 }
