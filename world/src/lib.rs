@@ -1,9 +1,10 @@
 //! robowire-world: the ground truth of a run.
 //!
-//! A pure core — [`map`] (grids and the MovingAI format) and [`sim`] (dirt, robot poses, move
-//! resolution, sensing with the book's error probability, the clock, coverage) — and a thin
-//! process shell, [`node`], that moves its values through iceoryx2. The world owns the clock
-//! and the set of live agents.
+//! A pure core — [`map`] (grids and the MovingAI format), [`corpus`] (seeded generators of
+//! floor families for tests and experiments) and [`sim`] (dirt, robot poses, move resolution,
+//! sensing with the book's error probability, the clock, coverage) — and a thin process shell,
+//! [`node`], that moves its values through iceoryx2. The world owns the clock and the set of
+//! live agents.
 //!
 //! ```
 //! use robowire_world::map::Grid;
