@@ -175,3 +175,28 @@ fn radio_over_maps_writes_a_table_per_family_and_per_map() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("no/such.map"), "{}", text(&o));
 }
+
+#[test]
+fn bench_measures_sharing_against_no_radio_per_floor() {
+    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus/twin-small.map");
+    let map = map.display().to_string();
+    let args = [
+        "bench",
+        "--only-sharing",
+        "--repeat",
+        "1",
+        "--sharing-maps",
+        &map,
+    ];
+    let o = robowire(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("| twin-small | 646 |"), "{out}");
+    assert!(
+        !out.contains("full runtime"),
+        "only the sharing table: {out}"
+    );
+    let o = robowire(&["bench", "--only-sharing", "--sharing-maps", "no/such.map"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("no/such.map"));
+}

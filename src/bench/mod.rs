@@ -5,6 +5,7 @@
 
 mod barrier;
 mod pingpong;
+mod sharing;
 mod sockets;
 
 use crate::engine;
@@ -41,6 +42,18 @@ pub struct BenchCmd {
     /// Also write the figures as JSON to this file
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
+    /// Floors of the sharing table (.map files or folders of them, comma-separated); skipped
+    /// when the default folder is not there
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "maps/corpus",
+        value_name = "FILE|DIR"
+    )]
+    sharing_maps: Vec<PathBuf>,
+    /// Measure the sharing table only
+    #[arg(long)]
+    only_sharing: bool,
 }
 
 /// `robowire bench-node`: one side of a benchmark (started by `robowire bench`).
@@ -241,6 +254,7 @@ struct Report {
     rows: Vec<Row>,
     pingpong_same_core_us: (f64, f64),
     pingpong_across_cores_us: (f64, f64),
+    sharing: Vec<sharing::SharingRow>,
 }
 
 fn full_runtime(agents: usize) -> Result<(f64, f64, u64, Vec<ProcessRecord>)> {
@@ -316,7 +330,12 @@ impl BenchCmd {
             self.repeat
         );
         let mut rows = Vec::new();
-        for &n in &self.agents {
+        let agents = if self.only_sharing {
+            &[][..]
+        } else {
+            &self.agents[..]
+        };
+        for &n in agents {
             let mut pr = Vec::new();
             let mut ir = Vec::new();
             let mut br = Vec::new();
@@ -348,21 +367,35 @@ impl BenchCmd {
         }
         let mut same = Vec::new();
         let mut across = Vec::new();
-        for _ in 0..self.repeat {
+        for _ in 0..if self.only_sharing { 0 } else { self.repeat } {
             same.push(pingpong_rtt(0, 0, self.pingpong_iters)?);
             across.push(pingpong_rtt(0, 1, self.pingpong_iters)?);
         }
         let pick = |v: Vec<(f64, f64)>| {
+            if v.is_empty() {
+                return (0.0, 0.0);
+            }
             (
                 median(v.iter().map(|x| x.0).collect()),
                 median(v.iter().map(|x| x.1).collect()),
             )
+        };
+        let default_maps = [PathBuf::from("maps/corpus")];
+        let sharing = if self.sharing_maps == default_maps && !default_maps[0].is_dir() {
+            eprintln!("  sharing: no maps/corpus here, skipped (give --sharing-maps)");
+            Vec::new()
+        } else {
+            sharing::measure(
+                &crate::cmd::floors::expand(&self.sharing_maps)?,
+                self.repeat,
+            )?
         };
         let report = Report {
             machine,
             rows,
             pingpong_same_core_us: pick(same),
             pingpong_across_cores_us: pick(across),
+            sharing,
         };
         print!("{}", render(&report));
         if let Some(p) = &self.json {
@@ -373,8 +406,8 @@ impl BenchCmd {
     }
 }
 
-fn render(r: &Report) -> String {
-    let mut out = format!("machine: {}\n\n", r.machine);
+fn render_runtime(r: &Report) -> String {
+    let mut out = String::from("\n");
     out += "| agents | full runtime, processes (ticks/s) | full runtime, in-process (ticks/s) | bare barrier, iceoryx2 (ticks/s) | bare barrier, Unix sockets (ticks/s) | full / bare | iceoryx2 / sockets | run length (ticks) | peak RSS world / broker / agent (MiB) |\n";
     out += "|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
     for row in &r.rows {
@@ -397,5 +430,16 @@ fn render(r: &Report) -> String {
         "\niceoryx2 event ping-pong round trip (median / p99): same core {:.1} / {:.1} µs, across cores {:.1} / {:.1} µs\n",
         r.pingpong_same_core_us.0, r.pingpong_same_core_us.1, r.pingpong_across_cores_us.0, r.pingpong_across_cores_us.1
     );
+    out
+}
+
+fn render(r: &Report) -> String {
+    let mut out = format!("machine: {}\n", r.machine);
+    if !r.rows.is_empty() {
+        out += &render_runtime(r);
+    }
+    if !r.sharing.is_empty() {
+        out += &sharing::render(&r.sharing);
+    }
     out
 }

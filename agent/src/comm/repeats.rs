@@ -51,10 +51,13 @@ pub fn repeats(g: &BitGrid, p: &MatchParams) -> Repeats {
     for y in oy {
         for x in ox.clone() {
             let d = Pos::new(x, y);
-            if d == Pos::new(0, 0) || overlap_known((g, &table), (g, &table), d) < p.min_overlap {
+            let known = overlap_known((g, &table), (g, &table), d);
+            if d == Pos::new(0, 0) || known < p.min_overlap {
                 continue;
             }
-            let s = score(g, g, d, u32::MAX);
+            // agree ≤ known, so a repeat has at most known / REPEAT_AGREEMENT conflicts: past
+            // that the scoring may stop (the same answer, sooner).
+            let s = score(g, g, d, known / REPEAT_AGREEMENT);
             if s.conflicts * REPEAT_AGREEMENT <= s.agree
                 && s.agree >= p.min_overlap
                 && s.walls >= p.min_walls
