@@ -96,6 +96,20 @@ fn frontier_finishes_every_small_corpus_floor_with_and_without_radio() {
 }
 
 #[test]
+fn q_cep_finishes_every_small_corpus_floor_with_and_without_radio() {
+    // Before a robot with nothing left made way for a robot next to it, one that stopped in
+    // a doorway walled off the cells behind it: twin-small seed 1 and random-32-32-10 seed 2
+    // stalled without radio until max-ticks.
+    every_small_floor_is_finished_by("q-cep");
+}
+
+#[test]
+fn q_fdp_finishes_every_small_corpus_floor_with_and_without_radio() {
+    // maze-w1-small seed 1 without radio stalled the same way.
+    every_small_floor_is_finished_by("q-fdp");
+}
+
+#[test]
 fn robots_side_by_side_in_a_two_wide_maze_no_longer_move_in_lockstep() {
     // Before the random wait of a robot that turned round with nothing learned, seeds 1, 3
     // and 5 stalled here until max-ticks (at 79.6 % for seed 5): robots in a column planned

@@ -115,7 +115,7 @@ fn a_fixed_seed_gives_a_fixed_trace_for_every_policy() {
         ("frontier", "246c45e44be3ead1885140228cfcb6f9"),
         ("q", "2552c36ce866a69e350e76f0f9321f0f"),
         ("q-fdp", "a932eff4351541a4e841b80d4e01d100"),
-        ("q-cep", "25a1d2312ab2e09d8467c1a2c2d7a19f"),
+        ("q-cep", "5a533dc90ff35d7b4237cfa81e0e9200"),
         ("random", "3ae6bc4c7c53a554094dc4e2a211c724"),
     ];
     let dir = TempDir::new("digest");

@@ -5,7 +5,7 @@
 //! `A ≤ NB ≤ B` from the value of each trip (Eq. 8.24–8.26, see [`BlockSize`]). Every step
 //! still updates the Q-table.
 
-use super::qlearn::{has_positive, nearest_positive, QLearner};
+use super::qlearn::{has_positive, nearest_positive, stop_or_make_way, QLearner};
 use super::{Decision, Policy, View};
 use crate::learn::blocksize::BlockSize;
 use crate::learn::qlearning::QParams;
@@ -151,7 +151,8 @@ impl Policy for Exhaustive {
             }
         }
         if !has_positive(view) {
-            return self.learner.commit(view, Action::Stay);
+            let a = stop_or_make_way(view, rng);
+            return self.learner.commit(view, a);
         }
         if self.idle_moves > self.nb.current() {
             let goals = self.nearest_positive(view);

@@ -8,7 +8,7 @@
 //! inside the window), so the agent never steps into a wall towards a cell behind it; a cell
 //! inside the window that is reachable only by leaving the window is left to Q-learning.
 
-use super::qlearn::{has_positive, nearest_positive, QLearner};
+use super::qlearn::{has_positive, nearest_positive, stop_or_make_way, QLearner};
 use super::{Decision, Policy, View};
 use crate::learn::qlearning::QParams;
 use crate::plan::grassfire::Grassfire;
@@ -69,7 +69,8 @@ impl Policy for FixedDepth {
             return d;
         }
         if !has_positive(view) {
-            return self.learner.commit(view, Action::Stay);
+            let a = stop_or_make_way(view, rng);
+            return self.learner.commit(view, a);
         }
         self.learner.choose(view, rng)
     }

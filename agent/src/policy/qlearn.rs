@@ -5,6 +5,7 @@
 use super::{Decision, View};
 use crate::learn::qlearning::{reward, QParams, QTable};
 use crate::plan::grassfire::Grassfire;
+use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use robowire_proto::geom::{Action, Pos};
 
@@ -19,6 +20,21 @@ pub fn action_set(view: &View<'_>) -> Vec<Action> {
         }
     }
     a
+}
+
+/// Step 3's stop that does not block: a robot with no positive cell left stays, unless a
+/// robot stands next to it; then it steps into a random free neighbour cell no robot holds.
+/// The planners route round robots, so a robot stopped for good in a doorway walled off the
+/// cells behind it from the robots still at work (8 `q-cep` robots on `twin-small`, seed 1,
+/// stalled at 99.85 % until max-ticks, 143 408 robot-ticks idle).
+pub fn stop_or_make_way(view: &View<'_>, rng: &mut ChaCha8Rng) -> Action {
+    if view.obs.neighbours.iter().all(|n| n.robot.is_none()) {
+        return Action::Stay;
+    }
+    view.open_moves()
+        .choose(rng)
+        .copied()
+        .unwrap_or(Action::Stay)
 }
 
 /// Whether the agent's reward map still holds a positive cell (one not yet cleaned,
@@ -135,7 +151,8 @@ impl super::Policy for QPolicy {
         self.learner.learn(view);
         // Step 3 of the book's procedure: with no positive cell left in its reward map, stop.
         if !has_positive(view) {
-            return self.learner.commit(view, Action::Stay);
+            let a = stop_or_make_way(view, rng);
+            return self.learner.commit(view, a);
         }
         self.learner.choose(view, rng)
     }
