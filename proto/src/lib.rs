@@ -24,6 +24,7 @@ pub mod broker_to_world;
 pub mod codec;
 pub mod frame;
 pub mod geom;
+pub mod hash;
 pub mod ids;
 pub mod learning;
 pub mod scenario;

@@ -18,6 +18,7 @@
 use crate::map::Grid;
 use crate::noise::{mix, unit};
 use robowire_proto::geom::{Action, Pos};
+use robowire_proto::hash::normal_pair;
 use std::collections::VecDeque;
 
 /// Dirt kinds (and cleaning modes): dust, liquid, debris.
@@ -71,13 +72,6 @@ pub struct Sample {
     pub x: [f32; FEATURES],
     /// The true kind.
     pub y: u8,
-}
-
-/// Two independent standard normal numbers from two uniforms (Box–Muller).
-fn normal_pair(u1: f64, u2: f64) -> (f64, f64) {
-    let r = (-2.0 * u1.max(1e-300).ln()).sqrt();
-    let a = 2.0 * std::f64::consts::PI * u2;
-    (r * a.cos(), r * a.sin())
 }
 
 /// A reading of `kind` on `material` with noise from `(seed, a, b)`.

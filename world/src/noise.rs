@@ -2,13 +2,7 @@
 //! does not depend on the order in which observations are produced, on which agents are alive,
 //! or on the engine (processes or in-process).
 
-/// SplitMix64's finaliser: a bijective 64-bit mixer with good avalanche.
-pub fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+pub use robowire_proto::hash::mix;
 
 /// A uniform number in [0, 1) determined by `(seed, a, b, c)`.
 pub fn unit(seed: u64, a: u64, b: u64, c: u64) -> f64 {

@@ -5,14 +5,7 @@
 use super::{Link, Medium};
 use robowire_proto::broker_to_world::DropReason;
 use robowire_proto::geom::Pos;
-
-/// SplitMix64's finaliser.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+use robowire_proto::hash::{mix, normal_pair};
 
 /// A uniform number in [0, 1) for this link and draw.
 pub fn draw(seed: u64, link: &Link, salt: u64) -> f64 {
@@ -24,9 +17,7 @@ pub fn draw(seed: u64, link: &Link, salt: u64) -> f64 {
 
 /// A standard normal number for this link (Box–Muller over two draws).
 pub fn normal(seed: u64, link: &Link) -> f64 {
-    let u1 = draw(seed, link, 0x5ad0).max(1e-300);
-    let u2 = draw(seed, link, 0x5ad1);
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    normal_pair(draw(seed, link, 0x5ad0), draw(seed, link, 0x5ad1)).0
 }
 
 /// `fixed`: every frame is lost independently with probability `per`, for each receiver.
