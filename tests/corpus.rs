@@ -214,3 +214,48 @@ fn bench_measures_sharing_against_no_radio_per_floor() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("no/such.map"));
 }
+
+#[test]
+fn sweep_over_maps_writes_a_table_per_family_and_per_map() {
+    let dir = TempDir::new("sweep-maps");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus");
+    let maps = format!(
+        "{},{}",
+        root.join("twin-small.map").display(),
+        root.join("maze-w2-small.map").display()
+    );
+    let out = dir.join("sweep").display().to_string();
+    let args = [
+        "sweep",
+        "--maps",
+        &maps,
+        "--policies",
+        "tidy,frontier",
+        "--agents-list",
+        "4",
+        "--pe-list",
+        "0",
+        "--seeds",
+        "2",
+        "--fl",
+        "none",
+        "--out",
+        &out,
+    ];
+    let o = robowire(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    let md = std::fs::read_to_string(dir.join("sweep/results.md")).unwrap();
+    assert!(
+        md.contains("## Per family") && md.contains("## Per map"),
+        "{md}"
+    );
+    for row in [
+        "| twin | 0 | 4 |",
+        "| maze-w2 | 0 | 4 |",
+        "| maze-w2-small | 0 | 4 |",
+    ] {
+        assert!(md.contains(row), "{row} missing:\n{md}");
+    }
+    assert!(dir.join("sweep/twin-small/sweep.csv").exists());
+    assert!(dir.join("sweep/maze-w2-small/results.md").exists());
+}

@@ -9,10 +9,12 @@ use crate::scenario_args::ScenarioArgs;
 use crate::summary::Summary;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use robowire_proto::scenario::PolicyKind;
+use robowire_proto::scenario::{PolicyKind, Scenario};
+use robowire_world::corpus::family_of;
+use robowire_world::map::Grid;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// `robowire sweep`
@@ -36,6 +38,11 @@ pub struct SweepCmd {
     /// Worker threads [default: all cores]
     #[arg(long)]
     jobs: Option<usize>,
+    /// Floors to run on instead of the scenario's, comma-separated: .map files, or folders of
+    /// them; each gets its own subfolder of --out, and results.md sums them up per family and
+    /// per map
+    #[arg(long, value_delimiter = ',', value_name = "FILE|DIR")]
+    maps: Vec<PathBuf>,
     /// The base scenario (map, max ticks, learning parameters, ...); its agents, policy, seed
     /// and pe are replaced by the grid's
     #[command(flatten)]
@@ -64,12 +71,41 @@ impl SweepCmd {
                 bail!("--pe-list {pe}: must be a probability within [0, 1]");
             }
         }
+        if let Some(a) = self.agents_list.iter().find(|a| !(1..=1024).contains(*a)) {
+            bail!("--agents-list {a}: must be within 1..=1024");
+        }
+        std::fs::create_dir_all(&self.out)
+            .with_context(|| format!("--out {}", self.out.display()))?;
+        if self.maps.is_empty() {
+            let runs = self.run_grid(&base, &grid, &policies)?;
+            self.write(&self.out, &policies, &runs)?;
+            return Ok(ExitCode::SUCCESS);
+        }
+        let mut rows = Vec::new();
+        for path in super::floors::expand(&self.maps)? {
+            let grid = Grid::load(&path)?;
+            let mut b = base.clone();
+            b.map = path.display().to_string();
+            let runs = self.run_grid(&b, &grid, &policies)?;
+            let name = super::floors::stem(&path);
+            self.write(&self.out.join(&name), &policies, &runs)?;
+            rows.push((
+                name,
+                runs.into_iter().map(|r| r.summary).collect::<Vec<_>>(),
+            ));
+        }
+        let md = self.over_maps(&policies, &rows);
+        std::fs::write(self.out.join("results.md"), &md)?;
+        print!("{md}");
+        eprintln!("sweep: wrote {}/results.md", self.out.display());
+        Ok(ExitCode::SUCCESS)
+    }
+
+    /// Every policy × agents × pe × seed on `grid`, in-process on the pool.
+    fn run_grid(&self, base: &Scenario, grid: &Grid, policies: &[PolicyKind]) -> Result<Vec<Run>> {
         let mut cells = Vec::new();
-        for &policy in &policies {
+        for &policy in policies {
             for &agents in &self.agents_list {
-                if !(1..=1024).contains(&agents) {
-                    bail!("--agents-list {agents}: must be within 1..=1024");
-                }
                 for &pe in &self.pe_list {
                     for seed in 1..=self.seeds {
                         let mut s = base.clone();
@@ -83,15 +119,17 @@ impl SweepCmd {
                 }
             }
         }
-        std::fs::create_dir_all(&self.out)
-            .with_context(|| format!("--out {}", self.out.display()))?;
-        let runs: Vec<Run> =
-            super::pool::map(&cells, super::pool::jobs(self.jobs), "sweep", |s| {
-                let mut curve = Vec::new();
-                let r = engine::run(s, grid.clone(), |rep| curve.push(rep.coverage as f32))?;
-                let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
-                Ok(Run { summary, curve })
-            })?;
+        super::pool::map(&cells, super::pool::jobs(self.jobs), "sweep", |s| {
+            let mut curve = Vec::new();
+            let r = engine::run(s, grid.clone(), |rep| curve.push(rep.coverage as f32))?;
+            let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
+            Ok(Run { summary, curve })
+        })
+    }
+
+    /// sweep.csv, results.md and the coverage figures of one floor's runs, into `out`.
+    fn write(&self, out: &Path, policies: &[PolicyKind], runs: &[Run]) -> Result<()> {
+        std::fs::create_dir_all(out).with_context(|| format!("--out {}", out.display()))?;
         // sweep.csv: the summary's keys, one row per run.
         let mut csv = String::new();
         let rows: Vec<serde_json::Map<String, serde_json::Value>> = runs
@@ -122,7 +160,7 @@ impl SweepCmd {
             csv += &vals.join(",");
             csv.push('\n');
         }
-        std::fs::write(self.out.join("sweep.csv"), csv)?;
+        std::fs::write(out.join("sweep.csv"), csv)?;
         // results.md and the figures.
         let mut md = String::new();
         let cmd: Vec<String> = std::env::args().collect();
@@ -147,7 +185,7 @@ impl SweepCmd {
                 let mut line = String::new();
                 let mut lb = 0;
                 let mut curves = BTreeMap::new();
-                for &policy in &policies {
+                for &policy in policies {
                     let group: Vec<&Run> = runs
                         .iter()
                         .filter(|r| {
@@ -181,19 +219,107 @@ impl SweepCmd {
                     self.seeds
                 );
                 figure::coverage(
-                    &self.out.join(format!("{stem}.svg")),
-                    &self.out.join(format!("{stem}.png")),
+                    &out.join(format!("{stem}.svg")),
+                    &out.join(format!("{stem}.png")),
                     &title,
                     &curves,
                 )?;
             }
         }
-        std::fs::write(self.out.join("results.md"), &md)?;
+        std::fs::write(out.join("results.md"), &md)?;
         print!("{md}");
         eprintln!(
             "sweep: wrote {}/sweep.csv, results.md and coverage-*.svg/png",
-            self.out.display()
+            out.display()
         );
-        Ok(ExitCode::SUCCESS)
+        Ok(())
+    }
+}
+
+/// One floor's ticks to 100 % over the lower bound, median over seeds, for each policy,
+/// agent count and pe (`None`: the median run did not finish), and its unfinished runs.
+fn ratio_of(runs: &[Summary], policy: PolicyKind, agents: u16, pe: f64) -> (Option<f64>, usize) {
+    let g: Vec<&Summary> = runs
+        .iter()
+        .filter(|r| r.policy == policy.name() && r.agents == agents && r.pe == pe)
+        .collect();
+    let t = super::median_opt(g.iter().map(|r| r.ticks_to_100).collect());
+    let lb = g.first().map_or(1, |r| r.lower_bound.max(1));
+    let unfinished = g.iter().filter(|r| r.ticks_to_100.is_none()).count();
+    (t.map(|t| t as f64 / lb as f64), unfinished)
+}
+
+impl SweepCmd {
+    /// results.md over every floor of `--maps`: per family of maps (the median over its maps
+    /// of each map's ratio) and per map, a row per pe and agent count, a column per policy.
+    fn over_maps(&self, policies: &[PolicyKind], rows: &[(String, Vec<Summary>)]) -> String {
+        let cmd: Vec<String> = std::env::args().collect();
+        let head: Vec<String> = policies.iter().map(|p| format!("{p} (×LB)")).collect();
+        let mut md = format!(
+            "Produced by `{}`: {} maps, {} seeds each. Each cell is ticks to 100 % over the \
+             lower bound (median over seeds; a family's is the median over its maps), with the \
+             runs that did not finish in brackets; each map's own tables are in its folder.\n",
+            cmd.join(" "),
+            rows.len(),
+            self.seeds
+        );
+        let mut families: BTreeMap<String, Vec<&(String, Vec<Summary>)>> = BTreeMap::new();
+        for r in rows {
+            families.entry(family_of(&r.0)).or_default().push(r);
+        }
+        let cell = |ratios: Vec<Option<f64>>, unfinished: usize| {
+            let mut v: Vec<f64> = ratios.iter().map(|r| r.unwrap_or(f64::INFINITY)).collect();
+            v.sort_by(f64::total_cmp);
+            let m = v[v.len() / 2];
+            let shown = if m.is_finite() {
+                format!("{m:.2}")
+            } else {
+                "-".into()
+            };
+            if unfinished > 0 {
+                format!("{shown} ({unfinished})")
+            } else {
+                shown
+            }
+        };
+        for (title, groups) in [
+            (
+                "Per family",
+                families
+                    .iter()
+                    .map(|(f, g)| (f.clone(), g.clone()))
+                    .collect::<Vec<_>>(),
+            ),
+            (
+                "Per map",
+                rows.iter().map(|r| (r.0.clone(), vec![r])).collect(),
+            ),
+        ] {
+            let _ = write!(
+                md,
+                "\n## {title}\n\n| {} | pe | agents | {} |\n|---|---:|---:|{}\n",
+                if title == "Per map" { "map" } else { "family" },
+                head.join(" | "),
+                "---:|".repeat(policies.len())
+            );
+            for (name, maps) in &groups {
+                for &pe in &self.pe_list {
+                    for &agents in &self.agents_list {
+                        let cells: Vec<String> = policies
+                            .iter()
+                            .map(|&p| {
+                                let got: Vec<(Option<f64>, usize)> =
+                                    maps.iter().map(|m| ratio_of(&m.1, p, agents, pe)).collect();
+                                let unfinished = got.iter().map(|g| g.1).sum();
+                                cell(got.into_iter().map(|g| g.0).collect(), unfinished)
+                            })
+                            .collect();
+                        let _ =
+                            writeln!(md, "| {name} | {pe} | {agents} | {} |", cells.join(" | "));
+                    }
+                }
+            }
+        }
+        md
     }
 }
