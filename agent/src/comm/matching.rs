@@ -405,11 +405,10 @@ pub fn find_offset(
                     fits.push(s);
                 }
             }
-            if cleaning
-                && s.agree >= p.min_overlap_cleaning
-                && s.walls >= p.min_walls_cleaning
-                && 2 * s.marked >= p.min_support
-            {
+            // Any offset with half the support needed is a rival; only the one taken must
+            // also have the overlap and walls (a rival one wall short once let its neighbour,
+            // with the same support, pass as unique: corridors-large, seed 4).
+            if cleaning && 2 * s.marked >= p.min_support {
                 if candidates.len() == MAX_CANDIDATES {
                     too_many.1 = true;
                 } else {
@@ -465,7 +464,11 @@ pub fn find_offset(
         [(best, support), rest @ ..]
             if best.conflicts == 0 && *support >= p.min_support && rest.is_empty() =>
         {
-            Match::Found(*best)
+            if best.agree >= p.min_overlap_cleaning && best.walls >= p.min_walls_cleaning {
+                Match::Found(*best)
+            } else {
+                Match::NoMatch
+            }
         }
         [(_, support), ..] if *support < p.min_support => Match::NoMatch,
         _ => Match::Ambiguous(weighed.iter().map(|(s, _)| *s).collect()),
