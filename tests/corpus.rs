@@ -259,3 +259,40 @@ fn sweep_over_maps_writes_a_table_per_family_and_per_map() {
     assert!(dir.join("sweep/twin-small/sweep.csv").exists());
     assert!(dir.join("sweep/maze-w2-small/results.md").exists());
 }
+
+#[test]
+fn twin_wings_are_not_taken_for_one_another() {
+    // Each robot had seen one wing: the peer's wing fitted its own, unique and conflict-free,
+    // while the truth lay on cells no map knew. Taking occupancy fits without cleaning
+    // evidence gave 24 and 14 wrong offsets on these seeds, and both runs stalled until
+    // max-ticks on rooms believed clean.
+    let dir = TempDir::new("twins");
+    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus/twin-large.map");
+    for seed in [1, 2] {
+        let s = covers(
+            &dir,
+            &map,
+            "tidy",
+            &["--comm", "share", "--medium", "ideal"],
+            seed,
+        );
+        assert_eq!(s["offsets_wrong"], 0, "seed {seed}: {s}");
+    }
+}
+
+#[test]
+fn a_corridor_shifted_by_one_cell_is_a_rival_of_a_match_by_cleaning() {
+    // The true offset had the same cleaning evidence as one a column off along the corridor
+    // but one agreeing wall fewer than a match needs, so it was not counted as a rival: 14
+    // wrong offsets over ideal on this seed.
+    let dir = TempDir::new("corridor");
+    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus/corridors-large.map");
+    let s = covers(
+        &dir,
+        &map,
+        "tidy",
+        &["--comm", "share", "--medium", "ideal"],
+        4,
+    );
+    assert_eq!(s["offsets_wrong"], 0, "{s}");
+}
