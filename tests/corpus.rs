@@ -121,13 +121,12 @@ fn robots_side_by_side_in_a_two_wide_maze_no_longer_move_in_lockstep() {
     }
 }
 
-#[test]
-fn shelving_rows_no_longer_fool_matching_by_occupancy() {
-    // Before the repeats check, one occupancy match 8 rows (two shelving periods) or 12
-    // columns off, relayed through the group, gave 32 and 34 wrong offsets on these seeds.
-    let dir = TempDir::new("shelves");
-    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus/warehouse-large.map");
-    for seed in [1, 3] {
+/// 8 `tidy` robots share over an ideal medium on the large corpus floor `name` for each seed,
+/// reach 100 % and take no wrong offset.
+fn no_wrong_offset_over_ideal(name: &str, seeds: &[u64]) {
+    let dir = TempDir::new(name);
+    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("maps/corpus/{name}.map"));
+    for &seed in seeds {
         let s = covers(
             &dir,
             &map,
@@ -135,8 +134,15 @@ fn shelving_rows_no_longer_fool_matching_by_occupancy() {
             &["--comm", "share", "--medium", "ideal"],
             seed,
         );
-        assert_eq!(s["offsets_wrong"], 0, "seed {seed}: {s}");
+        assert_eq!(s["offsets_wrong"], 0, "{name} seed {seed}: {s}");
     }
+}
+
+#[test]
+fn shelving_rows_no_longer_fool_matching_by_occupancy() {
+    // Before the repeats check, one occupancy match 8 rows (two shelving periods) or 12
+    // columns off, relayed through the group, gave 32 and 34 wrong offsets on these seeds.
+    no_wrong_offset_over_ideal("warehouse-large", &[1, 3]);
 }
 
 #[test]
@@ -266,18 +272,7 @@ fn twin_wings_are_not_taken_for_one_another() {
     // while the truth lay on cells no map knew. Taking occupancy fits without cleaning
     // evidence gave 24 and 14 wrong offsets on these seeds, and both runs stalled until
     // max-ticks on rooms believed clean.
-    let dir = TempDir::new("twins");
-    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus/twin-large.map");
-    for seed in [1, 2] {
-        let s = covers(
-            &dir,
-            &map,
-            "tidy",
-            &["--comm", "share", "--medium", "ideal"],
-            seed,
-        );
-        assert_eq!(s["offsets_wrong"], 0, "seed {seed}: {s}");
-    }
+    no_wrong_offset_over_ideal("twin-large", &[1, 2]);
 }
 
 #[test]
@@ -285,14 +280,5 @@ fn a_corridor_shifted_by_one_cell_is_a_rival_of_a_match_by_cleaning() {
     // The true offset had the same cleaning evidence as one a column off along the corridor
     // but one agreeing wall fewer than a match needs, so it was not counted as a rival: 14
     // wrong offsets over ideal on this seed.
-    let dir = TempDir::new("corridor");
-    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus/corridors-large.map");
-    let s = covers(
-        &dir,
-        &map,
-        "tidy",
-        &["--comm", "share", "--medium", "ideal"],
-        4,
-    );
-    assert_eq!(s["offsets_wrong"], 0, "{s}");
+    no_wrong_offset_over_ideal("corridors-large", &[4]);
 }
