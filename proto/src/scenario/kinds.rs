@@ -1,0 +1,233 @@
+//! The scenario's enumerated choices (`--policy`, `--comm`, `--align`, `--fl`, `--aggregator`,
+//! `--medium`): their TOML spellings, flag parsing and names.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// The robots' decision rule, selected per run with `--policy`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PolicyKind {
+    /// Uniform over the free neighbours (and stay when boxed in).
+    Random,
+    /// Breadth-first search through known free cells to the nearest cell believed dirty.
+    Frontier,
+    /// Tabular Q-learning with ε-greedy selection (Eq. 8.15–8.22).
+    Q,
+    /// Q-learning with fixed depth planning (Sec. 8.3.3).
+    QFdp,
+    /// Q-learning with conditional exhaustive planning and a learned block size (Sec. 8.3.4).
+    QCep,
+    /// robowire's own: nearest-dirty exploration that takes the most enclosed of equally near
+    /// cells, so it sweeps along walls and leaves no holes behind.
+    Tidy,
+}
+
+impl PolicyKind {
+    /// Every policy, in the order reports list them.
+    pub const ALL: [PolicyKind; 6] = [
+        PolicyKind::Random,
+        PolicyKind::Frontier,
+        PolicyKind::Q,
+        PolicyKind::QFdp,
+        PolicyKind::QCep,
+        PolicyKind::Tidy,
+    ];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyKind::Random => "random",
+            PolicyKind::Frontier => "frontier",
+            PolicyKind::Q => "q",
+            PolicyKind::QFdp => "q-fdp",
+            PolicyKind::QCep => "q-cep",
+            PolicyKind::Tidy => "tidy",
+        }
+    }
+}
+
+impl fmt::Display for PolicyKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for PolicyKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        PolicyKind::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = PolicyKind::ALL.iter().map(|p| p.name()).collect();
+                format!("unknown policy `{s}`; expected one of {}", names.join(", "))
+            })
+    }
+}
+
+/// Whether robots share what they know over the radio (`--comm`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CommMode {
+    /// Position beacons only (every `beacon_period` ticks); nothing is merged.
+    None,
+    /// Beacons every tick, map deltas and keyframes; peers' facts are merged once aligned.
+    Share,
+}
+
+impl std::str::FromStr for CommMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "none" => Ok(CommMode::None),
+            "share" => Ok(CommMode::Share),
+            _ => Err(format!("unknown comm mode `{s}`; expected none or share")),
+        }
+    }
+}
+
+/// How agents learn the offsets between their private references (`--align`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AlignMode {
+    /// By rendezvous (side by side) and by composing peers' offsets.
+    Rendezvous,
+    /// Rendezvous, and grid matching of received maps against one's own (the default).
+    #[serde(rename = "rendezvous+match")]
+    RendezvousMatch,
+    /// From the world's ground truth: an upper bound for experiments, not a robot's ability.
+    Oracle,
+}
+
+impl AlignMode {
+    /// The name `--align` and the summary use.
+    pub fn name(self) -> &'static str {
+        match self {
+            AlignMode::Rendezvous => "rendezvous",
+            AlignMode::RendezvousMatch => "rendezvous+match",
+            AlignMode::Oracle => "oracle",
+        }
+    }
+}
+
+impl std::str::FromStr for AlignMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "rendezvous" => Ok(AlignMode::Rendezvous),
+            "rendezvous+match" => Ok(AlignMode::RendezvousMatch),
+            "oracle" => Ok(AlignMode::Oracle),
+            _ => Err(format!(
+                "unknown alignment `{s}`; expected rendezvous+match, rendezvous or oracle"
+            )),
+        }
+    }
+}
+
+/// The dirt-sensing mission and its learning (`--fl`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FlMode {
+    /// Untyped dirt: any robot cleans any dirty cell it stands on (the Sec. 8.3 mission).
+    None,
+    /// Typed dirt; each robot picks its cleaning mode with a fixed untrained prior.
+    Off,
+    /// Typed dirt; each robot learns alone from its own samples.
+    Local,
+    /// Typed dirt; federated averaging through the fusion center in the broker.
+    Fedavg,
+    /// Typed dirt; for comparison only, a model trained on all robots' samples pooled (M_SUM of
+    /// Eq. 9.15) is evaluated at the end. NOT privacy-preserving; the robots act as `local`.
+    Central,
+}
+
+impl FlMode {
+    /// The name `--fl` and the summary use.
+    pub fn name(self) -> &'static str {
+        match self {
+            FlMode::None => "none",
+            FlMode::Off => "off",
+            FlMode::Local => "local",
+            FlMode::Fedavg => "fedavg",
+            FlMode::Central => "central",
+        }
+    }
+
+    /// Dirt has kinds and robots must pick the right cleaning mode.
+    pub fn typed(self) -> bool {
+        self != FlMode::None
+    }
+}
+
+impl std::str::FromStr for FlMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "none" => Ok(FlMode::None),
+            "off" => Ok(FlMode::Off),
+            "local" => Ok(FlMode::Local),
+            "fedavg" => Ok(FlMode::Fedavg),
+            "central" => Ok(FlMode::Central),
+            _ => Err(format!(
+                "unknown learning mode `{s}`; expected none, off, local, fedavg or central"
+            )),
+        }
+    }
+}
+
+/// How the fusion center combines updates (`--aggregator`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Aggregator {
+    /// FedAvg: the mean weighted by sample counts.
+    Mean,
+    /// Coordinate-wise median.
+    Median,
+    /// Coordinate-wise trimmed mean, dropping `trim` of the values at each end.
+    Trimmed,
+}
+
+impl std::str::FromStr for Aggregator {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "mean" => Ok(Aggregator::Mean),
+            "median" => Ok(Aggregator::Median),
+            "trimmed" => Ok(Aggregator::Trimmed),
+            _ => Err(format!(
+                "unknown aggregator `{s}`; expected mean, median or trimmed"
+            )),
+        }
+    }
+}
+
+/// The wireless medium model (`--medium`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MediumKind {
+    /// Every frame delivered to every other agent, nothing lost.
+    Ideal,
+    /// Each frame lost independently with probability `per`, per receiver.
+    Fixed,
+    /// Delivered only within `range` cells (Euclidean, true positions).
+    Disk,
+    /// Log-distance path loss with a loss per obstacle cell crossed, SNR, and a packet error
+    /// rate from the SNR and the frame's length.
+    Multiwall,
+}
+
+impl std::str::FromStr for MediumKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "ideal" => Ok(MediumKind::Ideal),
+            "fixed" => Ok(MediumKind::Fixed),
+            "disk" => Ok(MediumKind::Disk),
+            "multiwall" => Ok(MediumKind::Multiwall),
+            _ => Err(format!(
+                "unknown medium `{s}`; expected one of ideal, fixed, disk, multiwall"
+            )),
+        }
+    }
+}

@@ -1,0 +1,116 @@
+use super::*;
+
+#[test]
+fn the_default_scenario_is_valid_and_round_trips_through_toml() {
+    let sut = Scenario::default();
+    sut.validate().unwrap();
+    let back = Scenario::from_toml(&sut.to_toml(), "test").unwrap();
+    assert_eq!(back, sut);
+}
+
+#[test]
+fn a_partial_file_takes_defaults_for_the_rest() {
+    let sut = Scenario::from_toml("agents = 3\npolicy = \"random\"\n", "t.toml").unwrap();
+    assert_eq!(sut.agents, 3);
+    assert_eq!(sut.policy, PolicyKind::Random);
+    assert_eq!(sut.seed, Scenario::default().seed);
+}
+
+#[test]
+fn unknown_keys_and_wrong_types_name_the_line() {
+    let err = Scenario::from_toml("agents = 3\nagnets = 4\n", "t.toml").unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        msg.contains("t.toml") && msg.contains("agnets") && msg.contains("line 2"),
+        "{msg}"
+    );
+    let err = Scenario::from_toml("agents = -3\n", "t.toml").unwrap_err();
+    assert!(err.to_string().contains("-3"), "{err}");
+}
+
+#[test]
+fn out_of_range_values_name_field_and_value() {
+    let sut = Scenario {
+        pe: 1.5,
+        ..Scenario::default()
+    };
+    let err = sut.validate().unwrap_err();
+    assert_eq!(err.field, "pe");
+    assert_eq!(err.value, "1.5");
+    let sut = Scenario {
+        agents: 0,
+        ..Scenario::default()
+    };
+    assert_eq!(sut.validate().unwrap_err().field, "agents");
+    let sut = Scenario {
+        target_coverage: 0.0,
+        ..Scenario::default()
+    };
+    assert_eq!(sut.validate().unwrap_err().field, "target_coverage");
+    let sut = Scenario {
+        starts: vec![[1, 1]],
+        ..Scenario::default()
+    };
+    assert_eq!(sut.validate().unwrap_err().field, "starts");
+    let sut = Scenario {
+        cep_a: 10,
+        cep_b: 5,
+        ..Scenario::default()
+    };
+    assert_eq!(sut.validate().unwrap_err().field, "cep_b");
+    let mut sut = Scenario::default();
+    sut.learning.gamma = 1.0;
+    assert_eq!(sut.validate().unwrap_err().field, "learning.gamma");
+    let mut sut = Scenario::default();
+    sut.medium.per = 1.2;
+    assert_eq!(sut.validate().unwrap_err().field, "per");
+    let mut sut = Scenario::default();
+    sut.medium.latency = 0;
+    assert_eq!(sut.validate().unwrap_err().field, "latency");
+    let mut sut = Scenario::default();
+    sut.medium.range = -1.0;
+    assert_eq!(sut.validate().unwrap_err().field, "range");
+    for (f, want) in [
+        (
+            (|s: &mut Scenario| s.fl.round = 1) as fn(&mut Scenario),
+            "fl.round",
+        ),
+        (|s| s.fl.deadline = 100, "fl.deadline"),
+        (|s| s.fl.trim = 0.5, "fl.trim"),
+        (|s| s.fl.quant = 4, "fl.quant"),
+        (|s| s.fl.byzantine = 9, "fl.byzantine"),
+        (|s| s.fl.lr = 0.0, "fl.lr"),
+        (|s| s.fl.batch = 0, "fl.batch"),
+        (|s| s.fl.l2 = f64::NAN, "fl.l2"),
+        (|s| s.fl.norm_bound = 0.0, "fl.norm_bound"),
+    ] {
+        let mut sut = Scenario::default();
+        f(&mut sut);
+        assert_eq!(sut.validate().unwrap_err().field, want);
+    }
+}
+
+#[test]
+fn an_unknown_fl_key_in_a_scenario_file_is_named_with_its_line() {
+    let err = Scenario::from_toml("seed = 2\n[fl]\nmode = \"fedavg\"\nrounds = 5\n", "s.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("s.toml") && err.contains("rounds") && err.contains("line 4"),
+        "{err}"
+    );
+    let err = Scenario::from_toml("[fl]\nmode = \"gossip\"\n", "s.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("gossip"), "{err}");
+}
+
+#[test]
+fn policy_names_parse_and_unknown_ones_list_the_choices() {
+    assert_eq!("frontier".parse::<PolicyKind>(), Ok(PolicyKind::Frontier));
+    for p in PolicyKind::ALL {
+        assert_eq!(p.name().parse::<PolicyKind>(), Ok(p));
+    }
+    let err = "greedy".parse::<PolicyKind>().unwrap_err();
+    assert!(err.contains("greedy") && err.contains("random"));
+}

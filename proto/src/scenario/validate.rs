@@ -1,0 +1,169 @@
+//! [`Scenario::validate`]: every value's range, checked table by table; the error names the
+//! TOML key, the value and what it must be.
+
+use super::{bad, FieldError, Scenario};
+
+impl Scenario {
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        self.validate_run()?;
+        self.validate_fl()?;
+        self.validate_policies()?;
+        self.validate_medium()
+    }
+
+    /// The run itself: robots, sensing, ticks, starts, the map.
+    fn validate_run(&self) -> Result<(), FieldError> {
+        if !(1..=1024).contains(&self.agents) {
+            return Err(bad("agents", self.agents, "must be within 1..=1024"));
+        }
+        if !(0.0..=1.0).contains(&self.pe) {
+            return Err(bad("pe", self.pe, "must be a probability within [0, 1]"));
+        }
+        if self.max_ticks == 0 {
+            return Err(bad("max_ticks", self.max_ticks, "must be at least 1"));
+        }
+        if !(self.target_coverage > 0.0 && self.target_coverage <= 1.0) {
+            return Err(bad(
+                "target_coverage",
+                self.target_coverage,
+                "must be within (0, 1]",
+            ));
+        }
+        if self.tick_deadline_ms == 0 {
+            return Err(bad("tick_deadline_ms", 0, "must be at least 1"));
+        }
+        if !self.starts.is_empty() && self.starts.len() != self.agents as usize {
+            return Err(bad(
+                "starts",
+                format!("{} cells", self.starts.len()),
+                &format!("must list exactly one cell per agent ({})", self.agents),
+            ));
+        }
+        if self.keyframe_period == 0 {
+            return Err(bad("keyframe_period", 0, "must be at least 1"));
+        }
+        if self.map.trim().is_empty() {
+            return Err(bad("map", "\"\"", "must be \"default\" or a path"));
+        }
+        Ok(())
+    }
+
+    /// The `[fl]` table.
+    fn validate_fl(&self) -> Result<(), FieldError> {
+        let f = &self.fl;
+        if f.round < 2 {
+            return Err(bad("fl.round", f.round, "must be at least 2"));
+        }
+        if f.deadline == 0 || f.deadline >= f.round {
+            return Err(bad("fl.deadline", f.deadline, "must be within 1..fl.round"));
+        }
+        if !(0.0..0.5).contains(&f.trim) {
+            return Err(bad("fl.trim", f.trim, "must be within [0, 0.5)"));
+        }
+        if f.quant != 0 && f.quant != 8 {
+            return Err(bad("fl.quant", f.quant, "must be 0 or 8"));
+        }
+        if f.byzantine > self.agents {
+            return Err(bad(
+                "fl.byzantine",
+                f.byzantine,
+                "must not exceed the agents",
+            ));
+        }
+        if !(f.lr > 0.0 && f.lr.is_finite()) {
+            return Err(bad("fl.lr", f.lr, "must be positive"));
+        }
+        if f.batch == 0 {
+            return Err(bad("fl.batch", 0, "must be at least 1"));
+        }
+        if !(f.l2 >= 0.0 && f.l2.is_finite()) {
+            return Err(bad("fl.l2", f.l2, "must be ≥ 0"));
+        }
+        if f.norm_bound.is_nan() || f.norm_bound <= 0.0 {
+            return Err(bad("fl.norm_bound", f.norm_bound, "must be positive"));
+        }
+        Ok(())
+    }
+
+    /// The policies' parameters and the `[learning]` table.
+    fn validate_policies(&self) -> Result<(), FieldError> {
+        if self.fdp_depth == 0 {
+            return Err(bad("fdp_depth", 0, "must be at least 1"));
+        }
+        if self.cep_a == 0 {
+            return Err(bad("cep_a", 0, "must be at least 1"));
+        }
+        if self.cep_b < self.cep_a {
+            return Err(bad(
+                "cep_b",
+                self.cep_b,
+                &format!("must be at least cep_a ({})", self.cep_a),
+            ));
+        }
+        let l = &self.learning;
+        if !(0.0..=1.0).contains(&l.epsilon) {
+            return Err(bad("learning.epsilon", l.epsilon, "must be within [0, 1]"));
+        }
+        if !(l.alpha > 0.0 && l.alpha <= 1.0) {
+            return Err(bad("learning.alpha", l.alpha, "must be within (0, 1]"));
+        }
+        if !(0.0..1.0).contains(&l.gamma) {
+            return Err(bad("learning.gamma", l.gamma, "must be within [0, 1)"));
+        }
+        if !(l.r_minus < 0.0 && l.r_minus.is_finite()) {
+            return Err(bad(
+                "learning.r_minus",
+                l.r_minus,
+                "must be below 0 (R− = −E1)",
+            ));
+        }
+        if !(l.r_plus > l.r_minus && l.r_plus.is_finite() && l.q0.is_finite()) {
+            return Err(bad(
+                "learning.r_plus",
+                l.r_plus,
+                "must be finite and above r_minus",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The `[medium]` table.
+    fn validate_medium(&self) -> Result<(), FieldError> {
+        let m = &self.medium;
+        if !(0.0..=1.0).contains(&m.per) {
+            return Err(bad("per", m.per, "must be a probability within [0, 1]"));
+        }
+        if !(m.range > 0.0 && m.range.is_finite()) {
+            return Err(bad("range", m.range, "must be a positive number of cells"));
+        }
+        if m.latency == 0 {
+            return Err(bad("latency", 0, "must be at least 1 tick"));
+        }
+        if m.queue == 0 {
+            return Err(bad("medium.queue", 0, "must be at least 1 frame"));
+        }
+        let w = &m.multiwall;
+        if ![
+            w.tx_dbm,
+            w.noise_dbm,
+            w.pl0_db,
+            w.exponent,
+            w.wall_db,
+            w.shadowing_db,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+            || w.exponent <= 0.0
+            || w.wall_db < 0.0
+            || w.shadowing_db < 0.0
+        {
+            return Err(bad(
+                "medium.multiwall",
+                format!("{w:?}"),
+                "needs finite values, exponent > 0, wall_db ≥ 0, shadowing_db ≥ 0",
+            ));
+        }
+        Ok(())
+    }
+}
