@@ -133,6 +133,12 @@ pub struct FlSummary {
     pub frames_by_kind: BTreeMap<String, (u64, u64, u64)>,
 }
 
+/// δ of Eq. 9.15: how far the federated model's test loss L_FED is from that of M_SUM, the
+/// same model trained on every robot's samples pooled, `δ = |L_FED − L_SUM|`.
+pub fn fl_delta(loss_fed: f64, loss_sum: f64) -> f64 {
+    (loss_fed - loss_sum).abs()
+}
+
 impl Summary {
     /// Assembles the summary.
     pub fn new(s: &Scenario, r: &WorldResult, wall_seconds: f64, engine: &str) -> Summary {
@@ -231,7 +237,7 @@ impl Summary {
                     loss,
                     central_loss: e.central_loss,
                     central_accuracy: e.central_accuracy,
-                    delta: (loss - e.central_loss).abs(),
+                    delta: fl_delta(loss, e.central_loss),
                     samples: e.samples,
                     updates_sent: f.updates_sent,
                     updates_received: f.updates_received,
@@ -350,5 +356,18 @@ impl Summary {
                 String::new()
             },
         )
+    }
+}
+
+#[cfg(test)]
+mod delta_tests {
+    use super::fl_delta;
+
+    #[test]
+    fn eq_9_15_delta_worked_by_hand() {
+        // L_FED = 0.325, L_SUM = 0.323: δ = 0.002; the other way round the same.
+        assert!((fl_delta(0.325, 0.323) - 0.002).abs() < 1e-12);
+        assert!((fl_delta(0.323, 0.325) - 0.002).abs() < 1e-12);
+        assert_eq!(fl_delta(1.0986, 1.0986), 0.0);
     }
 }
