@@ -111,7 +111,8 @@ impl ScenarioArgs {
                     format!("--scenario {}: cannot read the file", path.display())
                 })?;
                 let origin = path.display().to_string();
-                let s = Scenario::from_toml(&text, &origin)?;
+                let base = Scenario::from_toml(DEFAULT_SCENARIO, "embedded default scenario")?;
+                let s = Scenario::from_toml_over(&base, &text, &origin)?;
                 let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
                 (s, origin, dir)
             }

@@ -221,3 +221,43 @@ fn sweep_and_learn_write_their_tables_and_figures() {
     assert!(md.contains("| local") && md.contains("| fedavg"), "{md}");
     assert!(learn.join("accuracy-per-round-per0.svg").is_file());
 }
+
+/// The README's scenario example runs as written, and a file that names only some keys keeps
+/// the embedded default's values for the rest (sharing over the radio stays on).
+#[test]
+fn the_readme_scenario_example_runs_and_keeps_the_default_for_unnamed_keys() {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let start = readme.find("```toml\n").expect("README has a TOML example") + 8;
+    let example = &readme[start..start + readme[start..].find("```").unwrap()];
+    let dir = TempDir::new("readme");
+    std::fs::create_dir_all(dir.join("maps/corpus")).unwrap();
+    let map = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/maps/corpus/warehouse-small.map"
+    );
+    std::fs::copy(map, dir.join("maps/corpus/warehouse-small.map")).unwrap();
+    let file = dir.join("my-experiment.toml");
+    std::fs::write(&file, example).unwrap();
+    let out = dir.join("run");
+    let o = robowire(&[
+        "run",
+        "--in-process",
+        "-q",
+        "--scenario",
+        &file.display().to_string(),
+        "--max-ticks",
+        "200",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{}", text(&o));
+    let s = summary(&out);
+    assert_eq!(s["agents"], 4);
+    assert_eq!(s["policy"], "q-cep");
+    assert_eq!(s["medium"], "fixed");
+    assert_eq!(
+        s["comm"], "share",
+        "a key the file does not name keeps the default's value"
+    );
+}

@@ -139,6 +139,29 @@ impl Scenario {
         })
     }
 
+    /// Parses a scenario file that states only what differs from `base`: every key the file
+    /// names replaces the base's (tables key by key), every other key keeps the base's value.
+    /// Errors (not TOML, unknown keys, wrong types) name `origin` and the file's line. Does not
+    /// validate.
+    pub fn from_toml_over(
+        base: &Scenario,
+        text: &str,
+        origin: &str,
+    ) -> Result<Scenario, ScenarioError> {
+        let parse = |message: String| ScenarioError::Parse {
+            origin: origin.to_string(),
+            message: message.trim_end().to_string(),
+        };
+        // Read alone first, so that unknown keys and wrong types are reported with their line.
+        Scenario::from_toml(text, origin)?;
+        let file: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let mut merged = toml::Table::try_from(base).expect("a scenario always serialises");
+        overlay(&mut merged, file);
+        merged
+            .try_into()
+            .map_err(|e: toml::de::Error| parse(e.to_string()))
+    }
+
     /// The fully resolved scenario as TOML.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a scenario always serialises")
@@ -147,5 +170,17 @@ impl Scenario {
     /// The explicit start cells as positions.
     pub fn start_cells(&self) -> Vec<Pos> {
         self.starts.iter().map(|[x, y]| Pos::new(*x, *y)).collect()
+    }
+}
+
+/// Writes `top` over `base`: tables merge key by key, every other value replaces the base's.
+fn overlay(base: &mut toml::Table, top: toml::Table) {
+    for (key, value) in top {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(t)) => overlay(b, t),
+            (_, v) => {
+                base.insert(key, v);
+            }
+        }
     }
 }

@@ -114,3 +114,29 @@ fn policy_names_parse_and_unknown_ones_list_the_choices() {
     let err = "greedy".parse::<PolicyKind>().unwrap_err();
     assert!(err.contains("greedy") && err.contains("random"));
 }
+
+#[test]
+fn a_file_over_a_base_keeps_the_base_where_it_is_silent() {
+    let mut base = Scenario::default();
+    base.comm = CommMode::Share;
+    base.fl.mode = FlMode::Fedavg;
+    base.medium.kind = MediumKind::Multiwall;
+    base.medium.multiwall.wall_db = 9.0;
+    let text = "agents = 3\n[medium]\nkind = \"fixed\"\nper = 0.3\n[fl]\nround = 50\n";
+    let sut = Scenario::from_toml_over(&base, text, "t.toml").unwrap();
+    assert_eq!(sut.agents, 3);
+    assert_eq!(
+        sut.comm,
+        CommMode::Share,
+        "a key the file does not name keeps the base's"
+    );
+    assert_eq!((sut.medium.kind, sut.medium.per), (MediumKind::Fixed, 0.3));
+    assert_eq!(sut.medium.multiwall.wall_db, 9.0, "tables merge key by key");
+    assert_eq!((sut.fl.mode, sut.fl.round), (FlMode::Fedavg, 50));
+    let err = Scenario::from_toml_over(&base, "agents = 3\nagnets = 4\n", "t.toml").unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        msg.contains("t.toml") && msg.contains("agnets") && msg.contains("line 2"),
+        "{msg}"
+    );
+}

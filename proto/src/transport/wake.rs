@@ -12,7 +12,7 @@ use std::time::Duration;
 /// memory (iceoryx2's `SemaphoreShmCountingBitSet` trigger: `sem_post` / `sem_wait`, a futex
 /// wake and wait) instead of a Unix datagram socket. A wake-up then costs one system call on
 /// each side instead of `epoll_wait` + `recvfrom` + `fcntl` on the listener and `sendto` on the
-/// notifier (see the bench figures in the README). Everything else (shared memory, connections,
+/// notifier (see the bench figures in docs/benchmarks.md). Everything else (shared memory, connections,
 /// node monitoring) is exactly `ipc::Service`'s.
 ///
 /// Only the trigger's *blocking* wait is used: its timed wait (on the monotonic clock) is an
