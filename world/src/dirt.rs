@@ -17,9 +17,9 @@
 
 use crate::map::Grid;
 use crate::noise::{mix, unit};
+use robowire_proto::flood;
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::hash::normal_pair;
-use std::collections::VecDeque;
 
 /// Dirt kinds (and cleaning modes): dust, liquid, debris.
 pub const KINDS: usize = 3;
@@ -117,30 +117,9 @@ pub fn rooms(grid: &Grid) -> (Vec<u32>, usize) {
                     || run(p, Action::Forward, Action::Back) <= NARROW)
         })
         .collect();
-    let mut label = vec![u32::MAX; n];
-    let mut sizes: Vec<usize> = Vec::new();
-    let mut queue = VecDeque::new();
-    for s in 0..n {
-        if !free(grid.pos(s)) || narrow[s] || label[s] != u32::MAX {
-            continue;
-        }
-        let id = sizes.len() as u32;
-        label[s] = id;
-        queue.push_back(s);
-        let mut size = 0;
-        while let Some(i) = queue.pop_front() {
-            size += 1;
-            for a in Action::MOVES {
-                if let Some(j) = grid.index(grid.pos(i).step(a)) {
-                    if free(grid.pos(j)) && !narrow[j] && label[j] == u32::MAX {
-                        label[j] = id;
-                        queue.push_back(j);
-                    }
-                }
-            }
-        }
-        sizes.push(size);
-    }
+    let (mut label, mut sizes) = flood::components(grid.width(), grid.height(), |i| {
+        free(grid.pos(i)) && !narrow[i]
+    });
     // Narrow cells (and any free cell left) join a labelled neighbour, wave by wave.
     loop {
         let mut changed = false;

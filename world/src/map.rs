@@ -2,8 +2,7 @@
 //! then H rows of W characters: `.` `G` `S` free, `@` `O` `T` `W` blocked), so public grid
 //! benchmarks load as they are.
 
-use robowire_proto::geom::{Action, Pos};
-use std::collections::VecDeque;
+use robowire_proto::geom::Pos;
 use std::fmt;
 use std::path::Path;
 use thiserror::Error;
@@ -302,32 +301,7 @@ impl Grid {
 
     /// A component label per cell (`u32::MAX` for blocked cells) and the size of each component.
     pub fn components(&self) -> (Vec<u32>, Vec<usize>) {
-        let mut label = vec![u32::MAX; self.len()];
-        let mut sizes = Vec::new();
-        let mut queue = VecDeque::new();
-        for start in 0..self.len() {
-            if self.blocked[start] || label[start] != u32::MAX {
-                continue;
-            }
-            let id = sizes.len() as u32;
-            let mut size = 0;
-            label[start] = id;
-            queue.push_back(start);
-            while let Some(i) = queue.pop_front() {
-                size += 1;
-                let p = self.pos(i);
-                for a in Action::MOVES {
-                    if let Some(j) = self.index(p.step(a)) {
-                        if !self.blocked[j] && label[j] == u32::MAX {
-                            label[j] = id;
-                            queue.push_back(j);
-                        }
-                    }
-                }
-            }
-            sizes.push(size);
-        }
-        (label, sizes)
+        robowire_proto::flood::components(self.width, self.height, |i| !self.blocked[i])
     }
 
     /// Width, height, free, obstacle and component counts.

@@ -375,23 +375,14 @@ impl World {
         let from = self.robots[agent.index()].pos;
         let mut place = from;
         if self.robot_at(from).is_some() {
-            let mut seen = vec![false; self.grid.len()];
-            let mut queue = std::collections::VecDeque::from([from]);
-            seen[self.grid.index(from).expect("on the grid")] = true;
-            while let Some(p) = queue.pop_front() {
-                if self.robot_at(p).is_none() {
-                    place = p;
-                    break;
-                }
-                for a in Action::MOVES {
-                    let n = p.step(a);
-                    if let Some(i) = self.grid.index(n).filter(|_| self.grid.is_free(n)) {
-                        if !seen[i] {
-                            seen[i] = true;
-                            queue.push_back(n);
-                        }
-                    }
-                }
+            let g = &self.grid;
+            let start = g.index(from).expect("on the grid");
+            let free = |i: usize| g.is_free(g.pos(i));
+            let empty = |i: usize| self.robot_at(g.pos(i)).is_none();
+            if let Some(i) =
+                robowire_proto::flood::nearest(g.width(), g.height(), start, free, empty)
+            {
+                place = g.pos(i);
             }
         }
         let r = &mut self.robots[agent.index()];

@@ -11,8 +11,8 @@
 //! on there.
 
 use crate::belief::{Belief, Known};
+use robowire_proto::flood::{self, NONE};
 use robowire_proto::geom::{Action, Pos};
-use std::collections::VecDeque;
 
 /// Every known free cell next to a never-sensed cell of the known rectangle, with its share of
 /// the unknown cells behind it: `sum over the pieces p next to it of size(p) / frontier(p)`,
@@ -40,36 +40,10 @@ pub fn unknown_behind(b: &Belief) -> Vec<(Pos, f64)> {
             .then(|| (p.y - lo.y) as usize * width + (p.x - lo.x) as usize)
     };
     // Label the pieces.
-    const NONE: u32 = u32::MAX;
-    let mut piece = vec![NONE; width * (hi.y - lo.y + 1) as usize];
-    let mut size: Vec<f64> = Vec::new();
-    let mut queue = VecDeque::new();
-    for y in lo.y..=hi.y {
-        for x in lo.x..=hi.x {
-            let p = Pos::new(x, y);
-            let i = index(p).expect("inside the rectangle");
-            if piece[i] != NONE || b.known(p) != Known::Unknown {
-                continue;
-            }
-            let label = size.len() as u32;
-            piece[i] = label;
-            queue.push_back(p);
-            let mut n = 0.0;
-            while let Some(q) = queue.pop_front() {
-                n += 1.0;
-                for a in Action::MOVES {
-                    let r = q.step(a);
-                    if let Some(j) = index(r) {
-                        if piece[j] == NONE && b.known(r) == Known::Unknown {
-                            piece[j] = label;
-                            queue.push_back(r);
-                        }
-                    }
-                }
-            }
-            size.push(n);
-        }
-    }
+    let at = |i: usize| Pos::new(lo.x + (i % width) as i32, lo.y + (i / width) as i32);
+    let height = (hi.y - lo.y + 1) as usize;
+    let (piece, sizes) = flood::components(width, height, |i| b.known(at(i)) == Known::Unknown);
+    let size: Vec<f64> = sizes.into_iter().map(|n| n as f64).collect();
     // The pieces next to each free cell (each once, `NONE` for none), and how many free cells
     // each piece has.
     let mut frontier = vec![0.0; size.len()];
