@@ -7,10 +7,10 @@ use robowire_broker::core::Broker;
 use robowire_proto::broker_to_agent::Inbox;
 use robowire_proto::broker_to_world::MediumTotals;
 use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::map::Grid;
 use robowire_proto::scenario::Scenario;
 use robowire_proto::world_to_broker::TickStart;
 use robowire_world::alignment_check::{self, FoundOffset};
-use robowire_world::map::Grid;
 use robowire_world::node::WorldResult;
 use robowire_world::sim::{StepReport, World, WorldConfig, WorldConfigError};
 

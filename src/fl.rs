@@ -10,8 +10,8 @@ use rand::SeedableRng;
 use robowire_agent::learn::dirt::{FEATURES, KINDS};
 use robowire_agent::learn::softmax::{Sample, Softmax, TrainParams};
 use robowire_proto::learning::KEY_LEN;
+use robowire_proto::map::Grid;
 use robowire_proto::scenario::Scenario;
-use robowire_world::map::Grid;
 use robowire_world::node::FlEval;
 use std::path::Path;
 

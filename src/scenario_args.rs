@@ -4,8 +4,8 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use robowire_proto::map::Grid;
 use robowire_proto::scenario::{PolicyKind, Scenario};
-use robowire_world::map::Grid;
 use std::path::{Path, PathBuf};
 
 /// The embedded default scenario.

@@ -12,8 +12,8 @@ use robowire_agent::plan::grassfire::Grassfire;
 use robowire_proto::broker_to_agent::Inbox;
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::AgentId;
+use robowire_proto::map::Grid;
 use robowire_proto::scenario::{PolicyKind, Scenario};
-use robowire_world::map::Grid;
 use robowire_world::sim::{World, WorldConfig};
 use std::time::{Duration, Instant};
 

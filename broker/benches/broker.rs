@@ -17,9 +17,9 @@ use robowire_proto::codec;
 use robowire_proto::frame::{Beacon, CellFact, FrameBody, FrameHeader, MapDelta, RadioFrame};
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::map::Grid;
 use robowire_proto::scenario::{MediumKind, Scenario};
 use robowire_proto::world_to_broker::TickStart;
-use robowire_world::map::Grid;
 
 fn steps(n: usize, tick: Tick) -> Vec<(AgentId, AgentStep)> {
     (0..n)

@@ -74,7 +74,7 @@ impl Broker {
     /// The broker a scenario describes, on the floor `grid` (walls for `multiwall`).
     pub fn from_scenario(
         s: &robowire_proto::scenario::Scenario,
-        grid: &robowire_world::map::Grid,
+        grid: &robowire_proto::map::Grid,
     ) -> Broker {
         let g = grid.clone();
         let medium =
@@ -87,7 +87,7 @@ impl Broker {
     /// world's held-out test set, checking MACs under `key`.
     pub fn with_fusion(
         s: &robowire_proto::scenario::Scenario,
-        grid: &robowire_world::map::Grid,
+        grid: &robowire_proto::map::Grid,
         key: [u8; robowire_proto::learning::KEY_LEN],
     ) -> Broker {
         let mut b = Broker::from_scenario(s, grid);
@@ -398,7 +398,7 @@ fn count_kind(kinds: &mut Vec<(String, u32, u64, u64)>, kind: &str, bytes: usize
 
 /// The access point's cell: the free cell nearest the floor's centre (ties: the first in row
 /// order).
-pub fn access_point(grid: &robowire_world::map::Grid) -> Pos {
+pub fn access_point(grid: &robowire_proto::map::Grid) -> Pos {
     let c = Pos::new(grid.width() as i32 / 2, grid.height() as i32 / 2);
     (0..grid.len())
         .map(|i| grid.pos(i))
@@ -581,7 +581,7 @@ mod tests {
     fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reaches_everyone() {
         use robowire_proto::learning::{GlobalModel, ModelUpdate, Weights};
         use robowire_proto::scenario::{FlMode, MediumKind, Scenario};
-        let grid = robowire_world::map::Grid::from_rows(&["@@@@@@", "@....@", "@@@@@@"]).unwrap();
+        let grid = robowire_proto::map::Grid::from_rows(&["@@@@@@", "@....@", "@@@@@@"]).unwrap();
         let mut s = Scenario::default();
         s.medium.kind = MediumKind::Ideal;
         s.fl.mode = FlMode::Fedavg;

@@ -18,7 +18,7 @@ use robowire_proto::scenario::{Aggregator, FlConfig};
 use std::collections::BTreeMap;
 
 /// The world's held-out test set for a run on `grid` seeded `seed`, as model samples.
-pub fn test_samples(grid: &robowire_world::map::Grid, seed: u64) -> Vec<Sample> {
+pub fn test_samples(grid: &robowire_proto::map::Grid, seed: u64) -> Vec<Sample> {
     robowire_world::dirt::Dirt::new(grid, seed)
         .test_set()
         .into_iter()

@@ -28,7 +28,7 @@ pub struct BrokerNodeConfig {
     /// Notifier bound of the world's and broker's wake-up events (must match the world's).
     pub wake_peers: usize,
     /// The floor (for channel models that see walls).
-    pub grid: robowire_world::map::Grid,
+    pub grid: robowire_proto::map::Grid,
     /// The run's key for checking model updates.
     pub key: [u8; robowire_proto::learning::KEY_LEN],
 }

@@ -1,9 +1,10 @@
-//! robowire-proto: the wire types, service names, scenario schema and codec of robowire, and
-//! the thin typed layer over iceoryx2 that the process shells use.
+//! robowire-proto: the wire types, service names, scenario schema and codec of robowire, the
+//! floor format every process reads ([`map`]: grids and MovingAI files, with the breadth-first
+//! [`flood`]), and the thin typed layer over iceoryx2 that the process shells use.
 //!
 //! Internal to robowire, not a stable public API. Modules are named after the direction a
 //! message travels (`world_to_agent`, `agent_to_broker`, ...), so where a type belongs is clear
-//! without reading it. No logic beyond encoding and transport lives here.
+//! without reading it. No robot, world or medium logic lives here.
 //!
 //! ```
 //! use robowire_proto::codec::{self, Envelope, Message, Origin};
@@ -28,6 +29,7 @@ pub mod geom;
 pub mod hash;
 pub mod ids;
 pub mod learning;
+pub mod map;
 pub mod scenario;
 pub mod services;
 pub mod transport;

@@ -5,8 +5,8 @@
 
 use crate::engine;
 use anyhow::Result;
+use robowire_proto::map::Grid;
 use robowire_proto::scenario::{CommMode, FlMode, MediumKind, Scenario};
-use robowire_world::map::Grid;
 use serde::Serialize;
 use std::path::PathBuf;
 

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use robowire_world::map::Grid;
+use robowire_proto::map::Grid;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -41,7 +41,7 @@ impl MapCmd {
                 };
                 println!("map {name}\n{}", grid.stats());
             }
-            MapWhat::Default => print!("{}", robowire_world::map::DEFAULT_FLOOR),
+            MapWhat::Default => print!("{}", robowire_proto::map::DEFAULT_FLOOR),
             MapWhat::Corpus { out } => write_corpus(&out)?,
         }
         Ok(ExitCode::SUCCESS)

@@ -35,7 +35,7 @@ impl ProcessArgs {
         &self,
     ) -> Result<(
         robowire_proto::scenario::Scenario,
-        robowire_world::map::Grid,
+        robowire_proto::map::Grid,
         Domain,
     )> {
         logging::init(self.log.as_deref(), "info")?;

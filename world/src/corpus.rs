@@ -21,10 +21,10 @@
 //!   symmetry, the case where occupancy alone can never tell which wing a robot is in;
 //! - `corridors`: long parallel corridors joined by a few random cross passages.
 
-use crate::map::Grid;
 use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use robowire_proto::map::Grid;
 
 /// A floor family and its parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -15,11 +15,11 @@
 //! - A held-out **test set** of [`TEST_SAMPLES`] samples drawn with a fixed seed from the same
 //!   sensor model over the floor's cells, for evaluating models.
 
-use crate::map::Grid;
 use crate::noise::{mix, unit};
 use robowire_proto::flood;
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::hash::normal_pair;
+use robowire_proto::map::Grid;
 
 /// Dirt kinds (and cleaning modes): dust, liquid, debris.
 pub const KINDS: usize = 3;

@@ -1,13 +1,14 @@
 //! robowire-world: the ground truth of a run.
 //!
-//! A pure core — [`map`] (grids and the MovingAI format), [`corpus`] (seeded generators of
-//! floor families for tests and experiments) and [`sim`] (dirt, robot poses, move resolution,
-//! sensing with the book's error probability, the clock, coverage) — and a thin process shell,
+//! A pure core — [`corpus`] (seeded generators of floor families for tests and experiments),
+//! [`sim`] (robot poses, move resolution, sensing with the book's error probability, the clock,
+//! coverage), [`dirt`] (typed dirt and the dirt sensor), [`moves`], [`noise`] and
+//! [`alignment_check`] (found offsets against the true frame origins) — and a thin process shell,
 //! [`node`], that moves its values through iceoryx2. The world owns the clock and the set of
 //! live agents.
 //!
 //! ```
-//! use robowire_world::map::Grid;
+//! use robowire_proto::map::Grid;
 //! use robowire_world::sim::{World, WorldConfig};
 //! use robowire_proto::{geom::{Action, Pos}, ids::AgentId};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -26,7 +27,6 @@
 pub mod alignment_check;
 pub mod corpus;
 pub mod dirt;
-pub mod map;
 pub mod moves;
 pub mod node;
 pub mod noise;

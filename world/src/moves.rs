@@ -1,8 +1,8 @@
 //! Move resolution: the world's rule for simultaneous moves of many robots.
 
-use crate::map::Grid;
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::ids::AgentId;
+use robowire_proto::map::Grid;
 use robowire_proto::world_to_agent::Blocker;
 
 /// Resolves simultaneous moves. `moves[i]` is robot `i`'s action (stay for late or idle
@@ -77,7 +77,7 @@ mod tests {
     const A0: AgentId = AgentId(0);
     const A1: AgentId = AgentId(1);
 
-    use crate::map::fixtures::corridor;
+    use robowire_proto::map::fixtures::corridor;
 
     #[test]
     fn moves_into_obstacles_are_blocked() {

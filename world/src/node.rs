@@ -8,12 +8,12 @@
 //! nodes: a dead agent is dropped from the live set (and the broker told), a dead broker turns
 //! the run broker-less (agents then wake the world directly).
 
-use crate::map::Grid;
 use crate::sim::{StepReport, World, WorldConfig, WorldConfigError, WorldOutcome};
 use robowire_proto::broker_to_world::MediumTotals;
 use robowire_proto::codec::{Envelope, Message, Origin};
 use robowire_proto::geom::Action;
 use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::map::Grid;
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
 use robowire_proto::transport::{

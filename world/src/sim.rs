@@ -6,13 +6,13 @@
 //! Each robot cleans at most one cell per tick, so 100 % coverage needs at least
 //! `ceil(free / agents)` ticks.
 
-use crate::map::Grid;
 use crate::noise;
 use rand::seq::index::sample;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::map::Grid;
 use robowire_proto::world_to_agent::{Blocker, Neighbour, Observation, Outcome};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};

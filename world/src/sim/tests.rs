@@ -5,7 +5,7 @@ use super::*;
 const A0: AgentId = AgentId(0);
 const A1: AgentId = AgentId(1);
 
-use crate::map::fixtures::corridor;
+use robowire_proto::map::fixtures::corridor;
 
 fn cfg(starts: Vec<Pos>) -> WorldConfig {
     WorldConfig {

@@ -2,7 +2,7 @@
 //! then H rows of W characters: `.` `G` `S` free, `@` `O` `T` `W` blocked), so public grid
 //! benchmarks load as they are.
 
-use robowire_proto::geom::Pos;
+use crate::geom::Pos;
 use std::fmt;
 use std::path::Path;
 use thiserror::Error;
@@ -301,7 +301,7 @@ impl Grid {
 
     /// A component label per cell (`u32::MAX` for blocked cells) and the size of each component.
     pub fn components(&self) -> (Vec<u32>, Vec<usize>) {
-        robowire_proto::flood::components(self.width, self.height, |i| !self.blocked[i])
+        crate::flood::components(self.width, self.height, |i| !self.blocked[i])
     }
 
     /// Width, height, free, obstacle and component counts.
