@@ -11,7 +11,7 @@ use robowire_proto::map::Grid;
 use robowire_proto::scenario::Scenario;
 use robowire_proto::world_to_broker::TickStart;
 use robowire_world::alignment_check::{self, FoundOffset};
-use robowire_world::node::WorldResult;
+use robowire_world::result::WorldResult;
 use robowire_world::sim::{StepReport, World, WorldConfig, WorldConfigError};
 
 /// Runs a whole scenario in this thread. `progress` sees every tick's report.
@@ -42,7 +42,8 @@ pub fn run_watched(
 ) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
     let mut world = World::new(grid.clone(), &WorldConfig::from_scenario(s))?;
     let key = crate::fl::fresh_key();
-    let mut broker = Broker::with_fusion(s, &grid, key);
+    let test = robowire_world::dirt::test_samples(&grid, s.seed);
+    let mut broker = Broker::with_fusion(s, &grid, key, test);
     let mut agents: Vec<Agent> = (0..s.agents)
         .map(|i| {
             let mut c = AgentConfig::from_scenario(s, AgentId(i));

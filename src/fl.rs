@@ -6,13 +6,12 @@
 //! MAC key.
 
 use anyhow::{Context, Result};
-use rand::SeedableRng;
-use robowire_agent::learn::dirt::{FEATURES, KINDS};
-use robowire_agent::learn::softmax::{Sample, Softmax, TrainParams};
-use robowire_proto::learning::KEY_LEN;
+use robowire_learn::pooled::Pooled;
+use robowire_learn::softmax::{Softmax, TrainParams};
+use robowire_proto::learning::{Sample, FEATURES, KEY_LEN, KINDS};
 use robowire_proto::map::Grid;
 use robowire_proto::scenario::Scenario;
-use robowire_world::node::FlEval;
+use robowire_world::result::FlEval;
 use std::path::Path;
 
 /// A fresh random key from the operating system.
@@ -58,20 +57,15 @@ pub fn evaluate(s: &Scenario, grid: &Grid, agents: &[AgentModel], ticks: u64) ->
     if !s.fl.mode.typed() {
         return None;
     }
-    let test = robowire_broker::fusion::test_samples(grid, s.seed);
+    let test = robowire_world::dirt::test_samples(grid, s.seed);
     let models: Vec<Softmax> = agents
         .iter()
         .filter_map(|a| Softmax::from_weights(KINDS, FEATURES, &a.weights))
         .collect();
     let n = models.len().max(1) as f64;
     let pooled: Vec<Sample> = agents.iter().flat_map(|a| a.samples.clone()).collect();
-    let mut central = Softmax::zeros(KINDS, FEATURES);
-    let p = TrainParams::from_config(&s.fl);
     let rounds = ticks / s.fl.round as u64;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5c3);
-    for _ in 0..rounds.max(1) {
-        central.train(&pooled, &p, &mut rng);
-    }
+    let central = Pooled::trained(TrainParams::from_config(&s.fl), &pooled, rounds);
     Some(FlEval {
         samples: pooled.len() as u64,
         models_accuracy: models.iter().map(|m| m.accuracy(&test)).sum::<f64>() / n,

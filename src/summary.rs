@@ -2,7 +2,7 @@
 //! multi-process run and its in-process twin differ only in `wall_seconds` and `engine`.
 
 use robowire_proto::scenario::Scenario;
-use robowire_world::node::WorldResult;
+use robowire_world::result::WorldResult;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 

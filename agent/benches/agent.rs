@@ -1,60 +1,15 @@
-//! Criterion benches of the agent core: one agent step of each policy on the default floor
-//! (inside a running single-agent simulation, timing the step alone), and one grassfire
-//! search from a corner of the default floor with the whole floor known.
+//! Criterion benches of the agent core: one grassfire search from a corner of the default floor
+//! with the whole floor known, and one grid match. (One agent step per policy, which needs a
+//! running world, is benched in the workspace's `benches/steps.rs`.)
 
 // criterion_group! generates an undocumented function.
 #![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use robowire_agent::belief::Belief;
-use robowire_agent::brain::{Agent, AgentConfig};
 use robowire_agent::plan::grassfire::Grassfire;
-use robowire_proto::broker_to_agent::Inbox;
 use robowire_proto::geom::Pos;
-use robowire_proto::ids::AgentId;
 use robowire_proto::map::Grid;
-use robowire_proto::scenario::{PolicyKind, Scenario};
-use robowire_world::sim::{World, WorldConfig};
-use std::time::{Duration, Instant};
-
-fn agent_steps(c: &mut Criterion) {
-    let mut group = c.benchmark_group("agent_step");
-    for policy in PolicyKind::ALL {
-        group.bench_function(policy.name(), |b| {
-            b.iter_custom(|iters| {
-                let s = Scenario {
-                    agents: 1,
-                    policy,
-                    ..Scenario::default()
-                };
-                let fresh = || {
-                    (
-                        World::new(Grid::default_floor(), &WorldConfig::from_scenario(&s)).unwrap(),
-                        Agent::new(AgentConfig::from_scenario(&s, AgentId(0))),
-                    )
-                };
-                let (mut world, mut agent) = fresh();
-                let mut total = Duration::ZERO;
-                for _ in 0..iters {
-                    if world.end().is_some() {
-                        (world, agent) = fresh();
-                    }
-                    let obs = world.observe(AgentId(0), false);
-                    let inbox = Inbox {
-                        tick: obs.tick,
-                        frames: Vec::new(),
-                    };
-                    let t0 = Instant::now();
-                    let step = std::hint::black_box(agent.step(&obs, &inbox));
-                    total += t0.elapsed();
-                    world.step(&[(AgentId(0), Some(step.action))]);
-                }
-                total
-            })
-        });
-    }
-    group.finish();
-}
 
 fn grassfire(c: &mut Criterion) {
     let grid = Grid::default_floor();
@@ -111,32 +66,5 @@ fn grid_match(c: &mut Criterion) {
     });
 }
 
-/// One round of local training as a robot runs it at the end of a mission: 845 samples (its
-/// share of the default floor) from the world's sensor model, 5 epochs of mini-batch SGD.
-fn local_training(c: &mut Criterion) {
-    use rand::SeedableRng;
-    use robowire_agent::learn::softmax::{Sample, Softmax, TrainParams};
-    let d = robowire_world::dirt::Dirt::new(&Grid::default_floor(), 1);
-    let samples: Vec<Sample> = d
-        .test_set()
-        .into_iter()
-        .cycle()
-        .take(845)
-        .map(|t| Sample {
-            x: t.x.to_vec(),
-            y: t.y,
-        })
-        .collect();
-    let p = TrainParams::default();
-    c.bench_function("local_training_845_samples_5_epochs", |b| {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        b.iter(|| {
-            let mut m = Softmax::zeros(3, 6);
-            m.train(&samples, &p, &mut rng);
-            m
-        })
-    });
-}
-
-criterion_group!(benches, agent_steps, grassfire, grid_match, local_training);
+criterion_group!(benches, grassfire, grid_match);
 criterion_main!(benches);

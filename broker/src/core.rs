@@ -83,18 +83,19 @@ impl Broker {
     }
 
     /// [`Broker::from_scenario`] with the fusion center when the scenario asks for `fedavg`:
-    /// at the access point's cell (the free cell nearest the floor's centre), evaluating on the
-    /// world's held-out test set, checking MACs under `key`.
+    /// at the access point's cell (the free cell nearest the floor's centre), evaluating global
+    /// models on `test` (the world's held-out test set, which the caller brings), checking MACs
+    /// under `key`.
     pub fn with_fusion(
         s: &robowire_proto::scenario::Scenario,
         grid: &robowire_proto::map::Grid,
         key: [u8; robowire_proto::learning::KEY_LEN],
+        test: Vec<robowire_proto::learning::Sample>,
     ) -> Broker {
         let mut b = Broker::from_scenario(s, grid);
         if s.fl.mode == robowire_proto::scenario::FlMode::Fedavg {
-            use robowire_world::dirt;
-            let test = crate::fusion::test_samples(grid, s.seed);
-            let fusion = crate::fusion::Fusion::new(&s.fl, key, dirt::KINDS, dirt::FEATURES, test);
+            use robowire_proto::learning::{FEATURES, KINDS};
+            let fusion = crate::fusion::Fusion::new(&s.fl, key, KINDS, FEATURES, test);
             b.fusion = Some((fusion, access_point(grid)));
         }
         b
@@ -588,7 +589,11 @@ mod tests {
         s.fl.round = 10;
         s.fl.deadline = 2;
         let key = [5; robowire_proto::learning::KEY_LEN];
-        let mut sut = Broker::with_fusion(&s, &grid, key);
+        let test = vec![robowire_proto::learning::Sample {
+            x: vec![0.5; robowire_proto::learning::FEATURES],
+            y: 1,
+        }];
+        let mut sut = Broker::with_fusion(&s, &grid, key, test);
         let frame = |from: AgentId, t: u64, body: FrameBody| {
             codec::encode_frame(&RadioFrame {
                 header: FrameHeader {

@@ -11,23 +11,11 @@
 //!   Byzantine robots of 8, rounding down kept one poisoned value per coordinate and the model
 //!   collapsed (test accuracy 0.03 against 0.87 honest); rounding up drops both.
 
-use robowire_agent::learn::softmax::{Sample, Softmax};
+use robowire_learn::softmax::Softmax;
 use robowire_proto::ids::AgentId;
-use robowire_proto::learning::{GlobalModel, ModelUpdate, Weights, KEY_LEN};
+use robowire_proto::learning::{GlobalModel, ModelUpdate, Sample, Weights, KEY_LEN};
 use robowire_proto::scenario::{Aggregator, FlConfig};
 use std::collections::BTreeMap;
-
-/// The world's held-out test set for a run on `grid` seeded `seed`, as model samples.
-pub fn test_samples(grid: &robowire_proto::map::Grid, seed: u64) -> Vec<Sample> {
-    robowire_world::dirt::Dirt::new(grid, seed)
-        .test_set()
-        .into_iter()
-        .map(|t| Sample {
-            x: t.x.to_vec(),
-            y: t.y,
-        })
-        .collect()
-}
 
 /// Why an update was rejected.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]

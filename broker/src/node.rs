@@ -31,6 +31,9 @@ pub struct BrokerNodeConfig {
     pub grid: robowire_proto::map::Grid,
     /// The run's key for checking model updates.
     pub key: [u8; robowire_proto::learning::KEY_LEN],
+    /// The held-out test set the fusion center evaluates global models on (`fedavg`; the
+    /// launcher draws it from the world's truth).
+    pub test: Vec<robowire_proto::learning::Sample>,
 }
 
 /// Why the broker process failed.
@@ -64,7 +67,7 @@ pub fn run(cfg: &BrokerNodeConfig) -> Result<(), BrokerNodeError> {
         world_wake: ep.ringer(services::WORLD_WAKE, cfg.wake_peers)?,
     };
     let bell = ep.bell(services::BROKER_WAKE, cfg.wake_peers)?;
-    let mut core = Broker::with_fusion(s, &cfg.grid, cfg.key);
+    let mut core = Broker::with_fusion(s, &cfg.grid, cfg.key, cfg.test.clone());
     bell.with_sleeper(|sleeper| main(&ep, &mut ports, &mut core, sleeper))?
 }
 

@@ -7,6 +7,22 @@ use hmac::{Hmac, Mac};
 use serde::{Deserialize, Serialize};
 use sha2::Sha256;
 
+/// Dirt kinds, which are also the cleaning modes and the classes the dirt classifier learns.
+pub const KINDS: usize = 3;
+/// Features per dirt reading (camera hue and brightness, lidar reflectivity, ultrasonic echo,
+/// moisture, roughness).
+pub const FEATURES: usize = 6;
+
+/// One labelled reading: the features a robot read on a dirty cell and the true kind. Robots
+/// keep theirs (they never go on the air); the world draws the held-out test set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// The features.
+    pub x: Vec<f32>,
+    /// The true kind.
+    pub y: u8,
+}
+
 /// The MAC key's length in bytes.
 pub const KEY_LEN: usize = 32;
 

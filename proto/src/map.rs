@@ -319,17 +319,6 @@ impl Grid {
     }
 }
 
-/// Small grids shared by the world's unit tests.
-#[cfg(test)]
-pub(crate) mod fixtures {
-    use super::Grid;
-
-    /// A 6 × 4 floor: seven free cells, connected through the top row.
-    pub fn corridor() -> Grid {
-        Grid::from_rows(&["@@@@@@", "@....@", "@.@..@", "@@@@@@"]).unwrap()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,6 +3,14 @@
 use crate::ids::AgentId;
 use std::time::Duration;
 
+/// Notifier bound of the world's and broker's wake-up events for `agents` agents.
+pub fn wake_peers(agents: usize) -> usize {
+    2 * agents + 8
+}
+
+/// Notifier bound of an agent's wake-up event.
+pub const AGENT_WAKE_PEERS: usize = 6;
+
 /// How often a waiting process re-checks its subscribers and (when a tick drags) its peers.
 pub const POLL: Duration = Duration::from_millis(20);
 /// How often a process says hello while it waits to be taken into the run.

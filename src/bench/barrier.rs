@@ -12,10 +12,10 @@ use robowire_proto::codec::{Envelope, Message, Origin};
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::services;
+use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
 use robowire_proto::transport::{Domain, Endpoint, Shape, Wake};
 use robowire_proto::world_to_agent::{Neighbour, Observation};
 use robowire_proto::world_to_broker::TickStart;
-use robowire_world::node::{wake_peers, AGENT_WAKE_PEERS};
 use std::time::{Duration, Instant};
 
 const POLL: Duration = Duration::from_millis(20);

@@ -16,7 +16,7 @@ use robowire_proto::ids::AgentId;
 use robowire_proto::map::Grid;
 use robowire_proto::scenario::Scenario;
 use robowire_proto::transport::Domain;
-use robowire_world::node::WorldResult;
+use robowire_world::result::WorldResult;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};

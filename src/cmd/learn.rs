@@ -11,9 +11,9 @@ use crate::scenario_args::ScenarioArgs;
 use crate::summary::Summary;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use rand::SeedableRng;
-use robowire_agent::learn::dirt::{FEATURES, KINDS};
-use robowire_agent::learn::softmax::{Sample, Softmax, TrainParams};
+use robowire_learn::pooled::Pooled;
+use robowire_learn::softmax::TrainParams;
+use robowire_proto::learning::Sample;
 use robowire_proto::scenario::{Aggregator, FlMode, MediumKind, Scenario};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -159,10 +159,8 @@ impl LearnCmd {
             .with_context(|| format!("--out {}", self.out.display()))?;
         let runs: Vec<Run> =
             super::pool::map(&cells, super::pool::jobs(self.jobs), "learn", |(k, s)| {
-                let test = robowire_broker::fusion::test_samples(&grid, s.seed);
-                let p = TrainParams::from_config(&s.fl);
-                let mut central = Softmax::zeros(KINDS, FEATURES);
-                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5c3);
+                let test = robowire_world::dirt::test_samples(&grid, s.seed);
+                let mut central = Pooled::new(TrainParams::from_config(&s.fl));
                 let mut curve = Vec::new();
                 let round = s.fl.round as u64;
                 let (r, _) = engine::run_watched(
@@ -181,8 +179,8 @@ impl LearnCmd {
                                 .iter()
                                 .flat_map(|a| a.learner().samples().to_vec())
                                 .collect();
-                            central.train(&pooled, &p, &mut rng);
-                            central.accuracy(&test)
+                            central.train_round(&pooled);
+                            central.model().accuracy(&test)
                         } else {
                             agents
                                 .iter()

@@ -7,8 +7,9 @@ use clap::Args;
 use robowire_agent::node::{self as agent_node, AgentNodeConfig};
 use robowire_broker::node::{self as broker_node, BrokerNodeConfig};
 use robowire_proto::ids::AgentId;
+use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
 use robowire_proto::transport::Domain;
-use robowire_world::node::{self as world_node, WorldNodeConfig, AGENT_WAKE_PEERS};
+use robowire_world::node::{self as world_node, WorldNodeConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -106,13 +107,15 @@ impl BrokerCmd {
     pub fn execute(self) -> Result<ExitCode> {
         let (scenario, grid, domain) = self.common.setup()?;
         let key = self.common.key(&scenario)?;
-        let wake_peers = world_node::wake_peers(scenario.agents as usize);
+        let wake_peers = wake_peers(scenario.agents as usize);
+        let test = robowire_world::dirt::test_samples(&grid, scenario.seed);
         broker_node::run(&BrokerNodeConfig {
             scenario,
             domain,
             wake_peers,
             grid,
             key,
+            test,
         })?;
         Ok(ExitCode::SUCCESS)
     }
@@ -147,7 +150,7 @@ impl AgentCmd {
             );
         }
         let key = self.common.key(&scenario)?;
-        let wake_peers = world_node::wake_peers(scenario.agents as usize);
+        let wake_peers = wake_peers(scenario.agents as usize);
         agent_node::run(&AgentNodeConfig {
             scenario,
             domain,

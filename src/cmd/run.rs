@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use robowire_proto::transport::Domain;
-use robowire_world::node::WorldResult;
+use robowire_world::result::WorldResult;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -19,16 +19,13 @@ use crate::noise::{mix, unit};
 use robowire_proto::flood;
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::hash::normal_pair;
+use robowire_proto::learning::{Sample, FEATURES, KINDS};
 use robowire_proto::map::Grid;
 
-/// Dirt kinds (and cleaning modes): dust, liquid, debris.
-pub const KINDS: usize = 3;
 /// The kinds' names, by index.
 pub const KIND_NAMES: [&str; KINDS] = ["dust", "liquid", "debris"];
 /// Floor materials: tile, carpet, wood.
 pub const MATERIALS: usize = 3;
-/// Features per reading.
-pub const FEATURES: usize = 6;
 /// A cell is narrow when the free run across it is at most this long.
 pub const NARROW: usize = 3;
 /// Rooms smaller than this join a neighbour.
@@ -63,15 +60,6 @@ pub struct Dirt {
     material: Vec<u8>,
     /// Dirt kind of each cell (meaningless for obstacles).
     kind: Vec<u8>,
-}
-
-/// One labelled reading.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Sample {
-    /// The features.
-    pub x: [f32; FEATURES],
-    /// The true kind.
-    pub y: u8,
 }
 
 /// A reading of `kind` on `material` with noise from `(seed, a, b)`.
@@ -279,12 +267,19 @@ impl Dirt {
             .map(|k| {
                 let i = free[(mix(TEST_SEED ^ k) % free.len() as u64) as usize];
                 Sample {
-                    x: features(self.kind(i), self.material(i), TEST_SEED, k, i as u64),
+                    x: features(self.kind(i), self.material(i), TEST_SEED, k, i as u64).to_vec(),
                     y: self.kind(i),
                 }
             })
             .collect()
     }
+}
+
+/// The held-out test set of a run on `grid` seeded `seed` ([`Dirt::test_set`]): what the fusion
+/// center and the launcher evaluate models on. It is the world's truth, so only the world and
+/// the launcher or engine build it and hand it on.
+pub fn test_samples(grid: &Grid, seed: u64) -> Vec<Sample> {
+    Dirt::new(grid, seed).test_set()
 }
 
 #[cfg(test)]

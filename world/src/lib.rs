@@ -27,7 +27,10 @@
 pub mod alignment_check;
 pub mod corpus;
 pub mod dirt;
+#[cfg(test)]
+mod fixtures;
 pub mod moves;
 pub mod node;
 pub mod noise;
+pub mod result;
 pub mod sim;

@@ -77,7 +77,7 @@ mod tests {
     const A0: AgentId = AgentId(0);
     const A1: AgentId = AgentId(1);
 
-    use robowire_proto::map::fixtures::corridor;
+    use crate::fixtures::corridor;
 
     #[test]
     fn moves_into_obstacles_are_blocked() {

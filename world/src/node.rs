@@ -8,7 +8,8 @@
 //! nodes: a dead agent is dropped from the live set (and the broker told), a dead broker turns
 //! the run broker-less (agents then wake the world directly).
 
-use crate::sim::{StepReport, World, WorldConfig, WorldConfigError, WorldOutcome};
+use crate::result::WorldResult;
+use crate::sim::{StepReport, World, WorldConfig, WorldConfigError};
 use robowire_proto::broker_to_world::MediumTotals;
 use robowire_proto::codec::{Envelope, Message, Origin};
 use robowire_proto::geom::Action;
@@ -16,12 +17,12 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::map::Grid;
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
+use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
 use robowire_proto::transport::{
     state_of, Domain, Endpoint, Inlet, Outlet, PeerState, Ringer, Shape, Sleeper, TransportError,
     Wake,
 };
 use robowire_proto::world_to_broker::TickStart;
-use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::Write;
 use std::time::{Duration, Instant};
@@ -65,50 +66,6 @@ pub enum WorldNodeError {
     Terminated(u64),
 }
 
-/// What the world process reports at the end (written to the run folder as JSON).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct WorldResult {
-    /// The figures both engines agree on.
-    pub outcome: WorldOutcome,
-    /// Frame counts from the broker's `MediumDone`s.
-    pub medium: MediumTotals,
-    /// Ticks played without a broker.
-    pub brokerless_ticks: u64,
-    /// Samples that could not be delivered because a queue was full (should be 0).
-    pub undeliverable: u64,
-    /// Messages that did not decode.
-    pub malformed_messages: u64,
-    /// Seconds from the first tick to the end of the last (start-up excluded).
-    #[serde(default)]
-    pub wall_seconds: f64,
-    /// Each agent's frame origin in the world, `[x, y]`, to check the offsets agents found.
-    #[serde(default)]
-    pub origins: Vec<[i32; 2]>,
-    /// Offsets the agents found, checked against `origins` (filled in by whoever reads the
-    /// agents' reports: the launcher from their logs, the in-process engine directly).
-    #[serde(default)]
-    pub offsets: crate::alignment_check::OffsetStats,
-    /// The learning evaluation (filled in by the launcher from the agents' sample files, or by
-    /// the in-process engine directly); `None` without typed dirt.
-    #[serde(default)]
-    pub fl: Option<FlEval>,
-}
-
-/// How well the robots' final models sense dirt, and the pooled baseline M_SUM (Eq. 9.15).
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct FlEval {
-    /// Labelled samples the robots collected (they never left the robots during the run).
-    pub samples: u64,
-    /// Mean test accuracy of the robots' final models.
-    pub models_accuracy: f64,
-    /// Mean test loss of the robots' final models.
-    pub models_loss: f64,
-    /// Test accuracy of the model trained on all samples pooled, same model and budget.
-    pub central_accuracy: f64,
-    /// Its test loss, L_SUM.
-    pub central_loss: f64,
-}
-
 /// What an agent asked for in a tick: its move and its cleaning mode.
 type Command = (Action, Option<u8>);
 
@@ -120,14 +77,6 @@ struct Ports {
     from_broker: Inlet,
     broker_wake: Ringer,
 }
-
-/// Notifier bound of the world's and broker's wake-up events for `agents` agents.
-pub fn wake_peers(agents: usize) -> usize {
-    2 * agents + 8
-}
-
-/// Notifier bound of an agent's wake-up event.
-pub const AGENT_WAKE_PEERS: usize = 6;
 
 struct Run<'a> {
     ep: Endpoint,

@@ -3,20 +3,18 @@
 //! locally each round and, with `fedavg`, send the weights (signed, never samples) to the fusion
 //! center and adopt the global model it broadcasts. Pure: no I/O.
 
-use crate::learn::softmax::{Sample, Softmax, TrainParams};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use robowire_learn::softmax::{Softmax, TrainParams};
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::{AgentId, Tick};
-use robowire_proto::learning::{GlobalModel, ModelUpdate, Weights, KEY_LEN};
+use robowire_proto::learning::{
+    GlobalModel, ModelUpdate, Sample, Weights, FEATURES, KEY_LEN, KINDS,
+};
 use robowire_proto::scenario::{FlConfig, FlMode};
 use robowire_proto::world_to_agent::Outcome;
 use std::collections::HashMap;
 
-/// Dirt kinds (cleaning modes).
-pub const KINDS: usize = 3;
-/// Features per reading.
-pub const FEATURES: usize = 6;
 /// What a Byzantine robot multiplies its weights by.
 pub const POISON: f32 = -10.0;
 

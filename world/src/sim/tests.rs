@@ -5,7 +5,7 @@ use super::*;
 const A0: AgentId = AgentId(0);
 const A1: AgentId = AgentId(1);
 
-use robowire_proto::map::fixtures::corridor;
+use crate::fixtures::corridor;
 
 fn cfg(starts: Vec<Pos>) -> WorldConfig {
     WorldConfig {
@@ -28,10 +28,10 @@ fn with_typed_dirt_only_the_right_mode_cleans_and_a_wrong_one_reveals_the_kind()
     let mut sut = World::new(g, &c).unwrap();
     let obs = sut.observe(A0, true);
     let x = obs.features.expect("a dirty cell gives a reading");
-    assert_eq!(x.len(), crate::dirt::FEATURES);
+    assert_eq!(x.len(), robowire_proto::learning::FEATURES);
     let i = sut.grid.index(Pos::new(1, 1)).unwrap();
     let kind = sut.dirt.as_ref().unwrap().kind(i);
-    let wrong = (kind + 1) % crate::dirt::KINDS as u8;
+    let wrong = (kind + 1) % robowire_proto::learning::KINDS as u8;
     sut.step_with_modes(&[(A0, Some(Action::Stay))], &[Some(wrong)]);
     let obs = sut.observe(A0, true);
     let last = obs.last.unwrap();

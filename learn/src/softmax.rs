@@ -11,15 +11,7 @@
 use nalgebra::{DMatrix, DVector};
 use rand::seq::SliceRandom;
 use rand::Rng;
-
-/// One labelled sample: features and the true class.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Sample {
-    /// Features.
-    pub x: Vec<f32>,
-    /// Class.
-    pub y: u8,
-}
+use robowire_proto::learning::Sample;
 
 /// Local training's parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
