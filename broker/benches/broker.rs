@@ -11,7 +11,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
-use robowire_broker::core::Broker;
+use robowire_broker::relay::Broker;
 use robowire_proto::agent_to_broker::AgentStep;
 use robowire_proto::codec;
 use robowire_proto::frame::{Beacon, CellFact, FrameBody, FrameHeader, MapDelta, RadioFrame};

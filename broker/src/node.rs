@@ -2,7 +2,7 @@
 //! when every agent the world named has stepped (or the deadline passed), publishes every
 //! `Inbox(t+1)` and then `MediumDone(t)`, and wakes the world.
 
-use crate::core::Broker;
+use crate::relay::Broker;
 use robowire_proto::agent_to_broker::{AgentStep, Hello};
 use robowire_proto::codec::{Envelope, Message, Origin};
 use robowire_proto::ids::{AgentId, Tick};

@@ -1,0 +1,497 @@
+//! The broker core: the wireless medium as a deterministic state machine. [`Broker::step`]
+//! takes the world's `TickStart(t)` and the steps that arrived for tick `t`, and returns every
+//! live agent's `Inbox(t + latency)` due now and the `MediumDone(t)` for the world.
+
+use crate::medium::{Link, Medium};
+use robowire_proto::agent_to_broker::AgentStep;
+use robowire_proto::broker_to_agent::{Delivered, Inbox};
+use robowire_proto::broker_to_world::{DropReason, FlTick, MediumDone, MediumTotals, Taken};
+use robowire_proto::codec;
+use robowire_proto::frame::{FrameBody, FrameHeader, RadioFrame};
+use robowire_proto::geom::Pos;
+use robowire_proto::ids::{AgentId, Tick, CENTER};
+use robowire_proto::world_to_broker::TickStart;
+use std::collections::{BTreeMap, VecDeque};
+
+/// What the broker publishes when it closes a tick.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Closed {
+    /// One inbox per live agent, ascending by agent (possibly empty).
+    pub inboxes: Vec<(AgentId, Inbox)>,
+    /// For the world.
+    pub done: MediumDone,
+}
+
+/// Latency, airtime and queueing: what every model shares.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Timing {
+    /// Ticks from sending to reading (≥ 1).
+    pub latency: u64,
+    /// Bytes a sender may air per tick; 0 is unlimited.
+    pub airtime: u64,
+    /// Frames that may wait per sender when airtime is limited; the oldest is dropped (and
+    /// counted) beyond it.
+    pub queue: usize,
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Timing {
+            latency: 1,
+            airtime: 0,
+            queue: 64,
+        }
+    }
+}
+
+impl Timing {
+    /// The timing of a scenario's `[medium]` table.
+    pub fn from_config(m: &robowire_proto::scenario::MediumConfig) -> Timing {
+        Timing {
+            latency: m.latency.max(1) as u64,
+            airtime: m.airtime as u64,
+            queue: m.queue.max(1) as usize,
+        }
+    }
+}
+
+/// The medium between the agents.
+pub struct Broker {
+    medium: Box<dyn Medium>,
+    timing: Timing,
+    /// Frames waiting for airtime, per sender.
+    queues: BTreeMap<AgentId, VecDeque<Vec<u8>>>,
+    /// Frames in flight: the tick they are read at → (receiver → frames).
+    pending: BTreeMap<Tick, BTreeMap<AgentId, Vec<Delivered>>>,
+    totals: MediumTotals,
+    /// The fusion center (`--fl fedavg`) and the access point's cell.
+    fusion: Option<(crate::fusion::Fusion, Pos)>,
+    /// Updates in flight to the center: the tick they arrive → (sender, update).
+    to_center: BTreeMap<Tick, Vec<(AgentId, robowire_proto::learning::ModelUpdate)>>,
+}
+
+impl Broker {
+    /// The broker a scenario describes, on the floor `grid` (walls for `multiwall`).
+    pub fn from_scenario(
+        s: &robowire_proto::scenario::Scenario,
+        grid: &robowire_proto::map::Grid,
+    ) -> Broker {
+        let g = grid.clone();
+        let medium =
+            crate::medium::from_config(&s.medium, s.seed, Box::new(move |p| !g.is_free(p)));
+        Broker::with_timing(medium, Timing::from_config(&s.medium))
+    }
+
+    /// [`Broker::from_scenario`] with the fusion center when the scenario asks for `fedavg`:
+    /// at the access point's cell (the free cell nearest the floor's centre), evaluating global
+    /// models on `test` (the world's held-out test set, which the caller brings), checking MACs
+    /// under `key`.
+    pub fn with_fusion(
+        s: &robowire_proto::scenario::Scenario,
+        grid: &robowire_proto::map::Grid,
+        key: [u8; robowire_proto::learning::KEY_LEN],
+        test: Vec<robowire_proto::learning::Sample>,
+    ) -> Broker {
+        let mut b = Broker::from_scenario(s, grid);
+        if s.fl.mode == robowire_proto::scenario::FlMode::Fedavg {
+            use robowire_proto::learning::{FEATURES, KINDS};
+            let fusion = crate::fusion::Fusion::new(&s.fl, key, KINDS, FEATURES, test);
+            b.fusion = Some((fusion, access_point(grid)));
+        }
+        b
+    }
+
+    /// The fusion center, if any.
+    pub fn fusion(&self) -> Option<&crate::fusion::Fusion> {
+        self.fusion.as_ref().map(|(f, _)| f)
+    }
+
+    /// A broker over `medium` with one tick of latency and unlimited airtime.
+    pub fn new(medium: Box<dyn Medium>) -> Broker {
+        Broker::with_timing(medium, Timing::default())
+    }
+
+    /// A broker over `medium` with the given latency, airtime and queue.
+    pub fn with_timing(medium: Box<dyn Medium>, timing: Timing) -> Broker {
+        Broker {
+            medium,
+            timing,
+            queues: BTreeMap::new(),
+            pending: BTreeMap::new(),
+            totals: MediumTotals::default(),
+            fusion: None,
+            to_center: BTreeMap::new(),
+        }
+    }
+
+    /// Totals so far.
+    pub fn totals(&self) -> &MediumTotals {
+        &self.totals
+    }
+
+    /// Closes tick `start.tick`. `steps` are the steps that arrived in time, in any order; only
+    /// those of agents in `start.live` for this tick count. Frames are judged per receiver, in
+    /// a fixed order (sender, frame, receiver), so the outcome does not depend on arrival order.
+    /// The phases: enqueue, air, fusion, hand out.
+    pub fn step(&mut self, start: &TickStart, steps: &[(AgentId, AgentStep)]) -> Closed {
+        let t = start.tick;
+        let taken = taken_steps(start, steps);
+        let due = Tick(t.0 + self.timing.latency);
+        let mut tally = Tally::default();
+        self.enqueue(t, &taken, &mut tally);
+        self.air(start, due, &mut tally);
+        self.fuse(start, due, &mut tally);
+        let inboxes = self.hand_out(start);
+        let done = tally.done(t, &taken);
+        self.totals.add(&done);
+        Closed { inboxes, done }
+    }
+
+    /// Frames join their sender's queue; a full queue drops its oldest frame. With unlimited
+    /// airtime everything airs this tick, so nothing waits and the bound does not apply.
+    fn enqueue(&mut self, t: Tick, taken: &[(AgentId, &AgentStep)], tally: &mut Tally) {
+        for (from, step) in taken {
+            let q = self.queues.entry(*from).or_default();
+            for frame in &step.frames {
+                tally.sent += 1;
+                tally.bytes += frame.len() as u64;
+                q.push_back(frame.clone());
+                if self.timing.airtime > 0 && q.len() > self.timing.queue {
+                    q.pop_front();
+                    tracing::debug!(tick = t.0, from = from.0, "frame_dropped_queue_full");
+                    *tally.dropped.entry(DropReason::Queue).or_default() += 1;
+                }
+            }
+        }
+    }
+
+    /// Each live sender airs what its budget allows, oldest first; every aired frame is judged.
+    fn air(&mut self, start: &TickStart, due: Tick, tally: &mut Tally) {
+        let senders: Vec<AgentId> = self
+            .queues
+            .keys()
+            .copied()
+            .filter(|a| start.live.contains(a))
+            .collect();
+        for from in senders {
+            let q = self.queues.get_mut(&from).expect("listed");
+            let aired = take_airtime(q, self.timing.airtime);
+            for (nonce, frame) in aired.iter().enumerate() {
+                self.air_frame(start, from, nonce as u64, frame, due, tally);
+            }
+        }
+    }
+
+    /// One aired frame: an update goes to the fusion center only, anything else to every other
+    /// live agent; a frame that does not decode, or claims another sender, or is a global
+    /// model from an agent (only the center sends those), is dropped as malformed.
+    fn air_frame(
+        &mut self,
+        start: &TickStart,
+        from: AgentId,
+        nonce: u64,
+        frame: &[u8],
+        due: Tick,
+        tally: &mut Tally,
+    ) {
+        let from_pos = start.pose_of(from).expect("live agents have poses");
+        let decoded = codec::decode_frame(frame)
+            .ok()
+            .filter(|f| f.header.sender == from);
+        let valid = decoded
+            .as_ref()
+            .is_some_and(|f| !matches!(f.body, FrameBody::Global(_)));
+        let kind = match decoded.as_ref().map(|f| &f.body) {
+            _ if !valid => "malformed",
+            Some(FrameBody::Beacon(_)) => "beacon",
+            Some(FrameBody::Map(_)) => "map",
+            Some(FrameBody::Update(_)) => "update",
+            _ => "malformed",
+        };
+        count_kind(&mut tally.fl.kinds, kind, frame.len());
+        if let Some(RadioFrame {
+            body: FrameBody::Update(u),
+            ..
+        }) = decoded
+        {
+            tally.fl.updates_sent += 1;
+            tally.fl.bytes += frame.len() as u64;
+            if let Some((_, ap)) = &self.fusion {
+                let link = Link {
+                    from,
+                    from_pos,
+                    to: CENTER,
+                    to_pos: *ap,
+                    bytes: frame.len(),
+                    tick: start.tick.0,
+                    nonce,
+                };
+                match self.medium.judge(&link) {
+                    Ok(()) => {
+                        tally.delivered += 1;
+                        self.to_center.entry(due).or_default().push((from, u));
+                    }
+                    Err(reason) => *tally.dropped.entry(reason).or_default() += 1,
+                }
+            }
+            return;
+        }
+        let sender = Sender {
+            id: from,
+            pos: from_pos,
+            nonce,
+        };
+        let medium = &mut self.medium;
+        let pending = &mut self.pending;
+        broadcast(start, sender, frame, valid, tally, |link| {
+            let verdict = medium.judge(link);
+            if verdict.is_ok() {
+                queue_delivery(pending, due, link.to, link.from, frame);
+            }
+            verdict
+        });
+    }
+
+    /// The fusion center takes in the updates that reach it now, and closes a round at its
+    /// deadline: the global model goes out from the access point to every live agent.
+    fn fuse(&mut self, start: &TickStart, due: Tick, tally: &mut Tally) {
+        let t = start.tick;
+        let Some((fusion, ap)) = &mut self.fusion else {
+            return;
+        };
+        while let Some(entry) = self.to_center.first_entry() {
+            if *entry.key() > t {
+                break;
+            }
+            for (from, u) in entry.remove() {
+                tally.fl.updates_received += 1;
+                if let Err(r) = fusion.receive(t.0, from, &u) {
+                    match tally.fl.rejected.iter_mut().find(|(k, _)| k == r.name()) {
+                        Some((_, n)) => *n += 1,
+                        None => tally.fl.rejected.push((r.name().to_string(), 1)),
+                    }
+                }
+            }
+        }
+        let Some(g) = fusion.tick(t.0) else {
+            return;
+        };
+        let rep = fusion.history.last().expect("a round just closed");
+        tally.fl.round = Some((rep.round, rep.aggregated, rep.accuracy, rep.loss));
+        let global = codec::encode_frame(&RadioFrame {
+            header: FrameHeader {
+                sender: CENTER,
+                tick: t,
+                seq: g.round,
+            },
+            body: FrameBody::Global(g),
+        });
+        tally.sent += 1;
+        tally.fl.bytes += global.len() as u64;
+        count_kind(&mut tally.fl.kinds, "global", global.len());
+        let sender = Sender {
+            id: CENTER,
+            pos: *ap,
+            nonce: 0,
+        };
+        let medium = &mut self.medium;
+        let pending = &mut self.pending;
+        broadcast(start, sender, &global, true, tally, |link| {
+            let verdict = medium.judge(link);
+            if verdict.is_ok() {
+                queue_delivery(pending, due, link.to, CENTER, &global);
+            }
+            verdict
+        });
+        tally.bytes += global.len() as u64;
+    }
+
+    /// Frames due at or before t + 1 are handed out now (later ticks wait); frames for a
+    /// receiver that is not live are dropped with its inbox.
+    fn hand_out(&mut self, start: &TickStart) -> Vec<(AgentId, Inbox)> {
+        let next = start.tick.next();
+        let mut due_now: BTreeMap<AgentId, Vec<Delivered>> = BTreeMap::new();
+        while let Some(entry) = self.pending.first_entry() {
+            if *entry.key() > next {
+                break;
+            }
+            for (to, frames) in entry.remove() {
+                due_now.entry(to).or_default().extend(frames);
+            }
+        }
+        start
+            .live
+            .iter()
+            .map(|a| {
+                let frames = due_now.remove(a).unwrap_or_default();
+                (*a, Inbox { tick: next, frames })
+            })
+            .collect()
+    }
+}
+
+/// What one tick put on the air, counted as it goes.
+#[derive(Default)]
+struct Tally {
+    sent: u32,
+    delivered: u32,
+    bytes: u64,
+    dropped: BTreeMap<DropReason, u32>,
+    fl: FlTick,
+}
+
+impl Tally {
+    /// The world's `MediumDone(t)`: the steps taken and the counts.
+    fn done(self, t: Tick, taken: &[(AgentId, &AgentStep)]) -> MediumDone {
+        MediumDone {
+            tick: t,
+            taken: taken
+                .iter()
+                .map(|(a, s)| Taken {
+                    agent: *a,
+                    action: s.action,
+                    mode: s.mode,
+                })
+                .collect(),
+            frames_sent: self.sent,
+            frames_delivered: self.delivered,
+            frames_dropped: self.dropped.into_iter().collect(),
+            bytes_sent: self.bytes,
+            fl: self.fl,
+        }
+    }
+}
+
+/// The sender of a broadcast: who, where, and the frame's place in its tick (for the models'
+/// per-frame draws).
+#[derive(Clone, Copy)]
+struct Sender {
+    id: AgentId,
+    pos: Pos,
+    nonce: u64,
+}
+
+/// The steps that count for tick `start.tick`: one per live agent (the first that arrived),
+/// ascending by agent.
+fn taken_steps<'a>(
+    start: &TickStart,
+    steps: &'a [(AgentId, AgentStep)],
+) -> Vec<(AgentId, &'a AgentStep)> {
+    let t = start.tick;
+    let mut taken: Vec<(AgentId, &AgentStep)> = steps
+        .iter()
+        .filter(|(a, s)| s.tick == t && start.live.contains(a))
+        .map(|(a, s)| (*a, s))
+        .collect();
+    taken.sort_by_key(|(a, _)| *a);
+    taken.dedup_by_key(|(a, _)| *a);
+    taken
+}
+
+/// What a sender airs this tick from its queue, oldest first, within `airtime` bytes (0:
+/// unlimited); a frame larger than the whole budget goes alone, so it is never stuck.
+fn take_airtime(q: &mut VecDeque<Vec<u8>>, airtime: u64) -> Vec<Vec<u8>> {
+    let mut aired: Vec<Vec<u8>> = Vec::new();
+    let mut used = 0u64;
+    while let Some(front) = q.front() {
+        let len = front.len() as u64;
+        let fits = airtime == 0 || used + len <= airtime;
+        if !fits && (!aired.is_empty() || len <= airtime) {
+            break;
+        }
+        used += len;
+        aired.push(q.pop_front().expect("front exists"));
+    }
+    aired
+}
+
+/// Judges `frame` from `sender` on the link to every other live agent with `judge` (which also
+/// queues the deliveries), counting deliveries and drops; an invalid frame is dropped as
+/// malformed for every receiver.
+fn broadcast(
+    start: &TickStart,
+    sender: Sender,
+    frame: &[u8],
+    valid: bool,
+    tally: &mut Tally,
+    mut judge: impl FnMut(&Link) -> Result<(), DropReason>,
+) {
+    for (k, to) in start.live.iter().enumerate() {
+        if *to == sender.id {
+            continue;
+        }
+        let link = Link {
+            from: sender.id,
+            from_pos: sender.pos,
+            to: *to,
+            to_pos: start.poses[k],
+            bytes: frame.len(),
+            tick: start.tick.0,
+            nonce: sender.nonce,
+        };
+        let verdict = if valid {
+            judge(&link)
+        } else {
+            Err(DropReason::Malformed)
+        };
+        match verdict {
+            Ok(()) => tally.delivered += 1,
+            Err(reason) => {
+                tracing::debug!(
+                    tick = start.tick.0,
+                    from = sender.id.0,
+                    to = to.0,
+                    ?reason,
+                    "frame_dropped"
+                );
+                *tally.dropped.entry(reason).or_default() += 1;
+            }
+        }
+    }
+}
+
+/// Puts a copy of `bytes` from `from` in `to`'s inbox of tick `due`.
+fn queue_delivery(
+    pending: &mut BTreeMap<Tick, BTreeMap<AgentId, Vec<Delivered>>>,
+    due: Tick,
+    to: AgentId,
+    from: AgentId,
+    bytes: &[u8],
+) {
+    pending
+        .entry(due)
+        .or_default()
+        .entry(to)
+        .or_default()
+        .push(Delivered {
+            from,
+            bytes: bytes.to_vec(),
+        });
+}
+
+/// Counts one aired frame of `kind`: `(kind, count, bytes, largest)`, one entry per kind.
+fn count_kind(kinds: &mut Vec<(String, u32, u64, u64)>, kind: &str, bytes: usize) {
+    let b = bytes as u64;
+    match kinds.iter_mut().find(|e| e.0 == kind) {
+        Some(e) => {
+            e.1 += 1;
+            e.2 += b;
+            e.3 = e.3.max(b);
+        }
+        None => kinds.push((kind.to_string(), 1, b, b)),
+    }
+}
+
+/// The access point's cell: the free cell nearest the floor's centre (ties: the first in row
+/// order).
+pub fn access_point(grid: &robowire_proto::map::Grid) -> Pos {
+    let c = Pos::new(grid.width() as i32 / 2, grid.height() as i32 / 2);
+    (0..grid.len())
+        .map(|i| grid.pos(i))
+        .filter(|p| grid.is_free(*p))
+        .min_by_key(|p| p.manhattan(c))
+        .expect("a floor has a free cell")
+}
+
+#[cfg(test)]
+mod tests;
