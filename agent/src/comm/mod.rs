@@ -6,3 +6,4 @@ pub mod evidence;
 pub mod maps;
 pub mod matching;
 pub mod repeats;
+pub mod team;

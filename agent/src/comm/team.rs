@@ -1,0 +1,408 @@
+//! What one agent knows of its peers and how it coordinates with them: their last beacons,
+//! their maps as received, the offsets between frames ([`Alignment`]), grid matching and the
+//! checks of peers' proposals, and merging aligned peers' facts into the agent's own map. Pure:
+//! values in, values out, the agent's belief and counters passed in.
+
+use crate::belief::{Belief, Known};
+use crate::brain::{AgentStats, PeerSeen};
+use crate::comm::align::{Alignment, Method};
+use crate::comm::evidence;
+use crate::comm::maps::PeerMap;
+use crate::comm::matching::{find_offset, score_at, BitGrid, Match, MatchParams};
+use crate::comm::repeats::unrefuted_rival;
+use crate::policy;
+use robowire_proto::frame::{Beacon, CellFact, MapDelta};
+use robowire_proto::geom::{Action, Pos};
+use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::world_to_agent::Observation;
+use std::collections::{BTreeMap, BTreeSet};
+
+/// Fewest ticks between two grid matches against one peer.
+pub const MATCH_EVERY: u64 = 10;
+
+/// A peer's proposal of this agent's offset (by cleaning evidence) is confirmed when this
+/// agent's own evidence supports it with at least this many found-clean cells the peer had
+/// cleaned by then (and nothing refutes it). Measured: of 8020 checks in 108 runs (`tidy`, 8
+/// agents, 27 seeds × ideal, fixed 0.3, disk 10, multiwall), 191 were of a wrong offset, and
+/// each of those had a support of 0 on the checking side; 4 leaves a margin.
+pub const CHECK_SUPPORT: u32 = 4;
+
+/// A match is tried again once this many more cells were found already clean.
+pub const FOUND_CLEAN_RETRY: usize = 8;
+
+/// What both maps held at the last grid match tried against a peer.
+#[derive(Clone, Copy, Debug)]
+struct Tried {
+    tick: Tick,
+    theirs: usize,
+    mine: usize,
+    found: usize,
+}
+
+/// One agent's knowledge of its peers.
+#[derive(Debug)]
+pub struct Team {
+    me: AgentId,
+    peers: BTreeMap<AgentId, PeerSeen>,
+    align: Alignment,
+    peer_maps: BTreeMap<AgentId, PeerMap>,
+    merged: BTreeSet<AgentId>,
+    /// Per unaligned peer: the tick of the last grid match tried and what both maps held then.
+    tried: BTreeMap<AgentId, Tried>,
+    /// Unaligned peers' proposals (the peer and the offset they imply for it here) checked
+    /// against this agent's evidence in the last [`MATCH_EVERY`] ticks, and when.
+    checked: BTreeMap<(AgentId, Pos), Tick>,
+}
+
+impl Team {
+    /// Agent `me`, knowing no peer yet.
+    pub fn new(me: AgentId) -> Team {
+        Team {
+            me,
+            peers: BTreeMap::new(),
+            align: Alignment::default(),
+            peer_maps: BTreeMap::new(),
+            merged: BTreeSet::new(),
+            tried: BTreeMap::new(),
+            checked: BTreeMap::new(),
+        }
+    }
+
+    /// The last beacon heard from each peer.
+    pub fn peers(&self) -> &BTreeMap<AgentId, PeerSeen> {
+        &self.peers
+    }
+
+    /// What it knows of other agents' frames.
+    pub fn alignment(&self) -> &Alignment {
+        &self.align
+    }
+
+    /// What the agent senses of its peers this tick: offsets told by the oracle, and robots
+    /// seen next to it (rendezvous, matched with their beacons as they arrive).
+    pub fn sense(&mut self, obs: &Observation, pos: Pos, stats: &mut AgentStats) {
+        if !obs.oracle.is_empty() {
+            for (peer, how) in self.align.told(obs.tick, &obs.oracle) {
+                self.log_found(peer, how, obs.tick, stats);
+            }
+        }
+        for (k, a) in Action::MOVES.into_iter().enumerate() {
+            if let Some(who) = obs.neighbours[k].robot {
+                self.align.saw(obs.tick, who, pos.step(a));
+            }
+        }
+    }
+
+    /// A map frame from `from`, sent at `sent`; returns the frames missed before it.
+    pub fn hear_map(&mut self, from: AgentId, m: &MapDelta, sent: Tick) -> u64 {
+        self.peer_maps.entry(from).or_default().apply(m, sent)
+    }
+
+    /// A beacon from `from`, sent at `sent`, heard at `now`. With `share` off only the peer's
+    /// position is kept (no alignment).
+    pub fn hear_beacon(
+        &mut self,
+        from: AgentId,
+        sent: Tick,
+        beacon: Beacon,
+        now: Tick,
+        share: bool,
+        stats: &mut AgentStats,
+    ) {
+        if share {
+            for (peer, how) in self.align.heard(self.me, from, sent, &beacon) {
+                let at = self.align.found_at(peer).unwrap_or(now);
+                self.log_found(peer, how, at, stats);
+            }
+        }
+        self.peers.insert(from, PeerSeen { tick: sent, beacon });
+    }
+
+    /// The beacon this agent sends: where it is and goes, the offsets it knows and proposes.
+    pub fn beacon(&self, pos: Pos, goal: Option<Pos>) -> Beacon {
+        Beacon {
+            pos,
+            goal,
+            offsets: self.align.known(),
+            proposals: self.align.proposals(),
+        }
+    }
+
+    /// Counts and logs (`offset_found`, structured fields) an offset just found.
+    pub fn log_found(&self, peer: AgentId, how: Method, tick: Tick, stats: &mut AgentStats) {
+        match how {
+            Method::Rendezvous => stats.offsets_rendezvous += 1,
+            Method::Relayed => stats.offsets_relayed += 1,
+            Method::Matched => stats.offsets_matched += 1,
+            Method::Mirrored => stats.offsets_mirrored += 1,
+            Method::Cleaning => stats.offsets_cleaning += 1,
+            Method::Oracle => {}
+        }
+        if let Some(o) = self.align.offset(peer) {
+            tracing::info!(
+                agent = self.me.0,
+                peer = peer.0,
+                x = o.x,
+                y = o.y,
+                method = how.name(),
+                tick = tick.0,
+                "offset_found"
+            );
+        }
+    }
+
+    /// Aligned peers' goals from beacons of the last few ticks, in this agent's frame.
+    pub fn claims(&self, now: Tick) -> Vec<policy::Claim> {
+        self.peers
+            .iter()
+            .filter(|(_, seen)| seen.tick.0 + 4 >= now.0)
+            .filter_map(|(a, seen)| {
+                let off = self.align.offset(*a)?;
+                let goal = seen.beacon.goal?.plus(off);
+                Some(policy::Claim {
+                    goal,
+                    holder: *a,
+                    holder_dist: seen.beacon.pos.plus(off).manhattan(goal),
+                })
+            })
+            .collect()
+    }
+
+    /// Aligned peers' cells from beacons sent last tick, in this agent's frame. Only fresh
+    /// positions count: on a lossy channel a robot that yields cells to where a peer was a
+    /// few ticks ago leaves them to nobody (at PER 0.9 a 4-tick window made sharing cost 6 %
+    /// over `--comm none`, the last tick only 1.5 %; `robowire radio`, 27 seeds).
+    pub fn peer_positions(&self, now: Tick) -> Vec<Pos> {
+        self.peers
+            .iter()
+            .filter(|(_, seen)| seen.tick.0 + 1 >= now.0)
+            .filter_map(|(a, seen)| Some(seen.beacon.pos.plus(self.align.offset(*a)?)))
+            .collect()
+    }
+
+    /// Tries grid matching against at most one unaligned peer whose map, or this agent's own,
+    /// grew by a quarter since the last try, or since which this agent found new cells already
+    /// clean (and not sooner than [`MATCH_EVERY`] ticks).
+    pub fn try_match(&mut self, now: Tick, belief: &Belief, stats: &mut AgentStats) {
+        let mut params = MatchParams::default();
+        if belief.noisy() {
+            // A clean reading may be wrong: no evidence by cleaning.
+            params.min_overlap_cleaning = 0;
+        }
+        let least = match params.min_overlap_cleaning {
+            0 => params.min_overlap,
+            c => c.min(params.min_overlap),
+        } as usize;
+        let mine_len = belief.known_cells();
+        if mine_len < least {
+            return;
+        }
+        let found = if params.min_overlap_cleaning > 0 {
+            Team::unexplained_found_clean(belief)
+        } else {
+            Vec::new()
+        };
+        let grown = |now_len: usize, then: usize| now_len > then + then / 4;
+        let due = self.peer_maps.iter().find(|(peer, map)| {
+            self.align.offset(**peer).is_none()
+                && map.len() >= least
+                && self.tried.get(*peer).is_none_or(|was| {
+                    was.tick.0 + MATCH_EVERY <= now.0
+                        && (grown(map.len(), was.theirs)
+                            || grown(mine_len, was.mine)
+                            || found.len() >= was.found + FOUND_CLEAN_RETRY)
+                })
+        });
+        let Some((&peer, map)) = due else {
+            return;
+        };
+        let mut theirs = BitGrid::from_cells(&map.occupancy());
+        self.tried.insert(
+            peer,
+            Tried {
+                tick: now,
+                theirs: map.len(),
+                mine: mine_len,
+                found: found.len(),
+            },
+        );
+        let mut mine = BitGrid::from_cells(&belief.occupancy());
+        if !found.is_empty() {
+            mine.mark(found.iter().map(|(p, _)| *p));
+            theirs.mark(map.cleaned().map(|(p, _)| p));
+        }
+        stats.matches_tried += 1;
+                let evidence = |o: Pos| evidence::evidence(belief, map, &found, o);
+        match find_offset(&mine, &theirs, &params, evidence) {
+            Match::Found(s) if self.group_agrees(belief, peer, s.offset, &mine) => {
+                if self.align.matched(now, peer, s.offset) {
+                    self.log_found(peer, Method::Matched, now, stats);
+                }
+            }
+            Match::Proposed(s) if self.group_agrees(belief, peer, s.offset, &mine) => {
+                let support = evidence::supporting(map, &found, s.offset);
+                let stands = self.against_other_proposals(stats, peer, &support, &found);
+                self.align.propose(peer, stands.then_some(s.offset));
+            }
+            Match::Found(_) | Match::Proposed(_) => {
+                self.align.propose(peer, None);
+                stats.matches_refused += 1;
+            }
+            Match::Ambiguous(_) => {
+                self.align.propose(peer, None);
+                stats.matches_ambiguous += 1;
+            }
+            Match::NoMatch => {}
+        }
+    }
+
+    /// Checks at most one unaligned peer's proposal against this agent's own evidence: a
+    /// proposal of this agent's offset, or of the offset of an agent this one knows (then it
+    /// implies the peer's offset here too). If it holds, proposes the peer's offset, so both
+    /// take it ([`crate::comm::align`]). A proposal through the group must explain two thirds
+    /// of the found-clean cells the peer knows, not half: at half, `robowire radio --agents 8
+    /// --seeds 81 --fl none` accepted one wrong offset this way (fixed PER 0.9, seed 61: a
+    /// check with support 12 against 10 unexplained, 22 columns off, composed to 24); at two
+    /// thirds, none in its 810 runs.
+    pub fn check_proposals(&mut self, now: Tick, belief: &Belief, stats: &mut AgentStats) {
+        if belief.noisy() {
+            return;
+        }
+        let me = self.me;
+        let due = self.peers.iter().find_map(|(a, seen)| {
+            if self.align.offset(*a).is_some() {
+                return None;
+            }
+            let candidates = self.align.implied_by(me, &seen.beacon);
+            candidates.into_iter().find_map(|(o, via_group)| {
+                let fresh = self
+                    .checked
+                    .get(&(*a, o))
+                    .is_none_or(|t| t.0 + MATCH_EVERY <= now.0);
+                (self.align.proposal(*a) != Some(o) && fresh).then_some((*a, o, via_group))
+            })
+        });
+        let Some((peer, o, via_group)) = due else {
+            return;
+        };
+        // One memo per offset, so a peer whose beacon implies several offsets here does not
+        // take every check from the other peers.
+        self.checked.retain(|_, t| t.0 + MATCH_EVERY > now.0);
+        self.checked.insert((peer, o), now);
+        let Some(map) = self.peer_maps.get(&peer) else {
+            return;
+        };
+        let found = Team::unexplained_found_clean(belief);
+        let mine = BitGrid::from_cells(&belief.occupancy());
+        let theirs = BitGrid::from_cells(&map.occupancy());
+        let holds = |o: Pos| {
+            let e = evidence::evidence(belief, map, &found, o);
+            e.refutations == 0
+                && e.support >= CHECK_SUPPORT
+                && if via_group {
+                    e.explains_two_thirds()
+                } else {
+                    e.explains_half()
+                }
+        };
+        if score_at(&mine, &theirs, o).conflicts == 0
+            && holds(o)
+            && self.group_agrees(belief, peer, o, &mine)
+            && unrefuted_rival(&mine, &theirs, &MatchParams::default(), o, holds).is_none()
+        {
+            let support = evidence::supporting(map, &found, o);
+            if self.against_other_proposals(stats, peer, &support, &found) {
+                self.align.propose(peer, Some(o));
+            }
+        }
+    }
+
+    /// Weighs a proposal for `peer` resting on the found-clean cells `support` against this
+    /// agent's other proposals (to unaligned peers, [`evidence::weigh_shared`]):
+    /// withdraws the others it beats and returns whether the proposal for `peer` stands.
+    fn against_other_proposals(
+        &mut self,
+        stats: &mut AgentStats,
+        peer: AgentId,
+        support: &[Pos],
+        found: &[(Pos, u64)],
+    ) -> bool {
+        let others: Vec<(AgentId, Vec<Pos>)> = self
+            .align
+            .proposals()
+            .into_iter()
+            .filter(|(q, _)| *q != peer && self.align.offset(*q).is_none())
+            .filter_map(|(q, oq)| {
+                Some((
+                    q,
+                    evidence::supporting(self.peer_maps.get(&q)?, found, oq),
+                ))
+            })
+            .collect();
+        let (stands, beaten) = evidence::weigh_shared(support, &others);
+        stats.proposals_withdrawn += (beaten.len() + usize::from(!stands)) as u64;
+        for q in beaten {
+            self.align.propose(q, None);
+        }
+        stands
+    }
+
+    /// A candidate offset `o` of `peer` also holds for the agents `peer` is aligned with (as
+    /// its last beacon lists them; see [`evidence::group_agrees_with`]).
+    fn group_agrees(&self, belief: &Belief, peer: AgentId, o: Pos, mine: &BitGrid) -> bool {
+        let Some(seen) = self.peers.get(&peer) else {
+            return true;
+        };
+        evidence::group_agrees_with(
+            self.me,
+            &seen.beacon.offsets,
+            o,
+            |c| self.align.offset(c),
+            &self.peer_maps,
+            belief,
+            mine,
+        )
+    }
+
+    /// The cells this agent found already clean that no aligned peer said it cleaned: those
+    /// are explained, and no evidence about anyone else.
+    fn unexplained_found_clean(belief: &Belief) -> Vec<(Pos, u64)> {
+        let b = belief;
+        b.found_clean()
+            .iter()
+            .copied()
+            .filter(|(p, _)| !b.peer_cleaned(*p))
+            .collect()
+    }
+
+    /// Folds aligned peers' facts into the own map: cleaned cells become clean (R−), obstacles
+    /// enter the grid unless this agent knows the cell free, free cells become known free but
+    /// unsure ([`Belief::mark_free_unsure`]).
+    pub fn merge_into(&mut self, belief: &mut Belief, stats: &mut AgentStats) {
+        let keep = belief.changes_len();
+        for (peer, map) in self.peer_maps.iter_mut() {
+            let Some(off) = self.align.offset(*peer) else {
+                continue;
+            };
+            let facts = if self.merged.insert(*peer) {
+                map.take_unmerged();
+                map.all()
+            } else {
+                map.take_unmerged()
+            };
+            for (p, f) in facts {
+                let q = p.plus(off);
+                stats.facts_merged += 1;
+                match f {
+                    CellFact::Cleaned(_) => belief.mark_cleaned_by_peer(q),
+                    CellFact::Free => belief.mark_free_unsure(q),
+                    CellFact::Obstacle if belief.known(q) == Known::Free => {
+                        stats.facts_conflicting += 1;
+                    }
+                    CellFact::Obstacle => belief.mark_obstacle(q),
+                }
+            }
+        }
+        belief.truncate_changes(keep);
+    }
+}
