@@ -3,7 +3,7 @@
 //! per-tick trace as a multi-process run, bit for bit.
 
 use robowire_agent::brain::{Agent, AgentConfig};
-use robowire_broker::core::Broker;
+use robowire_broker::relay::Broker;
 use robowire_proto::broker_to_agent::Inbox;
 use robowire_proto::broker_to_world::MediumTotals;
 use robowire_proto::ids::{AgentId, Tick};

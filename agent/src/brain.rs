@@ -289,7 +289,8 @@ impl Agent {
         }
         if self.cfg.align == AlignMode::RendezvousMatch {
             self.team.try_match(now, &self.belief, &mut self.stats);
-            self.team.check_proposals(now, &self.belief, &mut self.stats);
+            self.team
+                .check_proposals(now, &self.belief, &mut self.stats);
         }
         self.team.merge_into(&mut self.belief, &mut self.stats);
         (self.team.claims(now), self.team.peer_positions(now))

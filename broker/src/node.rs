@@ -3,20 +3,20 @@
 //! `Inbox(t+1)` and then `MediumDone(t)`, and wakes the world.
 
 use crate::relay::Broker;
-use robowire_proto::agent_to_broker::{AgentStep, Hello};
-use robowire_proto::codec::{Envelope, Message, Origin};
+use robowire_proto::agent_to_broker::AgentStep;
+use robowire_proto::codec::{Message, Origin};
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
 use robowire_proto::transport::{
-    Domain, Endpoint, Inlet, Outlet, PeerState, Ringer, Shape, Sleeper, Wake,
+    Domain, Endpoint, Follower, Inlet, Outlet, Ringer, Shape, Sleeper,
 };
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 use tracing::{debug, info, info_span, warn};
 
-use robowire_proto::services::{HELLO_EVERY, POLL, WORLD_CHECK_EVERY};
+use robowire_proto::services::POLL;
 
 /// What the broker process needs.
 #[derive(Clone, Debug)]
@@ -77,52 +77,58 @@ fn main(
     core: &mut Broker,
     sleeper: &Sleeper<'_>,
 ) -> Result<(), BrokerNodeError> {
-    let mut seq = 0u32;
-    let mut envelope = |tick: Tick, body: Message| {
-        seq = seq.wrapping_add(1);
-        Envelope {
-            from: Origin::Broker,
-            tick,
-            seq,
-            body,
-        }
-    };
-    let mut open: Option<Open> = None;
-    let mut closed = Tick(0);
-    let mut steps: BTreeMap<Tick, BTreeMap<AgentId, AgentStep>> = BTreeMap::new();
-    let mut joined = false;
-    let mut last_hello = Instant::now() - HELLO_EVERY;
-    let mut last_world_check = Instant::now();
+    let mut follower = Follower::new(Origin::Broker);
+    let mut ticks = Ticks::default();
     loop {
-        if !joined && last_hello.elapsed() >= HELLO_EVERY {
-            last_hello = Instant::now();
-            let env = envelope(
-                Tick(0),
-                Message::Hello(Hello {
-                    pid: std::process::id(),
-                }),
-            );
-            if let Err(e) = ports.to_world.send(&env) {
-                debug!(error = %e, "hello_not_sent");
-            }
-            let _ = ports.world_wake.ring();
-        }
+        follower.hello(&mut ports.to_world, &ports.world_wake);
         // The world's word first: it is published before any step of its tick.
+        if let Some(reason) = ticks.read_world(ports, &mut follower)? {
+            info!(%reason, frames = core.totals().frames_sent, "broker_shutdown");
+            return Ok(());
+        }
+        ticks.read_steps(ports)?;
+        if ticks.close_if_due(ports, core, &mut follower)? {
+            continue;
+        }
+        let timeout = match &ticks.open {
+            Some(o) => Duration::from_millis(o.start.deadline_ms as u64)
+                .saturating_sub(o.since.elapsed())
+                .clamp(Duration::from_millis(1), POLL),
+            None => POLL,
+        };
+        follower.sleep(ep, sleeper, timeout, ticks.closed.0)?;
+    }
+}
+
+/// The ticks the broker follows: the one open (the world's `TickStart` and since when), the
+/// last one closed, and the steps that arrived for open or later ticks.
+#[derive(Default)]
+struct Ticks {
+    open: Option<Open>,
+    closed: Tick,
+    steps: BTreeMap<Tick, BTreeMap<AgentId, AgentStep>>,
+}
+
+impl Ticks {
+    /// Reads the world's messages: a `TickStart` opens its tick (and means the world took the
+    /// broker in); a shutdown's reason is returned.
+    fn read_world(
+        &mut self,
+        ports: &mut Ports,
+        follower: &mut Follower,
+    ) -> Result<Option<String>, BrokerNodeError> {
         while let Some(msg) = ports.from_world.receive()? {
             match msg {
                 Ok(env) => match env.body {
-                    Message::TickStart(start) if start.tick > closed => {
-                        joined = true;
-                        let since = match &open {
+                    Message::TickStart(start) if start.tick > self.closed => {
+                        follower.join();
+                        let since = match &self.open {
                             Some(o) if o.start.tick == start.tick => o.since,
                             _ => Instant::now(),
                         };
-                        open = Some(Open { start, since });
+                        self.open = Some(Open { start, since });
                     }
-                    Message::Shutdown { reason } => {
-                        info!(%reason, frames = core.totals().frames_sent, "broker_shutdown");
-                        return Ok(());
-                    }
+                    Message::Shutdown { reason } => return Ok(Some(reason)),
                     _ => {}
                 },
                 Err(e) => {
@@ -130,77 +136,78 @@ fn main(
                 }
             }
         }
+        Ok(None)
+    }
+
+    /// Keeps the agents' steps for ticks not yet closed.
+    fn read_steps(&mut self, ports: &mut Ports) -> Result<(), BrokerNodeError> {
         while let Some(msg) = ports.steps.receive()? {
             match msg {
                 Ok(env) => {
                     if let (Origin::Agent(a), Message::Step(step)) = (env.from, env.body) {
-                        if step.tick > closed {
-                            steps.entry(step.tick).or_default().insert(a, step);
+                        if step.tick > self.closed {
+                            self.steps.entry(step.tick).or_default().insert(a, step);
                         }
                     }
                 }
                 Err(e) => warn!(service = services::STEPS, error = %e, "malformed_message"),
             }
         }
-        if let Some(o) = &open {
-            let t = o.start.tick;
-            let have = steps.get(&t).map_or(0, |m| {
-                o.start.live.iter().filter(|a| m.contains_key(a)).count()
-            });
-            let deadline = Duration::from_millis(o.start.deadline_ms as u64);
-            if have == o.start.live.len() || o.since.elapsed() >= deadline {
-                let _span = info_span!("tick", tick = t.0).entered();
-                let arrived: Vec<(AgentId, AgentStep)> =
-                    steps.remove(&t).unwrap_or_default().into_iter().collect();
-                if have < o.start.live.len() {
-                    warn!(
-                        tick = t.0,
-                        have,
-                        live = o.start.live.len(),
-                        "deadline_passed"
-                    );
-                }
-                let out = core.step(&o.start, &arrived);
-                for (a, inbox) in out.inboxes {
-                    let env = envelope(t, Message::Inbox(inbox));
-                    if let Some(outlet) = ports.inboxes.get_mut(a.index()) {
-                        if let Err(e) = outlet.send(&env) {
-                            warn!(agent = a.0, error = %e, "inbox_not_sent");
-                        }
-                    }
-                }
-                debug!(
-                    tick = t.0,
-                    frames_sent = out.done.frames_sent,
-                    frames_delivered = out.done.frames_delivered,
-                    "tick_closed"
-                );
-                let env = envelope(t, Message::MediumDone(out.done));
-                ports.to_world.send(&env)?;
-                ports.world_wake.ring()?;
-                closed = t;
-                steps.retain(|k, _| *k > t);
-                open = None;
-                continue;
-            }
-        }
-        let timeout = match &open {
-            Some(o) => Duration::from_millis(o.start.deadline_ms as u64)
-                .saturating_sub(o.since.elapsed())
-                .clamp(Duration::from_millis(1), POLL),
-            None => POLL,
+        Ok(())
+    }
+
+    /// Closes the open tick once every live agent has stepped or its deadline passed: runs
+    /// the core, publishes every inbox, then `MediumDone`, and wakes the world. Returns whether
+    /// it closed one.
+    fn close_if_due(
+        &mut self,
+        ports: &mut Ports,
+        core: &mut Broker,
+        follower: &mut Follower,
+    ) -> Result<bool, BrokerNodeError> {
+        let Some(o) = &self.open else {
+            return Ok(false);
         };
-        match sleeper.sleep(timeout)? {
-            Wake::Terminate => return Err(BrokerNodeError::Terminated),
-            Wake::Notified => {}
-            Wake::Timeout => {
-                if last_world_check.elapsed() >= WORLD_CHECK_EVERY {
-                    last_world_check = Instant::now();
-                    if joined && ep.peer(services::WORLD_NODE)? != PeerState::Alive {
-                        return Err(BrokerNodeError::WorldGone(closed.0));
-                    }
+        let t = o.start.tick;
+        let live = o.start.live.len();
+        let have = self.steps.get(&t).map_or(0, |m| {
+            o.start.live.iter().filter(|a| m.contains_key(a)).count()
+        });
+        let deadline = Duration::from_millis(o.start.deadline_ms as u64);
+        if have < live && o.since.elapsed() < deadline {
+            return Ok(false);
+        }
+        let _span = info_span!("tick", tick = t.0).entered();
+        let arrived: Vec<(AgentId, AgentStep)> = self
+            .steps
+            .remove(&t)
+            .unwrap_or_default()
+            .into_iter()
+            .collect();
+        if have < live {
+            warn!(tick = t.0, have, live, "deadline_passed");
+        }
+        let out = core.step(&o.start, &arrived);
+        for (a, inbox) in out.inboxes {
+            let env = follower.envelope(t, Message::Inbox(inbox));
+            if let Some(outlet) = ports.inboxes.get_mut(a.index()) {
+                if let Err(e) = outlet.send(&env) {
+                    warn!(agent = a.0, error = %e, "inbox_not_sent");
                 }
             }
         }
+        debug!(
+            tick = t.0,
+            frames_sent = out.done.frames_sent,
+            frames_delivered = out.done.frames_delivered,
+            "tick_closed"
+        );
+        let env = follower.envelope(t, Message::MediumDone(out.done));
+        ports.to_world.send(&env)?;
+        ports.world_wake.ring()?;
+        self.closed = t;
+        self.steps.retain(|k, _| *k > t);
+        self.open = None;
+        Ok(true)
     }
 }

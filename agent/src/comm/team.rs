@@ -232,7 +232,7 @@ impl Team {
             theirs.mark(map.cleaned().map(|(p, _)| p));
         }
         stats.matches_tried += 1;
-                let evidence = |o: Pos| evidence::evidence(belief, map, &found, o);
+        let evidence = |o: Pos| evidence::evidence(belief, map, &found, o);
         match find_offset(&mine, &theirs, &params, evidence) {
             Match::Found(s) if self.group_agrees(belief, peer, s.offset, &mine) => {
                 if self.align.matched(now, peer, s.offset) {
@@ -333,10 +333,7 @@ impl Team {
             .into_iter()
             .filter(|(q, _)| *q != peer && self.align.offset(*q).is_none())
             .filter_map(|(q, oq)| {
-                Some((
-                    q,
-                    evidence::supporting(self.peer_maps.get(&q)?, found, oq),
-                ))
+                Some((q, evidence::supporting(self.peer_maps.get(&q)?, found, oq)))
             })
             .collect();
         let (stands, beaten) = evidence::weigh_shared(support, &others);

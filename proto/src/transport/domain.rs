@@ -1,0 +1,179 @@
+//! [`Domain`]: an isolated iceoryx2 domain, its nodes and the files it leaves behind.
+
+use super::*;
+
+/// An isolated iceoryx2 domain: every resource of a run carries its prefix and lives under its
+/// root path.
+#[derive(Clone, Debug)]
+pub struct Domain {
+    pub(super) name: String,
+    pub(super) config: Config,
+}
+
+/// The directory under which every domain's root path lives.
+pub const ROOT_BASE: &str = "/tmp/iceoryx2/rw";
+
+/// The longest domain name: an event socket's path is `ROOT_BASE/<name>/rw_<name>_<39-digit
+/// id>.event`, 67 + 2 · len bytes, and a Unix socket path holds at most 107.
+pub const MAX_DOMAIN_LEN: usize = 20;
+
+impl Domain {
+    /// A domain of this name; errors when the name is not a safe file prefix.
+    pub fn new(name: &str) -> Result<Domain, TransportError> {
+        let ok = !name.is_empty()
+            && name.len() <= MAX_DOMAIN_LEN
+            && name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+        if !ok {
+            return Err(TransportError::BadDomain(name.to_string()));
+        }
+        let mut config = Config::default();
+        let prefix = format!("rw_{name}_");
+        config.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|_| TransportError::BadDomain(name.to_string()))?;
+        let root = format!("{ROOT_BASE}/{name}/");
+        config.global.set_root_path(
+            &Path::new(root.as_bytes()).map_err(|_| TransportError::BadDomain(name.to_string()))?,
+        );
+        // A node going down would otherwise clean up the domain's dead nodes, and one caught
+        // without readable details with iceoryx2's global default config: the wrong domain, and
+        // a "No config file was loaded" warning in the process's log at random. Dead nodes are
+        // cleaned by `Domain::nodes` (with their own config) and the launcher cleans the
+        // domain at the end of a run.
+        config.global.node.cleanup_dead_nodes_on_destruction = false;
+        Ok(Domain {
+            name: name.to_string(),
+            config,
+        })
+    }
+
+    /// A fresh domain name, unique on this machine: `tag` (cut to 4 characters), then the pid
+    /// and the clock in base 36, at most 20 characters in all.
+    pub fn unique_name(tag: &str) -> String {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0);
+        let tag: String = tag.chars().take(4).collect();
+        format!(
+            "{tag}-{}-{}",
+            base36(std::process::id() as u64),
+            base36(nanos % 36u64.pow(8))
+        )
+    }
+
+    /// The domain's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The file prefix of every shared-memory object of the domain.
+    pub fn prefix(&self) -> String {
+        format!("rw_{}_", self.name)
+    }
+
+    /// The domain's root directory (node and service records, event sockets).
+    pub fn root(&self) -> PathBuf {
+        PathBuf::from(format!("{ROOT_BASE}/{}", self.name))
+    }
+
+    /// The state of every node of the domain by name, without creating a node. Dead nodes'
+    /// stale resources (ports, shared memory) are removed on the way, with the dead node's own
+    /// config.
+    pub fn nodes(&self) -> Result<Vec<(String, PeerState)>, TransportError> {
+        let mut found = Vec::new();
+        let mut dead = Vec::new();
+        Node::<Ipc>::list(&self.config, |state| {
+            match state {
+                NodeState::Alive(view) => {
+                    if let Some(d) = view.details() {
+                        found.push((d.name().to_string(), PeerState::Alive));
+                    }
+                }
+                NodeState::Dead(view) => {
+                    // Only a dead node whose details are readable is cleaned up: without them
+                    // iceoryx2 would clean with its global default config, not this domain's
+                    // (and, loading that config mid-run, log a "No config file was loaded"
+                    // warning into the logs at random). A node caught while it removes its own
+                    // files has no details; the launcher cleans the domain at the end anyway.
+                    if let Some(d) = view.details() {
+                        found.push((d.name().to_string(), PeerState::Dead));
+                        dead.push(view);
+                    }
+                }
+                NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| TransportError::List(format!("{e:?}")))?;
+        for view in dead {
+            if let Err(e) = view.try_remove_stale_resources() {
+                tracing::debug!(error = ?e, "stale_resources_not_removed");
+            }
+        }
+        Ok(found)
+    }
+
+    /// The names of the domain's live nodes (a domain with none is free to use or clean).
+    pub fn live_nodes(&self) -> Vec<String> {
+        self.nodes()
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|(_, s)| *s == PeerState::Alive)
+            .map(|(n, _)| n)
+            .collect()
+    }
+
+    /// Every file or directory the domain owns right now: `/dev/shm/<prefix>*`, and the root
+    /// directory if it exists.
+    pub fn leftovers(&self) -> Vec<PathBuf> {
+        let prefix = self.prefix();
+        let mut found: Vec<PathBuf> = std::fs::read_dir("/dev/shm")
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+            .map(|e| e.path())
+            .collect();
+        let root = self.root();
+        if root.exists() {
+            found.push(root);
+        }
+        found.sort();
+        found
+    }
+
+    /// Deletes every leftover of the domain (run it only when no process of the domain is alive).
+    /// Returns how many entries it removed.
+    pub fn remove_leftovers(&self) -> std::io::Result<usize> {
+        let mut removed = 0;
+        for path in self.leftovers() {
+            let result = if path.is_dir() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
+            match result {
+                Ok(()) => removed += 1,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(removed)
+    }
+}
+
+fn base36(mut v: u64) -> String {
+    let digits = b"0123456789abcdefghijklmnopqrstuvwxyz";
+    let mut out = Vec::new();
+    loop {
+        out.push(digits[(v % 36) as usize]);
+        v /= 36;
+        if v == 0 {
+            break;
+        }
+    }
+    out.reverse();
+    String::from_utf8(out).expect("ascii")
+}
