@@ -152,7 +152,7 @@ pub struct Finished {
 }
 
 /// Spawns and supervises the processes; `on_progress` sees each progress line of the world.
-pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<Finished> {
+pub fn launch(l: &Launch<'_>, on_progress: impl FnMut(Progress)) -> Result<Finished> {
     let busy = l.domain.live_nodes();
     if !busy.is_empty() {
         bail!(
@@ -165,164 +165,15 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
         .remove_leftovers()
         .with_context(|| format!("cannot clean stale files of domain {}", l.domain.name()))?;
     let exe = std::env::current_exe().context("cannot find this executable")?;
-    let scenario = l.run_dir.join("scenario.toml");
-    let common = |log: &str| -> Vec<String> {
-        vec![
-            "--scenario".into(),
-            scenario.display().to_string(),
-            "--domain".into(),
-            l.domain.name().to_string(),
-            "--log".into(),
-            l.run_dir.join(log).display().to_string(),
-        ]
-    };
     // The run's MAC key for model updates, readable by its owner only, shared by the broker
     // (the fusion center) and the agents.
     let key_file = l.run_dir.join("fl.key");
     crate::fl::write_key(&key_file, &crate::fl::fresh_key())?;
-    let key_args = vec!["--fl-key".to_string(), key_file.display().to_string()];
     let mut procs: Vec<Proc> = Vec::new();
-    let result = (|| -> Result<Finished> {
-        let mut world_args = vec!["world".to_string()];
-        world_args.extend(common("world.jsonl"));
-        world_args.extend([
-            "--result".into(),
-            l.run_dir.join("world.result.json").display().to_string(),
-            "--progress-ms".into(),
-            "100".into(),
-            "--startup-timeout-s".into(),
-            l.startup_timeout_s.to_string(),
-        ]);
-        let mut world = spawn(
-            &exe,
-            "world",
-            &world_args,
-            Stdio::piped(),
-            &l.run_dir.join("world.stderr"),
-        )?;
-        let stdout = world.child.stdout.take().expect("piped");
-        procs.push(world);
-        let mut broker_args = vec!["broker".to_string()];
-        broker_args.extend(common("broker.jsonl"));
-        broker_args.extend(key_args.clone());
-        procs.push(spawn(
-            &exe,
-            "broker",
-            &broker_args,
-            Stdio::null(),
-            &l.run_dir.join("broker.stderr"),
-        )?);
-        for i in 0..l.agents {
-            let mut args = vec!["agent".to_string(), "--id".into(), i.to_string()];
-            args.extend(common(&format!("agent-{i}.jsonl")));
-            args.extend(key_args.clone());
-            args.extend([
-                "--samples-out".into(),
-                l.run_dir
-                    .join(format!("samples-agent-{i}.json"))
-                    .display()
-                    .to_string(),
-            ]);
-            procs.push(spawn(
-                &exe,
-                &format!("agent-{i}"),
-                &args,
-                Stdio::null(),
-                &l.run_dir.join(format!("agent-{i}.stderr")),
-            )?);
-        }
-        tracing::info!(
-            run_dir = %l.run_dir.display(),
-            domain = l.domain.name(),
-            agents = l.agents,
-            pids = ?procs.iter().map(|p| (p.name.clone(), p.child.id())).collect::<Vec<_>>(),
-            "processes_started"
-        );
-        let (tx, rx) = mpsc::channel::<Progress>();
-        let reader = std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) {
-                    let p = Progress {
-                        tick: v["tick"].as_u64().unwrap_or(0),
-                        coverage: v["coverage"].as_f64().unwrap_or(0.0),
-                        live: v["live"].as_u64().unwrap_or(0),
-                    };
-                    if tx.send(p).is_err() {
-                        return;
-                    }
-                }
-            }
-        });
-        let mut kills = l.kill.clone();
-        let mut interrupted = false;
-        loop {
-            match rx.recv_timeout(Duration::from_millis(50)) {
-                Ok(p) => {
-                    kills.retain(|(name, tick)| {
-                        if p.tick >= *tick {
-                            if let Some(proc) = procs.iter_mut().find(|x| x.name == *name) {
-                                tracing::warn!(process = %name, tick = p.tick, "sigkill_injected");
-                                proc.signal(libc::SIGKILL);
-                            }
-                            false
-                        } else {
-                            true
-                        }
-                    });
-                    on_progress(p);
-                }
-                Err(mpsc::RecvTimeoutError::Timeout) => {}
-                Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    std::thread::sleep(Duration::from_millis(20));
-                }
-            }
-            if l.stop.load(Ordering::Relaxed) && !interrupted {
-                interrupted = true;
-                for p in procs.iter_mut() {
-                    p.signal(libc::SIGTERM);
-                }
-            }
-            if procs[0].poll().is_some() {
-                break;
-            }
-        }
-        let _ = reader.join();
-        let world_ok = procs[0].status.is_some_and(|s| s.success());
-        // The world told everyone to shut down; give them a moment, then insist.
-        let grace = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < grace && procs.iter_mut().any(|p| p.poll().is_none()) {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        for p in procs.iter_mut() {
-            p.signal(libc::SIGTERM);
-        }
-        let grace = Instant::now() + Duration::from_secs(2);
-        while Instant::now() < grace && procs.iter_mut().any(|p| p.poll().is_none()) {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        Ok(Finished {
-            world_ok,
-            leftovers_removed: 0,
-            interrupted,
-        })
-    })();
+    let result = spawn_all(l, &exe, &key_file, &mut procs)
+        .and_then(|stdout| supervise(l, &mut procs, stdout, on_progress));
     // Whatever happened: no child outlives the launcher, and the domain leaves nothing behind.
-    for p in procs.iter_mut() {
-        p.signal(libc::SIGKILL);
-        while p.poll().is_none() {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-    let records: Vec<ProcessRecord> = procs.iter().map(Proc::record).collect();
-    let _ = std::fs::write(
-        l.run_dir.join("processes.json"),
-        serde_json::to_string_pretty(&records).unwrap_or_default() + "\n",
-    );
-    let removed = l.domain.remove_leftovers().unwrap_or(0);
-    for p in &procs {
-        tracing::info!(process = %p.name, status = ?p.status, "process_exited");
-    }
-    tracing::info!(domain = l.domain.name(), removed, "domain_cleaned");
+    let removed = reap(l, &mut procs);
     let mut finished = result?;
     finished.leftovers_removed = removed;
     if !finished.world_ok && !finished.interrupted {
@@ -337,6 +188,177 @@ pub fn launch(l: &Launch<'_>, mut on_progress: impl FnMut(Progress)) -> Result<F
         );
     }
     Ok(finished)
+}
+
+/// Starts the world, the broker and every agent (each pushed on `procs` as it starts, so a
+/// failure half-way still reaps the others); returns the world's progress stream.
+fn spawn_all(
+    l: &Launch<'_>,
+    exe: &Path,
+    key_file: &Path,
+    procs: &mut Vec<Proc>,
+) -> Result<std::process::ChildStdout> {
+    let scenario = l.run_dir.join("scenario.toml");
+    let common = |log: &str| -> Vec<String> {
+        vec![
+            "--scenario".into(),
+            scenario.display().to_string(),
+            "--domain".into(),
+            l.domain.name().to_string(),
+            "--log".into(),
+            l.run_dir.join(log).display().to_string(),
+        ]
+    };
+    let key_args = vec!["--fl-key".to_string(), key_file.display().to_string()];
+    let mut world_args = vec!["world".to_string()];
+    world_args.extend(common("world.jsonl"));
+    world_args.extend([
+        "--result".into(),
+        l.run_dir.join("world.result.json").display().to_string(),
+        "--progress-ms".into(),
+        "100".into(),
+        "--startup-timeout-s".into(),
+        l.startup_timeout_s.to_string(),
+    ]);
+    let stderr = |name: &str| l.run_dir.join(format!("{name}.stderr"));
+    let mut world = spawn(exe, "world", &world_args, Stdio::piped(), &stderr("world"))?;
+    let stdout = world.child.stdout.take().expect("piped");
+    procs.push(world);
+    let mut broker_args = vec!["broker".to_string()];
+    broker_args.extend(common("broker.jsonl"));
+    broker_args.extend(key_args.clone());
+    procs.push(spawn(
+        exe,
+        "broker",
+        &broker_args,
+        Stdio::null(),
+        &stderr("broker"),
+    )?);
+    for i in 0..l.agents {
+        let name = format!("agent-{i}");
+        let mut args = vec!["agent".to_string(), "--id".into(), i.to_string()];
+        args.extend(common(&format!("{name}.jsonl")));
+        args.extend(key_args.clone());
+        let samples = l.run_dir.join(format!("samples-agent-{i}.json"));
+        args.extend(["--samples-out".into(), samples.display().to_string()]);
+        procs.push(spawn(exe, &name, &args, Stdio::null(), &stderr(&name))?);
+    }
+    tracing::info!(
+        run_dir = %l.run_dir.display(),
+        domain = l.domain.name(),
+        agents = l.agents,
+        pids = ?procs.iter().map(|p| (p.name.clone(), p.child.id())).collect::<Vec<_>>(),
+        "processes_started"
+    );
+    Ok(stdout)
+}
+
+/// The world's progress lines, parsed on a reader thread.
+fn progress_lines(
+    stdout: std::process::ChildStdout,
+) -> (mpsc::Receiver<Progress>, std::thread::JoinHandle<()>) {
+    let (tx, rx) = mpsc::channel::<Progress>();
+    let reader = std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) {
+                let p = Progress {
+                    tick: v["tick"].as_u64().unwrap_or(0),
+                    coverage: v["coverage"].as_f64().unwrap_or(0.0),
+                    live: v["live"].as_u64().unwrap_or(0),
+                };
+                if tx.send(p).is_err() {
+                    return;
+                }
+            }
+        }
+    });
+    (rx, reader)
+}
+
+/// Follows the world's progress until it exits: injects the `--kill` faults when their tick
+/// comes, passes Ctrl-C on as SIGTERM, then lets the others shut down (SIGTERM after 5 s).
+fn supervise(
+    l: &Launch<'_>,
+    procs: &mut [Proc],
+    stdout: std::process::ChildStdout,
+    mut on_progress: impl FnMut(Progress),
+) -> Result<Finished> {
+    let (rx, reader) = progress_lines(stdout);
+    let mut kills = l.kill.clone();
+    let mut interrupted = false;
+    loop {
+        match rx.recv_timeout(Duration::from_millis(50)) {
+            Ok(p) => {
+                kills.retain(|(name, tick)| {
+                    if p.tick < *tick {
+                        return true;
+                    }
+                    if let Some(proc) = procs.iter_mut().find(|x| x.name == *name) {
+                        tracing::warn!(process = %name, tick = p.tick, "sigkill_injected");
+                        proc.signal(libc::SIGKILL);
+                    }
+                    false
+                });
+                on_progress(p);
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
+        if l.stop.load(Ordering::Relaxed) && !interrupted {
+            interrupted = true;
+            for p in procs.iter_mut() {
+                p.signal(libc::SIGTERM);
+            }
+        }
+        if procs[0].poll().is_some() {
+            break;
+        }
+    }
+    let _ = reader.join();
+    let world_ok = procs[0].status.is_some_and(|s| s.success());
+    // The world told everyone to shut down; give them a moment, then insist.
+    wait_all(procs, Duration::from_secs(5));
+    for p in procs.iter_mut() {
+        p.signal(libc::SIGTERM);
+    }
+    wait_all(procs, Duration::from_secs(2));
+    Ok(Finished {
+        world_ok,
+        leftovers_removed: 0,
+        interrupted,
+    })
+}
+
+/// Waits up to `grace` for every process to exit.
+fn wait_all(procs: &mut [Proc], grace: Duration) {
+    let until = Instant::now() + grace;
+    while Instant::now() < until && procs.iter_mut().any(|p| p.poll().is_none()) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Kills what is left, writes `processes.json` and removes the domain's leftovers; returns how
+/// many it removed.
+fn reap(l: &Launch<'_>, procs: &mut [Proc]) -> usize {
+    for p in procs.iter_mut() {
+        p.signal(libc::SIGKILL);
+        while p.poll().is_none() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    let records: Vec<ProcessRecord> = procs.iter().map(Proc::record).collect();
+    let _ = std::fs::write(
+        l.run_dir.join("processes.json"),
+        serde_json::to_string_pretty(&records).unwrap_or_default() + "\n",
+    );
+    let removed = l.domain.remove_leftovers().unwrap_or(0);
+    for p in procs.iter() {
+        tracing::info!(process = %p.name, status = ?p.status, "process_exited");
+    }
+    tracing::info!(domain = l.domain.name(), removed, "domain_cleaned");
+    removed
 }
 
 /// The default run folder: `runs/<UTC time>-<seed>`, made unique with a suffix if needed.

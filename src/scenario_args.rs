@@ -105,29 +105,49 @@ fn int_flag<T: TryFrom<i64>>(flag: &str, v: i64, range: &str) -> Result<T> {
 impl ScenarioArgs {
     /// The resolved, validated scenario, and the grid it names.
     pub fn resolve(&self) -> Result<(Scenario, Grid)> {
-        let (mut s, origin, base_dir) = match &self.scenario {
-            Some(path) => {
-                let text = std::fs::read_to_string(path).with_context(|| {
-                    format!("--scenario {}: cannot read the file", path.display())
-                })?;
-                let origin = path.display().to_string();
-                let base = Scenario::from_toml(DEFAULT_SCENARIO, "embedded default scenario")?;
-                let s = Scenario::from_toml_over(&base, &text, &origin)?;
-                let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-                (s, origin, dir)
-            }
-            None => (
-                Scenario::from_toml(DEFAULT_SCENARIO, "embedded default scenario")?,
-                "embedded default scenario".to_string(),
-                PathBuf::new(),
-            ),
-        };
-        let mut from_flag: Vec<&'static str> = Vec::new();
-        let mut map_from_flag = false;
+        let (mut s, origin, base_dir) = self.base()?;
+        let map_from_flag = self.map.is_some();
         if let Some(m) = &self.map {
             s.map = m.clone();
-            map_from_flag = true;
         }
+        let mut from_flag: Vec<&'static str> = Vec::new();
+        self.apply_run_flags(&mut s, &mut from_flag)?;
+        self.apply_radio_and_learning_flags(&mut s, &mut from_flag)?;
+        if let Err(e) = s.validate() {
+            if from_flag.contains(&e.field) {
+                let flag = match e.field {
+                    "fl.round" => "fl-round",
+                    "fl.quant" => "fl-quant",
+                    f => f.strip_prefix("fl.").unwrap_or(f),
+                };
+                bail!("--{} {}: {}", flag.replace('_', "-"), e.value, e.reason);
+            }
+            bail!("{origin}: {e}");
+        }
+        resolve_map(&mut s, &origin, &base_dir, map_from_flag)?;
+        let grid = load_grid(&s, &origin)?;
+        Ok((s, grid))
+    }
+
+    /// The scenario file over the embedded default (or the default alone), where it came from
+    /// (for errors), and the folder its relative paths are taken from.
+    fn base(&self) -> Result<(Scenario, String, PathBuf)> {
+        let embedded = "embedded default scenario";
+        let default = Scenario::from_toml(DEFAULT_SCENARIO, embedded)?;
+        let Some(path) = &self.scenario else {
+            return Ok((default, embedded.to_string(), PathBuf::new()));
+        };
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("--scenario {}: cannot read the file", path.display()))?;
+        let origin = path.display().to_string();
+        let s = Scenario::from_toml_over(&default, &text, &origin)?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Ok((s, origin, dir))
+    }
+
+    /// The flags of the run itself; each numeric one is noted in `from_flag`, so that a
+    /// value out of range is reported as the flag's.
+    fn apply_run_flags(&self, s: &mut Scenario, from_flag: &mut Vec<&'static str>) -> Result<()> {
         if let Some(v) = self.agents {
             s.agents = int_flag("agents", v, "1..=1024")?;
             from_flag.push("agents");
@@ -158,6 +178,15 @@ impl ScenarioArgs {
             s.beacon_period = int_flag("beacon-period", v, "0..=4294967295")?;
             from_flag.push("beacon_period");
         }
+        Ok(())
+    }
+
+    /// The flags of the radio and of learning.
+    fn apply_radio_and_learning_flags(
+        &self,
+        s: &mut Scenario,
+        from_flag: &mut Vec<&'static str>,
+    ) -> Result<()> {
         if let Some(v) = self.comm {
             s.comm = v;
         }
@@ -217,48 +246,50 @@ impl ScenarioArgs {
             s.fl.byzantine = int_flag("byzantine", v, "0..=agents")?;
             from_flag.push("fl.byzantine");
         }
-        if let Err(e) = s.validate() {
-            if from_flag.contains(&e.field) {
-                let flag = match e.field {
-                    "fl.round" => "fl-round",
-                    "fl.quant" => "fl-quant",
-                    f => f.strip_prefix("fl.").unwrap_or(f),
-                };
-                bail!("--{} {}: {}", flag.replace('_', "-"), e.value, e.reason);
-            }
-            bail!("{origin}: {e}");
-        }
-        if s.map != "default" {
-            let p = Path::new(&s.map);
-            let p = if p.is_relative() && !map_from_flag {
-                base_dir.join(p)
-            } else {
-                p.to_path_buf()
-            };
-            let shown = if map_from_flag {
-                format!("--map {}", s.map)
-            } else {
-                format!("{origin}: map = {:?}", s.map)
-            };
-            let p = p
-                .canonicalize()
-                .with_context(|| format!("{shown}: no such map file ({})", p.display()))?;
-            s.map = p.display().to_string();
-        }
-        let grid = Grid::load_named(&s.map)?;
-        let stats = grid.stats();
-        if stats.components > 1 {
-            tracing::warn!(map = %s.map, components = stats.components, "map_not_connected");
-            eprintln!(
+        Ok(())
+    }
+}
+
+/// Makes the map path absolute: a path from the scenario file is taken relative to the file,
+/// one from `--map` relative to the working directory.
+fn resolve_map(s: &mut Scenario, origin: &str, base_dir: &Path, map_from_flag: bool) -> Result<()> {
+    if s.map == "default" {
+        return Ok(());
+    }
+    let p = Path::new(&s.map);
+    let p = if p.is_relative() && !map_from_flag {
+        base_dir.join(p)
+    } else {
+        p.to_path_buf()
+    };
+    let shown = if map_from_flag {
+        format!("--map {}", s.map)
+    } else {
+        format!("{origin}: map = {:?}", s.map)
+    };
+    let p = p
+        .canonicalize()
+        .with_context(|| format!("{shown}: no such map file ({})", p.display()))?;
+    s.map = p.display().to_string();
+    Ok(())
+}
+
+/// Loads the map, warns when its free cells are not connected, and checks that the scenario
+/// fits it (start cells free and distinct).
+fn load_grid(s: &Scenario, origin: &str) -> Result<Grid> {
+    let grid = Grid::load_named(&s.map)?;
+    let stats = grid.stats();
+    if stats.components > 1 {
+        tracing::warn!(map = %s.map, components = stats.components, "map_not_connected");
+        eprintln!(
                 "warning: {} has {} separate free areas; coverage counts the cells reachable from the start cells",
                 s.map, stats.components
             );
-        }
-        robowire_world::sim::World::new(
-            grid.clone(),
-            &robowire_world::sim::WorldConfig::from_scenario(&s),
-        )
-        .with_context(|| format!("{origin}: the scenario does not fit the map {}", s.map))?;
-        Ok((s, grid))
     }
+    robowire_world::sim::World::new(
+        grid.clone(),
+        &robowire_world::sim::WorldConfig::from_scenario(s),
+    )
+    .with_context(|| format!("{origin}: the scenario does not fit the map {}", s.map))?;
+    Ok(grid)
 }
