@@ -381,98 +381,18 @@ pub fn find_offset(
     if mine.known < least as usize || theirs.known < least as usize {
         return Match::NoMatch;
     }
-    // Rule 1 (occupancy) fits, and rule 2 (cleaning) candidates.
-    let mut fits: Vec<Score> = Vec::new();
-    let mut candidates: Vec<Score> = Vec::new();
-    let mut too_many = (false, false);
-    let (my_known, their_known) = (KnownTable::of(mine), KnownTable::of(theirs));
-    let (ox, oy) = offsets_to_search(mine, theirs);
-    for y in oy {
-        for x in ox.clone() {
-            // Agreeing cells are known in both grids: an overlap with fewer known cells on
-            // either side than the least threshold can be neither a fit nor a candidate.
-            if overlap_known((mine, &my_known), (theirs, &their_known), Pos::new(x, y)) < least {
-                continue;
-            }
-            let s = score(mine, theirs, Pos::new(x, y), p.slack);
-            if s.conflicts > p.slack {
-                continue;
-            }
-            if s.agree >= p.min_overlap && s.walls >= p.min_walls {
-                if fits.len() == MAX_FITS {
-                    too_many.0 = true;
-                } else {
-                    fits.push(s);
-                }
-            }
-            // Any offset with half the support needed is a rival; only the one taken must
-            // also have the overlap and walls (a rival one wall short once let its neighbour,
-            // with the same support, pass as unique: corridors-large, seed 4).
-            if cleaning && 2 * s.marked >= p.min_support {
-                if candidates.len() == MAX_CANDIDATES {
-                    too_many.1 = true;
-                } else {
-                    candidates.push(s);
-                }
-            }
-        }
+    let mut found = search(mine, theirs, p, cleaning, least);
+    if found.too_many_fits && (!cleaning || found.too_many_candidates) {
+        found.fits.extend(found.candidates);
+        return Match::Ambiguous(found.fits);
     }
-    if too_many.0 && (!cleaning || too_many.1) {
-        fits.extend(candidates);
-        return Match::Ambiguous(fits);
-    }
-    // Rule 1: the one unrefuted occupancy fit.
-    let by_occupancy = if too_many.0 {
-        Match::Ambiguous(fits.clone())
-    } else {
-        fits.retain(|s| evidence(s.offset).refutations == 0);
-        match fits.as_slice() {
-            [] => Match::NoMatch,
-            // Occupancy can refute but never confirm: the peer may stand on cells I have
-            // not seen that look the same (a twin wing). Found only with my own cleaning
-            // evidence for it; otherwise proposed, for the peer's evidence to confirm.
-            [one] if one.conflicts == 0 => {
-                let e = evidence(one.offset);
-                if e.support >= p.min_support.max(1) && e.explains_half() {
-                    Match::Found(*one)
-                } else {
-                    Match::Proposed(*one)
-                }
-            }
-            [_] => Match::NoMatch,
-            _ => Match::Ambiguous(fits.clone()),
-        }
-    };
-    if !cleaning || too_many.1 {
+    let by_occupancy = by_occupancy(found.fits, found.too_many_fits, p, &evidence);
+    if !cleaning || found.too_many_candidates {
         return survives_repeats(mine, theirs, p, by_occupancy, |o| {
             evidence(o).refutations == 0
         });
     }
-    // Rule 2: the one unrefuted candidate with enough support that explains at least half of
-    // the found-clean cells the peer knows, every rival under half of its support.
-    let mut weighed: Vec<(Score, u32)> = candidates
-        .into_iter()
-        .filter_map(|s| {
-            let e = evidence(s.offset);
-            (e.refutations == 0 && 2 * e.support >= p.min_support && e.explains_half())
-                .then_some((s, e.support))
-        })
-        .collect();
-    weighed.sort_by_key(|(s, support)| std::cmp::Reverse((*support, s.agree)));
-    let by_cleaning = match weighed.as_slice() {
-        [] => Match::NoMatch,
-        [(best, support), rest @ ..]
-            if best.conflicts == 0 && *support >= p.min_support && rest.is_empty() =>
-        {
-            if best.agree >= p.min_overlap_cleaning && best.walls >= p.min_walls_cleaning {
-                Match::Found(*best)
-            } else {
-                Match::NoMatch
-            }
-        }
-        [(_, support), ..] if *support < p.min_support => Match::NoMatch,
-        _ => Match::Ambiguous(weighed.iter().map(|(s, _)| *s).collect()),
-    };
+    let by_cleaning = by_cleaning(found.candidates, p, &evidence);
     let (chosen, by_cleaning_rule) = match (by_occupancy, by_cleaning) {
         (Match::Found(a), Match::Found(b)) if a.offset != b.offset => {
             return Match::Ambiguous(vec![a, b])
@@ -490,6 +410,126 @@ pub fn find_offset(
         e.refutations == 0
             && (!by_cleaning_rule || (e.support >= p.min_support && e.explains_half()))
     })
+}
+
+/// What the search over every offset turned up.
+struct Searched {
+    /// Rule 1 (occupancy) fits, at most [`MAX_FITS`].
+    fits: Vec<Score>,
+    /// Rule 2 (cleaning) candidates, at most [`MAX_CANDIDATES`].
+    candidates: Vec<Score>,
+    too_many_fits: bool,
+    too_many_candidates: bool,
+}
+
+/// Scores every offset at which the bounding boxes overlap with at least `least` known cells
+/// on either side, keeping the occupancy fits and, with `cleaning`, the cleaning candidates.
+fn search(
+    mine: &BitGrid,
+    theirs: &BitGrid,
+    p: &MatchParams,
+    cleaning: bool,
+    least: u32,
+) -> Searched {
+    let mut out = Searched {
+        fits: Vec::new(),
+        candidates: Vec::new(),
+        too_many_fits: false,
+        too_many_candidates: false,
+    };
+    let (my_known, their_known) = (KnownTable::of(mine), KnownTable::of(theirs));
+    let (ox, oy) = offsets_to_search(mine, theirs);
+    for y in oy {
+        for x in ox.clone() {
+            // Agreeing cells are known in both grids: an overlap with fewer known cells on
+            // either side than the least threshold can be neither a fit nor a candidate.
+            if overlap_known((mine, &my_known), (theirs, &their_known), Pos::new(x, y)) < least {
+                continue;
+            }
+            let s = score(mine, theirs, Pos::new(x, y), p.slack);
+            if s.conflicts > p.slack {
+                continue;
+            }
+            if s.agree >= p.min_overlap && s.walls >= p.min_walls {
+                if out.fits.len() == MAX_FITS {
+                    out.too_many_fits = true;
+                } else {
+                    out.fits.push(s);
+                }
+            }
+            // Any offset with half the support needed is a rival; only the one taken must
+            // also have the overlap and walls.
+            if cleaning && 2 * s.marked >= p.min_support {
+                if out.candidates.len() == MAX_CANDIDATES {
+                    out.too_many_candidates = true;
+                } else {
+                    out.candidates.push(s);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Rule 1: the one unrefuted occupancy fit. Occupancy can refute but never confirm: the peer
+/// may stand on cells this agent has not seen that look the same (a twin wing). Found only
+/// with its own cleaning evidence for it; otherwise proposed, for the peer's evidence to
+/// confirm.
+fn by_occupancy(
+    mut fits: Vec<Score>,
+    too_many: bool,
+    p: &MatchParams,
+    evidence: &impl Fn(Pos) -> Evidence,
+) -> Match {
+    if too_many {
+        return Match::Ambiguous(fits);
+    }
+    fits.retain(|s| evidence(s.offset).refutations == 0);
+    match fits.as_slice() {
+        [] => Match::NoMatch,
+        [one] if one.conflicts == 0 => {
+            let e = evidence(one.offset);
+            if e.support >= p.min_support.max(1) && e.explains_half() {
+                Match::Found(*one)
+            } else {
+                Match::Proposed(*one)
+            }
+        }
+        [_] => Match::NoMatch,
+        _ => Match::Ambiguous(fits),
+    }
+}
+
+/// Rule 2: the one unrefuted candidate with enough support that explains at least half of the
+/// found-clean cells the peer knows, every rival under half of its support.
+fn by_cleaning(
+    candidates: Vec<Score>,
+    p: &MatchParams,
+    evidence: &impl Fn(Pos) -> Evidence,
+) -> Match {
+    let mut weighed: Vec<(Score, u32)> = candidates
+        .into_iter()
+        .filter_map(|s| {
+            let e = evidence(s.offset);
+            (e.refutations == 0 && 2 * e.support >= p.min_support && e.explains_half())
+                .then_some((s, e.support))
+        })
+        .collect();
+    weighed.sort_by_key(|(s, support)| std::cmp::Reverse((*support, s.agree)));
+    match weighed.as_slice() {
+        [] => Match::NoMatch,
+        [(best, support), rest @ ..]
+            if best.conflicts == 0 && *support >= p.min_support && rest.is_empty() =>
+        {
+            if best.agree >= p.min_overlap_cleaning && best.walls >= p.min_walls_cleaning {
+                Match::Found(*best)
+            } else {
+                Match::NoMatch
+            }
+        }
+        [(_, support), ..] if *support < p.min_support => Match::NoMatch,
+        _ => Match::Ambiguous(weighed.iter().map(|(s, _)| *s).collect()),
+    }
 }
 
 /// `chosen` (one offset, found or proposed) unless the floor repeats at a shift that leaves
