@@ -2,7 +2,7 @@
 //! multi-process run and its in-process twin differ only in `wall_seconds` and `engine`.
 
 use robowire_proto::scenario::Scenario;
-use robowire_world::result::WorldResult;
+use robowire_world::result::{FlEval, WorldResult};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -139,6 +139,58 @@ pub fn fl_delta(loss_fed: f64, loss_sum: f64) -> f64 {
     (loss_fed - loss_sum).abs()
 }
 
+impl FlSummary {
+    /// The learning figures of a run of scenario `s`: the medium's learning counts `f` and the
+    /// evaluation `e` of the robots' models and of M_SUM.
+    fn new(s: &Scenario, f: &robowire_proto::broker_to_world::FlTotals, e: &FlEval) -> FlSummary {
+        let fed = s.fl.mode == robowire_proto::scenario::FlMode::Fedavg;
+        let last = f.rounds.last().filter(|_| fed);
+        let central = s.fl.mode == robowire_proto::scenario::FlMode::Central;
+        // fedavg: the global model; central: M_SUM itself; off, local: the robots' own.
+        let accuracy = match last {
+            Some(r) => r.2,
+            None if central => e.central_accuracy,
+            None => e.models_accuracy,
+        };
+        let loss = match last {
+            Some(r) => r.3,
+            None if central => e.central_loss,
+            None => e.models_loss,
+        };
+        let mut rejected: BTreeMap<String, u64> = [
+            "bad_mac",
+            "wrong_round",
+            "wrong_dimension",
+            "non_finite",
+            "norm",
+            "duplicate",
+        ]
+        .into_iter()
+        .map(|k| (k.to_string(), 0))
+        .collect();
+        rejected.extend(f.rejected.clone());
+        FlSummary {
+            mode: s.fl.mode.name().to_string(),
+            privacy_preserving: s.fl.mode != robowire_proto::scenario::FlMode::Central,
+            aggregator: format!("{:?}", s.fl.aggregator).to_lowercase(),
+            rounds: f.rounds.len() as u64,
+            accuracy,
+            loss,
+            central_loss: e.central_loss,
+            central_accuracy: e.central_accuracy,
+            delta: fl_delta(loss, e.central_loss),
+            samples: e.samples,
+            updates_sent: f.updates_sent,
+            updates_received: f.updates_received,
+            updates_aggregated: f.updates_aggregated,
+            updates_rejected: rejected,
+            bytes: f.bytes,
+            history: f.rounds.clone(),
+            frames_by_kind: f.kinds.clone(),
+        }
+    }
+}
+
 impl Summary {
     /// Assembles the summary.
     pub fn new(s: &Scenario, r: &WorldResult, wall_seconds: f64, engine: &str) -> Summary {
@@ -200,54 +252,7 @@ impl Summary {
                 before_95: o.time_use[0],
                 from_95: o.time_use[1],
             },
-            fl: r.fl.as_ref().map(|e| {
-                let f = &r.medium.fl;
-                let fed = s.fl.mode == robowire_proto::scenario::FlMode::Fedavg;
-                let last = f.rounds.last().filter(|_| fed);
-                let central = s.fl.mode == robowire_proto::scenario::FlMode::Central;
-                // fedavg: the global model; central: M_SUM itself; off, local: the robots' own.
-                let accuracy = match last {
-                    Some(r) => r.2,
-                    None if central => e.central_accuracy,
-                    None => e.models_accuracy,
-                };
-                let loss = match last {
-                    Some(r) => r.3,
-                    None if central => e.central_loss,
-                    None => e.models_loss,
-                };
-                let mut rejected: BTreeMap<String, u64> = [
-                    "bad_mac",
-                    "wrong_round",
-                    "wrong_dimension",
-                    "non_finite",
-                    "norm",
-                    "duplicate",
-                ]
-                .into_iter()
-                .map(|k| (k.to_string(), 0))
-                .collect();
-                rejected.extend(f.rejected.clone());
-                FlSummary {
-                    mode: s.fl.mode.name().to_string(),
-                    privacy_preserving: s.fl.mode != robowire_proto::scenario::FlMode::Central,
-                    aggregator: format!("{:?}", s.fl.aggregator).to_lowercase(),
-                    rounds: f.rounds.len() as u64,
-                    accuracy,
-                    loss,
-                    central_loss: e.central_loss,
-                    central_accuracy: e.central_accuracy,
-                    delta: fl_delta(loss, e.central_loss),
-                    samples: e.samples,
-                    updates_sent: f.updates_sent,
-                    updates_received: f.updates_received,
-                    updates_aggregated: f.updates_aggregated,
-                    updates_rejected: rejected,
-                    bytes: f.bytes,
-                    history: f.rounds.clone(),
-                    frames_by_kind: f.kinds.clone(),
-                }
-            }),
+            fl: r.fl.as_ref().map(|e| FlSummary::new(s, &r.medium.fl, e)),
         }
     }
 

@@ -1,9 +1,10 @@
 //! What a run reports at the end, built by either engine: the world process writes it to the run
 //! folder (`world.result.json`), the in-process engine returns it, and the launcher or engine
-//! completes it with the offsets and the learning evaluation.
+//! completes it with the offsets and the learning evaluation. Also what one tick did
+//! ([`StepReport`]) and how robots spent their ticks ([`TimeUse`]).
 
-use crate::sim::WorldOutcome;
 use robowire_proto::broker_to_world::MediumTotals;
+use robowire_proto::ids::Tick;
 use serde::{Deserialize, Serialize};
 
 /// What the world process reports at the end (written to the run folder as JSON).
@@ -48,4 +49,92 @@ pub struct FlEval {
     pub central_accuracy: f64,
     /// Its test loss, L_SUM.
     pub central_loss: f64,
+}
+
+/// Why a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EndReason {
+    /// Coverage reached the target.
+    Covered,
+    /// The tick limit was reached first.
+    MaxTicks,
+    /// No agent is left alive.
+    NoAgents,
+}
+
+/// What one tick did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepReport {
+    /// The tick played.
+    pub tick: Tick,
+    /// Cells cleaned in this tick.
+    pub cleaned: usize,
+    /// Clean reachable cells after the tick.
+    pub clean: usize,
+    /// `clean / reachable`.
+    pub coverage: f64,
+    /// Agents whose step was missing (late) in this tick.
+    pub late: usize,
+    /// Set when the run is over after this tick.
+    pub end: Option<EndReason>,
+}
+
+/// How the robots spent their ticks: one count per live robot and tick, by what the tick did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TimeUse {
+    /// It cleaned the dirty cell it stood on.
+    pub cleaning: u64,
+    /// It stood on a dirty cell with the wrong cleaning mode (typed dirt), cleaning nothing.
+    pub wrong_mode: u64,
+    /// It stood on a clean cell and moved: walking over clean floor.
+    pub travel: u64,
+    /// It stood on a clean cell and another robot blocked its move.
+    pub blocked_by_robot: u64,
+    /// It stood on a clean cell and an obstacle blocked its move, or its step came too late.
+    pub blocked_other: u64,
+    /// It stood on a clean cell and chose to stay.
+    pub idle: u64,
+}
+
+impl TimeUse {
+    /// Ticks whose move was blocked, by a robot or otherwise.
+    pub fn blocked(&self) -> u64 {
+        self.blocked_by_robot + self.blocked_other
+    }
+
+    /// All robot-ticks counted.
+    pub fn total(&self) -> u64 {
+        self.cleaning + self.wrong_mode + self.travel + self.blocked() + self.idle
+    }
+}
+
+/// The figures of a finished (or stopped) run that both engines must agree on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WorldOutcome {
+    /// Reachable free cells (the coverage denominator).
+    pub free_cells: usize,
+    /// Ticks played.
+    pub ticks: u64,
+    /// First tick with at least ceil(0.95 · free_cells) clean cells.
+    pub ticks_to_95: Option<u64>,
+    /// First tick with every reachable cell clean.
+    pub ticks_to_100: Option<u64>,
+    /// Fraction clean at the end.
+    pub coverage: f64,
+    /// Steps that missed their tick's deadline.
+    pub late_steps: u64,
+    /// Agents that died during the run.
+    pub dead_agents: u64,
+    /// Why the run ended (`None` while it goes on).
+    pub end: Option<EndReason>,
+    /// With typed dirt: ticks a robot stood on a dirty cell with the wrong cleaning mode.
+    pub wrong_mode_ticks: u64,
+    /// With typed dirt: dirty cells cleaned with the right mode.
+    pub right_modes: u64,
+    /// How the robots spent the ticks before the one that reached 95 % clean (all of them when
+    /// it was never reached), and from that tick on.
+    pub time_use: [TimeUse; 2],
+    /// Hex SHA-256 (first 16 bytes) of every tick's `(tick, agent, pose, action)` sequence.
+    pub trace_digest: String,
 }

@@ -14,9 +14,10 @@ use robowire_proto::geom::{Action, Pos};
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::map::Grid;
 use robowire_proto::world_to_agent::{Blocker, Neighbour, Observation, Outcome};
-use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use thiserror::Error;
+
+pub use crate::result::{EndReason, StepReport, TimeUse, WorldOutcome};
 
 /// What a world needs besides its grid.
 #[derive(Clone, Debug, PartialEq)]
@@ -79,18 +80,6 @@ pub enum WorldConfigError {
     },
 }
 
-/// Why a run ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum EndReason {
-    /// Coverage reached the target.
-    Covered,
-    /// The tick limit was reached first.
-    MaxTicks,
-    /// No agent is left alive.
-    NoAgents,
-}
-
 #[derive(Clone, Debug)]
 struct Robot {
     pos: Pos,
@@ -98,80 +87,14 @@ struct Robot {
     last: Option<Outcome>,
 }
 
-/// What one tick did.
-#[derive(Clone, Debug, PartialEq)]
-pub struct StepReport {
-    /// The tick played.
-    pub tick: Tick,
-    /// Cells cleaned in this tick.
-    pub cleaned: usize,
-    /// Clean reachable cells after the tick.
-    pub clean: usize,
-    /// `clean / reachable`.
-    pub coverage: f64,
-    /// Agents whose step was missing (late) in this tick.
-    pub late: usize,
-    /// Set when the run is over after this tick.
-    pub end: Option<EndReason>,
-}
-
-/// How the robots spent their ticks: one count per live robot and tick, by what the tick did.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct TimeUse {
-    /// It cleaned the dirty cell it stood on.
-    pub cleaning: u64,
-    /// It stood on a dirty cell with the wrong cleaning mode (typed dirt), cleaning nothing.
-    pub wrong_mode: u64,
-    /// It stood on a clean cell and moved: walking over clean floor.
-    pub travel: u64,
-    /// It stood on a clean cell and another robot blocked its move.
-    pub blocked_by_robot: u64,
-    /// It stood on a clean cell and an obstacle blocked its move, or its step came too late.
-    pub blocked_other: u64,
-    /// It stood on a clean cell and chose to stay.
-    pub idle: u64,
-}
-
-impl TimeUse {
-    /// Ticks whose move was blocked, by a robot or otherwise.
-    pub fn blocked(&self) -> u64 {
-        self.blocked_by_robot + self.blocked_other
-    }
-
-    /// All robot-ticks counted.
-    pub fn total(&self) -> u64 {
-        self.cleaning + self.wrong_mode + self.travel + self.blocked() + self.idle
-    }
-}
-
-/// The figures of a finished (or stopped) run that both engines must agree on.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct WorldOutcome {
-    /// Reachable free cells (the coverage denominator).
-    pub free_cells: usize,
-    /// Ticks played.
-    pub ticks: u64,
-    /// First tick with at least ceil(0.95 · free_cells) clean cells.
-    pub ticks_to_95: Option<u64>,
-    /// First tick with every reachable cell clean.
-    pub ticks_to_100: Option<u64>,
-    /// Fraction clean at the end.
-    pub coverage: f64,
-    /// Steps that missed their tick's deadline.
-    pub late_steps: u64,
-    /// Agents that died during the run.
-    pub dead_agents: u64,
-    /// Why the run ended (`None` while it goes on).
-    pub end: Option<EndReason>,
-    /// With typed dirt: ticks a robot stood on a dirty cell with the wrong cleaning mode.
-    pub wrong_mode_ticks: u64,
-    /// With typed dirt: dirty cells cleaned with the right mode.
-    pub right_modes: u64,
-    /// How the robots spent the ticks before the one that reached 95 % clean (all of them when
-    /// it was never reached), and from that tick on.
-    pub time_use: [TimeUse; 2],
-    /// Hex SHA-256 (first 16 bytes) of every tick's `(tick, agent, pose, action)` sequence.
-    pub trace_digest: String,
+/// What the robots cleaned in one tick.
+struct Cleaning {
+    /// Reachable cells cleaned.
+    cleaned: usize,
+    /// Per robot: it cleaned its cell.
+    by: Vec<bool>,
+    /// Per robot, with typed dirt: its mode was wrong for the kind it stood on.
+    wrong: Vec<Option<u8>>,
 }
 
 /// The ground truth of a run.
@@ -200,6 +123,56 @@ pub struct World {
     wrong_mode_ticks: u64,
     right_modes: u64,
     time_use: [TimeUse; 2],
+}
+
+/// The robots' start cells: the scenario's, checked (one per agent, free, distinct), or
+/// distinct free cells drawn from the seed.
+fn start_cells(grid: &Grid, cfg: &WorldConfig) -> Result<Vec<Pos>, WorldConfigError> {
+    if cfg.starts.is_empty() {
+        let free_idx: Vec<usize> = (0..grid.len())
+            .filter(|i| grid.is_free(grid.pos(*i)))
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(noise::mix(cfg.seed ^ 0x5741_5254));
+        return Ok(sample(&mut rng, free_idx.len(), cfg.agents as usize)
+            .into_iter()
+            .map(|k| grid.pos(free_idx[k]))
+            .collect());
+    }
+    if cfg.starts.len() != cfg.agents as usize {
+        return Err(WorldConfigError::StartCount {
+            given: cfg.starts.len(),
+            agents: cfg.agents,
+        });
+    }
+    for (i, p) in cfg.starts.iter().enumerate() {
+        if !grid.is_free(*p) {
+            return Err(WorldConfigError::StartNotFree {
+                agent: AgentId(i as u16),
+                pos: *p,
+            });
+        }
+        if let Some(j) = cfg.starts[..i].iter().position(|q| q == p) {
+            return Err(WorldConfigError::StartTaken {
+                first: AgentId(j as u16),
+                second: AgentId(i as u16),
+                pos: *p,
+            });
+        }
+    }
+    Ok(cfg.starts.clone())
+}
+
+/// The cells in the free components that hold a start cell: what coverage counts.
+fn reachable_from(grid: &Grid, starts: &[Pos]) -> Vec<bool> {
+    let (label, _) = grid.components();
+    let start_labels: Vec<u32> = starts
+        .iter()
+        .map(|p| label[grid.index(*p).expect("free")])
+        .collect();
+    label
+        .iter()
+        .map(|l| *l != u32::MAX && start_labels.contains(l))
+        .collect()
 }
 
 /// Clean cells needed for a coverage fraction: `ceil(fraction · total)`, robust to the binary
@@ -241,48 +214,8 @@ impl World {
                 free,
             });
         }
-        let starts = if cfg.starts.is_empty() {
-            let free_idx: Vec<usize> = (0..grid.len())
-                .filter(|i| grid.is_free(grid.pos(*i)))
-                .collect();
-            let mut rng = ChaCha8Rng::seed_from_u64(noise::mix(cfg.seed ^ 0x5741_5254));
-            sample(&mut rng, free_idx.len(), cfg.agents as usize)
-                .into_iter()
-                .map(|k| grid.pos(free_idx[k]))
-                .collect::<Vec<_>>()
-        } else {
-            if cfg.starts.len() != cfg.agents as usize {
-                return Err(WorldConfigError::StartCount {
-                    given: cfg.starts.len(),
-                    agents: cfg.agents,
-                });
-            }
-            for (i, p) in cfg.starts.iter().enumerate() {
-                if !grid.is_free(*p) {
-                    return Err(WorldConfigError::StartNotFree {
-                        agent: AgentId(i as u16),
-                        pos: *p,
-                    });
-                }
-                if let Some(j) = cfg.starts[..i].iter().position(|q| q == p) {
-                    return Err(WorldConfigError::StartTaken {
-                        first: AgentId(j as u16),
-                        second: AgentId(i as u16),
-                        pos: *p,
-                    });
-                }
-            }
-            cfg.starts.clone()
-        };
-        let (label, _) = grid.components();
-        let mut reachable = vec![false; grid.len()];
-        let start_labels: Vec<u32> = starts
-            .iter()
-            .map(|p| label[grid.index(*p).expect("free")])
-            .collect();
-        for (i, l) in label.iter().enumerate() {
-            reachable[i] = *l != u32::MAX && start_labels.contains(l);
-        }
+        let starts = start_cells(&grid, cfg)?;
+        let reachable = reachable_from(&grid, &starts);
         let reachable_count = reachable.iter().filter(|r| **r).count();
         let dirty = (0..grid.len()).map(|i| grid.is_free(grid.pos(i))).collect();
         let dirt = cfg.typed.then(|| crate::dirt::Dirt::new(&grid, cfg.seed));
@@ -482,10 +415,32 @@ impl World {
                 }
             }
         }
-        // Cleaning: every live robot cleans the cell it stood on during the tick.
-        let mut cleaned = 0;
-        let mut cleaned_by = vec![false; n];
-        let mut wrong: Vec<Option<u8>> = vec![None; n];
+        let cleaning = self.clean_cells(modes);
+        self.clean += cleaning.cleaned;
+        let moves: Vec<Action> = want.iter().map(|w| w.unwrap_or(Action::Stay)).collect();
+        self.apply_moves(t, &moves, &late, &cleaning);
+        let late_count = late.iter().filter(|l| **l).count();
+        self.late_steps += late_count as u64;
+        self.close_tick(t);
+        StepReport {
+            tick: t,
+            cleaned: cleaning.cleaned,
+            clean: self.clean,
+            coverage: self.coverage(),
+            late: late_count,
+            end: self.end,
+        }
+    }
+
+    /// Every live robot cleans the cell it stood on during the tick (with typed dirt, only
+    /// with the right mode; a wrong one leaves the cell dirty and names its kind).
+    fn clean_cells(&mut self, modes: &[Option<u8>]) -> Cleaning {
+        let n = self.robots.len();
+        let mut out = Cleaning {
+            cleaned: 0,
+            by: vec![false; n],
+            wrong: vec![None; n],
+        };
         for (i, r) in self.robots.iter().enumerate() {
             if !r.alive {
                 continue;
@@ -495,7 +450,7 @@ impl World {
                 let mode = modes.get(i).copied().flatten();
                 self.digest.update([mode.map_or(0xee, |m| m)]);
                 if mode != Some(d.kind(c)) {
-                    wrong[i] = Some(d.kind(c));
+                    out.wrong[i] = Some(d.kind(c));
                     if mode.is_some() {
                         self.wrong_mode_ticks += 1;
                     }
@@ -505,18 +460,22 @@ impl World {
             }
             if self.dirty[c] {
                 self.dirty[c] = false;
-                cleaned_by[i] = true;
+                out.by[i] = true;
                 if self.reachable[c] {
-                    cleaned += 1;
+                    out.cleaned += 1;
                 }
             }
         }
-        self.clean += cleaned;
-        let moves: Vec<Action> = want.iter().map(|w| w.unwrap_or(Action::Stay)).collect();
+        out
+    }
+
+    /// Resolves and applies the moves, hashes each robot's (tick, agent, pose, action) into
+    /// the digest, counts its time use and records its outcome for the next observation.
+    fn apply_moves(&mut self, t: Tick, moves: &[Action], late: &[bool], cleaning: &Cleaning) {
         let pos: Vec<Pos> = self.robots.iter().map(|r| r.pos).collect();
         let present: Vec<bool> = self.robots.iter().map(|r| r.alive).collect();
-        let blockers = crate::moves::resolve_moves(&self.grid, &pos, &present, &moves);
-        for i in 0..n {
+        let blockers = crate::moves::resolve_moves(&self.grid, &pos, &present, moves);
+        for i in 0..self.robots.len() {
             if !self.robots[i].alive {
                 continue;
             }
@@ -538,7 +497,7 @@ impl World {
                 self.robots[i].pos = p.step(applied);
             }
             let u = &mut self.time_use[usize::from(self.ticks_to_95.is_some())];
-            match (cleaned_by[i], wrong[i], blocker) {
+            match (cleaning.by[i], cleaning.wrong[i], blocker) {
                 (true, _, _) => u.cleaning += 1,
                 (false, Some(_), _) => u.wrong_mode += 1,
                 _ if moved => u.travel += 1,
@@ -550,12 +509,14 @@ impl World {
                 action: applied,
                 moved,
                 blocker,
-                cleaned: cleaned_by[i],
-                wrong_mode: wrong[i],
+                cleaned: cleaning.by[i],
+                wrong_mode: cleaning.wrong[i],
             });
         }
-        let late_count = late.iter().filter(|l| **l).count();
-        self.late_steps += late_count as u64;
+    }
+
+    /// Notes the 95 % and 100 % ticks, decides whether the run is over, and moves on.
+    fn close_tick(&mut self, t: Tick) {
         if self.ticks_to_95.is_none() && self.clean >= cells_for(0.95, self.reachable_count) {
             self.ticks_to_95 = Some(t.0);
         }
@@ -572,14 +533,6 @@ impl World {
             None
         };
         self.tick = t.next();
-        StepReport {
-            tick: t,
-            cleaned,
-            clean: self.clean,
-            coverage: self.coverage(),
-            late: late_count,
-            end: self.end,
-        }
     }
 
     /// Fraction of reachable cells clean now.
