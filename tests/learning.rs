@@ -3,32 +3,14 @@
 //! minority does not move the median, and bad learning flags and key files are refused.
 
 use crate::util::*;
-use std::path::Path;
-
-fn run(
-    dir: &TempDir,
-    name: &str,
-    domain: Option<&TestDomain>,
-    extra: &[&str],
-) -> serde_json::Value {
-    let out = dir.join(name).display().to_string();
-    let mut args = vec!["run", "-q", "--out", out.as_str()];
-    if let Some(d) = domain {
-        args.extend(["--domain", d.name.as_str()]);
-    }
-    args.extend_from_slice(extra);
-    let o = robowire(&args);
-    assert!(o.status.success(), "{name}: {}", text(&o));
-    summary(Path::new(&out))
-}
 
 #[test]
 fn fedavg_processes_over_a_lossy_medium_match_the_in_process_twin_and_carry_no_samples() {
     let dir = TempDir::new("fl-proc");
     let d = TestDomain::new("fl-proc");
     let flags = ["--fl", "fedavg", "--medium", "fixed", "--per", "0.3"];
-    let a = run(&dir, "p", Some(&d), &flags);
-    let b = run(&dir, "i", None, &[&flags[..], &["--in-process"]].concat());
+    let a = run_ok(&dir, "p", Some(&d), &flags);
+    let b = run_ok(&dir, "i", None, &[&flags[..], &["--in-process"]].concat());
     assert_eq!(
         comparable(a.clone()),
         comparable(b),
@@ -73,14 +55,14 @@ fn fedavg_processes_over_a_lossy_medium_match_the_in_process_twin_and_carry_no_s
 fn learning_beats_the_untrained_prior_and_a_byzantine_minority_does_not_move_the_median() {
     let dir = TempDir::new("fl-byz");
     let base = ["--in-process", "--medium", "ideal", "--seed", "2"];
-    let off = run(&dir, "off", None, &[&base[..], &["--fl", "off"]].concat());
-    let honest = run(
+    let off = run_ok(&dir, "off", None, &[&base[..], &["--fl", "off"]].concat());
+    let honest = run_ok(
         &dir,
         "honest",
         None,
         &[&base[..], &["--fl", "fedavg", "--aggregator", "median"]].concat(),
     );
-    let byz = run(
+    let byz = run_ok(
         &dir,
         "byz",
         None,
@@ -109,7 +91,7 @@ fn learning_beats_the_untrained_prior_and_a_byzantine_minority_does_not_move_the
     assert!(wrong(&honest) < wrong(&off));
     let ticks = |s: &serde_json::Value| s["ticks_to_100"].as_u64().unwrap();
     assert!(ticks(&honest) < ticks(&off));
-    let mean = run(
+    let mean = run_ok(
         &dir,
         "mean",
         None,
@@ -120,7 +102,7 @@ fn learning_beats_the_untrained_prior_and_a_byzantine_minority_does_not_move_the
         "the plain mean is poisoned"
     );
     assert_eq!(off["fl"]["privacy_preserving"], true);
-    let central = run(
+    let central = run_ok(
         &dir,
         "central",
         None,

@@ -7,22 +7,6 @@ use robowire_proto::services;
 use robowire_proto::transport::{Endpoint, Shape};
 use std::time::{Duration, Instant};
 
-fn run_in(
-    dir: &TempDir,
-    name: &str,
-    domain: Option<&TestDomain>,
-    extra: &[&str],
-) -> (std::process::Output, std::path::PathBuf) {
-    let out = dir.join(name);
-    let out_s = out.display().to_string();
-    let mut args = vec!["run", "--quiet", "--out", out_s.as_str()];
-    if let Some(d) = domain {
-        args.extend(["--domain", d.name.as_str()]);
-    }
-    args.extend_from_slice(extra);
-    (robowire(&args), out)
-}
-
 #[test]
 fn eight_agent_processes_clean_the_default_floor_and_match_the_in_process_twin() {
     let dir = TempDir::new("eight");

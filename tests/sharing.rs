@@ -2,15 +2,10 @@
 //! finds offsets by grid matching without a wrong one, and beats `--comm none`.
 
 use crate::util::*;
-use std::path::Path;
 
+/// An in-process run that must succeed: its `summary.json`.
 fn run(dir: &TempDir, name: &str, extra: &[&str]) -> serde_json::Value {
-    let out = dir.join(name).display().to_string();
-    let mut args = vec!["run", "-q", "--in-process", "--out", out.as_str()];
-    args.extend_from_slice(extra);
-    let o = robowire(&args);
-    assert!(o.status.success(), "{name}: {}", text(&o));
-    summary(Path::new(&out))
+    run_ok(dir, name, None, &[&["--in-process"], extra].concat())
 }
 
 #[test]

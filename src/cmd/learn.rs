@@ -5,15 +5,17 @@
 //! collected so far with the robots' per-round budget (`central`) — and writes `learn.csv`
 //! (one row per run), `learn.md` (medians per setting) and `accuracy-per-round-<medium>.svg/png`.
 
+use super::experiment;
 use crate::engine;
 use crate::figure::{self, Chart};
 use crate::scenario_args::ScenarioArgs;
 use crate::summary::Summary;
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
 use robowire_learn::pooled::Pooled;
 use robowire_learn::softmax::TrainParams;
 use robowire_proto::learning::Sample;
+use robowire_proto::map::Grid;
 use robowire_proto::scenario::{Aggregator, FlMode, MediumKind, Scenario};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -136,76 +138,33 @@ impl LearnCmd {
     /// Runs the experiment.
     pub fn execute(self) -> Result<ExitCode> {
         let (base, grid) = self.scenario.resolve()?;
-        if self.seeds == 0 {
-            bail!("--seeds 0: need at least one seed");
+        if let Some(setting) = self.settings.iter().find(|s| s.byzantine > base.agents) {
+            bail!(
+                "--settings {}: byz exceeds the {} agents",
+                setting.name(),
+                base.agents
+            );
         }
-        let mut cells = Vec::new();
-        for (k, setting) in self.settings.iter().enumerate() {
-            if setting.byzantine > base.agents {
-                bail!(
-                    "--settings {}: byz exceeds the {} agents",
-                    setting.name(),
-                    base.agents
-                );
-            }
-            for seed in 1..=self.seeds {
-                let mut s = setting.apply(&base);
-                s.seed = seed;
-                s.starts.clear();
-                cells.push((k, s));
-            }
-        }
-        std::fs::create_dir_all(&self.out)
-            .with_context(|| format!("--out {}", self.out.display()))?;
+        let cells = experiment::grid(&self.settings, self.seeds, &base, Setting::apply)?;
+        experiment::out_dir(&self.out)?;
         let runs: Vec<Run> =
             super::pool::map(&cells, super::pool::jobs(self.jobs), "learn", |(k, s)| {
-                let test = robowire_world::dirt::test_samples(&grid, s.seed);
-                let mut central = Pooled::new(TrainParams::from_config(&s.fl));
-                let mut curve = Vec::new();
-                let round = s.fl.round as u64;
-                let (r, _) = engine::run_watched(
-                    s,
-                    grid.clone(),
-                    |_| {},
-                    |t, agents| {
-                        if t.0 < round
-                            || t.0 % round != s.fl.deadline as u64
-                            || s.fl.mode == FlMode::Fedavg
-                        {
-                            return;
-                        }
-                        let acc = if s.fl.mode == FlMode::Central {
-                            let pooled: Vec<Sample> = agents
-                                .iter()
-                                .flat_map(|a| a.learner().samples().to_vec())
-                                .collect();
-                            central.train_round(&pooled);
-                            central.model().accuracy(&test)
-                        } else {
-                            agents
-                                .iter()
-                                .map(|a| a.learner().model().accuracy(&test))
-                                .sum::<f64>()
-                                / agents.len().max(1) as f64
-                        };
-                        curve.push(((t.0 / round) as u32, acc));
-                    },
-                )?;
-                let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
-                if s.fl.mode == FlMode::Fedavg {
-                    curve = r.medium.fl.rounds.iter().map(|x| (x.0, x.2)).collect();
-                }
-                Ok(Run {
-                    setting: *k,
-                    summary,
-                    curve,
-                })
+                run_one(*k, s, &grid)
             })?;
-        self.write(&base, &runs)?;
+        std::fs::write(self.out.join("learn.csv"), self.csv(&runs)?)?;
+        let md = self.markdown(&base, &runs)?;
+        std::fs::write(self.out.join("learn.md"), &md)?;
+        print!("{md}");
+        self.figures(&base, &runs)?;
+        eprintln!(
+            "learn: wrote {}/learn.csv, learn.md, accuracy-per-round-*.svg/png",
+            self.out.display()
+        );
         Ok(ExitCode::SUCCESS)
     }
 
-    fn write(&self, base: &Scenario, runs: &[Run]) -> Result<()> {
+    /// `learn.csv`: one row per run.
+    fn csv(&self, runs: &[Run]) -> Result<String> {
         let mut csv = String::from(
             "setting,seed,ticks_to_100,wrong_mode_ticks,mode_accuracy,accuracy,loss,central_loss,delta,rounds,updates_sent,updates_aggregated,rejected,learning_bytes\n",
         );
@@ -231,13 +190,16 @@ impl LearnCmd {
                 f.bytes,
             )?;
         }
-        std::fs::write(self.out.join("learn.csv"), csv)?;
+        Ok(csv)
+    }
+
+    /// `learn.md`: the command line and base, then a row per setting.
+    fn markdown(&self, base: &Scenario, runs: &[Run]) -> Result<String> {
         let mut md = String::new();
-        let cmd: Vec<String> = std::env::args().collect();
         writeln!(
             md,
             "Produced by `{}`: {} agents, policy {}, comm {:?}, round {} ticks ({} seeds each, median).\n",
-            cmd.join(" "),
+            experiment::command_line(),
             base.agents,
             base.policy.name(),
             base.comm,
@@ -274,9 +236,11 @@ impl LearnCmd {
              robots themselves learn as in local), else the mean of the robots' final models; `delta` = |L − L_SUM| (Eq. 9.15); `central` is the pooled baseline and not \
              privacy-preserving."
         )?;
-        std::fs::write(self.out.join("learn.md"), &md)?;
-        print!("{md}");
-        // Accuracy per round, one figure per PER, for the plain settings.
+        Ok(md)
+    }
+
+    /// Accuracy per round, one figure per PER, for the plain settings.
+    fn figures(&self, base: &Scenario, runs: &[Run]) -> Result<()> {
         let mut pers: Vec<f64> = self.settings.iter().map(|s| s.per).collect();
         pers.sort_by(f64::total_cmp);
         pers.dedup();
@@ -314,12 +278,52 @@ impl LearnCmd {
                 },
             )?;
         }
-        eprintln!(
-            "learn: wrote {}/learn.csv, learn.md, accuracy-per-round-*.svg/png",
-            self.out.display()
-        );
         Ok(())
     }
+}
+
+/// One run of the grid, in-process, with the accuracy of the setting's model per round: the
+/// global model's for fedavg (from the fusion center's rounds), M_SUM's for central (trained
+/// round by round on the samples so far), else the mean of the robots' own models.
+fn run_one(k: usize, s: &Scenario, grid: &Grid) -> Result<Run> {
+    let test = robowire_world::dirt::test_samples(grid, s.seed);
+    let mut central = Pooled::new(TrainParams::from_config(&s.fl));
+    let mut curve = Vec::new();
+    let round = s.fl.round as u64;
+    let (r, _) = engine::run_watched(
+        s,
+        grid.clone(),
+        |_| {},
+        |t, agents| {
+            if t.0 < round || t.0 % round != s.fl.deadline as u64 || s.fl.mode == FlMode::Fedavg {
+                return;
+            }
+            let acc = if s.fl.mode == FlMode::Central {
+                let pooled: Vec<Sample> = agents
+                    .iter()
+                    .flat_map(|a| a.learner().samples().to_vec())
+                    .collect();
+                central.train_round(&pooled);
+                central.model().accuracy(&test)
+            } else {
+                agents
+                    .iter()
+                    .map(|a| a.learner().model().accuracy(&test))
+                    .sum::<f64>()
+                    / agents.len().max(1) as f64
+            };
+            curve.push(((t.0 / round) as u32, acc));
+        },
+    )?;
+    let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
+    if s.fl.mode == FlMode::Fedavg {
+        curve = r.medium.fl.rounds.iter().map(|x| (x.0, x.2)).collect();
+    }
+    Ok(Run {
+        setting: k,
+        summary,
+        curve,
+    })
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 //! per policy, agents and pe) and, per agent count and pe, a figure like the book's Fig. 8.11:
 //! coverage (%) over time, one curve per policy (median over seeds), as SVG and PNG.
 
+use super::experiment;
 use crate::engine;
 use crate::figure;
 use crate::scenario_args::ScenarioArgs;
@@ -129,45 +130,13 @@ impl SweepCmd {
 
     /// sweep.csv, results.md and the coverage figures of one floor's runs, into `out`.
     fn write(&self, out: &Path, policies: &[PolicyKind], runs: &[Run]) -> Result<()> {
-        std::fs::create_dir_all(out).with_context(|| format!("--out {}", out.display()))?;
-        // sweep.csv: the summary's keys, one row per run.
-        let mut csv = String::new();
-        let rows: Vec<serde_json::Map<String, serde_json::Value>> = runs
-            .iter()
-            .map(|r| {
-                serde_json::to_value(&r.summary)
-                    .expect("serialises")
-                    .as_object()
-                    .cloned()
-                    .expect("an object")
-            })
-            .collect();
-        let keys: Vec<String> = rows[0].keys().cloned().collect();
-        csv += &keys.join(",");
-        csv.push('\n');
-        for row in &rows {
-            let vals: Vec<String> = keys
-                .iter()
-                .map(|k| match &row[k] {
-                    serde_json::Value::Null => String::new(),
-                    serde_json::Value::String(s) => format!("\"{}\"", s.replace('"', "\"\"")),
-                    v @ serde_json::Value::Object(_) => {
-                        format!("\"{}\"", v.to_string().replace('"', "\"\""))
-                    }
-                    v => v.to_string(),
-                })
-                .collect();
-            csv += &vals.join(",");
-            csv.push('\n');
-        }
-        std::fs::write(out.join("sweep.csv"), csv)?;
-        // results.md and the figures.
+        experiment::out_dir(out)?;
+        std::fs::write(out.join("sweep.csv"), sweep_csv(runs))?;
         let mut md = String::new();
-        let cmd: Vec<String> = std::env::args().collect();
         writeln!(
             md,
             "Produced by `{}` ({} seeds each, median).\n",
-            cmd.join(" "),
+            experiment::command_line(),
             self.seeds
         )?;
         writeln!(
@@ -182,48 +151,7 @@ impl SweepCmd {
         writeln!(md, "|---:|---:|---:|{}", "---|".repeat(policies.len()))?;
         for &pe in &self.pe_list {
             for &agents in &self.agents_list {
-                let mut line = String::new();
-                let mut lb = 0;
-                let mut curves = BTreeMap::new();
-                for &policy in policies {
-                    let group: Vec<&Run> = runs
-                        .iter()
-                        .filter(|r| {
-                            r.summary.policy == policy.name()
-                                && r.summary.agents == agents
-                                && r.summary.pe == pe
-                        })
-                        .collect();
-                    lb = group[0].summary.lower_bound;
-                    let t95 =
-                        super::median_opt(group.iter().map(|r| r.summary.ticks_to_95).collect());
-                    let t100 =
-                        super::median_opt(group.iter().map(|r| r.summary.ticks_to_100).collect());
-                    let show =
-                        |t: Option<u64>| t.map_or("not reached".to_string(), |t| t.to_string());
-                    let ratio = t100.map_or(String::new(), |t| {
-                        format!(" ({:.2}×)", t as f64 / lb as f64)
-                    });
-                    write!(line, " {} / {}{} |", show(t95), show(t100), ratio)?;
-                    curves.insert(
-                        policy.name().to_string(),
-                        figure::median_curve(
-                            &group.iter().map(|r| r.curve.as_slice()).collect::<Vec<_>>(),
-                        ),
-                    );
-                }
-                writeln!(md, "| {pe} | {agents} | {lb} |{line}")?;
-                let stem = format!("coverage-n{agents}-pe{pe}");
-                let title = format!(
-                    "coverage over time, {agents} agents, pe = {pe} (median of {} seeds)",
-                    self.seeds
-                );
-                figure::coverage(
-                    &out.join(format!("{stem}.svg")),
-                    &out.join(format!("{stem}.png")),
-                    &title,
-                    &curves,
-                )?;
+                self.row(&mut md, out, policies, runs, (pe, agents))?;
             }
         }
         std::fs::write(out.join("results.md"), &md)?;
@@ -234,6 +162,89 @@ impl SweepCmd {
         );
         Ok(())
     }
+
+    /// One pe and agent count: its row of results.md and its coverage figure.
+    fn row(
+        &self,
+        md: &mut String,
+        out: &Path,
+        policies: &[PolicyKind],
+        runs: &[Run],
+        (pe, agents): (f64, u16),
+    ) -> Result<()> {
+        let mut line = String::new();
+        let mut lb = 0;
+        let mut curves = BTreeMap::new();
+        for &policy in policies {
+            let group: Vec<&Run> = runs
+                .iter()
+                .filter(|r| {
+                    r.summary.policy == policy.name()
+                        && r.summary.agents == agents
+                        && r.summary.pe == pe
+                })
+                .collect();
+            lb = group[0].summary.lower_bound;
+            let t95 = super::median_opt(group.iter().map(|r| r.summary.ticks_to_95).collect());
+            let t100 = super::median_opt(group.iter().map(|r| r.summary.ticks_to_100).collect());
+            let show = |t: Option<u64>| t.map_or("not reached".to_string(), |t| t.to_string());
+            let ratio = t100.map_or(String::new(), |t| {
+                format!(" ({:.2}×)", t as f64 / lb as f64)
+            });
+            write!(line, " {} / {}{} |", show(t95), show(t100), ratio)?;
+            curves.insert(
+                policy.name().to_string(),
+                figure::median_curve(&group.iter().map(|r| r.curve.as_slice()).collect::<Vec<_>>()),
+            );
+        }
+        writeln!(*md, "| {pe} | {agents} | {lb} |{line}")?;
+        let stem = format!("coverage-n{agents}-pe{pe}");
+        let title = format!(
+            "coverage over time, {agents} agents, pe = {pe} (median of {} seeds)",
+            self.seeds
+        );
+        figure::coverage(
+            &out.join(format!("{stem}.svg")),
+            &out.join(format!("{stem}.png")),
+            &title,
+            &curves,
+        )?;
+        Ok(())
+    }
+}
+
+/// sweep.csv: the summary's keys, one row per run.
+fn sweep_csv(runs: &[Run]) -> String {
+    let mut csv = String::new();
+    let rows: Vec<serde_json::Map<String, serde_json::Value>> = runs
+        .iter()
+        .map(|r| {
+            serde_json::to_value(&r.summary)
+                .expect("serialises")
+                .as_object()
+                .cloned()
+                .expect("an object")
+        })
+        .collect();
+    let keys: Vec<String> = rows[0].keys().cloned().collect();
+    csv += &keys.join(",");
+    csv.push('\n');
+    for row in &rows {
+        let vals: Vec<String> = keys
+            .iter()
+            .map(|k| match &row[k] {
+                serde_json::Value::Null => String::new(),
+                serde_json::Value::String(s) => format!("\"{}\"", s.replace('"', "\"\"")),
+                v @ serde_json::Value::Object(_) => {
+                    format!("\"{}\"", v.to_string().replace('"', "\"\""))
+                }
+                v => v.to_string(),
+            })
+            .collect();
+        csv += &vals.join(",");
+        csv.push('\n');
+    }
+    csv
 }
 
 /// One floor's ticks to 100 % over the lower bound, median over seeds, for each policy,
@@ -253,13 +264,12 @@ impl SweepCmd {
     /// results.md over every floor of `--maps`: per family of maps (the median over its maps
     /// of each map's ratio) and per map, a row per pe and agent count, a column per policy.
     fn over_maps(&self, policies: &[PolicyKind], rows: &[(String, Vec<Summary>)]) -> String {
-        let cmd: Vec<String> = std::env::args().collect();
         let head: Vec<String> = policies.iter().map(|p| format!("{p} (×LB)")).collect();
         let mut md = format!(
             "Produced by `{}`: {} maps, {} seeds each. Each cell is ticks to 100 % over the \
              lower bound (median over seeds; a family's is the median over its maps), with the \
              runs that did not finish in brackets; each map's own tables are in its folder.\n",
-            cmd.join(" "),
+            experiment::command_line(),
             rows.len(),
             self.seeds
         );

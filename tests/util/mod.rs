@@ -172,3 +172,27 @@ pub fn write_small_map(path: &Path) {
     }
     std::fs::write(path, s).unwrap();
 }
+
+/// `robowire run -q --out DIR/NAME [--domain D] EXTRA...`: its output and the run folder.
+pub fn run_in(
+    dir: &TempDir,
+    name: &str,
+    domain: Option<&TestDomain>,
+    extra: &[&str],
+) -> (Output, PathBuf) {
+    let out = dir.join(name);
+    let out_s = out.display().to_string();
+    let mut args = vec!["run", "--quiet", "--out", out_s.as_str()];
+    if let Some(d) = domain {
+        args.extend(["--domain", d.name.as_str()]);
+    }
+    args.extend_from_slice(extra);
+    (robowire(&args), out)
+}
+
+/// [`run_in`] that must succeed: the run's `summary.json`.
+pub fn run_ok(dir: &TempDir, name: &str, domain: Option<&TestDomain>, extra: &[&str]) -> Value {
+    let (o, out) = run_in(dir, name, domain, extra);
+    assert!(o.status.success(), "{name}: {}", text(&o));
+    summary(&out)
+}

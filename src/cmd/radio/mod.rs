@@ -7,7 +7,7 @@
 
 mod report;
 
-use super::floors;
+use super::{experiment, floors};
 use crate::engine;
 use crate::scenario_args::ScenarioArgs;
 use crate::summary::Summary;
@@ -164,15 +164,7 @@ impl RadioCmd {
 
     /// Every setting × seed on `grid`, in-process on the pool.
     fn run_grid(&self, base: &Scenario, grid: &Grid) -> Result<Vec<Run>> {
-        let mut cells = Vec::new();
-        for (k, setting) in self.settings.iter().enumerate() {
-            for seed in 1..=self.seeds {
-                let mut s = setting.apply(base);
-                s.seed = seed;
-                s.starts.clear();
-                cells.push((k, s));
-            }
-        }
+        let cells = experiment::grid(&self.settings, self.seeds, base, Setting::apply)?;
         super::pool::map(&cells, super::pool::jobs(self.jobs), "radio", |(k, s)| {
             let (r, found) = engine::run_with_offsets(s, grid.clone(), |_| {})?;
             let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
@@ -216,12 +208,11 @@ impl RadioCmd {
     fn write_maps(&self, base: &Scenario, rows: &[floors::MapRow]) -> Result<()> {
         let names: Vec<String> = self.settings.iter().map(Setting::name).collect();
         let none_k = self.settings.iter().position(|s| *s == Setting::None);
-        let cmd: Vec<String> = std::env::args().collect();
         let mut md = format!(
             "Produced by `{}`: {} agents, policy {}, pe {}, align {}, {} maps, {} seeds each \
              (medians over seeds; each map's own tables are in its folder).\n\n\
              ## Per family\n\n{}\n## Per map\n\n{}",
-            cmd.join(" "),
+            experiment::command_line(),
             base.agents,
             base.policy.name(),
             base.pe,

@@ -81,11 +81,10 @@ impl Report<'_> {
     /// `radio.md`: the command line and base, then a row per setting.
     pub fn markdown(&self) -> Result<String> {
         let mut md = String::new();
-        let cmd: Vec<String> = std::env::args().collect();
         writeln!(
             md,
             "Produced by `{}`: {} agents, policy {}, pe {}, align {} ({} seeds each, median).\n",
-            cmd.join(" "),
+            super::super::experiment::command_line(),
             self.base.agents,
             self.base.policy.name(),
             self.base.pe,
