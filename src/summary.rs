@@ -1,6 +1,7 @@
 //! `summary.json`: the figures of one run. Both engines produce it from the same values, so a
 //! multi-process run and its in-process twin differ only in `wall_seconds` and `engine`.
 
+use robowire_proto::broker_to_world::{KindCount, Rejection, RoundReport};
 use robowire_proto::scenario::Scenario;
 use robowire_world::result::{FlEval, WorldResult};
 use serde::{Deserialize, Serialize};
@@ -127,10 +128,10 @@ pub struct FlSummary {
     pub updates_rejected: BTreeMap<String, u64>,
     /// Bytes of learning frames on the medium (updates and global models).
     pub bytes: u64,
-    /// Per closed round: `[round, updates aggregated, test accuracy, test loss]`.
-    pub history: Vec<(u32, u32, f64, f64)>,
-    /// Every frame the medium carried, by kind: `[count, bytes, largest frame in bytes]`.
-    pub frames_by_kind: BTreeMap<String, (u64, u64, u64)>,
+    /// Every closed round: its number, the updates aggregated, test accuracy and loss.
+    pub history: Vec<RoundReport>,
+    /// Every frame the medium carried, by kind: count, bytes and the largest frame in bytes.
+    pub frames_by_kind: BTreeMap<String, KindCount>,
 }
 
 /// δ of Eq. 9.15: how far the federated model's test loss L_FED is from that of M_SUM, the
@@ -148,27 +149,25 @@ impl FlSummary {
         let central = s.fl.mode == robowire_proto::scenario::FlMode::Central;
         // fedavg: the global model; central: M_SUM itself; off, local: the robots' own.
         let accuracy = match last {
-            Some(r) => r.2,
+            Some(r) => r.accuracy,
             None if central => e.central_accuracy,
             None => e.models_accuracy,
         };
         let loss = match last {
-            Some(r) => r.3,
+            Some(r) => r.loss,
             None if central => e.central_loss,
             None => e.models_loss,
         };
-        let mut rejected: BTreeMap<String, u64> = [
-            "bad_mac",
-            "wrong_round",
-            "wrong_dimension",
-            "non_finite",
-            "norm",
-            "duplicate",
-        ]
-        .into_iter()
-        .map(|k| (k.to_string(), 0))
-        .collect();
-        rejected.extend(f.rejected.clone());
+        // Every reason is listed, zero or not, so readers need not guess the keys.
+        let rejected: BTreeMap<String, u64> = Rejection::ALL
+            .into_iter()
+            .map(|r| {
+                (
+                    r.name().to_string(),
+                    f.rejected.get(&r).copied().unwrap_or(0),
+                )
+            })
+            .collect();
         FlSummary {
             mode: s.fl.mode.name().to_string(),
             privacy_preserving: s.fl.mode != robowire_proto::scenario::FlMode::Central,
@@ -186,7 +185,11 @@ impl FlSummary {
             updates_rejected: rejected,
             bytes: f.bytes,
             history: f.rounds.clone(),
-            frames_by_kind: f.kinds.clone(),
+            frames_by_kind: f
+                .kinds
+                .iter()
+                .map(|(k, c)| (k.name().to_string(), *c))
+                .collect(),
         }
     }
 }

@@ -39,7 +39,7 @@ fn fedavg_processes_over_a_lossy_medium_match_the_in_process_twin_and_carry_no_s
             "{k}"
         );
     }
-    let largest_update = kinds["update"][2].as_u64().unwrap();
+    let largest_update = kinds["update"]["largest"].as_u64().unwrap();
     assert!(largest_update < 200, "an update of {largest_update} bytes");
     assert!(fl["samples"].as_u64().unwrap() > 1000);
     // The key file is the owner's only.

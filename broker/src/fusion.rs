@@ -12,41 +12,11 @@
 //!   collapsed (test accuracy 0.03 against 0.87 honest); rounding up drops both.
 
 use robowire_learn::softmax::Softmax;
+use robowire_proto::broker_to_world::{Rejection, RoundReport};
 use robowire_proto::ids::AgentId;
 use robowire_proto::learning::{GlobalModel, ModelUpdate, Sample, Weights, KEY_LEN};
 use robowire_proto::scenario::{Aggregator, FlConfig};
 use std::collections::BTreeMap;
-
-/// Why an update was rejected.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Rejection {
-    /// The MAC does not verify under the run's key for the sender.
-    BadMac,
-    /// It answers another round than the open one.
-    WrongRound,
-    /// Its weight vector has the wrong length.
-    WrongDimension,
-    /// A weight is NaN or infinite.
-    NonFinite,
-    /// Its L2 norm exceeds the bound.
-    Norm,
-    /// A second update from the same sender in one round.
-    Duplicate,
-}
-
-impl Rejection {
-    /// The name in logs and the summary.
-    pub fn name(self) -> &'static str {
-        match self {
-            Rejection::BadMac => "bad_mac",
-            Rejection::WrongRound => "wrong_round",
-            Rejection::WrongDimension => "wrong_dimension",
-            Rejection::NonFinite => "non_finite",
-            Rejection::Norm => "norm",
-            Rejection::Duplicate => "duplicate",
-        }
-    }
-}
 
 /// Aggregates `updates` (weights, sample count) with `agg`. `None` without updates.
 pub fn aggregate(updates: &[(Vec<f32>, u32)], agg: Aggregator, trim: f64) -> Option<Vec<f32>> {
@@ -100,19 +70,6 @@ pub fn aggregate(updates: &[(Vec<f32>, u32)], agg: Aggregator, trim: f64) -> Opt
         }
     };
     Some(out)
-}
-
-/// One closed round, as the summary and the logs report it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RoundReport {
-    /// The round.
-    pub round: u32,
-    /// Updates aggregated.
-    pub aggregated: u32,
-    /// The global model's test accuracy (of the previous model when nothing arrived).
-    pub accuracy: f64,
-    /// Its test loss (mean cross-entropy).
-    pub loss: f64,
 }
 
 /// The fusion center's state.

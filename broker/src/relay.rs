@@ -5,7 +5,9 @@
 use crate::medium::{Link, Medium};
 use robowire_proto::agent_to_broker::AgentStep;
 use robowire_proto::broker_to_agent::{Delivered, Inbox};
-use robowire_proto::broker_to_world::{DropReason, FlTick, MediumDone, MediumTotals, Taken};
+use robowire_proto::broker_to_world::{
+    DropReason, FlTick, FrameKind, KindCount, MediumDone, MediumTotals, Taken,
+};
 use robowire_proto::codec;
 use robowire_proto::frame::{FrameBody, FrameHeader, RadioFrame};
 use robowire_proto::geom::Pos;
@@ -202,11 +204,11 @@ impl Broker {
             .as_ref()
             .is_some_and(|f| !matches!(f.body, FrameBody::Global(_)));
         let kind = match decoded.as_ref().map(|f| &f.body) {
-            _ if !valid => "malformed",
-            Some(FrameBody::Beacon(_)) => "beacon",
-            Some(FrameBody::Map(_)) => "map",
-            Some(FrameBody::Update(_)) => "update",
-            _ => "malformed",
+            _ if !valid => FrameKind::Malformed,
+            Some(FrameBody::Beacon(_)) => FrameKind::Beacon,
+            Some(FrameBody::Map(_)) => FrameKind::Map,
+            Some(FrameBody::Update(_)) => FrameKind::Update,
+            _ => FrameKind::Malformed,
         };
         count_kind(&mut tally.fl.kinds, kind, frame.len());
         if let Some(RadioFrame {
@@ -266,9 +268,9 @@ impl Broker {
             for (from, u) in entry.remove() {
                 tally.fl.updates_received += 1;
                 if let Err(r) = fusion.receive(t.0, from, &u) {
-                    match tally.fl.rejected.iter_mut().find(|(k, _)| k == r.name()) {
+                    match tally.fl.rejected.iter_mut().find(|(k, _)| *k == r) {
                         Some((_, n)) => *n += 1,
-                        None => tally.fl.rejected.push((r.name().to_string(), 1)),
+                        None => tally.fl.rejected.push((r, 1)),
                     }
                 }
             }
@@ -276,8 +278,7 @@ impl Broker {
         let Some(g) = fusion.tick(t.0) else {
             return;
         };
-        let rep = fusion.history.last().expect("a round just closed");
-        tally.fl.round = Some((rep.round, rep.aggregated, rep.accuracy, rep.loss));
+        tally.fl.round = Some(*fusion.history.last().expect("a round just closed"));
         let global = codec::encode_frame(&RadioFrame {
             header: FrameHeader {
                 sender: CENTER,
@@ -288,7 +289,7 @@ impl Broker {
         });
         tally.sent += 1;
         tally.fl.bytes += global.len() as u64;
-        count_kind(&mut tally.fl.kinds, "global", global.len());
+        count_kind(&mut tally.fl.kinds, FrameKind::Global, global.len());
         let sender = Sender {
             id: CENTER,
             pos: *ap,
@@ -469,16 +470,16 @@ fn queue_delivery(
         });
 }
 
-/// Counts one aired frame of `kind`: `(kind, count, bytes, largest)`, one entry per kind.
-fn count_kind(kinds: &mut Vec<(String, u32, u64, u64)>, kind: &str, bytes: usize) {
-    let b = bytes as u64;
+/// Counts one aired frame of `kind`, one entry per kind.
+fn count_kind(kinds: &mut Vec<(FrameKind, KindCount)>, kind: FrameKind, bytes: usize) {
+    let one = KindCount {
+        count: 1,
+        bytes: bytes as u64,
+        largest: bytes as u64,
+    };
     match kinds.iter_mut().find(|e| e.0 == kind) {
-        Some(e) => {
-            e.1 += 1;
-            e.2 += b;
-            e.3 = e.3.max(b);
-        }
-        None => kinds.push((kind.to_string(), 1, b, b)),
+        Some((_, c)) => c.add(&one),
+        None => kinds.push((kind, one)),
     }
 }
 

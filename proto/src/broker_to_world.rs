@@ -58,15 +58,118 @@ pub struct FlTick {
     /// Updates the center received (delivered by the medium).
     pub updates_received: u32,
     /// Updates rejected, by reason.
-    pub rejected: Vec<(String, u32)>,
-    /// A round closed: `(round, updates aggregated, test accuracy, test loss)`.
-    pub round: Option<(u32, u32, f64, f64)>,
+    pub rejected: Vec<(Rejection, u32)>,
+    /// The round closed in this tick, if one did.
+    pub round: Option<RoundReport>,
     /// Bytes of learning frames (updates and global models) aired.
     pub bytes: u64,
-    /// Frames aired this tick by kind (`beacon`, `map`, `update`, `global`, `malformed`):
-    /// `(kind, count, bytes, largest frame)` — what the medium carried, to check that no
-    /// sample ever leaves a robot.
-    pub kinds: Vec<(String, u32, u64, u64)>,
+    /// Frames aired this tick by kind: what the medium carried, to check that no sample ever
+    /// leaves a robot.
+    pub kinds: Vec<(FrameKind, KindCount)>,
+}
+
+/// A round the fusion center closed.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RoundReport {
+    /// The round (1 for the first).
+    pub round: u32,
+    /// Updates aggregated into its global model.
+    pub aggregated: u32,
+    /// The global model's test accuracy (of the previous model when nothing arrived).
+    pub accuracy: f64,
+    /// Its test loss (mean cross-entropy).
+    pub loss: f64,
+}
+
+/// What kind of frame the medium carried.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameKind {
+    /// A robot's beacon.
+    Beacon,
+    /// A map delta or keyframe.
+    Map,
+    /// A model update for the fusion center.
+    Update,
+    /// The fusion center's global model.
+    Global,
+    /// A frame that did not decode, claimed another sender, or was a global model from a robot.
+    Malformed,
+}
+
+impl FrameKind {
+    /// Its name in the summary.
+    pub fn name(self) -> &'static str {
+        match self {
+            FrameKind::Beacon => "beacon",
+            FrameKind::Map => "map",
+            FrameKind::Update => "update",
+            FrameKind::Global => "global",
+            FrameKind::Malformed => "malformed",
+        }
+    }
+}
+
+/// Frames of one kind aired.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct KindCount {
+    /// Frames.
+    pub count: u64,
+    /// Their bytes.
+    pub bytes: u64,
+    /// The largest one, in bytes.
+    pub largest: u64,
+}
+
+impl KindCount {
+    /// Adds `other`'s frames.
+    pub fn add(&mut self, other: &KindCount) {
+        self.count += other.count;
+        self.bytes += other.bytes;
+        self.largest = self.largest.max(other.largest);
+    }
+}
+
+/// Why the fusion center rejected a model update.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rejection {
+    /// The MAC does not verify under the run's key for the sender.
+    BadMac,
+    /// It answers another round than the open one.
+    WrongRound,
+    /// Its weight vector has the wrong length.
+    WrongDimension,
+    /// A weight is NaN or infinite.
+    NonFinite,
+    /// Its L2 norm exceeds the bound.
+    Norm,
+    /// A second update from the same sender in one round.
+    Duplicate,
+}
+
+impl Rejection {
+    /// Every reason, in the summary's order.
+    pub const ALL: [Rejection; 6] = [
+        Rejection::BadMac,
+        Rejection::WrongRound,
+        Rejection::WrongDimension,
+        Rejection::NonFinite,
+        Rejection::Norm,
+        Rejection::Duplicate,
+    ];
+
+    /// The name in logs and the summary.
+    pub fn name(self) -> &'static str {
+        match self {
+            Rejection::BadMac => "bad_mac",
+            Rejection::WrongRound => "wrong_round",
+            Rejection::WrongDimension => "wrong_dimension",
+            Rejection::NonFinite => "non_finite",
+            Rejection::Norm => "norm",
+            Rejection::Duplicate => "duplicate",
+        }
+    }
 }
 
 /// Federated-learning counts summed over a run.
@@ -79,13 +182,13 @@ pub struct FlTotals {
     /// Updates aggregated.
     pub updates_aggregated: u64,
     /// Updates rejected, by reason.
-    pub rejected: BTreeMap<String, u64>,
-    /// Every closed round: `(round, aggregated, accuracy, loss)`.
-    pub rounds: Vec<(u32, u32, f64, f64)>,
+    pub rejected: BTreeMap<Rejection, u64>,
+    /// Every closed round.
+    pub rounds: Vec<RoundReport>,
     /// Bytes of learning frames aired.
     pub bytes: u64,
-    /// Frames aired by kind: `(count, bytes, largest frame in bytes)`.
-    pub kinds: BTreeMap<String, (u64, u64, u64)>,
+    /// Frames aired, by kind.
+    pub kinds: BTreeMap<FrameKind, KindCount>,
 }
 
 /// Frame counts summed over a run.
@@ -114,16 +217,13 @@ impl MediumTotals {
         self.fl.updates_received += f.updates_received as u64;
         self.fl.bytes += f.bytes;
         for (r, n) in &f.rejected {
-            *self.fl.rejected.entry(r.clone()).or_default() += *n as u64;
+            *self.fl.rejected.entry(*r).or_default() += *n as u64;
         }
-        for (k, n, b, max) in &f.kinds {
-            let e = self.fl.kinds.entry(k.clone()).or_default();
-            e.0 += *n as u64;
-            e.1 += b;
-            e.2 = e.2.max(*max);
+        for (k, c) in &f.kinds {
+            self.fl.kinds.entry(*k).or_default().add(c);
         }
         if let Some(r) = f.round {
-            self.fl.updates_aggregated += r.1 as u64;
+            self.fl.updates_aggregated += r.aggregated as u64;
             self.fl.rounds.push(r);
         }
         for (r, n) in &done.frames_dropped {

@@ -317,7 +317,13 @@ fn run_one(k: usize, s: &Scenario, grid: &Grid) -> Result<Run> {
     )?;
     let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
     if s.fl.mode == FlMode::Fedavg {
-        curve = r.medium.fl.rounds.iter().map(|x| (x.0, x.2)).collect();
+        curve = r
+            .medium
+            .fl
+            .rounds
+            .iter()
+            .map(|x| (x.round, x.accuracy))
+            .collect();
     }
     Ok(Run {
         setting: k,

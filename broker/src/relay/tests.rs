@@ -228,8 +228,8 @@ fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reach
     let c = sut.step(&poses(11), &[]);
     assert_eq!(c.done.fl.updates_received, 1);
     let c = sut.step(&poses(12), &[]);
-    let (round, aggregated, _, _) = c.done.fl.round.expect("the deadline 10 + 2");
-    assert_eq!((round, aggregated), (1, 1));
+    let r = c.done.fl.round.expect("the deadline 10 + 2");
+    assert_eq!((r.round, r.aggregated), (1, 1));
     for (a, inbox) in &c.inboxes {
         assert_eq!(inbox.frames.len(), 1, "agent {a} gets the global model");
         assert_eq!(inbox.frames[0].from, CENTER);
