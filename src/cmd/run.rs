@@ -8,10 +8,12 @@ use crate::summary::Summary;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use robowire_proto::map::Grid;
+use robowire_proto::scenario::Scenario;
 use robowire_proto::transport::Domain;
 use robowire_world::result::WorldResult;
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -60,14 +62,16 @@ fn parse_kill(s: &str) -> Result<(String, u64), String> {
     Ok((name.to_string(), t))
 }
 
-struct Display {
+/// What the user sees while a run goes: a progress bar on a terminal, else a plain line per
+/// second (nothing with `--quiet`).
+struct Console {
     bar: Option<ProgressBar>,
     last_line: Instant,
     quiet: bool,
 }
 
-impl Display {
-    fn new(quiet: bool, max_ticks: u64) -> Display {
+impl Console {
+    fn new(quiet: bool, max_ticks: u64) -> Console {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = ProgressBar::new(max_ticks);
             b.set_style(
@@ -76,7 +80,7 @@ impl Display {
             );
             b
         });
-        Display {
+        Console {
             bar,
             last_line: Instant::now(),
             quiet,
@@ -151,7 +155,6 @@ impl RunCmd {
     /// Runs the experiment.
     pub fn execute(self) -> Result<ExitCode> {
         let (s, grid) = self.scenario.resolve()?;
-        let grid_for_eval = grid.clone();
         for (name, _) in &self.kill {
             if let Some(a) =
                 robowire_proto::services::agent_of_node(name).filter(|a| a.0 >= s.agents)
@@ -162,6 +165,53 @@ impl RunCmd {
                 );
             }
         }
+        let run_dir = self.prepare_run_dir(&s)?;
+        logging::init(Some(&run_dir.join("launcher.jsonl")), "info")?;
+        let stop = Arc::new(AtomicBool::new(false));
+        signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())?;
+        signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
+        let mut console = Console::new(self.quiet, s.max_ticks);
+        let (result, engine_name): (WorldResult, &str) = if self.in_process {
+            let mut last = Instant::now();
+            let r = engine::run(&s, grid, |rep| {
+                if last.elapsed() >= Duration::from_millis(100) || rep.end.is_some() {
+                    last = Instant::now();
+                    console.update(rep.tick.0, rep.coverage, s.agents as u64);
+                }
+            })?;
+            (r, "in-process")
+        } else {
+            match self.as_processes(&s, &grid, &run_dir, &stop, &mut console)? {
+                Some(r) => (r, "process"),
+                None => {
+                    console.finish();
+                    eprintln!(
+                        "interrupted: children stopped, shared memory removed; run folder {}",
+                        run_dir.display()
+                    );
+                    return Ok(ExitCode::from(130));
+                }
+            }
+        };
+        console.finish();
+        let summary = Summary::new(&s, &result, result.wall_seconds, engine_name);
+        let path = run_dir.join("summary.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        if stop.load(Ordering::Relaxed) {
+            return Ok(ExitCode::from(130));
+        }
+        println!("run folder  {}\n{}", run_dir.display(), summary.render());
+        Ok(if summary.end.as_deref() == Some("covered") {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(3)
+        })
+    }
+
+    /// Creates the run folder (removing an earlier run's files, and saying so) and writes the
+    /// resolved scenario into it.
+    fn prepare_run_dir(&self, s: &Scenario) -> Result<PathBuf> {
         let run_dir = self
             .out
             .clone()
@@ -178,80 +228,59 @@ impl RunCmd {
         }
         std::fs::write(run_dir.join("scenario.toml"), s.to_toml())
             .with_context(|| format!("cannot write {}", run_dir.join("scenario.toml").display()))?;
-        logging::init(Some(&run_dir.join("launcher.jsonl")), "info")?;
-        let stop = Arc::new(AtomicBool::new(false));
-        signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())?;
-        signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
-        let mut display = Display::new(self.quiet, s.max_ticks);
-        let (result, engine_name): (WorldResult, &str) = if self.in_process {
-            let mut last = Instant::now();
-            let r = engine::run(&s, grid, |rep| {
-                if last.elapsed() >= Duration::from_millis(100) || rep.end.is_some() {
-                    last = Instant::now();
-                    display.update(rep.tick.0, rep.coverage, s.agents as u64);
-                }
-            })?;
-            (r, "in-process")
-        } else {
-            let domain_name = self
-                .domain
-                .clone()
-                .unwrap_or_else(|| Domain::unique_name("run"));
-            let domain =
-                Domain::new(&domain_name).with_context(|| format!("--domain {domain_name}"))?;
-            let finished = launcher::launch(
-                &Launch {
-                    run_dir: &run_dir,
-                    domain,
-                    agents: s.agents,
-                    kill: self.kill.clone(),
-                    stop: stop.clone(),
-                    startup_timeout_s: self.startup_timeout_s,
-                },
-                |p| display.update(p.tick, p.coverage, p.live),
-            )?;
-            if finished.interrupted {
-                display.finish();
-                eprintln!(
-                    "interrupted: children stopped, shared memory removed; run folder {}",
-                    run_dir.display()
-                );
-                return Ok(ExitCode::from(130));
-            }
-            let path = run_dir.join("world.result.json");
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            let mut r: WorldResult = serde_json::from_str(&text)
-                .with_context(|| format!("{} is corrupt", path.display()))?;
-            r.offsets = offsets_from_logs(&run_dir, s.agents, &r.origins, r.outcome.ticks)?;
-            if s.fl.mode.typed() {
-                // The agents' final models and samples, written into the run folder at the end
-                // (never sent over the medium); a dead agent's file may be missing.
-                let models: Vec<crate::fl::AgentModel> = (0..s.agents)
-                    .filter_map(|i| {
-                        let p = run_dir.join(format!("samples-agent-{i}.json"));
-                        crate::fl::read_samples(&p)
-                            .map_err(|e| eprintln!("warning: {e:#}"))
-                            .ok()
-                    })
-                    .collect();
-                r.fl = crate::fl::evaluate(&s, &grid_for_eval, &models, r.outcome.ticks);
-            }
-            (r, "process")
-        };
-        display.finish();
-        let summary = Summary::new(&s, &result, result.wall_seconds, engine_name);
-        let path = run_dir.join("summary.json");
-        std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        if stop.load(Ordering::Relaxed) {
-            return Ok(ExitCode::from(130));
+        Ok(run_dir)
+    }
+
+    /// The run as processes: launched and supervised, then the world's result completed with
+    /// the offsets from the agents' logs and the learning evaluation from their sample files.
+    /// `None` when interrupted.
+    fn as_processes(
+        &self,
+        s: &Scenario,
+        grid: &Grid,
+        run_dir: &Path,
+        stop: &Arc<AtomicBool>,
+        console: &mut Console,
+    ) -> Result<Option<WorldResult>> {
+        let domain_name = self
+            .domain
+            .clone()
+            .unwrap_or_else(|| Domain::unique_name("run"));
+        let domain =
+            Domain::new(&domain_name).with_context(|| format!("--domain {domain_name}"))?;
+        let finished = launcher::launch(
+            &Launch {
+                run_dir,
+                domain,
+                agents: s.agents,
+                kill: self.kill.clone(),
+                stop: stop.clone(),
+                startup_timeout_s: self.startup_timeout_s,
+            },
+            |p| console.update(p.tick, p.coverage, p.live),
+        )?;
+        if finished.interrupted {
+            return Ok(None);
         }
-        println!("run folder  {}\n{}", run_dir.display(), summary.render());
-        Ok(if summary.end.as_deref() == Some("covered") {
-            ExitCode::SUCCESS
-        } else {
-            ExitCode::from(3)
-        })
+        let path = run_dir.join("world.result.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        let mut r: WorldResult = serde_json::from_str(&text)
+            .with_context(|| format!("{} is corrupt", path.display()))?;
+        r.offsets = offsets_from_logs(run_dir, s.agents, &r.origins, r.outcome.ticks)?;
+        if s.fl.mode.typed() {
+            // The agents' final models and samples, written into the run folder at the end
+            // (never sent over the medium); a dead agent's file may be missing.
+            let models: Vec<crate::fl::AgentModel> = (0..s.agents)
+                .filter_map(|i| {
+                    let p = run_dir.join(format!("samples-agent-{i}.json"));
+                    crate::fl::read_samples(&p)
+                        .map_err(|e| eprintln!("warning: {e:#}"))
+                        .ok()
+                })
+                .collect();
+            r.fl = crate::fl::evaluate(s, grid, &models, r.outcome.ticks);
+        }
+        Ok(Some(r))
     }
 }
