@@ -259,7 +259,8 @@ impl Summary {
         }
     }
 
-    /// A short human-readable report.
+    /// A short human-readable report, one line per topic; [`Summary::render_time`],
+    /// [`Summary::render_sharing`] and [`Summary::render_learning`] write the longer lines.
     pub fn render(&self) -> String {
         let ticks_to =
             |v: Option<u64>| v.map_or("not reached".to_string(), |t| format!("{t} ticks"));
@@ -277,7 +278,7 @@ impl Summary {
              coverage    {cov:.2} % after {ticks} ticks ({end})\n\
              time        {time}\n\
              faults      {late} late steps, {dead} dead agents, {bl} ticks without broker\n\
-             radio       {medium}: {sent} frames sent, {deliv} delivered, {dropped} dropped, {bytes} bytes\n\
+             radio       {medium}: {sent} frames sent; per receiver {deliv} delivered, {dropped} dropped; {bytes} bytes\n\
              {align}\
              {learning}\
              wall        {wall:.2} s ({rate:.0} ticks/s)\n\
@@ -295,27 +296,7 @@ impl Summary {
             cov = 100.0 * self.coverage,
             ticks = self.ticks,
             end = self.end.as_deref().unwrap_or("stopped"),
-            time = {
-                let u = |t: &robowire_world::sim::TimeUse| {
-                    let wrong = if t.wrong_mode > 0 {
-                        format!(", {} wrong mode", t.wrong_mode)
-                    } else {
-                        String::new()
-                    };
-                    format!(
-                        "{} cleaning{wrong}, {} over clean floor, {} blocked, {} idle",
-                        t.cleaning,
-                        t.travel,
-                        t.blocked(),
-                        t.idle
-                    )
-                };
-                format!(
-                    "robot-ticks {} (from 95 %: {})",
-                    u(&self.time_use.before_95),
-                    u(&self.time_use.from_95)
-                )
-            },
+            time = self.render_time(),
             late = self.late_steps,
             dead = self.dead_agents,
             bl = self.brokerless_ticks,
@@ -327,42 +308,76 @@ impl Summary {
             wall = self.wall_seconds,
             rate = self.ticks as f64 / self.wall_seconds.max(1e-9),
             digest = self.trace_digest,
-            learning = match (&self.fl, self.mode_accuracy) {
-                (Some(f), Some(m)) => format!(
-                    "learning    {} ({}): mode accuracy {:.3}, {} wrong-mode ticks, test accuracy {:.3}, loss {:.3}, M_SUM loss {:.3}, delta {:.3}, {} rounds, {} of {} updates aggregated\n",
-                    f.mode,
-                    if f.privacy_preserving { "private" } else { "pooled baseline, NOT private" },
-                    m,
-                    self.wrong_mode_ticks.unwrap_or(0),
-                    f.accuracy,
-                    f.loss,
-                    f.central_loss,
-                    f.delta,
-                    f.rounds,
-                    f.updates_aggregated,
-                    f.updates_sent,
-                ),
-                _ => String::new(),
-            },
-            align = if self.comm == "share" {
-                let found: Vec<String> = self
-                    .offsets_found
-                    .iter()
-                    .map(|(k, v)| format!("{v} {k}"))
-                    .collect();
-                format!(
-                    "sharing     align {}: {} offsets found ({}), {} wrong ({} robot-ticks), first at tick {}\n",
-                    self.align,
-                    self.offsets_found.values().sum::<u64>(),
-                    if found.is_empty() { "none".into() } else { found.join(", ") },
-                    self.offsets_wrong,
-                    self.wrong_offset_ticks,
-                    self.first_offset_tick
-                        .map_or("-".to_string(), |t| t.to_string()),
-                )
+            learning = self.render_learning(),
+            align = self.render_sharing(),
+        )
+    }
+
+    /// The robot-ticks by what they did, before the tick that reached 95 % and from it on.
+    fn render_time(&self) -> String {
+        let u = |t: &robowire_world::sim::TimeUse| {
+            let wrong = if t.wrong_mode > 0 {
+                format!(", {} wrong mode", t.wrong_mode)
             } else {
                 String::new()
-            },
+            };
+            format!(
+                "{} cleaning{wrong}, {} over clean floor, {} blocked, {} idle",
+                t.cleaning,
+                t.travel,
+                t.blocked(),
+                t.idle
+            )
+        };
+        format!(
+            "robot-ticks until 95 %: {}; from 95 %: {}",
+            u(&self.time_use.before_95),
+            u(&self.time_use.from_95)
+        )
+    }
+
+    /// With sharing: offsets found of the ordered pairs, by method, and the wrong ones.
+    fn render_sharing(&self) -> String {
+        if self.comm != "share" {
+            return String::new();
+        }
+        let found: Vec<String> = self
+            .offsets_found
+            .iter()
+            .map(|(k, v)| format!("{v} {k}"))
+            .collect();
+        let pairs = u64::from(self.agents) * u64::from(self.agents.saturating_sub(1));
+        format!(
+            "sharing     align {}: {} offsets found of {} ordered pairs ({}), {} wrong ({} robot-ticks), first at tick {}\n",
+            self.align,
+            self.offsets_found.values().sum::<u64>(),
+            pairs,
+            if found.is_empty() { "none".into() } else { found.join(", ") },
+            self.offsets_wrong,
+            self.wrong_offset_ticks,
+            self.first_offset_tick.map_or("-".to_string(), |t| t.to_string()),
+        )
+    }
+
+    /// With typed dirt: how well the robots chose cleaning modes, the final model against
+    /// M_SUM (all samples pooled) and δ = |L − L_SUM| of Eq. 9.15, and the rounds.
+    fn render_learning(&self) -> String {
+        let (Some(f), Some(m)) = (&self.fl, self.mode_accuracy) else {
+            return String::new();
+        };
+        format!(
+            "learning    {} ({}): mode accuracy {:.3}, {} wrong-mode ticks, test accuracy {:.3}, loss {:.3}; pooled model M_SUM loss {:.3}, delta |L - L_SUM| {:.3}; {} rounds, {} of {} updates aggregated\n",
+            f.mode,
+            if f.privacy_preserving { "private" } else { "pooled baseline, NOT private" },
+            m,
+            self.wrong_mode_ticks.unwrap_or(0),
+            f.accuracy,
+            f.loss,
+            f.central_loss,
+            f.delta,
+            f.rounds,
+            f.updates_aggregated,
+            f.updates_sent,
         )
     }
 }
