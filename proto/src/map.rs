@@ -131,107 +131,24 @@ impl Grid {
 
     /// Parses MovingAI text; `file` names the source in errors.
     pub fn parse(text: &str, file: &str) -> Result<Grid, MapError> {
-        let err = |line: usize, column: usize, message: String| MapError {
-            file: file.to_string(),
-            line,
-            column,
-            message,
+        let mut r = Reader {
+            file,
+            lines: text
+                .lines()
+                .enumerate()
+                .map(|(i, l)| (i + 1, l.trim_end_matches('\r'))),
         };
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
-        let mut header = |key: &str| -> Result<(usize, String), MapError> {
-            let (n, l) = lines
-                .next()
-                .ok_or_else(|| err(0, 0, format!("file ends before the `{key}` line")))?;
-            let mut parts = l.split_whitespace();
-            match parts.next() {
-                Some(k) if k == key => {}
-                other => {
-                    return Err(err(
-                        n,
-                        1,
-                        format!("expected `{key}`, found `{}`", other.unwrap_or("")),
-                    ))
-                }
-            }
-            let value = parts.collect::<Vec<_>>().join(" ");
-            Ok((n, value))
-        };
-        let (_, kind) = header("type")?;
+        let (_, kind) = r.header("type")?;
         if kind.is_empty() {
-            return Err(err(1, 6, "expected a map type after `type`".into()));
+            return Err(err(file, 1, 6, "expected a map type after `type`".into()));
         }
-        let mut number = |key: &str| -> Result<usize, MapError> {
-            let (n, v) = header(key)?;
-            let value: usize = v.parse().map_err(|_| {
-                err(
-                    n,
-                    key.len() + 2,
-                    format!("expected a whole number after `{key}`, found `{v}`"),
-                )
-            })?;
-            if value == 0 || value > MAX_SIDE {
-                return Err(err(
-                    n,
-                    key.len() + 2,
-                    format!("{key} {value} is out of range 1..={MAX_SIDE}"),
-                ));
-            }
-            Ok(value)
-        };
-        let height = number("height")?;
-        let width = number("width")?;
-        let (n, rest) = header("map")?;
+        let height = r.number("height")?;
+        let width = r.number("width")?;
+        let (n, rest) = r.header("map")?;
         if !rest.is_empty() {
-            return Err(err(n, 5, format!("unexpected `{rest}` after `map`")));
+            return Err(err(file, n, 5, format!("unexpected `{rest}` after `map`")));
         }
-        let mut blocked = Vec::with_capacity(width * height);
-        let mut row = 0;
-        let mut last_line = n;
-        for (n, l) in lines {
-            last_line = n;
-            if row == height {
-                if l.trim().is_empty() {
-                    continue;
-                }
-                return Err(err(
-                    n,
-                    1,
-                    format!("more than the {height} rows the header declares"),
-                ));
-            }
-            let len = l.chars().count();
-            if len != width {
-                return Err(err(
-                    n,
-                    len.min(width) + 1,
-                    format!(
-                        "row {} has {len} cells, the header declares width {width}",
-                        row + 1
-                    ),
-                ));
-            }
-            for (c, ch) in l.chars().enumerate() {
-                let b = cell_blocked(ch).ok_or_else(|| {
-                    err(
-                        n,
-                        c + 1,
-                        format!("unknown cell `{ch}`; expected `.` `G` `S` (free) or `@` `O` `T` `W` (blocked)"),
-                    )
-                })?;
-                blocked.push(b);
-            }
-            row += 1;
-        }
-        if row < height {
-            return Err(err(
-                last_line + 1,
-                1,
-                format!("only {row} rows, the header declares height {height}"),
-            ));
-        }
+        let blocked = r.rows(width, height, n)?;
         Ok(Grid {
             width,
             height,
@@ -316,6 +233,108 @@ impl Grid {
             components: sizes.len(),
             largest_component: sizes.iter().copied().max().unwrap_or(0),
         }
+    }
+}
+
+/// A map error at `line`, `column` of `file`.
+fn err(file: &str, line: usize, column: usize, message: String) -> MapError {
+    MapError {
+        file: file.to_string(),
+        line,
+        column,
+        message,
+    }
+}
+
+/// The lines of a MovingAI file, numbered from 1, read header by header and then row by row.
+struct Reader<'a, I: Iterator<Item = (usize, &'a str)>> {
+    file: &'a str,
+    lines: I,
+}
+
+impl<'a, I: Iterator<Item = (usize, &'a str)>> Reader<'a, I> {
+    /// The next line, which must start with `key`: its number and what follows the key.
+    fn header(&mut self, key: &str) -> Result<(usize, String), MapError> {
+        let (n, l) = self.lines.next().ok_or_else(|| {
+            err(
+                self.file,
+                0,
+                0,
+                format!("file ends before the `{key}` line"),
+            )
+        })?;
+        let mut parts = l.split_whitespace();
+        match parts.next() {
+            Some(k) if k == key => {}
+            other => {
+                let found = other.unwrap_or("");
+                return Err(err(
+                    self.file,
+                    n,
+                    1,
+                    format!("expected `{key}`, found `{found}`"),
+                ));
+            }
+        }
+        Ok((n, parts.collect::<Vec<_>>().join(" ")))
+    }
+
+    /// A `key N` header line with N in 1..=[`MAX_SIDE`].
+    fn number(&mut self, key: &str) -> Result<usize, MapError> {
+        let (n, v) = self.header(key)?;
+        let at = key.len() + 2;
+        let value: usize = v.parse().map_err(|_| {
+            err(
+                self.file,
+                n,
+                at,
+                format!("expected a whole number after `{key}`, found `{v}`"),
+            )
+        })?;
+        if value == 0 || value > MAX_SIDE {
+            let message = format!("{key} {value} is out of range 1..={MAX_SIDE}");
+            return Err(err(self.file, n, at, message));
+        }
+        Ok(value)
+    }
+
+    /// The `height` rows of `width` cells after the `map` line (number `map_line`); blank
+    /// lines after the last row are allowed.
+    fn rows(self, width: usize, height: usize, map_line: usize) -> Result<Vec<bool>, MapError> {
+        let file = self.file;
+        let mut blocked = Vec::with_capacity(width * height);
+        let mut row = 0;
+        let mut last_line = map_line;
+        for (n, l) in self.lines {
+            last_line = n;
+            if row == height {
+                if l.trim().is_empty() {
+                    continue;
+                }
+                let message = format!("more than the {height} rows the header declares");
+                return Err(err(file, n, 1, message));
+            }
+            let len = l.chars().count();
+            if len != width {
+                let message = format!(
+                    "row {} has {len} cells, the header declares width {width}",
+                    row + 1
+                );
+                return Err(err(file, n, len.min(width) + 1, message));
+            }
+            for (c, ch) in l.chars().enumerate() {
+                let b = cell_blocked(ch).ok_or_else(|| {
+                    err(file, n, c + 1, format!("unknown cell `{ch}`; expected `.` `G` `S` (free) or `@` `O` `T` `W` (blocked)"))
+                })?;
+                blocked.push(b);
+            }
+            row += 1;
+        }
+        if row < height {
+            let message = format!("only {row} rows, the header declares height {height}");
+            return Err(err(file, last_line + 1, 1, message));
+        }
+        Ok(blocked)
     }
 }
 

@@ -81,7 +81,18 @@ pub fn features(kind: u8, material: u8, seed: u64, a: u64, b: u64) -> [f32; FEAT
 /// Rooms of `grid` (see the module doc): a room id per cell (`u32::MAX` for obstacles) and the
 /// number of rooms.
 pub fn rooms(grid: &Grid) -> (Vec<u32>, usize) {
-    let n = grid.len();
+    let narrow = narrow_cells(grid);
+    let (mut label, mut sizes) = flood::components(grid.width(), grid.height(), |i| {
+        grid.is_free(grid.pos(i)) && !narrow[i]
+    });
+    join_narrow_cells(grid, &mut label, &mut sizes);
+    let parent = small_rooms_joined(grid, &label, &sizes);
+    let count = renumber(&mut label, &parent);
+    (label, count)
+}
+
+/// The free cells with a free run of at most [`NARROW`] across them, in either direction.
+fn narrow_cells(grid: &Grid) -> Vec<bool> {
     let free = |p: Pos| grid.is_free(p);
     let run = |p: Pos, d: Action, back: Action| {
         let mut len = 1;
@@ -97,18 +108,20 @@ pub fn rooms(grid: &Grid) -> (Vec<u32>, usize) {
         }
         len
     };
-    let narrow: Vec<bool> = (0..n)
+    (0..grid.len())
         .map(|i| {
             let p = grid.pos(i);
             free(p)
                 && (run(p, Action::Right, Action::Left) <= NARROW
                     || run(p, Action::Forward, Action::Back) <= NARROW)
         })
-        .collect();
-    let (mut label, mut sizes) = flood::components(grid.width(), grid.height(), |i| {
-        free(grid.pos(i)) && !narrow[i]
-    });
-    // Narrow cells (and any free cell left) join a labelled neighbour, wave by wave.
+        .collect()
+}
+
+/// Narrow cells (and any free cell left) join a labelled neighbour, wave by wave.
+fn join_narrow_cells(grid: &Grid, label: &mut [u32], sizes: &mut Vec<usize>) {
+    let n = grid.len();
+    let free = |p: Pos| grid.is_free(p);
     loop {
         let mut changed = false;
         for i in 0..n {
@@ -136,7 +149,11 @@ pub fn rooms(grid: &Grid) -> (Vec<u32>, usize) {
             break;
         }
     }
-    // Small rooms join their largest neighbour room.
+}
+
+/// Small rooms join their largest neighbour room: each room's parent (itself when it stays).
+fn small_rooms_joined(grid: &Grid, label: &[u32], sizes: &[usize]) -> Vec<u32> {
+    let n = grid.len();
     let mut parent: Vec<u32> = (0..sizes.len() as u32).collect();
     for r in 0..sizes.len() {
         if sizes[r] >= MIN_ROOM {
@@ -163,6 +180,11 @@ pub fn rooms(grid: &Grid) -> (Vec<u32>, usize) {
             parent[r] = l;
         }
     }
+    parent
+}
+
+/// Renumbers the rooms densely after the joins; returns how many there are.
+fn renumber(label: &mut [u32], parent: &[u32]) -> usize {
     let root = |mut r: u32| {
         for _ in 0..parent.len() {
             if parent[r as usize] == r {
@@ -173,7 +195,7 @@ pub fn rooms(grid: &Grid) -> (Vec<u32>, usize) {
         r
     };
     // Renumber densely.
-    let mut ids = vec![u32::MAX; sizes.len()];
+    let mut ids = vec![u32::MAX; parent.len()];
     let mut count = 0;
     for l in label.iter_mut() {
         if *l == u32::MAX {
@@ -186,7 +208,7 @@ pub fn rooms(grid: &Grid) -> (Vec<u32>, usize) {
         }
         *l = ids[r];
     }
-    (label, count as usize)
+    count as usize
 }
 
 impl Dirt {

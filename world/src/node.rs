@@ -401,73 +401,14 @@ impl Run<'_> {
                 warn!(agent = a.0, error = %e, "ring_failed");
             }
         }
-        let deadline_ms = self.cfg.scenario.tick_deadline_ms as u64;
-        let started = Instant::now();
-        // The broker closes the tick after its deadline; allow it as long again to report.
-        let broker_deadline = started + Duration::from_millis(2 * deadline_ms);
-        let own_deadline = started + Duration::from_millis(deadline_ms);
-        let mut actions: BTreeMap<AgentId, Command> = BTreeMap::new();
-        loop {
-            if self.broker_alive && with_broker {
-                let mut done = None;
-                self.drain_broker(t, &mut done);
-                self.drain_steps(Tick(u64::MAX), &mut BTreeMap::new(), &live);
-                if let Some(taken) = done {
-                    actions = taken
-                        .into_iter()
-                        .filter(|(a, _)| live.contains(a))
-                        .collect();
-                    break;
-                }
-                if Instant::now() >= broker_deadline {
-                    warn!(tick = t.0, "broker_silent: closing the tick without it");
-                    self.broker_alive = false;
-                }
-            }
-            if !(self.broker_alive && with_broker) {
-                self.drain_steps(t, &mut actions, &live);
-            }
-            if !self.replaced.is_empty() {
-                for a in std::mem::take(&mut self.replaced) {
-                    warn!(agent = a.0, tick = t.0, "agent_dead");
-                    self.world.mark_dead(a);
-                    live.remove(&a);
-                    actions.remove(&a);
-                    self.joins.insert(a);
-                }
-                if self.broker_alive && with_broker {
-                    self.tick_start(t, &live);
-                    if let Err(e) = self.ports.broker_wake.ring() {
-                        warn!(error = %e, "ring_failed");
-                    }
-                }
-            }
-            if !(self.broker_alive && with_broker)
-                && (actions.len() == live.len() || Instant::now() >= own_deadline)
-            {
-                break;
-            }
-            let wake = sleeper.sleep(POLL)?;
-            if wake == Wake::Terminate {
-                return Err(WorldNodeError::Terminated(t.0));
-            }
-            // Only a tick that takes long makes the world look at its peers: a fast tick never
-            // pays for listing the domain's nodes.
-            if started.elapsed() >= POLL && self.last_peer_check.elapsed() >= POLL {
-                self.check_peers(t, &mut live);
-                if live.is_empty() {
-                    break;
-                }
-            }
-        }
+        let actions = self.collect(sleeper, t, with_broker, &mut live)?;
         if !with_broker || !self.broker_alive {
             self.brokerless_ticks += 1;
         }
-        let mut entries: Vec<(AgentId, Option<Action>)> = live
+        let entries: Vec<(AgentId, Option<Action>)> = live
             .iter()
             .map(|a| (*a, actions.get(a).map(|(act, _)| *act)))
             .collect();
-        entries.sort_by_key(|(a, _)| *a);
         let mut modes = vec![None; self.world.agents()];
         for (a, (_, m)) in &actions {
             if let Some(slot) = modes.get_mut(a.index()) {
@@ -480,6 +421,89 @@ impl Run<'_> {
             }
         }
         Ok(self.world.step_with_modes(&entries, &modes))
+    }
+
+    /// Waits for tick `t`'s commands: from the broker's `MediumDone` (which carries the steps it
+    /// took), or, without a broker, from the agents' steps until all live agents stepped or the
+    /// deadline passed. Agents found dead meanwhile leave `live`; a broker silent for twice the
+    /// deadline is given up for the rest of the run.
+    fn collect(
+        &mut self,
+        sleeper: &Sleeper<'_>,
+        t: Tick,
+        with_broker: bool,
+        live: &mut BTreeSet<AgentId>,
+    ) -> Result<BTreeMap<AgentId, Command>, WorldNodeError> {
+        let deadline_ms = self.cfg.scenario.tick_deadline_ms as u64;
+        let started = Instant::now();
+        // The broker closes the tick after its deadline; allow it as long again to report.
+        let broker_deadline = started + Duration::from_millis(2 * deadline_ms);
+        let own_deadline = started + Duration::from_millis(deadline_ms);
+        let mut actions: BTreeMap<AgentId, Command> = BTreeMap::new();
+        loop {
+            if self.broker_alive && with_broker {
+                let mut done = None;
+                self.drain_broker(t, &mut done);
+                self.drain_steps(Tick(u64::MAX), &mut BTreeMap::new(), live);
+                if let Some(taken) = done {
+                    return Ok(taken
+                        .into_iter()
+                        .filter(|(a, _)| live.contains(a))
+                        .collect());
+                }
+                if Instant::now() >= broker_deadline {
+                    warn!(tick = t.0, "broker_silent: closing the tick without it");
+                    self.broker_alive = false;
+                }
+            }
+            if !(self.broker_alive && with_broker) {
+                self.drain_steps(t, &mut actions, live);
+            }
+            self.drop_replaced(t, with_broker, live, &mut actions);
+            if !(self.broker_alive && with_broker)
+                && (actions.len() == live.len() || Instant::now() >= own_deadline)
+            {
+                return Ok(actions);
+            }
+            if sleeper.sleep(POLL)? == Wake::Terminate {
+                return Err(WorldNodeError::Terminated(t.0));
+            }
+            // Only a tick that takes long makes the world look at its peers: a fast tick never
+            // pays for listing the domain's nodes.
+            if started.elapsed() >= POLL && self.last_peer_check.elapsed() >= POLL {
+                self.check_peers(t, live);
+                if live.is_empty() {
+                    return Ok(actions);
+                }
+            }
+        }
+    }
+
+    /// Agents found dead (or replaced by a new process) leave the tick and wait to rejoin;
+    /// the broker, if it follows, hears the amended live set.
+    fn drop_replaced(
+        &mut self,
+        t: Tick,
+        with_broker: bool,
+        live: &mut BTreeSet<AgentId>,
+        actions: &mut BTreeMap<AgentId, Command>,
+    ) {
+        if self.replaced.is_empty() {
+            return;
+        }
+        for a in std::mem::take(&mut self.replaced) {
+            warn!(agent = a.0, tick = t.0, "agent_dead");
+            self.world.mark_dead(a);
+            live.remove(&a);
+            actions.remove(&a);
+            self.joins.insert(a);
+        }
+        if self.broker_alive && with_broker {
+            self.tick_start(t, live);
+            if let Err(e) = self.ports.broker_wake.ring() {
+                warn!(error = %e, "ring_failed");
+            }
+        }
     }
 
     fn shutdown(&mut self, reason: &str) {
