@@ -40,46 +40,94 @@ pub fn run_watched(
     mut progress: impl FnMut(&StepReport),
     mut watch: impl FnMut(Tick, &[Agent]),
 ) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
-    let mut world = World::new(grid.clone(), &WorldConfig::from_scenario(s))?;
-    let key = crate::fl::fresh_key();
-    let test = robowire_world::dirt::test_samples(&grid, s.seed);
-    let mut broker = Broker::with_fusion(s, &grid, key, test);
-    let mut agents: Vec<Agent> = (0..s.agents)
-        .map(|i| {
-            let mut c = AgentConfig::from_scenario(s, AgentId(i));
-            c.key = key;
-            Agent::new(c)
-        })
-        .collect();
-    let mut inboxes: Vec<Inbox> = (0..s.agents)
-        .map(|_| Inbox {
-            tick: Tick(1),
-            frames: Vec::new(),
-        })
-        .collect();
-    let mut medium_totals = MediumTotals::default();
+    let mut e = Engine::new(s, &grid)?;
     let started = std::time::Instant::now();
-    while world.end().is_none() {
-        let t = world.tick();
-        let live = world.live();
+    while e.world.end().is_none() {
+        let t = e.world.tick();
+        let report = e.tick(s);
+        progress(&report);
+        watch(t, &e.agents);
+    }
+    let found = e.found_offsets();
+    let origins = e.world.origins().to_vec();
+    let ticks = e.world.tick().0 - 1;
+    let learned: Vec<crate::fl::AgentModel> =
+        e.agents.iter().map(|a| a.learner().model_file()).collect();
+    let result = WorldResult {
+        fl: crate::fl::evaluate(s, &grid, &learned, ticks),
+        origins: origins.iter().map(|p| [p.x, p.y]).collect(),
+        offsets: alignment_check::check(&found, &origins, ticks),
+        outcome: e.world.outcome(),
+        medium: e.totals,
+        brokerless_ticks: 0,
+        undeliverable: 0,
+        malformed_messages: 0,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    };
+    Ok((result, found))
+}
+
+/// The three cores of a run in one thread, and what passes between them.
+struct Engine {
+    world: World,
+    broker: Broker,
+    agents: Vec<Agent>,
+    /// Each agent's inbox for the coming tick.
+    inboxes: Vec<Inbox>,
+    totals: MediumTotals,
+}
+
+impl Engine {
+    fn new(s: &Scenario, grid: &Grid) -> Result<Engine, WorldConfigError> {
+        let world = World::new(grid.clone(), &WorldConfig::from_scenario(s))?;
+        let key = crate::fl::fresh_key();
+        let test = robowire_world::dirt::test_samples(grid, s.seed);
+        let broker = Broker::with_fusion(s, grid, key, test);
+        let agents = (0..s.agents)
+            .map(|i| {
+                let mut c = AgentConfig::from_scenario(s, AgentId(i));
+                c.key = key;
+                Agent::new(c)
+            })
+            .collect();
+        let inboxes = (0..s.agents)
+            .map(|_| Inbox {
+                tick: Tick(1),
+                frames: Vec::new(),
+            })
+            .collect();
+        Ok(Engine {
+            world,
+            broker,
+            agents,
+            inboxes,
+            totals: MediumTotals::default(),
+        })
+    }
+
+    /// One lockstep tick, as the processes play it: the world's word to the broker, every live
+    /// agent's step, the broker closing the tick, the world applying the steps it took.
+    fn tick(&mut self, s: &Scenario) -> StepReport {
+        let t = self.world.tick();
+        let live = self.world.live();
         let start = TickStart {
             tick: t,
-            poses: live.iter().map(|a| world.pose(*a)).collect(),
+            poses: live.iter().map(|a| self.world.pose(*a)).collect(),
             live: live.clone(),
             deadline_ms: s.tick_deadline_ms,
         };
         let steps: Vec<_> = live
             .iter()
             .map(|a| {
-                let obs = world.observe(*a, true);
-                let inbox = std::mem::take(&mut inboxes[a.index()]);
-                (*a, agents[a.index()].step(&obs, &inbox))
+                let obs = self.world.observe(*a, true);
+                let inbox = std::mem::take(&mut self.inboxes[a.index()]);
+                (*a, self.agents[a.index()].step(&obs, &inbox))
             })
             .collect();
-        let closed = broker.step(&start, &steps);
-        medium_totals.add(&closed.done);
+        let closed = self.broker.step(&start, &steps);
+        self.totals.add(&closed.done);
         for (a, inbox) in closed.inboxes {
-            inboxes[a.index()] = inbox;
+            self.inboxes[a.index()] = inbox;
         }
         let mut modes = vec![None; s.agents as usize];
         let actions: Vec<_> = live
@@ -90,39 +138,25 @@ pub fn run_watched(
                 (*a, taken.map(|x| x.action))
             })
             .collect();
-        let report = world.step_with_modes(&actions, &modes);
-        progress(&report);
-        watch(t, &agents);
+        self.world.step_with_modes(&actions, &modes)
     }
-    let origins = world.origins().to_vec();
-    let found: Vec<FoundOffset> = agents
-        .iter()
-        .flat_map(|a| {
-            a.alignment()
-                .methods()
-                .into_iter()
-                .map(move |(peer, offset, how)| FoundOffset {
-                    agent: a.id().0,
-                    peer: peer.0,
-                    offset,
-                    method: how.name().to_string(),
-                    tick: a.alignment().found_at(peer).map_or(0, |t| t.0),
-                })
-        })
-        .collect();
-    let learned: Vec<crate::fl::AgentModel> =
-        agents.iter().map(|a| a.learner().model_file()).collect();
-    let fl = crate::fl::evaluate(s, &grid, &learned, world.tick().0 - 1);
-    let result = WorldResult {
-        fl,
-        origins: origins.iter().map(|p| [p.x, p.y]).collect(),
-        offsets: alignment_check::check(&found, &origins, world.tick().0 - 1),
-        outcome: world.outcome(),
-        medium: medium_totals,
-        brokerless_ticks: 0,
-        undeliverable: 0,
-        malformed_messages: 0,
-        wall_seconds: started.elapsed().as_secs_f64(),
-    };
-    Ok((result, found))
+
+    /// Every offset the agents found, with how and when.
+    fn found_offsets(&self) -> Vec<FoundOffset> {
+        self.agents
+            .iter()
+            .flat_map(|a| {
+                a.alignment()
+                    .methods()
+                    .into_iter()
+                    .map(move |(peer, offset, how)| FoundOffset {
+                        agent: a.id().0,
+                        peer: peer.0,
+                        offset,
+                        method: how.name().to_string(),
+                        tick: a.alignment().found_at(peer).map_or(0, |t| t.0),
+                    })
+            })
+            .collect()
+    }
 }

@@ -50,7 +50,7 @@ pub fn read_key(path: &Path) -> Result<[u8; KEY_LEN]> {
         .map_err(|e| anyhow::anyhow!("--fl-key {}: {e}", path.display()))
 }
 
-pub use robowire_agent::learn::dirt::ModelFile as AgentModel;
+pub use robowire_agent::learn::sensor::ModelFile as AgentModel;
 
 /// Evaluates the robots' models and trains M_SUM; `None` without typed dirt.
 pub fn evaluate(s: &Scenario, grid: &Grid, agents: &[AgentModel], ticks: u64) -> Option<FlEval> {

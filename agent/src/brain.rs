@@ -127,7 +127,7 @@ pub struct Agent {
     stats: AgentStats,
     team: Team,
     map_seq: u32,
-    learner: crate::learn::dirt::Learner,
+    learner: crate::learn::sensor::SensorLearner,
 }
 
 /// The seed of agent `id`'s random stream in a run seeded `seed`.
@@ -148,7 +148,7 @@ impl Agent {
             stats: AgentStats::default(),
             team: Team::new(cfg.id),
             map_seq: 0,
-            learner: crate::learn::dirt::Learner::new(&cfg.fl, cfg.id, cfg.key),
+            learner: crate::learn::sensor::SensorLearner::new(&cfg.fl, cfg.id, cfg.key),
             cfg,
         }
     }
@@ -179,7 +179,7 @@ impl Agent {
     }
 
     /// Its dirt classifier and labelled samples.
-    pub fn learner(&self) -> &crate::learn::dirt::Learner {
+    pub fn learner(&self) -> &crate::learn::sensor::SensorLearner {
         &self.learner
     }
 

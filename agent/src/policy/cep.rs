@@ -39,7 +39,7 @@ struct Valuing {
 
 /// Conditional exhaustive planning over Q-learning.
 #[derive(Clone, Debug)]
-pub struct Exhaustive {
+pub struct ConditionalExhaustive {
     learner: QLearner,
     fire: Grassfire,
     nb: BlockSize,
@@ -48,10 +48,10 @@ pub struct Exhaustive {
     valuing: Option<Valuing>,
 }
 
-impl Exhaustive {
+impl ConditionalExhaustive {
     /// CEP with block sizes `a..=b`; NB's learning rate and exploration are Q-learning's.
-    pub fn new(params: QParams, a: u32, b: u32) -> Exhaustive {
-        Exhaustive {
+    pub fn new(params: QParams, a: u32, b: u32) -> ConditionalExhaustive {
+        ConditionalExhaustive {
             nb: BlockSize::new(a, b, params.alpha, params.epsilon),
             learner: QLearner::new(params),
             fire: Grassfire::new(),
@@ -82,15 +82,10 @@ impl Exhaustive {
             self.nb.update(v.gain, v.cost, rng);
         }
     }
-}
 
-impl Policy for Exhaustive {
-    fn name(&self) -> &'static str {
-        "q-cep"
-    }
-
-    fn decide(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Decision {
-        self.learner.learn(view);
+    /// The reward of the step just taken (R+ when it cleaned a new cell, R− otherwise) goes to
+    /// the trip being valued; moves without a new clean cell count towards NB.
+    fn account(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) {
         let p = self.learner.params.clone();
         if let Some(o) = view.obs.last {
             // The step just taken earned R+ when it cleaned a new cell, R− otherwise.
@@ -108,6 +103,12 @@ impl Policy for Exhaustive {
                 self.idle_moves += 1;
             }
         }
+    }
+
+    /// On a trip: the next step of its path, waiting half the time when a robot stands there;
+    /// at the goal, the trip's valuing starts (Eq. 8.24–8.25). `None` when there is no trip or
+    /// it ended (arrived, goal no longer positive or claimed, path blocked).
+    fn follow_trip(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Option<Decision> {
         let b = view.belief;
         if let Phase::Trip { start, goal, path } = &mut self.phase {
             if path.front() == Some(&view.pos) {
@@ -136,24 +137,26 @@ impl Policy for Exhaustive {
                         if rng.gen_bool(0.5) {
                             let mut d = self.learner.commit(view, Action::Stay);
                             d.goal = Some(goal);
-                            return d;
+                            return Some(d);
                         }
                     } else if let Some(a) =
                         Action::between(view.pos, next).filter(|a| *a != Action::Stay)
                     {
                         let mut d = self.learner.commit(view, a);
                         d.goal = Some(goal);
-                        return d;
+                        return Some(d);
                     }
                     self.phase = Phase::Learning;
                 }
                 Some(_) => self.phase = Phase::Learning,
             }
         }
-        if !has_positive(view) {
-            let a = stop_or_make_way(view, rng);
-            return self.learner.commit(view, a);
-        }
+        None
+    }
+
+    /// After more than NB moves without a new clean cell: a grassfire trip to the nearest
+    /// positive cell, and its first step.
+    fn plan_trip(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Option<Decision> {
         if self.idle_moves > self.nb.current() {
             let goals = self.nearest_positive(view);
             if let Some(goal) = goals.choose(rng).copied() {
@@ -166,9 +169,31 @@ impl Policy for Exhaustive {
                     };
                     let mut d = self.learner.commit(view, a);
                     d.goal = Some(goal);
-                    return d;
+                    return Some(d);
                 }
             }
+        }
+        None
+    }
+}
+
+impl Policy for ConditionalExhaustive {
+    fn name(&self) -> &'static str {
+        "q-cep"
+    }
+
+    fn decide(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Decision {
+        self.learner.learn(view);
+        self.account(view, rng);
+        if let Some(d) = self.follow_trip(view, rng) {
+            return d;
+        }
+        if !has_positive(view) {
+            let a = stop_or_make_way(view, rng);
+            return self.learner.commit(view, a);
+        }
+        if let Some(d) = self.plan_trip(view, rng) {
+            return d;
         }
         self.learner.choose(view, rng)
     }
@@ -212,7 +237,7 @@ mod tests {
         let (east, west) = (Pos::new(2, 0), Pos::new(-2, 0));
         let b = hall(&[east, west]);
         let o = crate::policy::test_observation();
-        let mut sut = Exhaustive::new(QParams::default(), 4, 40);
+        let mut sut = ConditionalExhaustive::new(QParams::default(), 4, 40);
         let mut both = sut.nearest_positive(&view(&b, &o, &[]));
         both.sort();
         assert_eq!(both, vec![west, east]);
@@ -239,7 +264,7 @@ mod tests {
             .unwrap();
         o.neighbours[east].robot = Some(AgentId(1));
         let up = Action::between(Pos::new(0, 0), Pos::new(0, 1)).unwrap();
-        let mut trip = Exhaustive::new(QParams::default(), 4, 40);
+        let mut trip = ConditionalExhaustive::new(QParams::default(), 4, 40);
         trip.idle_moves = 1000;
         trip.phase = Phase::Trip {
             start: Pos::new(-3, 0),

@@ -11,7 +11,7 @@ mod random;
 mod route;
 mod tidy;
 
-pub use cep::Exhaustive;
+pub use cep::ConditionalExhaustive;
 pub use fdp::{nearest_positive_within, FixedDepth};
 pub use frontier::Frontier;
 pub use qlearn::{action_set, QLearner, QPolicy};
@@ -156,7 +156,11 @@ pub fn make(kind: PolicyKind, p: &PolicyParams) -> Box<dyn Policy> {
         PolicyKind::Frontier => Box::new(Frontier::new()),
         PolicyKind::Q => Box::new(QPolicy::new(p.q.clone())),
         PolicyKind::QFdp => Box::new(FixedDepth::new(p.q.clone(), p.fdp_depth)),
-        PolicyKind::QCep => Box::new(Exhaustive::new(p.q.clone(), p.cep_range.0, p.cep_range.1)),
+        PolicyKind::QCep => Box::new(ConditionalExhaustive::new(
+            p.q.clone(),
+            p.cep_range.0,
+            p.cep_range.1,
+        )),
         PolicyKind::Tidy => Box::new(Tidy::new()),
     }
 }

@@ -30,7 +30,7 @@ pub struct ModelFile {
 
 /// One robot's classifier, samples and round state.
 #[derive(Clone, Debug)]
-pub struct Learner {
+pub struct SensorLearner {
     cfg: FlConfig,
     id: AgentId,
     key: [u8; KEY_LEN],
@@ -49,10 +49,10 @@ pub struct Learner {
     pub modes_wrong: u64,
 }
 
-impl Learner {
+impl SensorLearner {
     /// A robot with the untrained prior (all weights zero).
-    pub fn new(cfg: &FlConfig, id: AgentId, key: [u8; KEY_LEN]) -> Learner {
-        Learner {
+    pub fn new(cfg: &FlConfig, id: AgentId, key: [u8; KEY_LEN]) -> SensorLearner {
+        SensorLearner {
             cfg: cfg.clone(),
             id,
             key,
@@ -200,7 +200,7 @@ mod tests {
 
     #[test]
     fn a_wrong_mode_teaches_the_kind_and_the_second_attempt_uses_it() {
-        let mut sut = Learner::new(&cfg(FlMode::Local), AgentId(0), [0; KEY_LEN]);
+        let mut sut = SensorLearner::new(&cfg(FlMode::Local), AgentId(0), [0; KEY_LEN]);
         let c = Pos::new(2, 3);
         let x = [0.1f32; FEATURES];
         // The untrained prior predicts kind 0 (all scores equal, lowest index).
@@ -219,14 +219,14 @@ mod tests {
     #[test]
     fn only_fedavg_sends_updates_and_they_verify() {
         let key = [3; KEY_LEN];
-        let mut local = Learner::new(&cfg(FlMode::Local), AgentId(1), key);
+        let mut local = SensorLearner::new(&cfg(FlMode::Local), AgentId(1), key);
         assert!(local.round(Tick(10)).is_none());
-        let mut fed = Learner::new(&cfg(FlMode::Fedavg), AgentId(1), key);
+        let mut fed = SensorLearner::new(&cfg(FlMode::Fedavg), AgentId(1), key);
         assert!(fed.round(Tick(9)).is_none(), "not a round's first tick");
         let u = fed.round(Tick(20)).expect("an update");
         assert_eq!((u.round, u.samples), (2, 0));
         assert!(u.verify(&key, AgentId(1)));
-        let mut off = Learner::new(&cfg(FlMode::Off), AgentId(1), key);
+        let mut off = SensorLearner::new(&cfg(FlMode::Off), AgentId(1), key);
         assert!(off.round(Tick(10)).is_none());
     }
 
@@ -234,12 +234,12 @@ mod tests {
     fn a_byzantine_robot_sends_scaled_sign_flipped_weights() {
         let mut c = cfg(FlMode::Fedavg);
         c.byzantine = 1;
-        let mut sut = Learner::new(&c, AgentId(0), [0; KEY_LEN]);
+        let mut sut = SensorLearner::new(&c, AgentId(0), [0; KEY_LEN]);
         let x = [1.0f32, 0.0, 0.0, 0.0, 0.0, 0.0];
         sut.choose(Pos::new(0, 0), Some(&x));
         sut.outcome(Pos::new(0, 0), &outcome(true, None));
         let honest = {
-            let mut h = Learner::new(&cfg(FlMode::Fedavg), AgentId(0), [0; KEY_LEN]);
+            let mut h = SensorLearner::new(&cfg(FlMode::Fedavg), AgentId(0), [0; KEY_LEN]);
             h.choose(Pos::new(0, 0), Some(&x));
             h.outcome(Pos::new(0, 0), &outcome(true, None));
             h.round(Tick(10)).unwrap().weights.values()
