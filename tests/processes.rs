@@ -239,50 +239,7 @@ fn foreign_and_corrupt_messages_are_counted_and_change_nothing() {
     let mut args = vec!["run", "-q", "--out", &out_s, "--domain", &d.name];
     args.extend(flags);
     let run = ChildGuard::spawn(&args);
-    // Join the domain as an intruder and throw garbage at the steps service while the run goes.
-    let deadline = Instant::now() + Duration::from_secs(60);
-    let mut sent = 0;
-    let mut intruder = None;
-    // Wait for the world's node, so the launcher's busy-domain check has passed.
-    while Instant::now() < deadline {
-        let nodes = d.domain().nodes().unwrap_or_default();
-        if nodes.iter().any(|(n, _)| n == services::WORLD_NODE) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    while Instant::now() < deadline && sent < 30 {
-        if intruder.is_none() {
-            intruder = Endpoint::create(&d.domain(), "intruder")
-                .ok()
-                .and_then(|ep| {
-                    ep.outlet(services::STEPS, Shape::many_to_few(8))
-                        .ok()
-                        .map(|o| (ep, o))
-                });
-        }
-        if let Some((_, outlet)) = intruder.as_mut() {
-            let mut wrong_version = Vec::new();
-            codec::encode(
-                &Envelope {
-                    from: Origin::Agent(AgentId(0)),
-                    tick: Tick(1),
-                    seq: 0,
-                    body: Message::Shutdown { reason: "x".into() },
-                },
-                &mut wrong_version,
-            );
-            wrong_version[4] = 0xee;
-            for bytes in [&b"not robowire at all"[..], &b"RW"[..], &wrong_version[..]] {
-                // Count only garbage that reached both readers of the service (world and broker).
-                if outlet.send_raw(bytes).is_ok_and(|receivers| receivers >= 2) {
-                    sent += 1;
-                }
-            }
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    drop(intruder);
+    throw_garbage(&d);
     let o = run.wait(Duration::from_secs(240));
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     let s = summary(&out);
@@ -310,6 +267,52 @@ fn foreign_and_corrupt_messages_are_counted_and_change_nothing() {
         world.contains("malformed_message") && world.contains("wire version"),
         "logged with its reason"
     );
+}
+
+/// Joins `d` as an intruder once the world's node is there (so the launcher's busy-domain check
+/// has passed) and throws foreign bytes, a truncated header and a wrong wire version at the
+/// steps service, until 30 have reached both of its readers (world and broker) or 60 s passed.
+fn throw_garbage(d: &TestDomain) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut sent = 0;
+    let mut intruder = None;
+    while Instant::now() < deadline {
+        let nodes = d.domain().nodes().unwrap_or_default();
+        if nodes.iter().any(|(n, _)| n == services::WORLD_NODE) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let mut wrong_version = Vec::new();
+    codec::encode(
+        &Envelope {
+            from: Origin::Agent(AgentId(0)),
+            tick: Tick(1),
+            seq: 0,
+            body: Message::Shutdown { reason: "x".into() },
+        },
+        &mut wrong_version,
+    );
+    wrong_version[4] = 0xee;
+    while Instant::now() < deadline && sent < 30 {
+        if intruder.is_none() {
+            intruder = Endpoint::create(&d.domain(), "intruder")
+                .ok()
+                .and_then(|ep| {
+                    ep.outlet(services::STEPS, Shape::many_to_few(8))
+                        .ok()
+                        .map(|o| (ep, o))
+                });
+        }
+        if let Some((_, outlet)) = intruder.as_mut() {
+            for bytes in [&b"not robowire at all"[..], &b"RW"[..], &wrong_version[..]] {
+                if outlet.send_raw(bytes).is_ok_and(|receivers| receivers >= 2) {
+                    sent += 1;
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
 }
 
 #[test]

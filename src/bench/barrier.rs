@@ -13,7 +13,7 @@ use robowire_proto::geom::{Action, Pos};
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::services;
 use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
-use robowire_proto::transport::{Domain, Endpoint, Shape, Wake};
+use robowire_proto::transport::{Domain, Endpoint, Inlet, Outlet, Ringer, Shape, Sleeper, Wake};
 use robowire_proto::world_to_agent::{Neighbour, Observation};
 use robowire_proto::world_to_broker::TickStart;
 use std::time::{Duration, Instant};
@@ -64,23 +64,49 @@ pub fn dummy_observation(t: u64) -> Observation {
 pub fn world(domain: &Domain, agents: usize, ticks: u64) -> Result<f64> {
     let ep = Endpoint::create(domain, services::WORLD_NODE)?;
     let ids = || (0..agents as u16).map(AgentId);
-    let mut obs: Vec<_> = ids()
-        .map(|a| ep.outlet(&services::observations(a), Shape::one_to_one()))
-        .collect::<Result<_, _>>()?;
-    let rings: Vec<_> = ids()
-        .map(|a| ep.ringer(&services::agent_wake(a), AGENT_WAKE_PEERS))
-        .collect::<Result<_, _>>()?;
-    let steps = ep.inlet(services::STEPS, Shape::many_to_few(agents))?;
-    let mut to_broker = ep.outlet(services::WORLD_TO_BROKER, Shape::one_to_one())?;
-    let from_broker = ep.inlet(services::BROKER_TO_WORLD, Shape::one_to_one())?;
-    let broker_wake = ep.ringer(services::BROKER_WAKE, wake_peers(agents))?;
+    let mut w = BareWorld {
+        obs: ids()
+            .map(|a| ep.outlet(&services::observations(a), Shape::one_to_one()))
+            .collect::<Result<_, _>>()?,
+        rings: ids()
+            .map(|a| ep.ringer(&services::agent_wake(a), AGENT_WAKE_PEERS))
+            .collect::<Result<_, _>>()?,
+        steps: ep.inlet(services::STEPS, Shape::many_to_few(agents))?,
+        to_broker: ep.outlet(services::WORLD_TO_BROKER, Shape::one_to_one())?,
+        from_broker: ep.inlet(services::BROKER_TO_WORLD, Shape::one_to_one())?,
+        broker_wake: ep.ringer(services::BROKER_WAKE, wake_peers(agents))?,
+    };
     let bell = ep.bell(services::WORLD_WAKE, wake_peers(agents))?;
     bell.with_sleeper(|sleeper| -> Result<f64> {
+        w.wait_for_everyone(sleeper, agents)?;
+        let started = Instant::now();
+        for t in 1..=ticks {
+            w.tick(sleeper, t, agents)?;
+        }
+        let rate = ticks as f64 / started.elapsed().as_secs_f64();
+        w.shut_down();
+        Ok(rate)
+    })?
+}
+
+/// The bare world's ports.
+struct BareWorld {
+    obs: Vec<Outlet>,
+    rings: Vec<Ringer>,
+    steps: Inlet,
+    to_broker: Outlet,
+    from_broker: Inlet,
+    broker_wake: Ringer,
+}
+
+impl BareWorld {
+    /// Waits (up to 60 s) for every agent's and the broker's hello.
+    fn wait_for_everyone(&mut self, sleeper: &Sleeper<'_>, agents: usize) -> Result<()> {
         let mut joined = std::collections::BTreeSet::new();
         let mut broker = false;
         let deadline = Instant::now() + Duration::from_secs(60);
         while joined.len() < agents || !broker {
-            while let Some(m) = steps.receive()? {
+            while let Some(m) = self.steps.receive()? {
                 if let Ok(Envelope {
                     from: Origin::Agent(a),
                     body: Message::Hello(_),
@@ -90,7 +116,7 @@ pub fn world(domain: &Domain, agents: usize, ticks: u64) -> Result<f64> {
                     joined.insert(a);
                 }
             }
-            while let Some(m) = from_broker.receive()? {
+            while let Some(m) = self.from_broker.receive()? {
                 if let Ok(Envelope {
                     body: Message::Hello(_),
                     ..
@@ -107,57 +133,58 @@ pub fn world(domain: &Domain, agents: usize, ticks: u64) -> Result<f64> {
             }
             sleeper.sleep(POLL)?;
         }
-        let live: Vec<AgentId> = ids().collect();
-        let poses = vec![Pos::new(0, 0); agents];
-        let started = Instant::now();
-        for t in 1..=ticks {
-            let start = TickStart {
-                tick: Tick(t),
-                live: live.clone(),
-                poses: poses.clone(),
-                deadline_ms: 2000,
-            };
-            to_broker.send(&env(Origin::World, t, Message::TickStart(start)))?;
-            for (o, r) in obs.iter_mut().zip(&rings) {
-                o.send(&env(
-                    Origin::World,
-                    t,
-                    Message::Observation(dummy_observation(t)),
-                ))?;
-                r.ring()?;
-            }
-            'wait: loop {
-                // The world reads (and drops) the steps, as the real one does every tick, so
-                // its queue never fills.
-                while steps.receive()?.is_some() {}
-                while let Some(m) = from_broker.receive()? {
-                    if let Ok(Envelope {
-                        body: Message::MediumDone(d),
-                        ..
-                    }) = m
-                    {
-                        if d.tick == Tick(t) {
-                            break 'wait;
-                        }
+        Ok(())
+    }
+
+    /// One tick: the world's word to the broker, an observation and a wake-up to every agent,
+    /// then a wait for the broker's `MediumDone`.
+    fn tick(&mut self, sleeper: &Sleeper<'_>, t: u64, agents: usize) -> Result<()> {
+        let start = TickStart {
+            tick: Tick(t),
+            live: (0..agents as u16).map(AgentId).collect(),
+            poses: vec![Pos::new(0, 0); agents],
+            deadline_ms: 2000,
+        };
+        self.to_broker
+            .send(&env(Origin::World, t, Message::TickStart(start)))?;
+        for (o, r) in self.obs.iter_mut().zip(&self.rings) {
+            let m = Message::Observation(dummy_observation(t));
+            o.send(&env(Origin::World, t, m))?;
+            r.ring()?;
+        }
+        loop {
+            // The world reads (and drops) the steps, as the real one does every tick, so its
+            // queue never fills.
+            while self.steps.receive()?.is_some() {}
+            while let Some(m) = self.from_broker.receive()? {
+                if let Ok(Envelope {
+                    body: Message::MediumDone(d),
+                    ..
+                }) = m
+                {
+                    if d.tick == Tick(t) {
+                        return Ok(());
                     }
                 }
-                if sleeper.sleep(POLL)? == Wake::Terminate {
-                    bail!("terminated");
-                }
+            }
+            if sleeper.sleep(POLL)? == Wake::Terminate {
+                bail!("terminated");
             }
         }
-        let rate = ticks as f64 / started.elapsed().as_secs_f64();
+    }
+
+    /// Tells everyone the bench is over.
+    fn shut_down(&mut self) {
         let bye = Message::Shutdown {
             reason: "bench over".into(),
         };
-        for (o, r) in obs.iter_mut().zip(&rings) {
+        for (o, r) in self.obs.iter_mut().zip(&self.rings) {
             let _ = o.send(&env(Origin::World, 0, bye.clone()));
             let _ = r.ring();
         }
-        let _ = to_broker.send(&env(Origin::World, 0, bye));
-        let _ = broker_wake.ring();
-        Ok(rate)
-    })?
+        let _ = self.to_broker.send(&env(Origin::World, 0, bye));
+        let _ = self.broker_wake.ring();
+    }
 }
 
 /// The broker side.

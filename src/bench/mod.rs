@@ -330,40 +330,14 @@ impl BenchCmd {
             self.repeat
         );
         let mut rows = Vec::new();
-        let agents = if self.only_sharing {
+        let agents: &[usize] = if self.only_sharing {
             &[][..]
         } else {
             &self.agents[..]
         };
         for &n in agents {
-            let mut pr = Vec::new();
-            let mut ir = Vec::new();
-            let mut br = Vec::new();
-            let mut sr = Vec::new();
-            let mut ticks = 0;
-            let mut procs = Vec::new();
-            for _ in 0..self.repeat {
-                let (p, i, t, ps) = full_runtime(n)?;
-                pr.push(p);
-                ir.push(i);
-                ticks = t;
-                procs = ps;
-                br.push(barrier_rate(n, self.barrier_ticks)?);
-                sr.push(socket_rate(n, self.barrier_ticks)?);
-            }
-            let row = Row {
-                agents: n,
-                process_ticks_per_s: median(pr),
-                in_process_ticks_per_s: median(ir),
-                barrier_ticks_per_s: median(br),
-                socket_barrier_ticks_per_s: median(sr),
-                run_ticks: ticks,
-                peak_rss_kib_world: rss_of(&procs, |n| n == "world"),
-                peak_rss_kib_broker: rss_of(&procs, |n| n == "broker"),
-                peak_rss_kib_agent_max: rss_of(&procs, |n| n.starts_with("agent-")),
-            };
+            rows.push(self.runtime_row(n)?);
             eprintln!("  N = {n}: done");
-            rows.push(row);
         }
         let mut same = Vec::new();
         let mut across = Vec::new();
@@ -403,6 +377,36 @@ impl BenchCmd {
                 .with_context(|| format!("--json {}", p.display()))?;
         }
         Ok(std::process::ExitCode::SUCCESS)
+    }
+
+    /// The runtime row of `n` agents: each measurement `--repeat` times, medians.
+    fn runtime_row(&self, n: usize) -> Result<Row> {
+        let mut pr = Vec::new();
+        let mut ir = Vec::new();
+        let mut br = Vec::new();
+        let mut sr = Vec::new();
+        let mut ticks = 0;
+        let mut procs = Vec::new();
+        for _ in 0..self.repeat {
+            let (p, i, t, ps) = full_runtime(n)?;
+            pr.push(p);
+            ir.push(i);
+            ticks = t;
+            procs = ps;
+            br.push(barrier_rate(n, self.barrier_ticks)?);
+            sr.push(socket_rate(n, self.barrier_ticks)?);
+        }
+        Ok(Row {
+            agents: n,
+            process_ticks_per_s: median(pr),
+            in_process_ticks_per_s: median(ir),
+            barrier_ticks_per_s: median(br),
+            socket_barrier_ticks_per_s: median(sr),
+            run_ticks: ticks,
+            peak_rss_kib_world: rss_of(&procs, |n| n == "world"),
+            peak_rss_kib_broker: rss_of(&procs, |n| n == "broker"),
+            peak_rss_kib_agent_max: rss_of(&procs, |n| n.starts_with("agent-")),
+        })
     }
 }
 
