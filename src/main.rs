@@ -3,6 +3,10 @@
 //! user, by hand, in separate terminals with the same `--domain`); `map` inspects floors;
 //! `bench` measures the runtime on this machine.
 
+// The flags' doc comments are clap's help text, written for the terminal (`MODE[:per=P]`,
+// `runs/<UTC time>`), not rustdoc markup.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
+
 mod bench;
 mod cmd;
 mod engine;

@@ -130,6 +130,17 @@ pub struct Agent {
     learner: crate::learn::sensor::SensorLearner,
 }
 
+impl std::fmt::Debug for Agent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Agent")
+            .field("id", &self.cfg.id)
+            .field("policy", &self.policy.name())
+            .field("pos", &self.pos)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
 /// The seed of agent `id`'s random stream in a run seeded `seed`.
 pub fn agent_seed(seed: u64, id: AgentId) -> u64 {
     seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ (id.0 as u64 + 1).wrapping_mul(0xd1b5_4a32_d192_ed03)

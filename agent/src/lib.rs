@@ -1,10 +1,12 @@
 //! robowire-agent: the robot brain.
 //!
 //! A pure core — [`belief`] (the private reference map with its origin at the start cell and
-//! dirt beliefs), [`plan`] (grassfire search), [`policy`] (decision rules), [`learn`]
-//! (Q-learning, the block size, the dirt classifier and its local training), [`comm`] (map
-//! sharing, alignment: rendezvous, grid matching, evidence by cleaning, the floor's repeats)
-//! and [`brain`] (one agent's state machine: observation and inbox in, action and frames out)
+//! dirt beliefs), [`plan`] (grassfire search, the unknown behind frontiers), [`policy`]
+//! (decision rules), [`learn`] (Q-learning, the block size, and the robot's side of learning
+//! the dirt sensor; the model is `robowire_learn`'s), [`comm`] (map sharing and the team:
+//! alignment by rendezvous, grid matching, evidence by cleaning, the floor's repeats, merging
+//! peers' maps) and [`brain`] (one agent's state machine: observation and inbox in, action and
+//! frames out)
 //! — and a thin process shell, [`node`], over iceoryx2. The agent knows no map and no absolute
 //! position.
 //!

@@ -92,6 +92,17 @@ pub struct Fusion {
     pub history: Vec<RoundReport>,
 }
 
+/// Without the key.
+impl std::fmt::Debug for Fusion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Fusion")
+            .field("closed", &self.closed)
+            .field("received", &self.received)
+            .field("aggregated", &self.aggregated)
+            .finish_non_exhaustive()
+    }
+}
+
 impl Fusion {
     /// A center for `classes` × `features` softmax models, evaluating on `test`.
     pub fn new(

@@ -72,6 +72,16 @@ pub struct Broker {
     to_center: BTreeMap<Tick, Vec<(AgentId, robowire_proto::learning::ModelUpdate)>>,
 }
 
+impl std::fmt::Debug for Broker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Broker")
+            .field("medium", &self.medium.name())
+            .field("timing", &self.timing)
+            .field("totals", &self.totals)
+            .finish_non_exhaustive()
+    }
+}
+
 impl Broker {
     /// The broker a scenario describes, on the floor `grid` (walls for `multiwall`).
     pub fn from_scenario(

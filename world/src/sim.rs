@@ -125,6 +125,18 @@ pub struct World {
     time_use: [TimeUse; 2],
 }
 
+impl std::fmt::Debug for World {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("World")
+            .field("tick", &self.tick)
+            .field("agents", &self.robots.len())
+            .field("clean", &self.clean)
+            .field("reachable", &self.reachable_count)
+            .field("end", &self.end)
+            .finish_non_exhaustive()
+    }
+}
+
 /// The robots' start cells: the scenario's, checked (one per agent, free, distinct), or
 /// distinct free cells drawn from the seed.
 fn start_cells(grid: &Grid, cfg: &WorldConfig) -> Result<Vec<Pos>, WorldConfigError> {

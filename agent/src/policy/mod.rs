@@ -41,6 +41,7 @@ pub struct Claim {
 pub const CLAIM_RADIUS: u32 = 1;
 
 /// What a policy may look at: the agent's own knowledge, in its own frame.
+#[derive(Debug)]
 pub struct View<'a> {
     /// The current tick.
     pub tick: Tick,

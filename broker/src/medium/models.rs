@@ -127,6 +127,15 @@ pub struct MultiWall {
     pub walls: std::collections::HashMap<(Pos, Pos), u32>,
 }
 
+impl std::fmt::Debug for MultiWall {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MultiWall")
+            .field("params", &self.params)
+            .field("seed", &self.seed)
+            .finish_non_exhaustive()
+    }
+}
+
 impl MultiWall {
     /// The most wall counts kept.
     pub const CACHE: usize = 1 << 16;

@@ -47,6 +47,15 @@ pub struct Endpoint {
     undeliverable: Arc<AtomicU64>,
 }
 
+impl std::fmt::Debug for Endpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Endpoint")
+            .field("domain", &self.domain.name())
+            .field("node", &self.node.name().as_str())
+            .finish_non_exhaustive()
+    }
+}
+
 /// Whether a peer process's node is there.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PeerState {
@@ -60,7 +69,7 @@ pub enum PeerState {
 
 impl Endpoint {
     /// Creates the node `name` in `domain`. The node handles SIGINT and SIGTERM: a waiting
-    /// [`Bell::sleep`] then returns [`Wake::Terminate`].
+    /// [`Sleeper::sleep`] then returns [`Wake::Terminate`].
     pub fn create(domain: &Domain, name: &str) -> Result<Endpoint, TransportError> {
         let err = |detail: String| TransportError::NodeCreate {
             name: name.to_string(),
@@ -250,6 +259,14 @@ pub struct Outlet {
     buf: Vec<u8>,
 }
 
+impl std::fmt::Debug for Outlet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Outlet")
+            .field("service", &self.service)
+            .finish_non_exhaustive()
+    }
+}
+
 impl Outlet {
     /// Encodes and sends `envelope` to every subscriber. An error means at least one subscriber
     /// did not get it (its queue was full, which is logged, or the connection broke).
@@ -283,6 +300,14 @@ impl Outlet {
 pub struct Inlet {
     subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, [u8], ()>,
     service: String,
+}
+
+impl std::fmt::Debug for Inlet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Inlet")
+            .field("service", &self.service)
+            .finish_non_exhaustive()
+    }
 }
 
 impl Inlet {

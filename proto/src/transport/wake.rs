@@ -63,7 +63,7 @@ pub const TIMER_PERIOD: Duration = Duration::from_millis(20);
 /// The event id of a timer's ring (real notifications use the default id 0).
 pub const TIMER_EVENT: usize = 1;
 
-/// What ended a [`Bell::sleep`].
+/// What ended a [`Sleeper::sleep`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Wake {
     /// A notification arrived.
@@ -81,6 +81,16 @@ pub struct Bell {
     pub(super) service: String,
     pub(super) peers: usize,
     pub(super) node: String,
+}
+
+impl std::fmt::Debug for Bell {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bell")
+            .field("service", &self.service)
+            .field("node", &self.node)
+            .field("peers", &self.peers)
+            .finish_non_exhaustive()
+    }
 }
 
 impl Bell {
@@ -143,6 +153,12 @@ pub struct Sleeper<'a> {
     listener: &'a iceoryx2::port::listener::Listener<Ipc>,
 }
 
+impl std::fmt::Debug for Sleeper<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sleeper").finish_non_exhaustive()
+    }
+}
+
 impl Sleeper<'_> {
     /// Blocks (in `sem_wait`) until a notification, the bell's timer, or a termination signal
     /// (SIGINT or SIGTERM, recorded by iceoryx2's handler, which the node installed). All
@@ -184,6 +200,14 @@ impl Sleeper<'_> {
 pub struct Ringer {
     pub(super) notifier: iceoryx2::port::notifier::Notifier<Ipc>,
     pub(super) service: String,
+}
+
+impl std::fmt::Debug for Ringer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Ringer")
+            .field("service", &self.service)
+            .finish_non_exhaustive()
+    }
 }
 
 impl Ringer {
