@@ -166,13 +166,10 @@ pub struct MatchParams {
 }
 
 impl Default for MatchParams {
-    /// By occupancy: 450 agreeing cells (more than a small room) with 90 walls; one conflict
-    /// of slack. On the default floor, whose rooms and desks repeat, 300 / 60 accepted a wrong
-    /// offset in 4 of 90 runs (`robowire radio`, 9 seeds × 10 settings); 450 / 90 none in 270.
-    /// By cleaning: 60 agreeing cells with 10 walls and 12 cells of support. At 120 / 20 / 24
-    /// without the unexplained-cell rule (module doc), `robowire radio --seeds 81` (810 runs)
-    /// accepted one wrong offset (seed 69 over `ideal`, 22 columns off, composed to 24); at
-    /// 60 / 10 / 12 without it, 14 in the 270 runs of 27 seeds; with it, none in 810.
+    /// By occupancy: 450 agreeing cells (more than a small room) with 90 walls, one conflict of
+    /// slack, so that a room or a desk that repeats is not overlap enough. By cleaning: 60
+    /// agreeing cells with 10 walls and 12 cells of support, which only the unexplained-cell
+    /// rule (module doc) makes safe. The runs behind each number are in `docs/tuning.md`.
     fn default() -> Self {
         MatchParams {
             min_overlap: 450,

@@ -22,9 +22,8 @@ pub const MATCH_EVERY: u64 = 10;
 
 /// A peer's proposal of this agent's offset (by cleaning evidence) is confirmed when this
 /// agent's own evidence supports it with at least this many found-clean cells the peer had
-/// cleaned by then (and nothing refutes it). Measured: of 8020 checks in 108 runs (`tidy`, 8
-/// agents, 27 seeds × ideal, fixed 0.3, disk 10, multiwall), 191 were of a wrong offset, and
-/// each of those had a support of 0 on the checking side; 4 leaves a margin.
+/// cleaned by then (and nothing refutes it): checks of wrong offsets had no support at all on
+/// the checking side, so 4 leaves a margin (`docs/tuning.md`).
 pub const CHECK_SUPPORT: u32 = 4;
 
 /// A match is tried again once this many more cells were found already clean.
@@ -170,8 +169,7 @@ impl Team {
 
     /// Aligned peers' cells from beacons sent last tick, in this agent's frame. Only fresh
     /// positions count: on a lossy channel a robot that yields cells to where a peer was a
-    /// few ticks ago leaves them to nobody (at PER 0.9 a 4-tick window made sharing cost 6 %
-    /// over `--comm none`, the last tick only 1.5 %; `robowire radio`, 27 seeds).
+    /// few ticks ago leaves them to nobody.
     pub fn peer_positions(&self, now: Tick) -> Vec<Pos> {
         self.peers
             .iter()
@@ -260,10 +258,8 @@ impl Team {
     /// proposal of this agent's offset, or of the offset of an agent this one knows (then it
     /// implies the peer's offset here too). If it holds, proposes the peer's offset, so both
     /// take it ([`crate::comm::align`]). A proposal through the group must explain two thirds
-    /// of the found-clean cells the peer knows, not half: at half, `robowire radio --agents 8
-    /// --seeds 81 --fl none` accepted one wrong offset this way (fixed PER 0.9, seed 61: a
-    /// check with support 12 against 10 unexplained, 22 columns off, composed to 24); at two
-    /// thirds, none in its 810 runs.
+    /// of the found-clean cells the peer knows, not half: it rests on one more offset, and at
+    /// half it let a wrong offset through (`docs/tuning.md`).
     pub fn check_proposals(&mut self, now: Tick, belief: &Belief, stats: &mut AgentStats) {
         if belief.noisy() {
             return;

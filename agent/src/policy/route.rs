@@ -15,10 +15,8 @@ use std::cell::{Cell, RefCell};
 use std::collections::VecDeque;
 
 /// How much help one never-sensed cell behind a peer's frontier calls for, against 1 for a
-/// known work cell (unknown cells include walls and pillars not yet seen). Measured with
-/// `robowire radio --seeds 27 --fl none --settings none,ideal`: median ticks to 100 % 1105
-/// without it, 1095 at 1/2, 1099 at 1/4, 1091 at 1 (the three within the seeds' noise); with
-/// `--align oracle` 1052 without it, 1022 at 1/2.
+/// known work cell: less than a known one, since unknown cells include walls and pillars not
+/// yet seen (how it was measured: `docs/tuning.md`, "Where the constants come from").
 pub const UNKNOWN_WORTH: f64 = 0.5;
 
 /// A goal and the path to it.
