@@ -40,7 +40,7 @@ pub struct AgentNodeConfig {
 pub type AgentNodeError = robowire_proto::transport::FollowerError;
 
 /// Runs the agent until the world says the run is over.
-pub fn run(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
+pub fn serve(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
     let s = &cfg.scenario;
     let n = s.agents as usize;
     let id = cfg.id;

@@ -53,7 +53,7 @@ struct Open {
 }
 
 /// Runs the broker until the world says the run is over.
-pub fn run(cfg: &BrokerNodeConfig) -> Result<(), BrokerNodeError> {
+pub fn serve(cfg: &BrokerNodeConfig) -> Result<(), BrokerNodeError> {
     let s = &cfg.scenario;
     let n = s.agents as usize;
     let ep = Endpoint::create(&cfg.domain, services::BROKER_NODE)?;

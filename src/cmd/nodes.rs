@@ -81,10 +81,11 @@ impl WorldCmd {
         let cfg = WorldNodeConfig {
             scenario,
             domain,
+            grid,
             startup_timeout: Duration::from_secs(self.startup_timeout_s),
             progress_every: (self.progress_ms > 0).then(|| Duration::from_millis(self.progress_ms)),
         };
-        let result = world_node::run(&cfg, grid)?;
+        let result = world_node::serve(&cfg)?;
         let json = serde_json::to_string_pretty(&result)?;
         match &self.result {
             Some(path) => std::fs::write(path, json)
@@ -109,7 +110,7 @@ impl BrokerCmd {
         let key = self.common.key(&scenario)?;
         let wake_peers = wake_peers(scenario.agents as usize);
         let test = robowire_world::dirt::test_samples(&grid, scenario.seed);
-        broker_node::run(&BrokerNodeConfig {
+        broker_node::serve(&BrokerNodeConfig {
             scenario,
             domain,
             wake_peers,
@@ -151,7 +152,7 @@ impl AgentCmd {
         }
         let key = self.common.key(&scenario)?;
         let wake_peers = wake_peers(scenario.agents as usize);
-        agent_node::run(&AgentNodeConfig {
+        agent_node::serve(&AgentNodeConfig {
             scenario,
             domain,
             id: AgentId(self.id),

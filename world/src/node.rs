@@ -42,6 +42,8 @@ pub struct WorldNodeConfig {
     pub startup_timeout: Duration,
     /// Print one JSON progress line per this interval to stdout (for the launcher).
     pub progress_every: Option<Duration>,
+    /// The floor.
+    pub grid: Grid,
 }
 
 /// Why the world process failed.
@@ -97,9 +99,9 @@ struct Run<'a> {
 }
 
 /// Runs the world process until the run ends. Returns what it reports.
-pub fn run(cfg: &WorldNodeConfig, grid: Grid) -> Result<WorldResult, WorldNodeError> {
+pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
     let s = &cfg.scenario;
-    let world = World::new(grid, &WorldConfig::from_scenario(s))?;
+    let world = World::new(cfg.grid.clone(), &WorldConfig::from_scenario(s))?;
     let n = s.agents as usize;
     let ep = Endpoint::create(&cfg.domain, services::WORLD_NODE)?;
     let ids = || (0..n as u16).map(AgentId);

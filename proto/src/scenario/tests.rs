@@ -117,8 +117,10 @@ fn policy_names_parse_and_unknown_ones_list_the_choices() {
 
 #[test]
 fn a_file_over_a_base_keeps_the_base_where_it_is_silent() {
-    let mut base = Scenario::default();
-    base.comm = CommMode::Share;
+    let mut base = Scenario {
+        comm: CommMode::Share,
+        ..Scenario::default()
+    };
     base.fl.mode = FlMode::Fedavg;
     base.medium.kind = MediumKind::Multiwall;
     base.medium.multiwall.wall_db = 9.0;
