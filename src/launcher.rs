@@ -58,6 +58,8 @@ pub struct ProcessRecord {
     pub exit_code: Option<i32>,
     /// The signal that ended it, if any.
     pub signal: Option<i32>,
+    /// Its name (`SIGKILL`).
+    pub signal_name: Option<String>,
     /// Peak resident set size (`ru_maxrss`), KiB.
     pub peak_rss_kib: u64,
 }
@@ -94,6 +96,7 @@ impl Proc {
             pid: self.child.id(),
             exit_code: self.status.and_then(|s| s.code()),
             signal: self.status.and_then(|s| s.signal()),
+            signal_name: self.status.and_then(|s| s.signal()).map(signal_name),
             peak_rss_kib: self.peak_rss_kib,
         }
     }
@@ -247,7 +250,11 @@ fn spawn_all(
         run_dir = %l.run_dir.display(),
         domain = l.domain.name(),
         agents = l.agents,
-        pids = ?procs.iter().map(|p| (p.name.clone(), p.child.id())).collect::<Vec<_>>(),
+        pids = %procs
+            .iter()
+            .map(|p| format!("{}={}", p.name, p.child.id()))
+            .collect::<Vec<_>>()
+            .join(" "),
         "processes_started"
     );
     Ok(stdout)
@@ -354,11 +361,37 @@ fn reap(l: &Launch<'_>, procs: &mut [Proc]) -> usize {
         serde_json::to_string_pretty(&records).unwrap_or_default() + "\n",
     );
     let removed = l.domain.remove_leftovers().unwrap_or(0);
-    for p in procs.iter() {
-        tracing::info!(process = %p.name, status = ?p.status, "process_exited");
+    for r in &records {
+        let signal = r.signal.map(signal_name);
+        tracing::info!(
+            process = %r.name,
+            pid = r.pid,
+            exit_code = r.exit_code,
+            signal = signal.as_deref(),
+            "process_exited"
+        );
     }
     tracing::info!(domain = l.domain.name(), removed, "domain_cleaned");
     removed
+}
+
+/// A signal's name, as `kill -l` spells it (`SIGKILL`), or `SIG<n>` for others.
+pub fn signal_name(sig: i32) -> String {
+    let name = match sig {
+        libc::SIGHUP => "SIGHUP",
+        libc::SIGINT => "SIGINT",
+        libc::SIGQUIT => "SIGQUIT",
+        libc::SIGILL => "SIGILL",
+        libc::SIGABRT => "SIGABRT",
+        libc::SIGBUS => "SIGBUS",
+        libc::SIGFPE => "SIGFPE",
+        libc::SIGKILL => "SIGKILL",
+        libc::SIGSEGV => "SIGSEGV",
+        libc::SIGPIPE => "SIGPIPE",
+        libc::SIGTERM => "SIGTERM",
+        _ => return format!("SIG{sig}"),
+    };
+    name.to_string()
 }
 
 /// The default run folder: `runs/<UTC time>-<seed>`, made unique with a suffix if needed.
@@ -445,6 +478,13 @@ pub fn clear_run_files(run_dir: &Path) -> Result<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn signals_are_named_as_kill_spells_them() {
+        assert_eq!(signal_name(libc::SIGKILL), "SIGKILL");
+        assert_eq!(signal_name(libc::SIGTERM), "SIGTERM");
+        assert_eq!(signal_name(64), "SIG64");
+    }
 
     #[test]
     fn the_files_of_a_run_are_known_by_name_and_nothing_else_is() {

@@ -187,7 +187,9 @@ fn sweep_and_learn_write_their_tables_and_figures() {
     assert!(o.status.success(), "{}", text(&o));
     let csv = std::fs::read_to_string(sweep.join("sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 2 * 2, "{csv}");
-    assert!(csv.lines().next().unwrap().contains("time_use"));
+    let header = csv.lines().next().unwrap();
+    assert!(header.contains("time_use.before_95.cleaning"), "{header}");
+    assert!(!csv.contains('{'), "no JSON inside the CSV:\n{csv}");
     let md = std::fs::read_to_string(sweep.join("results.md")).unwrap();
     assert!(
         md.contains("tidy: ticks to 95 %") && md.contains("frontier: ticks to 95 %"),

@@ -213,38 +213,71 @@ impl SweepCmd {
     }
 }
 
-/// sweep.csv: the summary's keys, one row per run.
+/// sweep.csv: one row per run, one column per value of `summary.json`, nested keys joined
+/// with dots (`time_use.before_95.cleaning`, `fl.accuracy`); no JSON inside a cell. The
+/// columns are the union over the runs (a method no run of the first found still gets one),
+/// in the order they first appear; `fl.history`, a list per round, is left to `summary.json`.
 fn sweep_csv(runs: &[Run]) -> String {
-    let mut csv = String::new();
-    let rows: Vec<serde_json::Map<String, serde_json::Value>> = runs
+    let rows: Vec<Vec<(String, String)>> = runs
         .iter()
         .map(|r| {
-            serde_json::to_value(&r.summary)
-                .expect("serialises")
-                .as_object()
-                .cloned()
-                .expect("an object")
+            let mut cells = Vec::new();
+            flatten(
+                "",
+                &serde_json::to_value(&r.summary).expect("serialises"),
+                &mut cells,
+            );
+            cells
         })
         .collect();
-    let keys: Vec<String> = rows[0].keys().cloned().collect();
-    csv += &keys.join(",");
+    let mut keys: Vec<String> = Vec::new();
+    for row in &rows {
+        for (k, _) in row {
+            if !keys.contains(k) {
+                keys.push(k.clone());
+            }
+        }
+    }
+    let mut csv = keys.join(",");
     csv.push('\n');
     for row in &rows {
-        let vals: Vec<String> = keys
+        let vals: Vec<&str> = keys
             .iter()
-            .map(|k| match &row[k] {
-                serde_json::Value::Null => String::new(),
-                serde_json::Value::String(s) => format!("\"{}\"", s.replace('"', "\"\"")),
-                v @ serde_json::Value::Object(_) => {
-                    format!("\"{}\"", v.to_string().replace('"', "\"\""))
-                }
-                v => v.to_string(),
+            .map(|k| {
+                row.iter()
+                    .find(|(rk, _)| rk == k)
+                    .map_or("", |(_, v)| v.as_str())
             })
             .collect();
         csv += &vals.join(",");
         csv.push('\n');
     }
     csv
+}
+
+/// The scalar leaves of `v` as (dotted key, CSV cell); strings quoted, null empty, lists left
+/// out.
+fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, String)>) {
+    use serde_json::Value;
+    match v {
+        Value::Object(m) => {
+            for (k, x) in m {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(&key, x, out);
+            }
+        }
+        Value::Array(_) => {}
+        Value::Null => out.push((prefix.to_string(), String::new())),
+        Value::String(s) => out.push((
+            prefix.to_string(),
+            format!("\"{}\"", s.replace('"', "\"\"")),
+        )),
+        x => out.push((prefix.to_string(), x.to_string())),
+    }
 }
 
 /// One floor's ticks to 100 % over the lower bound, median over seeds, for each policy,
