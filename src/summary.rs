@@ -1,5 +1,6 @@
 //! `summary.json`: the figures of one run. Both engines produce it from the same values, so a
-//! multi-process run and its in-process twin differ only in `wall_seconds` and `engine`.
+//! multi-process run and its in-process twin differ only in `wall_seconds`, `engine` and (from
+//! `robowire run`) `command_line`.
 
 use robowire_proto::broker_to_world::{KindCount, Rejection, RoundReport};
 use robowire_proto::scenario::Scenario;
@@ -82,6 +83,43 @@ pub struct Summary {
     pub time_use: TimeUseSummary,
     /// Federated learning (`None` without typed dirt).
     pub fl: Option<FlSummary>,
+    /// robowire's version (`robowire run` only, as the next three).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub version: Option<String>,
+    /// The git commit the binary was built from, when it was built from git.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub git_commit: Option<String>,
+    /// The command line that ran it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub command_line: Option<String>,
+    /// The machine it ran on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub machine: Option<Machine>,
+}
+
+/// The `machine` object of `summary.json`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Machine {
+    /// The CPU model (`/proc/cpuinfo`'s first `model name`).
+    pub cpu: String,
+    /// Cores available to the run.
+    pub cores: usize,
+}
+
+impl Machine {
+    /// This machine.
+    pub fn here() -> Machine {
+        let cpu = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|t| {
+                t.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+            })
+            .unwrap_or_else(|| "unknown".into());
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        Machine { cpu, cores }
+    }
 }
 
 /// The `time_use` object of `summary.json`: robot-ticks by what each did
@@ -256,7 +294,20 @@ impl Summary {
                 from_95: o.time_use[1],
             },
             fl: r.fl.as_ref().map(|e| FlSummary::new(s, &r.medium.fl, e)),
+            version: None,
+            git_commit: None,
+            command_line: None,
+            machine: None,
         }
+    }
+
+    /// The summary with where it came from: version, git commit, command line and machine.
+    pub fn with_provenance(mut self, command_line: String) -> Summary {
+        self.version = Some(env!("CARGO_PKG_VERSION").to_string());
+        self.git_commit = Some(env!("ROBOWIRE_GIT_COMMIT").to_string()).filter(|c| !c.is_empty());
+        self.command_line = Some(command_line);
+        self.machine = Some(Machine::here());
+        self
     }
 
     /// A short human-readable report, one line per topic; [`Summary::render_time`],

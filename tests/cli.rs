@@ -262,4 +262,7 @@ fn the_readme_scenario_example_runs_and_keeps_the_default_for_unnamed_keys() {
         s["comm"], "share",
         "a key the file does not name keeps the default's value"
     );
+    assert_eq!(s["version"], env!("CARGO_PKG_VERSION"));
+    assert!(s["command_line"].as_str().unwrap().contains("--scenario"));
+    assert!(s["machine"]["cores"].as_u64().unwrap() >= 1);
 }

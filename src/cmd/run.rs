@@ -194,7 +194,8 @@ impl RunCmd {
             }
         };
         console.finish();
-        let summary = Summary::new(&s, &result, result.wall_seconds, engine_name);
+        let summary = Summary::new(&s, &result, result.wall_seconds, engine_name)
+            .with_provenance(super::experiment::command_line());
         let path = run_dir.join("summary.json");
         std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
             .with_context(|| format!("cannot write {}", path.display()))?;

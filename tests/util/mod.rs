@@ -146,6 +146,7 @@ pub fn comparable(mut v: Value) -> Value {
     let m = v.as_object_mut().unwrap();
     m.remove("wall_seconds");
     m.remove("engine");
+    m.remove("command_line");
     v
 }
 
