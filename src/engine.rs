@@ -20,21 +20,21 @@ pub fn run(
     grid: Grid,
     progress: impl FnMut(&StepReport),
 ) -> Result<WorldResult, WorldConfigError> {
-    run_with_offsets(s, grid, progress).map(|(r, _)| r)
+    run_returning_offsets(s, grid, progress).map(|(r, _)| r)
 }
 
 /// [`run`], also returning every offset the agents found (with when and how).
-pub fn run_with_offsets(
+pub fn run_returning_offsets(
     s: &Scenario,
     grid: Grid,
     progress: impl FnMut(&StepReport),
 ) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
-    run_watched(s, grid, progress, |_, _| {})
+    run_watching_agents(s, grid, progress, |_, _| {})
 }
 
-/// [`run_with_offsets`], letting `watch` look at the agents after every tick (for
+/// [`run_returning_offsets`], letting `watch` look at the agents after every tick (for
 /// experiments that evaluate the robots' models as the run goes).
-pub fn run_watched(
+pub fn run_watching_agents(
     s: &Scenario,
     grid: Grid,
     mut progress: impl FnMut(&StepReport),

@@ -290,7 +290,7 @@ fn run_one(k: usize, s: &Scenario, grid: &Grid) -> Result<Run> {
     let mut central = Pooled::new(TrainParams::from_config(&s.fl));
     let mut curve = Vec::new();
     let round = s.fl.round as u64;
-    let (r, _) = engine::run_watched(
+    let (r, _) = engine::run_watching_agents(
         s,
         grid.clone(),
         |_| {},

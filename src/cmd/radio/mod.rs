@@ -166,7 +166,7 @@ impl RadioCmd {
     fn run_grid(&self, base: &Scenario, grid: &Grid) -> Result<Vec<Run>> {
         let cells = experiment::grid(&self.settings, self.seeds, base, Setting::apply)?;
         super::pool::map(&cells, super::pool::jobs(self.jobs), "radio", |(k, s)| {
-            let (r, found) = engine::run_with_offsets(s, grid.clone(), |_| {})?;
+            let (r, found) = engine::run_returning_offsets(s, grid.clone(), |_| {})?;
             let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
             let mut ticks: Vec<u64> = found.iter().map(|f| f.tick).collect();
             ticks.sort_unstable();
