@@ -298,18 +298,8 @@ fn full_runtime(agents: usize) -> Result<(f64, f64, u64, Vec<ProcessRecord>)> {
 }
 
 fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown cpu".into());
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    format!("{cpu}, {cores} cores")
+    let m = crate::summary::Machine::here();
+    format!("{}, {} cores", m.cpu, m.cores)
 }
 
 fn rss_of(procs: &[ProcessRecord], pred: impl Fn(&str) -> bool) -> u64 {
