@@ -8,7 +8,7 @@ use crate::engine;
 use crate::figure;
 use crate::scenario_args::ScenarioArgs;
 use crate::summary::Summary;
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
 use robowire_proto::map::Grid;
 use robowire_proto::scenario::{PolicyKind, Scenario};
@@ -75,8 +75,7 @@ impl SweepCmd {
         if let Some(a) = self.agents_list.iter().find(|a| !(1..=1024).contains(*a)) {
             bail!("--agents-list {a}: must be within 1..=1024");
         }
-        std::fs::create_dir_all(&self.out)
-            .with_context(|| format!("--out {}", self.out.display()))?;
+        experiment::out_dir(&self.out)?;
         if self.maps.is_empty() {
             let runs = self.run_grid(&base, &grid, &policies)?;
             self.write(&self.out, &policies, &runs)?;

@@ -11,7 +11,7 @@ use super::{experiment, floors};
 use crate::engine;
 use crate::scenario_args::ScenarioArgs;
 use crate::summary::Summary;
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
 use robowire_proto::map::Grid;
 use robowire_proto::scenario::{CommMode, MediumKind, Scenario};
@@ -142,8 +142,7 @@ impl RadioCmd {
         if self.seeds == 0 {
             bail!("--seeds 0: need at least one seed");
         }
-        std::fs::create_dir_all(&self.out)
-            .with_context(|| format!("--out {}", self.out.display()))?;
+        experiment::out_dir(&self.out)?;
         if self.maps.is_empty() {
             let runs = self.run_grid(&base, &grid)?;
             self.write(&self.out, &base, &runs)?;
@@ -229,7 +228,7 @@ impl RadioCmd {
              last offset` is the median tick at which the first and the last ordered pair of \
              robots aligned.\n",
         );
-        std::fs::create_dir_all(&self.out)?;
+        experiment::out_dir(&self.out)?;
         std::fs::write(self.out.join("radio.md"), &md)?;
         let mut csv = String::from("map,family,free_cells,setting,ticks_to_100,unfinished,offsets_wrong,first_offset,last_offset\n");
         let opt = |v: Option<u64>| v.map_or(String::new(), |v| v.to_string());
@@ -256,7 +255,7 @@ impl RadioCmd {
     }
 
     fn write(&self, out: &std::path::Path, base: &Scenario, runs: &[Run]) -> Result<()> {
-        std::fs::create_dir_all(out).with_context(|| format!("--out {}", out.display()))?;
+        experiment::out_dir(out)?;
         let report = report::Report {
             settings: &self.settings,
             seeds: self.seeds,
