@@ -289,6 +289,7 @@ fn throw_garbage(d: &TestDomain) {
             from: Origin::Agent(AgentId(0)),
             tick: Tick(1),
             seq: 0,
+            pid: std::process::id(),
             body: Message::Shutdown { reason: "x".into() },
         },
         &mut wrong_version,

@@ -110,24 +110,21 @@ impl Shell {
     fn read_observations(&mut self) -> Result<Read, AgentNodeError> {
         let mut latest: Option<Observation> = None;
         while let Some(msg) = self.observations.receive()? {
-            match msg {
-                Ok(Envelope {
-                    body: Message::Observation(o),
-                    ..
-                }) => {
-                    if latest.as_ref().is_none_or(|l| l.tick < o.tick) {
-                        latest = Some(o);
-                    }
-                }
-                Ok(Envelope {
-                    body: Message::Shutdown { reason },
-                    ..
-                }) => return Ok(Read::Shutdown(reason)),
-                Ok(_) => {}
+            let env = match msg {
+                Ok(env) => env,
                 Err(e) => {
                     let service = self.observations.service();
-                    warn!(service, error = %e, "malformed_message")
+                    warn!(service, error = %e, "malformed_message");
+                    continue;
                 }
+            };
+            self.follower.heard(&env);
+            match env.body {
+                Message::Observation(o) if latest.as_ref().is_none_or(|l| l.tick < o.tick) => {
+                    latest = Some(o);
+                }
+                Message::Shutdown { reason } => return Ok(Read::Shutdown(reason)),
+                _ => {}
             }
         }
         Ok(latest.map_or(Read::Nothing, Read::Observation))

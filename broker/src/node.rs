@@ -57,14 +57,16 @@ pub fn serve(cfg: &BrokerNodeConfig) -> Result<(), BrokerNodeError> {
     let s = &cfg.scenario;
     let n = s.agents as usize;
     let ep = Endpoint::create(&cfg.domain, services::BROKER_NODE)?;
+    // Fields are built in the order written: the steps inlet last, so the agents' hellos
+    // do not pile up in its queue while the broker opens its n inbox services.
     let mut ports = Ports {
-        steps: ep.inlet(services::STEPS, Shape::many_to_few(n))?,
         from_world: ep.inlet(services::WORLD_TO_BROKER, Shape::one_to_one())?,
         to_world: ep.outlet(services::BROKER_TO_WORLD, Shape::one_to_one())?,
         inboxes: (0..n as u16)
             .map(|a| ep.outlet(&services::inbox(AgentId(a)), Shape::one_to_one()))
             .collect::<Result<_, _>>()?,
         world_wake: ep.ringer(services::WORLD_WAKE, cfg.wake_peers)?,
+        steps: ep.inlet(services::STEPS, Shape::many_to_few(n))?,
     };
     let bell = ep.bell(services::BROKER_WAKE, cfg.wake_peers)?;
     let mut core = Broker::with_fusion(s, &cfg.grid, cfg.key, cfg.test.clone());
@@ -118,22 +120,25 @@ impl Ticks {
         follower: &mut Follower,
     ) -> Result<Option<String>, BrokerNodeError> {
         while let Some(msg) = ports.from_world.receive()? {
-            match msg {
-                Ok(env) => match env.body {
-                    Message::TickStart(start) if start.tick > self.closed => {
-                        follower.join();
-                        let since = match &self.open {
-                            Some(o) if o.start.tick == start.tick => o.since,
-                            _ => Instant::now(),
-                        };
-                        self.open = Some(Open { start, since });
-                    }
-                    Message::Shutdown { reason } => return Ok(Some(reason)),
-                    _ => {}
-                },
+            let env = match msg {
+                Ok(env) => env,
                 Err(e) => {
-                    warn!(service = services::WORLD_TO_BROKER, error = %e, "malformed_message")
+                    warn!(service = services::WORLD_TO_BROKER, error = %e, "malformed_message");
+                    continue;
                 }
+            };
+            follower.heard(&env);
+            match env.body {
+                Message::TickStart(start) if start.tick > self.closed => {
+                    follower.join();
+                    let since = match &self.open {
+                        Some(o) if o.start.tick == start.tick => o.since,
+                        _ => Instant::now(),
+                    };
+                    self.open = Some(Open { start, since });
+                }
+                Message::Shutdown { reason } => return Ok(Some(reason)),
+                _ => {}
             }
         }
         Ok(None)

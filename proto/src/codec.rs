@@ -19,7 +19,7 @@ use thiserror::Error;
 /// The first four bytes of every message between processes.
 pub const MAGIC: [u8; 4] = *b"RWIR";
 /// The wire version; bumped whenever any message or frame changes shape.
-pub const VERSION: u16 = 7;
+pub const VERSION: u16 = 8;
 /// The largest message or frame the decoder accepts.
 pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
 const HEADER_BYTES: usize = 6;
@@ -66,6 +66,9 @@ pub struct Envelope {
     pub tick: Tick,
     /// The sender's message sequence number on this channel.
     pub seq: u32,
+    /// The sending process's id on this host, so a receiver can tell whether the sender
+    /// still runs from `/proc` (see `transport::ProcessMark`) instead of listing the domain.
+    pub pid: u32,
     /// The message.
     pub body: Message,
 }
@@ -186,6 +189,7 @@ mod tests {
             from: Origin::Agent(AgentId(3)),
             tick: Tick(42),
             seq: 7,
+            pid: 4242,
             body: Message::Step(AgentStep {
                 tick: Tick(42),
                 action: Action::Left,

@@ -25,6 +25,7 @@ fn env(from: Origin, tick: u64, body: Message) -> Envelope {
         from,
         tick: Tick(tick),
         seq: 0,
+        pid: std::process::id(),
         body,
     }
 }

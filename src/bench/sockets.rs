@@ -37,6 +37,7 @@ fn send(
             from,
             tick: Tick(t),
             seq: 0,
+            pid: std::process::id(),
             body,
         },
         buf,

@@ -19,8 +19,8 @@ use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
 use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
 use robowire_proto::transport::{
-    state_of, Domain, Endpoint, Inlet, Outlet, PeerState, Ringer, Shape, Sleeper, TransportError,
-    Wake,
+    state_of, Domain, Endpoint, Inlet, Outlet, PeerState, ProcessMark, Ringer, Shape, Sleeper,
+    TransportError, Wake,
 };
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::{BTreeMap, BTreeSet};
@@ -93,6 +93,10 @@ struct Run<'a> {
     joins: BTreeSet<AgentId>,
     /// The pid each agent said hello with, to recognise a restarted process.
     pids: BTreeMap<AgentId, u32>,
+    /// The processes of the agents and the broker as their hellos named them: their liveness
+    /// is read from `/proc`, not from a listing of every node of the domain.
+    marks: BTreeMap<AgentId, ProcessMark>,
+    broker_mark: Option<ProcessMark>,
     /// Live agents whose process was replaced by a new one during the tick.
     replaced: BTreeSet<AgentId>,
     last_peer_check: Instant,
@@ -105,6 +109,8 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
     let n = s.agents as usize;
     let ep = Endpoint::create(&cfg.domain, services::WORLD_NODE)?;
     let ids = || (0..n as u16).map(AgentId);
+    // Built in the order written: the steps inlet last, so hellos do not pile up in its
+    // queue while the world opens its 2n per-agent services.
     let ports = Ports {
         observations: ids()
             .map(|a| ep.outlet(&services::observations(a), Shape::one_to_one()))
@@ -112,10 +118,10 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
         agent_wake: ids()
             .map(|a| ep.ringer(&services::agent_wake(a), AGENT_WAKE_PEERS))
             .collect::<Result<_, _>>()?,
-        steps: ep.inlet(services::STEPS, Shape::many_to_few(n))?,
         to_broker: ep.outlet(services::WORLD_TO_BROKER, Shape::one_to_one())?,
         from_broker: ep.inlet(services::BROKER_TO_WORLD, Shape::one_to_one())?,
         broker_wake: ep.ringer(services::BROKER_WAKE, wake_peers(n))?,
+        steps: ep.inlet(services::STEPS, Shape::many_to_few(n))?,
     };
     let bell = ep.bell(services::WORLD_WAKE, wake_peers(n))?;
     let mut run = Run {
@@ -130,6 +136,8 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
         malformed: 0,
         joins: BTreeSet::new(),
         pids: BTreeMap::new(),
+        marks: BTreeMap::new(),
+        broker_mark: None,
         replaced: BTreeSet::new(),
         last_peer_check: Instant::now(),
     };
@@ -161,6 +169,7 @@ impl Run<'_> {
             from: Origin::World,
             tick,
             seq: self.seq,
+            pid: std::process::id(),
             body,
         }
     }
@@ -272,6 +281,12 @@ impl Run<'_> {
                     }
                     (Origin::Agent(a), Message::Hello(h)) if a.index() < self.world.agents() => {
                         let known = self.pids.insert(a, h.pid);
+                        if known != Some(h.pid) {
+                            match ProcessMark::of(h.pid) {
+                                Some(m) => self.marks.insert(a, m),
+                                None => self.marks.remove(&a),
+                            };
+                        }
                         if !live.contains(&a) {
                             if self.joins.insert(a) {
                                 info!(agent = a.0, pid = h.pid, "agent_hello");
@@ -306,6 +321,9 @@ impl Run<'_> {
                     Message::Hello(h) => {
                         if !self.broker_alive {
                             info!(pid = h.pid, "broker_hello");
+                        }
+                        if self.broker_mark.is_none_or(|m| m.pid() != h.pid) {
+                            self.broker_mark = ProcessMark::of(h.pid);
                         }
                         self.broker_alive = true;
                     }
@@ -348,28 +366,37 @@ impl Run<'_> {
         Self::send_logged(&mut self.ports.to_broker, &env);
     }
 
-    /// Re-checks the domain's nodes: drops dead agents from `live` (telling the broker) and
-    /// notices a dead broker. Returns true when something changed.
+    /// Re-checks the peers: drops dead agents from `live` (telling the broker) and notices a
+    /// dead broker. Returns true when something changed. Peers whose pid is marked are read
+    /// from `/proc` (a small read each); only a peer without a mark makes the world list the
+    /// domain's nodes, whose cost grows with their number. A death found lists them once
+    /// more, which removes the dead node's stale resources.
     fn check_peers(&mut self, t: Tick, live: &mut BTreeSet<AgentId>) -> bool {
         self.last_peer_check = Instant::now();
-        let peers = match self.ep.peers() {
-            Ok(p) => p,
+        let unmarked = live.iter().any(|a| !self.marks.contains_key(a))
+            || (self.broker_alive && self.broker_mark.is_none());
+        let listing = match unmarked.then(|| self.ep.peers()).transpose() {
+            Ok(l) => l,
             Err(e) => {
                 warn!(error = %e, "peer_check_failed");
                 return false;
             }
         };
-        let state = |name: &str| state_of(&peers, name);
+        let alive = |name: &str, mark: Option<&ProcessMark>| match (mark, &listing) {
+            (Some(m), _) => m.alive(),
+            (None, Some(l)) => state_of(l, name) == PeerState::Alive,
+            (None, None) => true,
+        };
         let mut changed = false;
         for a in live.clone() {
-            if state(&services::agent_node(a)) != PeerState::Alive {
+            if !alive(&services::agent_node(a), self.marks.get(&a)) {
                 warn!(agent = a.0, tick = t.0, "agent_dead");
                 self.world.mark_dead(a);
                 live.remove(&a);
                 changed = true;
             }
         }
-        if self.broker_alive && state(services::BROKER_NODE) != PeerState::Alive {
+        if self.broker_alive && !alive(services::BROKER_NODE, self.broker_mark.as_ref()) {
             warn!(tick = t.0, "broker_dead: continuing without a medium");
             self.broker_alive = false;
             changed = true;
@@ -378,6 +405,9 @@ impl Run<'_> {
             if let Err(e) = self.ports.broker_wake.ring() {
                 warn!(error = %e, "ring_failed");
             }
+        }
+        if changed {
+            let _ = self.ep.peers();
         }
         changed
     }

@@ -1,7 +1,6 @@
 //! What every process that follows the world's ticks (the broker, each agent) does besides its
-//! own work: number its envelopes, say hello until the world takes it in, and, whenever a sleep
-//! ends without a wake-up, check (at most every [`WORLD_CHECK_EVERY`]) that the world is still
-//! there.
+//! own work: number its envelopes, say hello until the world takes it in, and, when the world
+//! has been silent for [`WORLD_CHECK_EVERY`], check that it is still there.
 
 use super::*;
 use crate::agent_to_broker::Hello;
@@ -28,10 +27,14 @@ pub enum FollowerError {
 #[derive(Debug)]
 pub struct Follower {
     origin: Origin,
+    pid: u32,
     seq: u32,
     joined: bool,
     last_hello: Instant,
     last_world_check: Instant,
+    /// When the world was last heard from, and its process as first seen.
+    last_heard: Instant,
+    world: Option<ProcessMark>,
 }
 
 impl Follower {
@@ -39,10 +42,13 @@ impl Follower {
     pub fn new(origin: Origin) -> Follower {
         Follower {
             origin,
+            pid: std::process::id(),
             seq: 0,
             joined: false,
             last_hello: Instant::now() - HELLO_EVERY,
             last_world_check: Instant::now(),
+            last_heard: Instant::now(),
+            world: None,
         }
     }
 
@@ -53,7 +59,20 @@ impl Follower {
             from: self.origin,
             tick,
             seq: self.seq,
+            pid: self.pid,
             body,
+        }
+    }
+
+    /// Notes a message from the world: it is alive now, and its pid (marked the first time,
+    /// or when another process took the world's place) lets later checks read `/proc` alone.
+    pub fn heard(&mut self, env: &Envelope) {
+        if env.from != Origin::World {
+            return;
+        }
+        self.last_heard = Instant::now();
+        if self.world.is_none_or(|m| m.pid() != env.pid) {
+            self.world = ProcessMark::of(env.pid);
         }
     }
 
@@ -83,8 +102,10 @@ impl Follower {
     }
 
     /// Sleeps for at most `timeout`. A termination signal ends the process's loop; a sleep that
-    /// times out checks, once joined and at most every [`WORLD_CHECK_EVERY`], that the world's
-    /// node is alive (`last_tick` goes into the error when it is not).
+    /// times out checks, once joined, when the world has been silent for [`WORLD_CHECK_EVERY`]
+    /// and at most that often, that the world still runs (`last_tick` goes into the error when
+    /// it does not): by its pid, or by listing the domain's nodes when its pid is not known. A
+    /// world that ticks is never checked, so a slow tick costs no listing.
     pub fn sleep(
         &mut self,
         ep: &Endpoint,
@@ -96,9 +117,16 @@ impl Follower {
             Wake::Terminate => Err(FollowerError::Terminated),
             Wake::Notified => Ok(()),
             Wake::Timeout => {
-                if self.last_world_check.elapsed() >= WORLD_CHECK_EVERY {
+                let due = self.joined
+                    && self.last_heard.elapsed() >= WORLD_CHECK_EVERY
+                    && self.last_world_check.elapsed() >= WORLD_CHECK_EVERY;
+                if due {
                     self.last_world_check = Instant::now();
-                    if self.joined && ep.peer(services::WORLD_NODE)? != PeerState::Alive {
+                    let alive = match &self.world {
+                        Some(mark) => mark.alive(),
+                        None => ep.peer(services::WORLD_NODE)? == PeerState::Alive,
+                    };
+                    if !alive {
                         return Err(FollowerError::WorldGone(last_tick));
                     }
                 }

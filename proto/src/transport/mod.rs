@@ -20,12 +20,14 @@ use std::sync::Arc;
 mod domain;
 mod endpoint;
 mod follower;
+mod process;
 #[cfg(test)]
 mod tests;
 mod wake;
 pub use domain::{Domain, MAX_DOMAIN_LEN, ROOT_BASE};
 pub use endpoint::{state_of, Endpoint, Inlet, Outlet, PeerState, Shape};
 pub use follower::{Follower, FollowerError};
+pub use process::{ProcStat, ProcessMark};
 use thiserror::Error;
 pub use wake::{Bell, Ipc, Ringer, Sleeper, Wake, TIMER_EVENT, TIMER_PERIOD};
 

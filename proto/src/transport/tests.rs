@@ -19,6 +19,7 @@ fn hello(seq: u32) -> Envelope {
         from: Origin::World,
         tick: Tick(1),
         seq,
+        pid: 1,
         body: Message::Hello(crate::agent_to_broker::Hello { pid: 1 }),
     }
 }
