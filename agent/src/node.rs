@@ -8,7 +8,9 @@ use robowire_proto::codec::{Envelope, Message, Origin};
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
-use robowire_proto::transport::{Domain, Endpoint, Follower, Inlet, Outlet, Ringer, Shape};
+use robowire_proto::transport::{
+    Countdown, Domain, Endpoint, Follower, Inlet, Outlet, Ringer, Shape,
+};
 use robowire_proto::world_to_agent::Observation;
 use std::collections::BTreeMap;
 use tracing::{debug, info, info_span, warn};
@@ -58,8 +60,11 @@ pub fn serve(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
         follower: Follower::new(Origin::Agent(id)),
         inboxes: BTreeMap::new(),
         last_tick: Tick(0),
+        countdown: None,
     };
-    let bell = ep.bell(&services::agent_wake(id), cfg.own_wake_peers)?;
+    let bell = ep
+        .bell(&services::agent_wake(id), cfg.own_wake_peers)?
+        .with_timer(services::AGENT_TIMER);
     bell.with_sleeper(|sleeper| loop {
         shell.follower.hello(&mut shell.steps, &shell.world_wake);
         match shell.read_observations()? {
@@ -68,7 +73,12 @@ pub fn serve(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
                 return Ok(());
             }
             Read::Observation(obs) if obs.tick > shell.last_tick => {
-                shell.follower.join();
+                if !shell.follower.joined() {
+                    shell.follower.join();
+                    shell.countdown = Countdown::open(&cfg.domain)
+                        .inspect_err(|e| warn!(error = %e, "countdown_not_opened"))
+                        .ok();
+                }
                 shell.step(obs, cfg.crash_at_tick)?;
                 continue;
             }
@@ -95,6 +105,8 @@ struct Shell {
     follower: Follower,
     inboxes: BTreeMap<Tick, Inbox>,
     last_tick: Tick,
+    /// The world's count of the tick's steps still to come (opened on joining).
+    countdown: Option<Countdown>,
 }
 
 /// What the world said since the last look.
@@ -174,10 +186,14 @@ impl Shell {
         );
         let env = self.follower.envelope(t, Message::Step(step));
         self.steps.send(&env)?;
-        if obs.broker_alive {
-            self.broker_wake.ring()?;
-        } else {
-            self.world_wake.ring()?;
+        // The collector (the broker, or the world without one) is woken once a tick, by the
+        // step that completes it; without the shared count, by every step.
+        if self.countdown.as_ref().is_none_or(|c| c.count_off(t.0, 1)) {
+            if obs.broker_alive {
+                self.broker_wake.ring()?;
+            } else {
+                self.world_wake.ring()?;
+            }
         }
         self.last_tick = t;
         Ok(())

@@ -13,6 +13,11 @@ pub const AGENT_WAKE_PEERS: usize = 6;
 
 /// How often a waiting process re-checks its subscribers and (when a tick drags) its peers.
 pub const POLL: Duration = Duration::from_millis(20);
+/// How often an agent's bell timer rings. An agent's waits have no deadline of their own (the
+/// world and the broker keep the tick's), so its timer only bounds what a lost wake-up costs
+/// and paces its hellos; a 20 ms timer in each of 128 agents woke them 6 400 times a second,
+/// about one wake-up in six of a run at 250 ticks/s.
+pub const AGENT_TIMER: Duration = Duration::from_millis(100);
 /// How often a process says hello while it waits to be taken into the run.
 pub const HELLO_EVERY: Duration = Duration::from_millis(100);
 /// How often an idle broker or agent checks that the world is still there.

@@ -13,7 +13,9 @@ use robowire_proto::geom::{Action, Pos};
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::services;
 use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
-use robowire_proto::transport::{Domain, Endpoint, Inlet, Outlet, Ringer, Shape, Sleeper, Wake};
+use robowire_proto::transport::{
+    Countdown, Domain, Endpoint, Inlet, Outlet, Ringer, Shape, Sleeper, Wake,
+};
 use robowire_proto::world_to_agent::{Neighbour, Observation};
 use robowire_proto::world_to_broker::TickStart;
 use std::time::{Duration, Instant};
@@ -66,16 +68,17 @@ pub fn world(domain: &Domain, agents: usize, ticks: u64) -> Result<f64> {
     let ep = Endpoint::create(domain, services::WORLD_NODE)?;
     let ids = || (0..agents as u16).map(AgentId);
     let mut w = BareWorld {
+        countdown: Countdown::create(domain)?,
         obs: ids()
             .map(|a| ep.outlet(&services::observations(a), Shape::one_to_one()))
             .collect::<Result<_, _>>()?,
         rings: ids()
             .map(|a| ep.ringer(&services::agent_wake(a), AGENT_WAKE_PEERS))
             .collect::<Result<_, _>>()?,
-        steps: ep.inlet(services::STEPS, Shape::many_to_few(agents))?,
         to_broker: ep.outlet(services::WORLD_TO_BROKER, Shape::one_to_one())?,
         from_broker: ep.inlet(services::BROKER_TO_WORLD, Shape::one_to_one())?,
         broker_wake: ep.ringer(services::BROKER_WAKE, wake_peers(agents))?,
+        steps: ep.inlet(services::STEPS, Shape::many_to_few(agents))?,
     };
     let bell = ep.bell(services::WORLD_WAKE, wake_peers(agents))?;
     bell.with_sleeper(|sleeper| -> Result<f64> {
@@ -92,6 +95,7 @@ pub fn world(domain: &Domain, agents: usize, ticks: u64) -> Result<f64> {
 
 /// The bare world's ports.
 struct BareWorld {
+    countdown: Countdown,
     obs: Vec<Outlet>,
     rings: Vec<Ringer>,
     steps: Inlet,
@@ -146,6 +150,7 @@ impl BareWorld {
             poses: vec![Pos::new(0, 0); agents],
             deadline_ms: 2000,
         };
+        self.countdown.arm(t, agents as u32);
         self.to_broker
             .send(&env(Origin::World, t, Message::TickStart(start)))?;
         for (o, r) in self.obs.iter_mut().zip(&self.rings) {
@@ -191,13 +196,14 @@ impl BareWorld {
 /// The broker side.
 pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
     let ep = Endpoint::create(domain, services::BROKER_NODE)?;
-    let steps = ep.inlet(services::STEPS, Shape::many_to_few(agents))?;
     let from_world = ep.inlet(services::WORLD_TO_BROKER, Shape::one_to_one())?;
     let mut to_world = ep.outlet(services::BROKER_TO_WORLD, Shape::one_to_one())?;
     let mut inboxes: Vec<_> = (0..agents as u16)
         .map(|a| ep.outlet(&services::inbox(AgentId(a)), Shape::one_to_one()))
         .collect::<Result<_, _>>()?;
     let world_wake = ep.ringer(services::WORLD_WAKE, wake_peers(agents))?;
+    // Last, as in the real broker: hellos must not fill its queue while the inboxes open.
+    let steps = ep.inlet(services::STEPS, Shape::many_to_few(agents))?;
     let bell = ep.bell(services::BROKER_WAKE, wake_peers(agents))?;
     bell.with_sleeper(|sleeper| -> Result<()> {
         let mut current = 0u64;
@@ -208,13 +214,14 @@ pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
         loop {
             if !joined && last_hello.elapsed() > Duration::from_millis(100) {
                 last_hello = Instant::now();
-                to_world.send(&env(
+                // Not there yet, or busy: the next hello tries again.
+                let _ = to_world.send(&env(
                     Origin::Broker,
                     0,
                     Message::Hello(Hello {
                         pid: std::process::id(),
                     }),
-                ))?;
+                ));
                 world_wake.ring()?;
             }
             while let Some(m) = from_world.receive()? {
@@ -281,18 +288,20 @@ pub fn agent(domain: &Domain, agents: usize, id: AgentId) -> Result<()> {
     let bell = ep.bell(&services::agent_wake(id), AGENT_WAKE_PEERS)?;
     let me = Origin::Agent(id);
     bell.with_sleeper(|sleeper| -> Result<()> {
+        let mut countdown = None;
         let mut joined = false;
         let mut last_hello = Instant::now() - Duration::from_secs(1);
         loop {
             if !joined && last_hello.elapsed() > Duration::from_millis(100) {
                 last_hello = Instant::now();
-                steps.send(&env(
+                // Not there yet, or busy: the next hello tries again.
+                let _ = steps.send(&env(
                     me,
                     0,
                     Message::Hello(Hello {
                         pid: std::process::id(),
                     }),
-                ))?;
+                ));
                 world_wake.ring()?;
             }
             let mut latest = None;
@@ -311,6 +320,9 @@ pub fn agent(domain: &Domain, agents: usize, id: AgentId) -> Result<()> {
             }
             if let Some(t) = latest {
                 joined = true;
+                if countdown.is_none() {
+                    countdown = Some(Countdown::open(domain)?);
+                }
                 while inbox.receive()?.is_some() {}
                 let step = AgentStep {
                     tick: t,
@@ -319,7 +331,10 @@ pub fn agent(domain: &Domain, agents: usize, id: AgentId) -> Result<()> {
                     mode: None,
                 };
                 steps.send(&env(me, t.0, Message::Step(step)))?;
-                broker_wake.ring()?;
+                // The broker is woken once a tick, by the step that completes it.
+                if countdown.as_ref().is_some_and(|c| c.count_off(t.0, 1)) {
+                    broker_wake.ring()?;
+                }
                 continue;
             }
             if sleeper.sleep(POLL)? == Wake::Terminate {

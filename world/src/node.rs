@@ -19,8 +19,8 @@ use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
 use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
 use robowire_proto::transport::{
-    state_of, Domain, Endpoint, Inlet, Outlet, PeerState, ProcessMark, Ringer, Shape, Sleeper,
-    TransportError, Wake,
+    state_of, Countdown, Domain, Endpoint, Inlet, Outlet, PeerState, ProcessMark, Ringer, Shape,
+    Sleeper, TransportError, Wake,
 };
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::{BTreeMap, BTreeSet};
@@ -72,6 +72,8 @@ pub enum WorldNodeError {
 type Command = (Action, Option<u8>);
 
 struct Ports {
+    /// The steps of the tick still to come: the step that completes it wakes the broker.
+    countdown: Countdown,
     observations: Vec<Outlet>,
     agent_wake: Vec<Ringer>,
     steps: Inlet,
@@ -85,6 +87,8 @@ struct Run<'a> {
     ports: Ports,
     world: World,
     cfg: &'a WorldNodeConfig,
+    /// This process's id, for every envelope.
+    pid: u32,
     seq: u32,
     broker_alive: bool,
     medium: MediumTotals,
@@ -112,6 +116,7 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
     // Built in the order written: the steps inlet last, so hellos do not pile up in its
     // queue while the world opens its 2n per-agent services.
     let ports = Ports {
+        countdown: Countdown::create(&cfg.domain)?,
         observations: ids()
             .map(|a| ep.outlet(&services::observations(a), Shape::one_to_one()))
             .collect::<Result<_, _>>()?,
@@ -129,6 +134,7 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
         ports,
         world,
         cfg,
+        pid: std::process::id(),
         seq: 0,
         broker_alive: false,
         medium: MediumTotals::default(),
@@ -169,7 +175,7 @@ impl Run<'_> {
             from: Origin::World,
             tick,
             seq: self.seq,
-            pid: std::process::id(),
+            pid: self.pid,
             body,
         }
     }
@@ -393,6 +399,8 @@ impl Run<'_> {
                 warn!(agent = a.0, tick = t.0, "agent_dead");
                 self.world.mark_dead(a);
                 live.remove(&a);
+                // Its step will not come (the broker is rung below either way).
+                self.ports.countdown.count_off(t.0, 1);
                 changed = true;
             }
         }
@@ -422,6 +430,7 @@ impl Run<'_> {
         }
         let mut live: BTreeSet<AgentId> = self.world.live().into_iter().collect();
         let with_broker = self.broker_alive;
+        self.ports.countdown.arm(t.0, live.len() as u32);
         if with_broker {
             self.tick_start(t, &live);
         }
@@ -527,6 +536,7 @@ impl Run<'_> {
             warn!(agent = a.0, tick = t.0, "agent_dead");
             self.world.mark_dead(a);
             live.remove(&a);
+            self.ports.countdown.count_off(t.0, 1);
             actions.remove(&a);
             self.joins.insert(a);
         }

@@ -209,6 +209,7 @@ impl Endpoint {
             service: service.to_string(),
             peers,
             node: self.node.name().to_string(),
+            period: TIMER_PERIOD,
         })
     }
 

@@ -17,6 +17,7 @@ use iceoryx2::prelude::*;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
+mod countdown;
 mod domain;
 mod endpoint;
 mod follower;
@@ -24,6 +25,7 @@ mod process;
 #[cfg(test)]
 mod tests;
 mod wake;
+pub use countdown::Countdown;
 pub use domain::{Domain, MAX_DOMAIN_LEN, ROOT_BASE};
 pub use endpoint::{state_of, Endpoint, Inlet, Outlet, PeerState, Shape};
 pub use follower::{Follower, FollowerError};
