@@ -8,4 +8,5 @@ mod corpus;
 mod learning;
 mod policies;
 mod processes;
+mod scale;
 mod sharing;
