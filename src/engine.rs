@@ -1,9 +1,15 @@
 //! The in-process twin: the very same world, broker and agent cores as the processes, driven
-//! in one thread through the same tick protocol. With the same scenario it produces the same
-//! per-tick trace as a multi-process run, bit for bit.
+//! through the same tick protocol. With the same scenario it produces the same per-tick trace
+//! as a multi-process run, bit for bit.
+//!
+//! Within a tick the agents' steps are independent (each reads its own observation and inbox
+//! and changes only itself), so [`Threads`] may run them on several cores: observations and
+//! steps are computed in parallel and collected in agent order, and the broker and the world
+//! then go on exactly as with one thread, so the trace does not depend on the thread count.
 
 use robowire_agent::brain::{Agent, AgentConfig};
 use robowire_broker::relay::Broker;
+use robowire_proto::agent_to_broker::AgentStep;
 use robowire_proto::broker_to_agent::Inbox;
 use robowire_proto::broker_to_world::MediumTotals;
 use robowire_proto::ids::{AgentId, Tick};
@@ -14,6 +20,42 @@ use robowire_world::alignment_check::{self, FoundOffset};
 use robowire_world::result::WorldResult;
 use robowire_world::sim::{StepReport, World, WorldConfig, WorldConfigError};
 
+/// How many threads step the agents of a tick.
+#[derive(Debug)]
+pub enum Threads {
+    /// All in the calling thread (sweeps, which run one run per core).
+    One,
+    /// A pool of its own with this many threads (at least 2).
+    Pool(rayon::ThreadPool),
+}
+
+impl Threads {
+    /// `n` threads: 0 means one per core; 1 means the calling thread alone.
+    pub fn new(n: usize) -> Result<Threads, rayon::ThreadPoolBuildError> {
+        let n = if n == 0 {
+            std::thread::available_parallelism().map_or(1, |c| c.get())
+        } else {
+            n
+        };
+        if n <= 1 {
+            return Ok(Threads::One);
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .thread_name(|i| format!("engine-{i}"))
+            .build()?;
+        Ok(Threads::Pool(pool))
+    }
+
+    /// The number of threads.
+    pub fn count(&self) -> usize {
+        match self {
+            Threads::One => 1,
+            Threads::Pool(p) => p.current_num_threads(),
+        }
+    }
+}
+
 /// Runs a whole scenario in this thread. `progress` sees every tick's report.
 pub fn run(
     s: &Scenario,
@@ -21,6 +63,16 @@ pub fn run(
     progress: impl FnMut(&StepReport),
 ) -> Result<WorldResult, WorldConfigError> {
     run_returning_offsets(s, grid, progress).map(|(r, _)| r)
+}
+
+/// [`run`] with the agents' steps spread over `threads`; the result is the same.
+pub fn run_on(
+    s: &Scenario,
+    grid: Grid,
+    threads: &Threads,
+    progress: impl FnMut(&StepReport),
+) -> Result<WorldResult, WorldConfigError> {
+    run_on_watching(s, grid, threads, progress, |_, _| {}).map(|(r, _)| r)
 }
 
 /// [`run`], also returning every offset the agents found (with when and how).
@@ -37,6 +89,16 @@ pub fn run_returning_offsets(
 pub fn run_watching_agents(
     s: &Scenario,
     grid: Grid,
+    progress: impl FnMut(&StepReport),
+    watch: impl FnMut(Tick, &[Agent]),
+) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
+    run_on_watching(s, grid, &Threads::One, progress, watch)
+}
+
+fn run_on_watching(
+    s: &Scenario,
+    grid: Grid,
+    threads: &Threads,
     mut progress: impl FnMut(&StepReport),
     mut watch: impl FnMut(Tick, &[Agent]),
 ) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
@@ -44,7 +106,7 @@ pub fn run_watching_agents(
     let started = std::time::Instant::now();
     while e.world.end().is_none() {
         let t = e.world.tick();
-        let report = e.tick(s);
+        let report = e.tick(s, threads);
         progress(&report);
         watch(t, &e.agents);
     }
@@ -107,7 +169,7 @@ impl Engine {
 
     /// One lockstep tick, as the processes play it: the world's word to the broker, every live
     /// agent's step, the broker closing the tick, the world applying the steps it took.
-    fn tick(&mut self, s: &Scenario) -> StepReport {
+    fn tick(&mut self, s: &Scenario, threads: &Threads) -> StepReport {
         let t = self.world.tick();
         let live = self.world.live();
         let start = TickStart {
@@ -116,29 +178,51 @@ impl Engine {
             live: live.clone(),
             deadline_ms: s.tick_deadline_ms,
         };
-        let steps: Vec<_> = live
-            .iter()
-            .map(|a| {
-                let obs = self.world.observe(*a, true);
-                let inbox = std::mem::take(&mut self.inboxes[a.index()]);
-                (*a, self.agents[a.index()].step(&obs, &inbox))
-            })
-            .collect();
+        let steps = self.step_agents(&live, threads);
         let closed = self.broker.step(&start, &steps);
         self.totals.add(&closed.done);
         for (a, inbox) in closed.inboxes {
             self.inboxes[a.index()] = inbox;
         }
         let mut modes = vec![None; s.agents as usize];
+        let mut taken = vec![None; s.agents as usize];
+        for x in &closed.done.taken {
+            if let Some(slot) = taken.get_mut(x.agent.index()) {
+                *slot = Some(x);
+            }
+        }
         let actions: Vec<_> = live
             .iter()
             .map(|a| {
-                let taken = closed.done.taken.iter().find(|x| x.agent == *a);
-                modes[a.index()] = taken.and_then(|x| x.mode);
-                (*a, taken.map(|x| x.action))
+                let took = taken[a.index()];
+                modes[a.index()] = took.and_then(|x| x.mode);
+                (*a, took.map(|x| x.action))
             })
             .collect();
         self.world.step_with_modes(&actions, &modes)
+    }
+
+    /// Every live agent's observation and step, in agent order, on `threads`.
+    fn step_agents(&mut self, live: &[AgentId], threads: &Threads) -> Vec<(AgentId, AgentStep)> {
+        let world = &self.world;
+        let mut work: Vec<(AgentId, &mut Agent, Inbox)> = Vec::with_capacity(live.len());
+        let mut wanted = live.iter().peekable();
+        for (i, (agent, inbox)) in self.agents.iter_mut().zip(&mut self.inboxes).enumerate() {
+            if wanted.next_if(|a| a.index() == i).is_some() {
+                work.push((AgentId(i as u16), agent, std::mem::take(inbox)));
+            }
+        }
+        let step = |(a, agent, inbox): (AgentId, &mut Agent, Inbox)| {
+            let obs = world.observe(a, true);
+            (a, agent.step(&obs, &inbox))
+        };
+        match threads {
+            Threads::One => work.into_iter().map(step).collect(),
+            Threads::Pool(pool) => {
+                use rayon::prelude::*;
+                pool.install(|| work.into_par_iter().map(step).collect())
+            }
+        }
     }
 
     /// Every offset the agents found, with how and when.
@@ -158,5 +242,43 @@ impl Engine {
                     })
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The embedded default scenario (sharing over the multi-wall radio, federated learning),
+    /// smaller and shorter.
+    fn scenario(agents: u16, policy: &str) -> Scenario {
+        let mut s = Scenario::from_toml(crate::scenario_args::DEFAULT_SCENARIO, "embedded")
+            .expect("the embedded scenario parses");
+        s.agents = agents;
+        s.max_ticks = 150;
+        s.policy = policy.parse().expect("a policy");
+        s
+    }
+
+    #[test]
+    fn the_trace_is_the_same_with_one_thread_or_several() {
+        let pool = Threads::new(3).unwrap();
+        assert_eq!(pool.count(), 3);
+        for (agents, policy) in [(12, "tidy"), (9, "q-cep")] {
+            let s = scenario(agents, policy);
+            let one = run_on(&s, Grid::default_floor(), &Threads::One, |_| {}).unwrap();
+            let many = run_on(&s, Grid::default_floor(), &pool, |_| {}).unwrap();
+            assert!(one.medium.frames_delivered > 0, "the radio carried frames");
+            assert_eq!(
+                one.outcome.trace_digest, many.outcome.trace_digest,
+                "{policy}"
+            );
+            assert_eq!(one.outcome.coverage, many.outcome.coverage);
+            assert_eq!(
+                serde_json::to_string(&one.fl).unwrap(),
+                serde_json::to_string(&many.fl).unwrap(),
+                "the learned models too"
+            );
+        }
     }
 }

@@ -34,6 +34,10 @@ pub struct RunCmd {
     /// Run the same cores in this one process (no iceoryx2), for sweeps and tests
     #[arg(long)]
     in_process: bool,
+    /// With --in-process: threads that step the agents, 0 = one per core (the trace is the
+    /// same with any number)
+    #[arg(long, default_value_t = 0, requires = "in_process")]
+    threads: usize,
     /// Fault injection: SIGKILL a process once the world reaches TICK (repeatable), e.g.
     /// agent-3@200 or broker@500
     #[arg(long, value_name = "NAME@TICK", value_parser = parse_kill)]
@@ -173,7 +177,9 @@ impl RunCmd {
         let mut console = Console::new(self.quiet, s.max_ticks);
         let (result, engine_name): (WorldResult, &str) = if self.in_process {
             let mut last = Instant::now();
-            let r = engine::run(&s, grid, |rep| {
+            let threads = engine::Threads::new(self.threads).context("--threads")?;
+            tracing::info!(threads = threads.count(), "in_process_engine");
+            let r = engine::run_on(&s, grid, &threads, |rep| {
                 if last.elapsed() >= Duration::from_millis(100) || rep.end.is_some() {
                     last = Instant::now();
                     console.update(rep.tick.0, rep.coverage, s.agents as u64);
