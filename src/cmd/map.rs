@@ -28,6 +28,12 @@ enum MapWhat {
         #[arg(long, value_name = "DIR", default_value = "maps/corpus")]
         out: PathBuf,
     },
+    /// Write the floors for runs of hundreds of robots (256 x 256) as MovingAI files
+    Scale {
+        /// Output folder
+        #[arg(long, value_name = "DIR", default_value = "maps/scale")]
+        out: PathBuf,
+    },
 }
 
 impl MapCmd {
@@ -42,17 +48,18 @@ impl MapCmd {
                 println!("map {name}\n{}", grid.stats());
             }
             MapWhat::Default => print!("{}", robowire_proto::map::DEFAULT_FLOOR),
-            MapWhat::Corpus { out } => write_corpus(&out)?,
+            MapWhat::Corpus { out } => write_specs(robowire_world::corpus::CORPUS, &out)?,
+            MapWhat::Scale { out } => write_specs(robowire_world::corpus::SCALE, &out)?,
         }
         Ok(ExitCode::SUCCESS)
     }
 }
 
-/// Writes every generated floor of the corpus into `out`, one `NAME.map` each.
-fn write_corpus(out: &std::path::Path) -> Result<()> {
-    use robowire_world::corpus::{generate, CORPUS};
+/// Writes the generated floors of `specs` into `out`, one `NAME.map` each.
+fn write_specs(specs: &[robowire_world::corpus::Spec], out: &std::path::Path) -> Result<()> {
+    use robowire_world::corpus::generate;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    for spec in CORPUS {
+    for spec in specs {
         let grid = generate(spec);
         let path = out.join(format!("{}.map", spec.name()));
         std::fs::write(&path, grid.to_movingai())

@@ -250,6 +250,10 @@ pub const CORPUS: &[Spec] = &[
     spec(Family::Corridors { gap: 6 }, "large", 120, 63),
 ];
 
+/// Floors for runs of hundreds of robots (`maps/scale/*.map`), kept out of the corpus's
+/// per-family experiments: a 256 x 256 floor of random obstacles.
+pub const SCALE: &[Spec] = &[spec(Family::Random { percent: 15 }, "256", 256, 256)];
+
 /// A grid under construction: `true` is blocked.
 struct Canvas {
     width: usize,

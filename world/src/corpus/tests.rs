@@ -35,6 +35,21 @@ fn the_committed_corpus_files_are_what_the_generators_make() {
 }
 
 #[test]
+fn the_committed_scale_floors_are_what_the_generators_make_and_one_part() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../maps/scale");
+    for spec in SCALE {
+        let grid = generate(spec);
+        let s = grid.stats();
+        assert_eq!((s.width, s.height, s.components), (256, 256, 1), "{s}");
+        assert!(s.free >= 40_000, "{}: {s}", spec.name());
+        let path = dir.join(format!("{}.map", spec.name()));
+        let text = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{}: {e} (run `robowire map scale`)", path.display()));
+        assert!(text == grid.to_movingai(), "{} differs", path.display());
+    }
+}
+
+#[test]
 fn a_perfect_maze_opens_exactly_a_spanning_tree_of_walls() {
     // n × n maze cells of side k, joined by n² − 1 openings of k cells each: for n = 3, k = 2,
     // 9 · 4 + 8 · 2 = 52 free cells.
