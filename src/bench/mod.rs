@@ -5,31 +5,32 @@
 
 mod barrier;
 mod pingpong;
+mod runtime;
 mod sharing;
 mod sockets;
 
-use crate::engine;
-use crate::launcher::{self, Launch, ProcessRecord};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use robowire_proto::ids::AgentId;
-use robowire_proto::map::Grid;
-use robowire_proto::scenario::Scenario;
 use robowire_proto::transport::Domain;
-use robowire_world::result::WorldResult;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 use std::time::Duration;
 
 /// `robowire bench`
 #[derive(Args, Debug)]
 pub struct BenchCmd {
     /// Agent counts to measure, comma-separated
-    #[arg(long, default_value = "1,8,32", value_delimiter = ',')]
+    #[arg(long, default_value = "1,8,32,64,128", value_delimiter = ',')]
     agents: Vec<usize>,
+    /// Workloads of the runtime rows, comma-separated: frontier (the default floor without
+    /// radio) and default (the embedded default scenario, at most 300 ticks)
+    #[arg(long, default_value = "frontier,default", value_delimiter = ',', value_parser = runtime::Workload::parse)]
+    workloads: Vec<runtime::Workload>,
+    /// Leave out the large in-process row (256 robots on a 256 x 256 floor)
+    #[arg(long)]
+    no_large: bool,
     /// Ticks of each bare-barrier measurement
     #[arg(long, default_value_t = 5000)]
     barrier_ticks: u64,
@@ -147,10 +148,7 @@ fn measure(sides: Vec<Vec<String>>, main: Vec<String>) -> Result<String> {
     Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
+use runtime::median;
 
 fn barrier_rate(agents: usize, ticks: u64) -> Result<f64> {
     let d = Domain::new(&Domain::unique_name("bar"))?;
@@ -234,81 +232,19 @@ fn pingpong_rtt(cpu_a: usize, cpu_b: usize, iters: usize) -> Result<(f64, f64)> 
     ))
 }
 
-/// The figures of one agent count.
-#[derive(Clone, Debug, Serialize)]
-struct Row {
-    agents: usize,
-    process_ticks_per_s: f64,
-    in_process_ticks_per_s: f64,
-    barrier_ticks_per_s: f64,
-    socket_barrier_ticks_per_s: f64,
-    run_ticks: u64,
-    peak_rss_kib_world: u64,
-    peak_rss_kib_broker: u64,
-    peak_rss_kib_agent_max: u64,
-}
-
 #[derive(Clone, Debug, Serialize)]
 struct Report {
     machine: String,
-    rows: Vec<Row>,
+    rows: Vec<runtime::Row>,
+    large: Option<runtime::LargeRow>,
     pingpong_same_core_us: (f64, f64),
     pingpong_across_cores_us: (f64, f64),
     sharing: Vec<sharing::SharingRow>,
 }
 
-fn full_runtime(agents: usize) -> Result<(f64, f64, u64, Vec<ProcessRecord>)> {
-    // The reference workload: `frontier` on the default floor (independent of the
-    // default policy, so figures stay comparable when the default changes).
-    let scenario = Scenario {
-        agents: agents as u16,
-        policy: robowire_proto::scenario::PolicyKind::Frontier,
-        ..Scenario::default()
-    };
-    let dir = std::env::temp_dir().join(format!("robowire-bench-{}", Domain::unique_name("rt")));
-    std::fs::create_dir_all(&dir)?;
-    std::fs::write(dir.join("scenario.toml"), scenario.to_toml())?;
-    let finished = launcher::launch(
-        &Launch {
-            run_dir: &dir,
-            domain: Domain::new(&Domain::unique_name("bnc"))?,
-            agents: agents as u16,
-            kill: Vec::new(),
-            stop: Arc::new(AtomicBool::new(false)),
-            startup_timeout_s: 60,
-        },
-        |_| {},
-    )?;
-    if !finished.world_ok {
-        bail!("the benchmark run failed");
-    }
-    let r: WorldResult =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("world.result.json"))?)?;
-    let procs: Vec<ProcessRecord> =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("processes.json"))?)?;
-    let process_rate = r.outcome.ticks as f64 / r.wall_seconds;
-    let ip = engine::run(&scenario, Grid::default_floor(), |_| {})?;
-    let _ = std::fs::remove_dir_all(&dir);
-    Ok((
-        process_rate,
-        ip.outcome.ticks as f64 / ip.wall_seconds,
-        r.outcome.ticks,
-        procs,
-    ))
-}
-
 fn machine() -> String {
     let m = crate::summary::Machine::here();
     format!("{}, {} cores", m.cpu, m.cores)
-}
-
-fn rss_of(procs: &[ProcessRecord], pred: impl Fn(&str) -> bool) -> u64 {
-    procs
-        .iter()
-        .filter(|p| pred(&p.name))
-        .map(|p| p.peak_rss_kib)
-        .max()
-        .unwrap_or(0)
 }
 
 impl BenchCmd {
@@ -319,16 +255,11 @@ impl BenchCmd {
             "robowire bench on {machine}; median of {} repetitions",
             self.repeat
         );
-        let mut rows = Vec::new();
-        let agents: &[usize] = if self.only_sharing {
-            &[][..]
+        let (rows, large) = if self.only_sharing {
+            (Vec::new(), None)
         } else {
-            &self.agents[..]
+            self.runtime_rows()?
         };
-        for &n in agents {
-            rows.push(self.runtime_row(n)?);
-            eprintln!("  N = {n}: done");
-        }
         let mut same = Vec::new();
         let mut across = Vec::new();
         for _ in 0..if self.only_sharing { 0 } else { self.repeat } {
@@ -357,6 +288,7 @@ impl BenchCmd {
         let report = Report {
             machine,
             rows,
+            large,
             pingpong_same_core_us: pick(same),
             pingpong_across_cores_us: pick(across),
             sharing,
@@ -369,68 +301,38 @@ impl BenchCmd {
         Ok(std::process::ExitCode::SUCCESS)
     }
 
-    /// The runtime row of `n` agents: each measurement `--repeat` times, medians.
-    fn runtime_row(&self, n: usize) -> Result<Row> {
-        let mut pr = Vec::new();
-        let mut ir = Vec::new();
-        let mut br = Vec::new();
-        let mut sr = Vec::new();
-        let mut ticks = 0;
-        let mut procs = Vec::new();
-        for _ in 0..self.repeat {
-            let (p, i, t, ps) = full_runtime(n)?;
-            pr.push(p);
-            ir.push(i);
-            ticks = t;
-            procs = ps;
-            br.push(barrier_rate(n, self.barrier_ticks)?);
-            sr.push(socket_rate(n, self.barrier_ticks)?);
+    /// Per agent count: the barriers once, then a row per workload beside them; then the
+    /// large row.
+    fn runtime_rows(&self) -> Result<(Vec<runtime::Row>, Option<runtime::LargeRow>)> {
+        let all = crate::engine::Threads::new(0)?;
+        let mut rows = Vec::new();
+        for &n in &self.agents {
+            let (mut br, mut sr) = (Vec::new(), Vec::new());
+            for _ in 0..self.repeat {
+                br.push(barrier_rate(n, self.barrier_ticks)?);
+                sr.push(socket_rate(n, self.barrier_ticks)?);
+            }
+            let barriers = (median(br), median(sr));
+            for &w in &self.workloads {
+                rows.push(runtime::row(w, n, self.repeat, barriers, &all)?);
+                eprintln!("  N = {n}, {}: done", w.name());
+            }
         }
-        Ok(Row {
-            agents: n,
-            process_ticks_per_s: median(pr),
-            in_process_ticks_per_s: median(ir),
-            barrier_ticks_per_s: median(br),
-            socket_barrier_ticks_per_s: median(sr),
-            run_ticks: ticks,
-            peak_rss_kib_world: rss_of(&procs, |n| n == "world"),
-            peak_rss_kib_broker: rss_of(&procs, |n| n == "broker"),
-            peak_rss_kib_agent_max: rss_of(&procs, |n| n.starts_with("agent-")),
-        })
+        let large = (!self.no_large)
+            .then(|| runtime::large(self.repeat, &all))
+            .transpose()?;
+        Ok((rows, large))
     }
-}
-
-fn render_runtime(r: &Report) -> String {
-    let mut out = String::from("\n");
-    out += "| agents | full runtime, processes (ticks/s) | full runtime, in-process (ticks/s) | bare barrier, iceoryx2 (ticks/s) | bare barrier, Unix sockets (ticks/s) | full / bare | iceoryx2 / sockets | run length (ticks) | peak RSS world / broker / agent (MiB) |\n";
-    out += "|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
-    for row in &r.rows {
-        out += &format!(
-            "| {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} % | {:.2}× | {} | {:.1} / {:.1} / {:.1} |\n",
-            row.agents,
-            row.process_ticks_per_s,
-            row.in_process_ticks_per_s,
-            row.barrier_ticks_per_s,
-            row.socket_barrier_ticks_per_s,
-            100.0 * row.process_ticks_per_s / row.barrier_ticks_per_s,
-            row.barrier_ticks_per_s / row.socket_barrier_ticks_per_s,
-            row.run_ticks,
-            row.peak_rss_kib_world as f64 / 1024.0,
-            row.peak_rss_kib_broker as f64 / 1024.0,
-            row.peak_rss_kib_agent_max as f64 / 1024.0,
-        );
-    }
-    out += &format!(
-        "\niceoryx2 event ping-pong round trip (median / p99): same core {:.1} / {:.1} µs, across cores {:.1} / {:.1} µs\n",
-        r.pingpong_same_core_us.0, r.pingpong_same_core_us.1, r.pingpong_across_cores_us.0, r.pingpong_across_cores_us.1
-    );
-    out
 }
 
 fn render(r: &Report) -> String {
     let mut out = format!("machine: {}\n", r.machine);
     if !r.rows.is_empty() {
-        out += &render_runtime(r);
+        out += &runtime::render(&r.rows, r.large.as_ref());
+        out += &format!(
+            "\niceoryx2 event ping-pong round trip (median / p99): same core {:.1} / {:.1} µs, across cores {:.1} / {:.1} µs\n",
+            r.pingpong_same_core_us.0, r.pingpong_same_core_us.1, r.pingpong_across_cores_us.0, r.pingpong_across_cores_us.1
+        );
     }
     if !r.sharing.is_empty() {
         out += &sharing::render(&r.sharing);

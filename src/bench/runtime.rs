@@ -1,0 +1,311 @@
+//! The runtime rows of `robowire bench`: per agent count and workload, the full runtime as
+//! processes and in-process (one thread and one per core), the bare barriers of the same
+//! run, the ideal bound min(bare barrier, cores × in-process rate) and the full runtime's share
+//! of it, and each process kind's peak RSS; then a large in-process row.
+
+use crate::engine::{self, Threads};
+use crate::launcher::{self, Launch, ProcessRecord};
+use anyhow::{bail, Result};
+use robowire_proto::map::Grid;
+use robowire_proto::scenario::{PolicyKind, Scenario};
+use robowire_proto::transport::Domain;
+use robowire_world::result::WorldResult;
+use serde::Serialize;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// Ticks of a default-scenario run at most: its sharing makes long runs slow at 128 robots.
+pub const DEFAULT_MAX_TICKS: u64 = 300;
+/// Ticks of the large row.
+pub const LARGE_TICKS: u64 = 300;
+/// Robots of the large row.
+pub const LARGE_AGENTS: u16 = 256;
+
+/// What the robots run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Workload {
+    /// `frontier` on the default floor without radio sharing or learning: the protocol's
+    /// reference, independent of the default policy.
+    Frontier,
+    /// The embedded default scenario (tidy, sharing over the multi-wall radio, federated
+    /// learning), at most [`DEFAULT_MAX_TICKS`] ticks.
+    Default,
+}
+
+impl Workload {
+    /// Its name in tables and on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Workload::Frontier => "frontier",
+            Workload::Default => "default",
+        }
+    }
+
+    /// Parses a name of [`Workload::name`].
+    pub fn parse(s: &str) -> Result<Workload, String> {
+        match s {
+            "frontier" => Ok(Workload::Frontier),
+            "default" => Ok(Workload::Default),
+            other => Err(format!("unknown workload `{other}`: frontier or default")),
+        }
+    }
+
+    /// The scenario of `agents` robots.
+    pub fn scenario(&self, agents: usize) -> Result<Scenario> {
+        Ok(match self {
+            Workload::Frontier => Scenario {
+                agents: agents as u16,
+                policy: PolicyKind::Frontier,
+                ..Scenario::default()
+            },
+            Workload::Default => {
+                let mut s =
+                    Scenario::from_toml(crate::scenario_args::DEFAULT_SCENARIO, "embedded")?;
+                s.agents = agents as u16;
+                s.max_ticks = DEFAULT_MAX_TICKS;
+                s
+            }
+        })
+    }
+}
+
+/// The figures of one agent count and workload.
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    /// What the robots run.
+    pub workload: Workload,
+    /// Robots.
+    pub agents: usize,
+    /// Full runtime as processes.
+    pub process_ticks_per_s: f64,
+    /// Full runtime in-process, one thread.
+    pub in_process_ticks_per_s: f64,
+    /// Full runtime in-process, one thread per core.
+    pub in_process_all_cores_ticks_per_s: f64,
+    /// The bare barrier over iceoryx2, N agents.
+    pub barrier_ticks_per_s: f64,
+    /// The bare barrier over Unix sockets.
+    pub socket_barrier_ticks_per_s: f64,
+    /// min(bare barrier, cores × in-process one-thread rate).
+    pub ideal_ticks_per_s: f64,
+    /// Ticks the run played.
+    pub run_ticks: u64,
+    /// Peak RSS of the world process, KiB.
+    pub peak_rss_kib_world: u64,
+    /// Peak RSS of the broker process, KiB.
+    pub peak_rss_kib_broker: u64,
+    /// The largest peak RSS of an agent process, KiB.
+    pub peak_rss_kib_agent_max: u64,
+}
+
+/// The large in-process row.
+#[derive(Clone, Debug, Serialize)]
+pub struct LargeRow {
+    /// The floor.
+    pub map: String,
+    /// Robots.
+    pub agents: u16,
+    /// Ticks played.
+    pub ticks: u64,
+    /// One thread.
+    pub one_thread_ticks_per_s: f64,
+    /// One thread per core.
+    pub all_cores_ticks_per_s: f64,
+    /// The threads of the second figure.
+    pub threads: usize,
+}
+
+/// Median of `v` (the upper one of an even count).
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn rate(r: &WorldResult) -> f64 {
+    r.outcome.ticks as f64 / r.wall_seconds.max(1e-9)
+}
+
+/// One run as processes: its tick rate, ticks and the processes' records.
+fn as_processes(s: &Scenario) -> Result<(f64, u64, Vec<ProcessRecord>)> {
+    let dir = std::env::temp_dir().join(format!("robowire-bench-{}", Domain::unique_name("rt")));
+    std::fs::create_dir_all(&dir)?;
+    std::fs::write(dir.join("scenario.toml"), s.to_toml())?;
+    let finished = launcher::launch(
+        &Launch {
+            run_dir: &dir,
+            domain: Domain::new(&Domain::unique_name("bnc"))?,
+            agents: s.agents,
+            kill: Vec::new(),
+            stop: Arc::new(AtomicBool::new(false)),
+            startup_timeout_s: 120,
+        },
+        |_| {},
+    )?;
+    if !finished.world_ok {
+        bail!("the benchmark run of {} agents failed", s.agents);
+    }
+    let r: WorldResult =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("world.result.json"))?)?;
+    let procs: Vec<ProcessRecord> =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("processes.json"))?)?;
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok((rate(&r), r.outcome.ticks, procs))
+}
+
+fn rss_of(procs: &[ProcessRecord], pred: impl Fn(&str) -> bool) -> u64 {
+    procs
+        .iter()
+        .filter(|p| pred(&p.name))
+        .map(|p| p.peak_rss_kib)
+        .max()
+        .unwrap_or(0)
+}
+
+/// The row of `workload` with `n` agents, each run `repeat` times (medians), beside the
+/// barrier figures measured in the same bench run.
+pub fn row(
+    workload: Workload,
+    n: usize,
+    repeat: usize,
+    barriers: (f64, f64),
+    all: &Threads,
+) -> Result<Row> {
+    let s = workload.scenario(n)?;
+    let (mut pr, mut ir, mut ar) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut ticks, mut procs) = (0, Vec::new());
+    for _ in 0..repeat {
+        let (p, t, ps) = as_processes(&s)?;
+        (ticks, procs) = (t, ps);
+        pr.push(p);
+        ir.push(rate(&engine::run(&s, Grid::default_floor(), |_| {})?));
+        ar.push(rate(&engine::run_on(
+            &s,
+            Grid::default_floor(),
+            all,
+            |_| {},
+        )?));
+    }
+    let cores = crate::summary::Machine::here().cores.max(1) as f64;
+    let in_process = median(ir);
+    Ok(Row {
+        workload,
+        agents: n,
+        process_ticks_per_s: median(pr),
+        in_process_ticks_per_s: in_process,
+        in_process_all_cores_ticks_per_s: median(ar),
+        barrier_ticks_per_s: barriers.0,
+        socket_barrier_ticks_per_s: barriers.1,
+        ideal_ticks_per_s: barriers.0.min(cores * in_process),
+        run_ticks: ticks,
+        peak_rss_kib_world: rss_of(&procs, |n| n == "world"),
+        peak_rss_kib_broker: rss_of(&procs, |n| n == "broker"),
+        peak_rss_kib_agent_max: rss_of(&procs, |n| n.starts_with("agent-")),
+    })
+}
+
+/// The large row: [`LARGE_AGENTS`] `frontier` robots without radio on the 256 x 256 scale
+/// floor, in-process, one thread and `all`.
+pub fn large(repeat: usize, all: &Threads) -> Result<LargeRow> {
+    let spec = &robowire_world::corpus::SCALE[0];
+    let grid = robowire_world::corpus::generate(spec);
+    let s = Scenario {
+        agents: LARGE_AGENTS,
+        policy: PolicyKind::Frontier,
+        max_ticks: LARGE_TICKS,
+        ..Scenario::default()
+    };
+    let (mut one, mut many, mut ticks) = (Vec::new(), Vec::new(), 0);
+    for _ in 0..repeat {
+        let r = engine::run(&s, grid.clone(), |_| {})?;
+        ticks = r.outcome.ticks;
+        one.push(rate(&r));
+        many.push(rate(&engine::run_on(&s, grid.clone(), all, |_| {})?));
+    }
+    Ok(LargeRow {
+        map: spec.name(),
+        agents: LARGE_AGENTS,
+        ticks,
+        one_thread_ticks_per_s: median(one),
+        all_cores_ticks_per_s: median(many),
+        threads: all.count(),
+    })
+}
+
+/// Least-squares slope of `y` over `x` (KiB per agent); `None` with fewer than two x.
+pub fn slope(points: &[(f64, f64)]) -> Option<f64> {
+    let n = points.len() as f64;
+    let mx = points.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = points.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    (points.len() >= 2 && sxx > 0.0).then(|| sxy / sxx)
+}
+
+/// The runtime table, the RSS slopes and the large row, as Markdown.
+pub fn render(rows: &[Row], large: Option<&LargeRow>) -> String {
+    let mut out = String::from("\n| workload | agents | processes (ticks/s) | in-process, 1 thread | in-process, all cores | bare barrier, iceoryx2 | bare barrier, sockets | ideal bound | full / ideal | full / bare | iceoryx2 / sockets | agent-steps/s in-process (all cores) | run ticks | peak RSS world / broker / agent (MiB) |\n");
+    out += "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+    let mib = |k: u64| k as f64 / 1024.0;
+    for r in rows {
+        out += &format!(
+            "| {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} % | {:.0} % | {:.2}× | {:.0} | {} | {:.1} / {:.1} / {:.1} |\n",
+            r.workload.name(),
+            r.agents,
+            r.process_ticks_per_s,
+            r.in_process_ticks_per_s,
+            r.in_process_all_cores_ticks_per_s,
+            r.barrier_ticks_per_s,
+            r.socket_barrier_ticks_per_s,
+            r.ideal_ticks_per_s,
+            100.0 * r.process_ticks_per_s / r.ideal_ticks_per_s,
+            100.0 * r.process_ticks_per_s / r.barrier_ticks_per_s,
+            r.barrier_ticks_per_s / r.socket_barrier_ticks_per_s,
+            r.in_process_all_cores_ticks_per_s * r.agents as f64,
+            r.run_ticks,
+            mib(r.peak_rss_kib_world),
+            mib(r.peak_rss_kib_broker),
+            mib(r.peak_rss_kib_agent_max),
+        );
+    }
+    for w in [Workload::Frontier, Workload::Default] {
+        let of = |f: fn(&Row) -> u64| -> Vec<(f64, f64)> {
+            rows.iter()
+                .filter(|r| r.workload == w)
+                .map(|r| (r.agents as f64, f(r) as f64))
+                .collect()
+        };
+        if let (Some(world), Some(broker)) = (
+            slope(&of(|r| r.peak_rss_kib_world)),
+            slope(&of(|r| r.peak_rss_kib_broker)),
+        ) {
+            out += &format!(
+                "\nPeak RSS, {}: world grows {world:.0} KiB and broker {broker:.0} KiB per agent (least squares over the rows).\n",
+                w.name()
+            );
+        }
+    }
+    if let Some(l) = large {
+        out += &format!(
+            "\nLarge, in-process: {} frontier robots without radio on {} ({} ticks): {:.0} ticks/s on 1 thread, {:.0} on {} ({:.0} agent-steps/s).\n",
+            l.agents, l.map, l.ticks, l.one_thread_ticks_per_s, l.all_cores_ticks_per_s, l.threads,
+            l.all_cores_ticks_per_s * l.agents as f64
+        );
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rss_slope_is_the_least_squares_line() {
+        // y = 100 + 1000 x exactly: slope 1000; with ±10 around it, sxy / sxx = 4980 / 5.
+        assert_eq!(slope(&[(1.0, 1100.0), (3.0, 3100.0)]), Some(1000.0));
+        let s = slope(&[(1.0, 1110.0), (2.0, 2090.0), (3.0, 3110.0), (4.0, 4090.0)]).unwrap();
+        assert!((s - 996.0).abs() < 1e-9, "{s}");
+        assert_eq!(slope(&[(8.0, 1.0)]), None);
+        assert_eq!(slope(&[(8.0, 1.0), (8.0, 2.0)]), None);
+    }
+}
