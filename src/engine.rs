@@ -19,6 +19,7 @@ use robowire_proto::world_to_broker::TickStart;
 use robowire_world::alignment_check::{self, FoundOffset};
 use robowire_world::result::WorldResult;
 use robowire_world::sim::{StepReport, World, WorldConfig, WorldConfigError};
+use robowire_world::timeseries::{Row, Timeseries};
 
 /// How many threads step the agents of a tick.
 #[derive(Debug)]
@@ -125,6 +126,7 @@ fn run_on_watching(
         undeliverable: 0,
         malformed_messages: 0,
         wall_seconds: started.elapsed().as_secs_f64(),
+        timeseries: std::mem::take(&mut e.series),
     };
     Ok((result, found))
 }
@@ -137,6 +139,7 @@ struct Engine {
     /// Each agent's inbox for the coming tick.
     inboxes: Vec<Inbox>,
     totals: MediumTotals,
+    series: Timeseries,
 }
 
 impl Engine {
@@ -164,6 +167,7 @@ impl Engine {
             agents,
             inboxes,
             totals: MediumTotals::default(),
+            series: Timeseries::default(),
         })
     }
 
@@ -199,7 +203,16 @@ impl Engine {
                 (*a, took.map(|x| x.action))
             })
             .collect();
-        self.world.step_with_modes(&actions, &modes)
+        let offsets = closed
+            .done
+            .taken
+            .iter()
+            .map(|x| u64::from(x.offsets_known))
+            .sum();
+        let report = self.world.step_with_modes(&actions, &modes);
+        self.series
+            .push(Row::of(&report, live.len(), Some(&closed.done), offsets));
+        report
     }
 
     /// Every live agent's observation and step, in agent order, on `threads`.

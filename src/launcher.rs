@@ -44,7 +44,6 @@ struct Proc {
     name: String,
     child: Child,
     status: Option<ExitStatus>,
-    peak_rss_kib: u64,
 }
 
 /// One child process as `processes.json` records it.
@@ -60,36 +59,21 @@ pub struct ProcessRecord {
     pub signal: Option<i32>,
     /// Its name (`SIGKILL`).
     pub signal_name: Option<String>,
-    /// Peak resident set size (`ru_maxrss`), KiB.
-    pub peak_rss_kib: u64,
+    /// Peak resident set size (`VmHWM`), KiB, as the process logged it on its way out
+    /// (`process_done`); null when it did not (killed, crashed).
+    pub peak_rss_kib: Option<u64>,
 }
 
 impl Proc {
-    /// Reaps the child if it exited, recording its peak RSS (wait4 gives what waitpid does not).
+    /// Reaps the child if it exited.
     fn poll(&mut self) -> Option<ExitStatus> {
-        use std::os::unix::process::ExitStatusExt;
         if self.status.is_none() {
-            let mut status = 0;
-            // SAFETY: an all-zero rusage is a valid value to be overwritten by wait4.
-            let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-            // SAFETY: wait4 on our own child's pid with valid pointers.
-            let r = unsafe {
-                libc::wait4(
-                    self.child.id() as i32,
-                    &mut status,
-                    libc::WNOHANG,
-                    &mut usage,
-                )
-            };
-            if r == self.child.id() as i32 {
-                self.status = Some(ExitStatus::from_raw(status));
-                self.peak_rss_kib = usage.ru_maxrss as u64;
-            }
+            self.status = self.child.try_wait().ok().flatten();
         }
         self.status
     }
 
-    fn record(&self) -> ProcessRecord {
+    fn record(&self, run_dir: &Path) -> ProcessRecord {
         use std::os::unix::process::ExitStatusExt;
         ProcessRecord {
             name: self.name.clone(),
@@ -97,7 +81,7 @@ impl Proc {
             exit_code: self.status.and_then(|s| s.code()),
             signal: self.status.and_then(|s| s.signal()),
             signal_name: self.status.and_then(|s| s.signal()).map(signal_name),
-            peak_rss_kib: self.peak_rss_kib,
+            peak_rss_kib: logged_peak_rss(&run_dir.join(format!("{}.jsonl", self.name))),
         }
     }
 
@@ -140,7 +124,6 @@ fn spawn(
         name: name.to_string(),
         child,
         status: None,
-        peak_rss_kib: 0,
     })
 }
 
@@ -218,6 +201,8 @@ fn spawn_all(
     world_args.extend([
         "--result".into(),
         l.run_dir.join("world.result.json").display().to_string(),
+        "--timeseries".into(),
+        l.run_dir.join("timeseries.csv").display().to_string(),
         "--progress-ms".into(),
         "100".into(),
         "--startup-timeout-s".into(),
@@ -355,7 +340,7 @@ fn reap(l: &Launch<'_>, procs: &mut [Proc]) -> usize {
             std::thread::sleep(Duration::from_millis(5));
         }
     }
-    let records: Vec<ProcessRecord> = procs.iter().map(Proc::record).collect();
+    let records: Vec<ProcessRecord> = procs.iter().map(|p| p.record(l.run_dir)).collect();
     let _ = std::fs::write(
         l.run_dir.join("processes.json"),
         serde_json::to_string_pretty(&records).unwrap_or_default() + "\n",
@@ -373,6 +358,16 @@ fn reap(l: &Launch<'_>, procs: &mut [Proc]) -> usize {
     }
     tracing::info!(domain = l.domain.name(), removed, "domain_cleaned");
     removed
+}
+
+/// The peak RSS a process logged last (`process_done`) in its log `path`.
+fn logged_peak_rss(path: &Path) -> Option<u64> {
+    let log = std::fs::read_to_string(path).ok()?;
+    log.lines()
+        .rev()
+        .filter(|l| l.contains("\"process_done\""))
+        .find_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())?["fields"]["peak_rss_kib"]
+        .as_u64()
 }
 
 /// A signal's name, as `kill -l` spells it (`SIGKILL`), or `SIG<n>` for others.
@@ -448,6 +443,7 @@ pub fn is_run_file(name: &str) -> bool {
             | "world.stderr"
             | "broker.stderr"
             | "world.result.json"
+            | "timeseries.csv"
             | "summary.json"
             | "processes.json"
     ) || numbered("agent-", ".jsonl")

@@ -65,6 +65,34 @@ fn eight_agent_processes_clean_the_default_floor_and_match_the_in_process_twin()
         comparable(summary(&c)),
         "processes and in-process twin"
     );
+    // The per-tick time series: one row per tick, the same from both engines.
+    let series = std::fs::read_to_string(a.join("timeseries.csv")).unwrap();
+    assert_eq!(
+        series,
+        std::fs::read_to_string(c.join("timeseries.csv")).unwrap(),
+        "timeseries.csv of processes and in-process twin"
+    );
+    let rows: Vec<Vec<&str>> = series.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows[0][0], "tick");
+    assert_eq!(
+        rows.len() as u64,
+        1 + summary(&a)["ticks"].as_u64().unwrap()
+    );
+    let col = |name: &str| rows[0].iter().position(|c| *c == name).unwrap();
+    let last = rows.last().unwrap();
+    assert_eq!(last[col("clean")], "6760");
+    assert_eq!(last[col("coverage")], "1");
+    let cleaned: u64 = rows[1..]
+        .iter()
+        .map(|r| r[col("cleaned")].parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(cleaned, 6760, "the cleaned column adds up to the floor");
+    let rounds = rows[1..]
+        .iter()
+        .filter(|r| !r[col("fl_accuracy")].is_empty())
+        .count();
+    assert!(rounds > 0, "learning rounds appear when they close");
+    assert!(rows[1..].iter().any(|r| r[col("offsets_known")] != "0"));
     // The run folder: resolved scenario, one JSON-lines log per process.
     assert!(std::fs::read_to_string(a.join("scenario.toml"))
         .unwrap()

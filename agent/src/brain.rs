@@ -234,6 +234,7 @@ impl Agent {
             action: self.last.action,
             frames: self.speak(obs.tick),
             mode,
+            offsets_known: self.alignment().count().min(u16::MAX as usize) as u16,
         }
     }
 

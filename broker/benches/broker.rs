@@ -55,6 +55,7 @@ fn steps(n: usize, tick: Tick) -> Vec<(AgentId, AgentStep)> {
                 action: Action::Stay,
                 frames: vec![codec::encode_frame(&beacon), codec::encode_frame(&delta)],
                 mode: None,
+                offsets_known: 0,
             };
             (id, step)
         })

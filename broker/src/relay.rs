@@ -362,6 +362,7 @@ impl Tally {
                     agent: *a,
                     action: s.action,
                     mode: s.mode,
+                    offsets_known: s.offsets_known,
                 })
                 .collect(),
             frames_sent: self.sent,

@@ -17,6 +17,9 @@ pub struct AgentStep {
     pub frames: Vec<Vec<u8>>,
     /// With typed dirt: the cleaning mode (dirt kind) for the cell it stands on this tick.
     pub mode: Option<u8>,
+    /// How many peers' frames it knows its offset to, after this tick's hearing: for the
+    /// run's time series only (nobody acts on it).
+    pub offsets_known: u16,
 }
 
 /// A process announcing itself; resent until it is taken into the run.

@@ -14,6 +14,8 @@ pub struct Taken {
     pub action: Action,
     /// Its cleaning mode.
     pub mode: Option<u8>,
+    /// The offsets it reported knowing (see `AgentStep::offsets_known`).
+    pub offsets_known: u16,
 }
 
 /// Why a frame was not delivered to one receiver.

@@ -329,6 +329,7 @@ pub fn agent(domain: &Domain, agents: usize, id: AgentId) -> Result<()> {
                     action: Action::Stay,
                     frames: Vec::new(),
                     mode: None,
+                    offsets_known: 0,
                 };
                 steps.send(&env(me, t.0, Message::Step(step)))?;
                 // The broker is woken once a tick, by the step that completes it.

@@ -157,7 +157,7 @@ fn rss_of(procs: &[ProcessRecord], pred: impl Fn(&str) -> bool) -> u64 {
     procs
         .iter()
         .filter(|p| pred(&p.name))
-        .map(|p| p.peak_rss_kib)
+        .filter_map(|p| p.peak_rss_kib)
         .max()
         .unwrap_or(0)
 }

@@ -194,6 +194,7 @@ pub fn agent(dir: &Path, id: AgentId) -> Result<()> {
                     action: Action::Stay,
                     frames: Vec::new(),
                     mode: None,
+                    offsets_known: 0,
                 };
                 send(&sock, &mut out, &broker, me, o.tick.0, Message::Step(step))?;
             }

@@ -66,6 +66,9 @@ pub struct WorldCmd {
     /// Write the world's result (JSON) here [default: print it on stdout]
     #[arg(long, value_name = "FILE")]
     result: Option<PathBuf>,
+    /// Write the per-tick time series (CSV) here
+    #[arg(long, value_name = "FILE")]
+    timeseries: Option<PathBuf>,
     /// Print a JSON progress line on stdout every this many ms (0: never)
     #[arg(long, default_value_t = 0)]
     progress_ms: u64,
@@ -85,7 +88,13 @@ impl WorldCmd {
             startup_timeout: Duration::from_secs(self.startup_timeout_s),
             progress_every: (self.progress_ms > 0).then(|| Duration::from_millis(self.progress_ms)),
         };
-        let result = world_node::serve(&cfg)?;
+        let result = world_node::serve(&cfg);
+        crate::logging::log_done();
+        let result = result?;
+        if let Some(path) = &self.timeseries {
+            std::fs::write(path, result.timeseries.to_csv())
+                .with_context(|| format!("--timeseries {}", path.display()))?;
+        }
         let json = serde_json::to_string_pretty(&result)?;
         match &self.result {
             Some(path) => std::fs::write(path, json)
@@ -110,14 +119,16 @@ impl BrokerCmd {
         let key = self.common.key(&scenario)?;
         let wake_peers = wake_peers(scenario.agents as usize);
         let test = robowire_world::dirt::test_samples(&grid, scenario.seed);
-        broker_node::serve(&BrokerNodeConfig {
+        let done = broker_node::serve(&BrokerNodeConfig {
             scenario,
             domain,
             wake_peers,
             grid,
             key,
             test,
-        })?;
+        });
+        crate::logging::log_done();
+        done?;
         Ok(ExitCode::SUCCESS)
     }
 }
@@ -152,7 +163,7 @@ impl AgentCmd {
         }
         let key = self.common.key(&scenario)?;
         let wake_peers = wake_peers(scenario.agents as usize);
-        agent_node::serve(&AgentNodeConfig {
+        let done = agent_node::serve(&AgentNodeConfig {
             scenario,
             domain,
             id: AgentId(self.id),
@@ -161,7 +172,9 @@ impl AgentCmd {
             crash_at_tick: self.crash_at_tick,
             key,
             samples_out: self.samples_out.clone(),
-        })?;
+        });
+        crate::logging::log_done();
+        done?;
         Ok(ExitCode::SUCCESS)
     }
 }

@@ -185,6 +185,9 @@ impl RunCmd {
                     console.update(rep.tick.0, rep.coverage, s.agents as u64);
                 }
             })?;
+            let path = run_dir.join("timeseries.csv");
+            std::fs::write(&path, r.timeseries.to_csv())
+                .with_context(|| format!("cannot write {}", path.display()))?;
             (r, "in-process")
         } else {
             match self.as_processes(&s, &grid, &run_dir, &stop, &mut console)? {

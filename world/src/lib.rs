@@ -34,3 +34,4 @@ pub mod node;
 pub mod noise;
 pub mod result;
 pub mod sim;
+pub mod timeseries;

@@ -10,7 +10,8 @@
 
 use crate::result::WorldResult;
 use crate::sim::{StepReport, World, WorldConfig, WorldConfigError};
-use robowire_proto::broker_to_world::MediumTotals;
+use crate::timeseries::{Row, Timeseries};
+use robowire_proto::broker_to_world::{MediumDone, MediumTotals};
 use robowire_proto::codec::{Envelope, Message, Origin};
 use robowire_proto::geom::Action;
 use robowire_proto::ids::{AgentId, Tick};
@@ -68,8 +69,9 @@ pub enum WorldNodeError {
     Terminated(u64),
 }
 
-/// What an agent asked for in a tick: its move and its cleaning mode.
-type Command = (Action, Option<u8>);
+/// What an agent asked for in a tick: its move and its cleaning mode; and the offsets it
+/// reported knowing.
+type Command = (Action, Option<u8>, u16);
 
 struct Ports {
     /// The steps of the tick still to come: the step that completes it wakes the broker.
@@ -104,6 +106,10 @@ struct Run<'a> {
     /// Live agents whose process was replaced by a new one during the tick.
     replaced: BTreeSet<AgentId>,
     last_peer_check: Instant,
+    /// The broker's `MediumDone` of the tick being played.
+    last_done: Option<MediumDone>,
+    /// Every tick's row so far.
+    series: Timeseries,
 }
 
 /// Runs the world process until the run ends. Returns what it reports.
@@ -146,6 +152,8 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
         broker_mark: None,
         replaced: BTreeSet::new(),
         last_peer_check: Instant::now(),
+        last_done: None,
+        series: Timeseries::default(),
     };
     let mut wall_seconds = 0.0;
     let result = bell.with_sleeper(|sleeper| run.main(sleeper, &mut wall_seconds))?;
@@ -165,6 +173,7 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
         origins: run.world.origins().iter().map(|p| [p.x, p.y]).collect(),
         offsets: Default::default(),
         fl: None,
+        timeseries: std::mem::take(&mut run.series),
     })
 }
 
@@ -283,7 +292,7 @@ impl Run<'_> {
                     (Origin::Agent(a), Message::Step(step))
                         if step.tick == t && live.contains(&a) =>
                     {
-                        actions.insert(a, (step.action, step.mode));
+                        actions.insert(a, (step.action, step.mode, step.offsets_known));
                     }
                     (Origin::Agent(a), Message::Hello(h)) if a.index() < self.world.agents() => {
                         let known = self.pids.insert(a, h.pid);
@@ -338,9 +347,10 @@ impl Run<'_> {
                         *done = Some(
                             d.taken
                                 .iter()
-                                .map(|x| (x.agent, (x.action, x.mode)))
+                                .map(|x| (x.agent, (x.action, x.mode, x.offsets_known)))
                                 .collect(),
                         );
+                        self.last_done = Some(d);
                     }
                     _ => {}
                 },
@@ -448,10 +458,10 @@ impl Run<'_> {
         }
         let entries: Vec<(AgentId, Option<Action>)> = live
             .iter()
-            .map(|a| (*a, actions.get(a).map(|(act, _)| *act)))
+            .map(|a| (*a, actions.get(a).map(|c| c.0)))
             .collect();
         let mut modes = vec![None; self.world.agents()];
-        for (a, (_, m)) in &actions {
+        for (a, (_, m, _)) in &actions {
             if let Some(slot) = modes.get_mut(a.index()) {
                 *slot = *m;
             }
@@ -461,7 +471,12 @@ impl Run<'_> {
                 warn!(agent = a.0, tick = t.0, "agent_late");
             }
         }
-        Ok(self.world.step_with_modes(&entries, &modes))
+        let report = self.world.step_with_modes(&entries, &modes);
+        let offsets = actions.values().map(|c| u64::from(c.2)).sum();
+        let medium = self.last_done.take().filter(|d| d.tick == t);
+        self.series
+            .push(Row::of(&report, live.len(), medium.as_ref(), offsets));
+        Ok(report)
     }
 
     /// Waits for tick `t`'s commands: from the broker's `MediumDone` (which carries the steps it

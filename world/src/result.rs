@@ -34,6 +34,9 @@ pub struct WorldResult {
     /// the in-process engine directly); `None` without typed dirt.
     #[serde(default)]
     pub fl: Option<FlEval>,
+    /// Every tick's row (`timeseries.csv`, written beside the result, not inside it).
+    #[serde(skip)]
+    pub timeseries: crate::timeseries::Timeseries,
 }
 
 /// How well the robots' final models sense dirt, and the pooled baseline M_SUM (Eq. 9.15).

@@ -229,6 +229,11 @@ impl Alignment {
         self.offsets.get(&a).map(|(p, _)| *p)
     }
 
+    /// How many peers' offsets are known.
+    pub fn count(&self) -> usize {
+        self.offsets.len()
+    }
+
     /// Every known offset, for my beacons.
     pub fn known(&self) -> Vec<(AgentId, Pos)> {
         self.offsets.iter().map(|(a, (p, _))| (*a, *p)).collect()

@@ -38,6 +38,7 @@ fn step(t: u64, frames: Vec<Vec<u8>>) -> AgentStep {
         action: Action::Right,
         frames,
         mode: None,
+        offsets_known: 1,
     }
 }
 
@@ -58,11 +59,13 @@ fn the_ideal_medium_delivers_every_frame_to_every_other_live_agent_next_tick() {
                 agent: A0,
                 action: Action::Right,
                 mode: None,
+                offsets_known: 1,
             },
             Taken {
                 agent: A1,
                 action: Action::Right,
                 mode: None,
+                offsets_known: 1,
             },
         ]
     );
