@@ -190,6 +190,13 @@ fn sweep_and_learn_write_their_tables_and_figures() {
     let header = csv.lines().next().unwrap();
     assert!(header.contains("time_use.before_95.cleaning"), "{header}");
     assert!(!csv.contains('{'), "no JSON inside the CSV:\n{csv}");
+    let ticks_col = header.split(',').position(|c| c == "ticks").unwrap();
+    let ticks: Vec<u64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(ticks_col).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(check_curves(&sweep, "policy,agents,pe,seed", 8), ticks);
     let md = std::fs::read_to_string(sweep.join("results.md")).unwrap();
     assert!(
         md.contains("tidy: ticks to 95 %") && md.contains("frontier: ticks to 95 %"),
@@ -219,6 +226,7 @@ fn sweep_and_learn_write_their_tables_and_figures() {
     assert!(o.status.success(), "{}", text(&o));
     let csv = std::fs::read_to_string(learn.join("learn.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 2, "{csv}");
+    check_curves(&learn, "setting,seed", 4);
     let md = std::fs::read_to_string(learn.join("learn.md")).unwrap();
     assert!(md.contains("| local") && md.contains("| fedavg"), "{md}");
     assert!(learn.join("accuracy-per-round-per0.svg").is_file());

@@ -145,6 +145,7 @@ fn radio_writes_its_table_csv_and_figures_with_paired_changes() {
     assert!(o.status.success(), "{}", text(&o));
     let csv = std::fs::read_to_string(out.join("radio.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 2, "{csv}");
+    check_curves(&out, "setting,seed", 6);
     assert!(csv
         .lines()
         .next()

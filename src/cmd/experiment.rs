@@ -3,6 +3,7 @@
 
 use anyhow::{bail, Context, Result};
 use robowire_proto::scenario::Scenario;
+use robowire_world::timeseries::{self, Timeseries};
 use std::path::Path;
 
 /// Every setting × seed 1..=`seeds` of `base` (each with its own start cells drawn from its
@@ -31,6 +32,22 @@ pub fn grid<S>(
 /// Creates the output folder `out` (named as `--out` in the error).
 pub fn out_dir(out: &Path) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("--out {}", out.display()))
+}
+
+/// `curves.csv`: every run's per-tick time series in long format, one line per run and tick:
+/// `run` (the run's row in the command's one-row-per-run CSV, from 0), the run's own columns
+/// (`keys`, e.g. `setting,seed`, with each run's values), then `timeseries.csv`'s columns.
+pub fn curves_csv<'a>(
+    keys: &str,
+    runs: impl IntoIterator<Item = (String, &'a Timeseries)>,
+) -> String {
+    let mut out = format!("run,{keys},{}\n", timeseries::HEADER);
+    for (i, (values, series)) in runs.into_iter().enumerate() {
+        for line in series.to_csv().lines().skip(1) {
+            out.push_str(&format!("{i},{values},{line}\n"));
+        }
+    }
+    out
 }
 
 /// The command line that produced a table, as its first line names it.
@@ -69,5 +86,33 @@ mod tests {
         assert!(cells.iter().all(|(_, s)| s.starts.is_empty()));
         let err = grid(&[1u16], 0, &base, |_, b| b.clone()).unwrap_err();
         assert!(err.to_string().contains("--seeds 0"));
+    }
+
+    #[test]
+    fn curves_are_every_runs_rows_behind_its_own_columns() {
+        use robowire_world::result::StepReport;
+        use robowire_world::timeseries::Row;
+        let mut a = Timeseries::default();
+        for t in 1..=2 {
+            let report = StepReport {
+                tick: robowire_proto::ids::Tick(t),
+                cleaned: 1,
+                clean: t as usize,
+                coverage: t as f64 / 2.0,
+                late: 0,
+                end: None,
+            };
+            a.push(Row::of(&report, 1, None, 0));
+        }
+        let b = Timeseries::default();
+        let csv = curves_csv(
+            "setting,seed",
+            [("ideal,1".to_string(), &a), ("ideal,2".to_string(), &b)],
+        );
+        let lines: Vec<&str> = csv.lines().collect();
+        assert!(lines[0].starts_with("run,setting,seed,tick,cleaned,"));
+        assert_eq!(lines[1], "0,ideal,1,1,1,1,0.5,1,0,0,0,0,0,,,,");
+        assert_eq!(lines[2], "0,ideal,1,2,1,2,1,1,0,0,0,0,0,,,,");
+        assert_eq!(lines.len(), 3, "a run without ticks adds no line");
     }
 }

@@ -132,6 +132,8 @@ struct Run {
     summary: Summary,
     /// Test accuracy per round (the setting's model, see the module doc).
     curve: Vec<(u32, f64)>,
+    /// Every tick's row.
+    series: robowire_world::timeseries::Timeseries,
 }
 
 impl LearnCmd {
@@ -152,6 +154,14 @@ impl LearnCmd {
                 run_one(*k, s, &grid)
             })?;
         std::fs::write(self.out.join("learn.csv"), self.csv(&runs)?)?;
+        let curves = runs.iter().map(|r| {
+            let keys = format!("{},{}", self.settings[r.setting].name(), r.summary.seed);
+            (keys, &r.series)
+        });
+        std::fs::write(
+            self.out.join("curves.csv"),
+            experiment::curves_csv("setting,seed", curves),
+        )?;
         let md = self.markdown(&base, &runs)?;
         std::fs::write(self.out.join("learn.md"), &md)?;
         print!("{md}");
@@ -290,7 +300,7 @@ fn run_one(k: usize, s: &Scenario, grid: &Grid) -> Result<Run> {
     let mut central = Pooled::new(TrainParams::from_config(&s.fl));
     let mut curve = Vec::new();
     let round = s.fl.round as u64;
-    let (r, _) = engine::run_watching_agents(
+    let (mut r, _) = engine::run_watching_agents(
         s,
         grid.clone(),
         |_| {},
@@ -316,6 +326,7 @@ fn run_one(k: usize, s: &Scenario, grid: &Grid) -> Result<Run> {
         },
     )?;
     let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
+    let series = std::mem::take(&mut r.timeseries);
     if s.fl.mode == FlMode::Fedavg {
         curve = r
             .medium
@@ -329,6 +340,7 @@ fn run_one(k: usize, s: &Scenario, grid: &Grid) -> Result<Run> {
         setting: k,
         summary,
         curve,
+        series,
     })
 }
 

@@ -53,6 +53,7 @@ pub struct SweepCmd {
 struct Run {
     summary: Summary,
     curve: Vec<f32>,
+    series: robowire_world::timeseries::Timeseries,
 }
 
 impl SweepCmd {
@@ -121,9 +122,14 @@ impl SweepCmd {
         }
         super::pool::map(&cells, super::pool::jobs(self.jobs), "sweep", |s| {
             let mut curve = Vec::new();
-            let r = engine::run(s, grid.clone(), |rep| curve.push(rep.coverage as f32))?;
+            let mut r = engine::run(s, grid.clone(), |rep| curve.push(rep.coverage as f32))?;
             let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
-            Ok(Run { summary, curve })
+            let series = std::mem::take(&mut r.timeseries);
+            Ok(Run {
+                summary,
+                curve,
+                series,
+            })
         })
     }
 
@@ -131,6 +137,15 @@ impl SweepCmd {
     fn write(&self, out: &Path, policies: &[PolicyKind], runs: &[Run]) -> Result<()> {
         experiment::out_dir(out)?;
         std::fs::write(out.join("sweep.csv"), sweep_csv(runs))?;
+        let curves = runs.iter().map(|r| {
+            let s = &r.summary;
+            let keys = format!("{},{},{},{}", s.policy, s.agents, s.pe, s.seed);
+            (keys, &r.series)
+        });
+        std::fs::write(
+            out.join("curves.csv"),
+            experiment::curves_csv("policy,agents,pe,seed", curves),
+        )?;
         let mut md = String::new();
         writeln!(
             md,

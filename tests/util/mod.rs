@@ -197,3 +197,31 @@ pub fn run_ok(dir: &TempDir, name: &str, domain: Option<&TestDomain>, extra: &[&
     assert!(o.status.success(), "{name}: {}", text(&o));
     summary(&out)
 }
+
+/// Checks `dir/curves.csv` against a command's one-row-per-run CSV of `runs` rows: every run
+/// 0..runs appears with ticks 1, 2, ... in order, behind the `keys` columns. Returns each
+/// run's last tick.
+pub fn check_curves(dir: &Path, keys: &str, runs: usize) -> Vec<u64> {
+    let csv = std::fs::read_to_string(dir.join("curves.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    assert!(
+        header.starts_with(&format!("run,{keys},tick,cleaned,clean,coverage,")),
+        "{header}"
+    );
+    let tick_col = 2 + keys.split(',').count();
+    let mut last = vec![0u64; runs];
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), header.split(',').count(), "{line}");
+        let run: usize = cells[0].parse().unwrap();
+        let tick: u64 = cells[tick_col - 1].parse().unwrap();
+        assert_eq!(tick, last[run] + 1, "run {run}: ticks in order: {line}");
+        last[run] = tick;
+    }
+    assert!(
+        last.iter().all(|t| *t > 0),
+        "every run has its curve: {last:?}"
+    );
+    last
+}

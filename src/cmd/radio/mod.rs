@@ -133,6 +133,8 @@ pub(super) struct Run {
     pub(super) summary: Summary,
     /// Ticks at which each ordered pair's offset became known, sorted.
     pub(super) found: Vec<u64>,
+    /// Every tick's row.
+    pub(super) series: robowire_world::timeseries::Timeseries,
 }
 
 impl RadioCmd {
@@ -165,14 +167,16 @@ impl RadioCmd {
     fn run_grid(&self, base: &Scenario, grid: &Grid) -> Result<Vec<Run>> {
         let cells = experiment::grid(&self.settings, self.seeds, base, Setting::apply)?;
         super::pool::map(&cells, super::pool::jobs(self.jobs), "radio", |(k, s)| {
-            let (r, found) = engine::run_returning_offsets(s, grid.clone(), |_| {})?;
+            let (mut r, found) = engine::run_returning_offsets(s, grid.clone(), |_| {})?;
             let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
+            let series = std::mem::take(&mut r.timeseries);
             let mut ticks: Vec<u64> = found.iter().map(|f| f.tick).collect();
             ticks.sort_unstable();
             Ok(Run {
                 setting: *k,
                 summary,
                 found: ticks,
+                series,
             })
         })
     }
@@ -263,6 +267,14 @@ impl RadioCmd {
             runs,
         };
         std::fs::write(out.join("radio.csv"), report.csv()?)?;
+        let curves = runs.iter().map(|r| {
+            let keys = format!("{},{}", self.settings[r.setting].name(), r.summary.seed);
+            (keys, &r.series)
+        });
+        std::fs::write(
+            out.join("curves.csv"),
+            experiment::curves_csv("setting,seed", curves),
+        )?;
         let md = report.markdown()?;
         std::fs::write(out.join("radio.md"), &md)?;
         print!("{md}");
