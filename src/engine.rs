@@ -140,6 +140,56 @@ struct Engine {
     inboxes: Vec<Inbox>,
     totals: MediumTotals,
     series: Timeseries,
+    chooser: Chooser,
+}
+
+/// Picks, tick by tick, whether the agents' steps go to the pool or stay in the calling
+/// thread: handing a tick to the pool costs a wake-up of its threads, which ticks of a few
+/// cheap steps do not repay (1 frontier robot: 505 000 ticks/s alone, 67 000 through a pool of
+/// 2). It keeps the mean time of both ways (exponentially weighted), tries each for
+/// [`Chooser::TRIAL`] ticks of every [`Chooser::PERIOD`], and takes the pool when it was at
+/// least 10 % faster. The way taken never changes a result, only how long it takes.
+#[derive(Debug, Default)]
+struct Chooser {
+    tick: u64,
+    serial: Option<f64>,
+    parallel: Option<f64>,
+}
+
+impl Chooser {
+    const PERIOD: u64 = 1024;
+    const TRIAL: u64 = 4;
+
+    /// Whether this tick is one of a trial (and so timed).
+    fn trial(&self) -> bool {
+        self.tick % Self::PERIOD < 2 * Self::TRIAL
+    }
+
+    /// Whether this tick's steps go to the pool.
+    fn parallel(&self) -> bool {
+        match self.tick % Self::PERIOD {
+            p if p < Self::TRIAL => false,
+            p if p < 2 * Self::TRIAL => true,
+            _ => match (self.serial, self.parallel) {
+                // Clearly faster only: a trial of a few ticks is noisy.
+                (Some(s), Some(p)) => p < 0.9 * s,
+                _ => true,
+            },
+        }
+    }
+
+    /// A tick's steps went to the pool or not, and took `seconds` if it was timed.
+    fn record(&mut self, parallel: bool, seconds: Option<f64>) {
+        let mean = if parallel {
+            &mut self.parallel
+        } else {
+            &mut self.serial
+        };
+        if let Some(t) = seconds {
+            *mean = Some(mean.map_or(t, |m| 0.8 * m + 0.2 * t));
+        }
+        self.tick += 1;
+    }
 }
 
 impl Engine {
@@ -168,6 +218,7 @@ impl Engine {
             inboxes,
             totals: MediumTotals::default(),
             series: Timeseries::default(),
+            chooser: Chooser::default(),
         })
     }
 
@@ -229,13 +280,22 @@ impl Engine {
             let obs = world.observe(a, true);
             (a, agent.step(&obs, &inbox))
         };
-        match threads {
-            Threads::One => work.into_iter().map(step).collect(),
-            Threads::Pool(pool) => {
-                use rayon::prelude::*;
-                pool.install(|| work.into_par_iter().map(step).collect())
-            }
-        }
+        let Threads::Pool(pool) = threads else {
+            return work.into_iter().map(step).collect();
+        };
+        let parallel = self.chooser.parallel();
+        // Only trial ticks are timed: reading the clock costs too, on some virtual machines
+        // a system call.
+        let started = self.chooser.trial().then(std::time::Instant::now);
+        let steps = if parallel {
+            use rayon::prelude::*;
+            pool.install(|| work.into_par_iter().map(step).collect())
+        } else {
+            work.into_iter().map(step).collect()
+        };
+        self.chooser
+            .record(parallel, started.map(|s| s.elapsed().as_secs_f64()));
+        steps
     }
 
     /// Every offset the agents found, with how and when.
@@ -271,6 +331,38 @@ mod tests {
         s.max_ticks = 150;
         s.policy = policy.parse().expect("a policy");
         s
+    }
+
+    #[test]
+    fn the_chooser_tries_both_ways_then_keeps_the_faster() {
+        let mut c = Chooser::default();
+        let mut ways = Vec::new();
+        for _ in 0..Chooser::PERIOD + Chooser::TRIAL * 2 + 2 {
+            let par = c.parallel();
+            ways.push(par);
+            // The pool takes 3 ms, the calling thread 1 ms.
+            let timed = c.trial().then_some(if par { 3e-3 } else { 1e-3 });
+            c.record(par, timed);
+        }
+        let trial = Chooser::TRIAL as usize;
+        assert!(
+            ways[..trial].iter().all(|p| !p),
+            "tries the calling thread first"
+        );
+        assert!(ways[trial..2 * trial].iter().all(|p| *p), "then the pool");
+        let rest = &ways[2 * trial..Chooser::PERIOD as usize];
+        assert!(rest.iter().all(|p| !p), "then keeps the faster way");
+        let again = &ways[Chooser::PERIOD as usize..];
+        assert!(
+            again[trial..2 * trial].iter().all(|p| *p),
+            "and tries again"
+        );
+        let mut c = Chooser::default();
+        for _ in 0..2 * Chooser::TRIAL {
+            let par = c.parallel();
+            c.record(par, Some(if par { 1e-3 } else { 3e-3 }));
+        }
+        assert!(c.parallel(), "a faster pool is kept");
     }
 
     #[test]
