@@ -474,3 +474,43 @@ fn a_reused_run_folder_holds_the_new_run_only() {
     assert!(found > 0, "some offsets by tick 400");
     assert_eq!(summaries[0], summaries[1], "the same run, counted once");
 }
+
+#[test]
+fn a_process_started_with_another_scenario_is_refused_and_the_keys_are_named() {
+    // By hand: world and broker with seed 1, an agent with seed 2 and another PER.
+    let dir = TempDir::new("mismatch");
+    let d = TestDomain::new("mismatch");
+    let map = dir.join("small.map");
+    write_small_map(&map);
+    let map = map.display().to_string();
+    let common = [
+        "--domain",
+        d.name.as_str(),
+        "--map",
+        map.as_str(),
+        "--agents",
+        "1",
+        "--fl",
+        "none",
+    ];
+    let with = |extra: &[&str]| -> Vec<String> {
+        extra
+            .iter()
+            .chain(common.iter())
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let spawn =
+        |v: Vec<String>| ChildGuard::spawn(&v.iter().map(String::as_str).collect::<Vec<_>>());
+    let world = spawn(with(&["world", "--startup-timeout-s", "60"]));
+    let _broker = spawn(with(&["broker"]));
+    let _agent = spawn(with(&["agent", "--id", "0", "--seed", "2", "--per", "0.3"]));
+    let o = world.wait(Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let err = text(&o);
+    assert!(
+        err.contains("agent-0 was started with another scenario")
+            && err.contains("medium.per, seed differ"),
+        "{err}"
+    );
+}

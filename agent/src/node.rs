@@ -57,7 +57,7 @@ pub fn serve(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
         broker_wake: ep.ringer(services::BROKER_WAKE, cfg.wake_peers)?,
         world_wake: ep.ringer(services::WORLD_WAKE, cfg.wake_peers)?,
         core: Agent::new(agent_cfg),
-        follower: Follower::new(Origin::Agent(id)),
+        follower: Follower::new(Origin::Agent(id), s.to_toml()),
         inboxes: BTreeMap::new(),
         last_tick: Tick(0),
         countdown: None,

@@ -70,16 +70,17 @@ pub fn serve(cfg: &BrokerNodeConfig) -> Result<(), BrokerNodeError> {
     };
     let bell = ep.bell(services::BROKER_WAKE, cfg.wake_peers)?;
     let mut core = Broker::with_fusion(s, &cfg.grid, cfg.key, cfg.test.clone());
-    bell.with_sleeper(|sleeper| main(&ep, &mut ports, &mut core, sleeper))?
+    let follower = Follower::new(Origin::Broker, s.to_toml());
+    bell.with_sleeper(|sleeper| main(&ep, &mut ports, &mut core, follower, sleeper))?
 }
 
 fn main(
     ep: &Endpoint,
     ports: &mut Ports,
     core: &mut Broker,
+    mut follower: Follower,
     sleeper: &Sleeper<'_>,
 ) -> Result<(), BrokerNodeError> {
-    let mut follower = Follower::new(Origin::Broker);
     let mut ticks = Ticks::default();
     loop {
         follower.hello(&mut ports.to_world, &ports.world_wake);

@@ -27,4 +27,7 @@ pub struct AgentStep {
 pub struct Hello {
     /// The operating-system process id of the sender, for logs.
     pub pid: u32,
+    /// The sender's resolved scenario as TOML: the world refuses a process whose scenario
+    /// differs from its own, naming the keys (`scenario::differing_keys`).
+    pub scenario: String,
 }

@@ -220,6 +220,7 @@ pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
                     0,
                     Message::Hello(Hello {
                         pid: std::process::id(),
+                        scenario: String::new(),
                     }),
                 ));
                 world_wake.ring()?;
@@ -300,6 +301,7 @@ pub fn agent(domain: &Domain, agents: usize, id: AgentId) -> Result<()> {
                     0,
                     Message::Hello(Hello {
                         pid: std::process::id(),
+                        scenario: String::new(),
                     }),
                 ));
                 world_wake.ring()?;

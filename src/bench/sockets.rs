@@ -129,6 +129,7 @@ pub fn broker(dir: &Path, agents: usize) -> Result<()> {
         0,
         Message::Hello(robowire_proto::agent_to_broker::Hello {
             pid: std::process::id(),
+            scenario: String::new(),
         }),
     )?;
     let agent_paths: Vec<PathBuf> = (0..agents)
@@ -183,6 +184,7 @@ pub fn agent(dir: &Path, id: AgentId) -> Result<()> {
         0,
         Message::Hello(robowire_proto::agent_to_broker::Hello {
             pid: std::process::id(),
+            scenario: String::new(),
         }),
     )?;
     let broker = path(dir, "broker");

@@ -184,3 +184,33 @@ fn overlay(base: &mut toml::Table, top: toml::Table) {
         }
     }
 }
+
+/// The keys (dotted for nested tables, e.g. `medium.per`) whose values differ between two
+/// scenarios written as TOML, or that only one of them has; sorted. A text that does not
+/// parse differs in `(the whole scenario)`.
+pub fn differing_keys(mine: &str, theirs: &str) -> Vec<String> {
+    let parse = |t: &str| t.parse::<toml::Table>();
+    let (Ok(a), Ok(b)) = (parse(mine), parse(theirs)) else {
+        return vec!["(the whole scenario)".to_string()];
+    };
+    let mut out = Vec::new();
+    diff_tables("", &a, &b, &mut out);
+    out.sort();
+    out
+}
+
+fn diff_tables(prefix: &str, a: &toml::Table, b: &toml::Table, out: &mut Vec<String>) {
+    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    for key in keys {
+        let name = format!("{prefix}{key}");
+        match (a.get(key), b.get(key)) {
+            (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                diff_tables(&format!("{name}."), x, y, out)
+            }
+            (x, y) if x != y => out.push(name),
+            _ => {}
+        }
+    }
+}

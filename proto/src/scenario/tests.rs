@@ -142,3 +142,25 @@ fn a_file_over_a_base_keeps_the_base_where_it_is_silent() {
         "{msg}"
     );
 }
+
+#[test]
+fn two_scenarios_name_the_keys_where_they_differ() {
+    let a = Scenario::default();
+    let mut b = a.clone();
+    assert!(differing_keys(&a.to_toml(), &b.to_toml()).is_empty());
+    b.seed = 7;
+    b.medium.per = 0.5;
+    assert_eq!(
+        differing_keys(&a.to_toml(), &b.to_toml()),
+        vec!["medium.per".to_string(), "seed".to_string()]
+    );
+    assert_eq!(
+        differing_keys("seed = 1", "seed = 1\nagents = 2"),
+        vec!["agents"]
+    );
+    assert_eq!(differing_keys("seed = 1", ""), vec!["seed"]);
+    assert_eq!(
+        differing_keys("seed = 1", "seed = ["),
+        vec!["(the whole scenario)"]
+    );
+}

@@ -27,6 +27,8 @@ pub enum FollowerError {
 #[derive(Debug)]
 pub struct Follower {
     origin: Origin,
+    /// The resolved scenario as TOML, said with every hello.
+    scenario: String,
     pid: u32,
     seq: u32,
     joined: bool,
@@ -38,10 +40,12 @@ pub struct Follower {
 }
 
 impl Follower {
-    /// A follower that has not joined yet and says hello at once.
-    pub fn new(origin: Origin) -> Follower {
+    /// A follower of `scenario` (its resolved TOML) that has not joined yet and says hello
+    /// at once.
+    pub fn new(origin: Origin, scenario: String) -> Follower {
         Follower {
             origin,
+            scenario,
             pid: std::process::id(),
             seq: 0,
             joined: false,
@@ -94,7 +98,11 @@ impl Follower {
         }
         self.last_hello = Instant::now();
         let pid = std::process::id();
-        let env = self.envelope(Tick(0), Message::Hello(Hello { pid }));
+        let hello = Hello {
+            pid,
+            scenario: self.scenario.clone(),
+        };
+        let env = self.envelope(Tick(0), Message::Hello(hello));
         if let Err(e) = to.send(&env) {
             tracing::debug!(error = %e, "hello_not_sent");
         }

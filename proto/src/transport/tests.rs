@@ -20,7 +20,10 @@ fn hello(seq: u32) -> Envelope {
         tick: Tick(1),
         seq,
         pid: 1,
-        body: Message::Hello(crate::agent_to_broker::Hello { pid: 1 }),
+        body: Message::Hello(crate::agent_to_broker::Hello {
+            pid: 1,
+            scenario: String::new(),
+        }),
     }
 }
 

@@ -32,6 +32,8 @@ use tracing::{debug, info, info_span, warn};
 
 pub use robowire_proto::services::POLL;
 
+mod peers;
+
 /// What the world process needs.
 #[derive(Clone, Debug)]
 pub struct WorldNodeConfig {
@@ -67,6 +69,19 @@ pub enum WorldNodeError {
     /// SIGINT or SIGTERM.
     #[error("stopped by a termination signal at tick {0}")]
     Terminated(u64),
+    /// A process was started with another scenario than the world's.
+    #[error(
+        "{process} was started with another scenario than the world: {} differ{} (give every \
+         process the same scenario file and flags)",
+        keys.join(", "),
+        if keys.len() == 1 { "s" } else { "" }
+    )]
+    ScenarioMismatch {
+        /// `agent-3` or `broker`.
+        process: String,
+        /// The keys whose values differ.
+        keys: Vec<String>,
+    },
 }
 
 /// What an agent asked for in a tick: its move and its cleaning mode; and the offsets it
@@ -110,6 +125,12 @@ struct Run<'a> {
     last_done: Option<MediumDone>,
     /// Every tick's row so far.
     series: Timeseries,
+    /// The world's resolved scenario as TOML, to compare every hello's with.
+    scenario_toml: String,
+    /// Agents refused for another scenario, with the keys that differ.
+    refused: BTreeMap<AgentId, Vec<String>>,
+    /// The broker, when refused for another scenario.
+    broker_refused: Option<Vec<String>>,
 }
 
 /// Runs the world process until the run ends. Returns what it reports.
@@ -154,6 +175,9 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
         last_peer_check: Instant::now(),
         last_done: None,
         series: Timeseries::default(),
+        scenario_toml: s.to_toml(),
+        refused: BTreeMap::new(),
+        broker_refused: None,
     };
     let mut wall_seconds = 0.0;
     let result = bell.with_sleeper(|sleeper| run.main(sleeper, &mut wall_seconds))?;
@@ -254,6 +278,9 @@ impl Run<'_> {
             self.drain_steps(Tick(0), &mut BTreeMap::new(), &BTreeSet::new());
             joined.extend(std::mem::take(&mut self.joins));
             self.drain_broker(Tick(0), &mut None);
+            if let Some(refusal) = self.refusal() {
+                return Err(refusal);
+            }
             if joined.len() == n && self.broker_alive {
                 break;
             }
@@ -295,23 +322,7 @@ impl Run<'_> {
                         actions.insert(a, (step.action, step.mode, step.offsets_known));
                     }
                     (Origin::Agent(a), Message::Hello(h)) if a.index() < self.world.agents() => {
-                        let known = self.pids.insert(a, h.pid);
-                        if known != Some(h.pid) {
-                            match ProcessMark::of(h.pid) {
-                                Some(m) => self.marks.insert(a, m),
-                                None => self.marks.remove(&a),
-                            };
-                        }
-                        if !live.contains(&a) {
-                            if self.joins.insert(a) {
-                                info!(agent = a.0, pid = h.pid, "agent_hello");
-                            }
-                        } else if known.is_some_and(|old| old != h.pid) {
-                            // A new process took the id while the old one was still counted
-                            // live: the old one is gone.
-                            warn!(agent = a.0, old_pid = known, pid = h.pid, "agent_replaced");
-                            self.replaced.insert(a);
-                        }
+                        self.agent_hello(a, &h, live)
                     }
                     _ => {}
                 },
@@ -333,15 +344,7 @@ impl Run<'_> {
         loop {
             match self.ports.from_broker.receive() {
                 Ok(Some(Ok(env))) => match env.body {
-                    Message::Hello(h) => {
-                        if !self.broker_alive {
-                            info!(pid = h.pid, "broker_hello");
-                        }
-                        if self.broker_mark.is_none_or(|m| m.pid() != h.pid) {
-                            self.broker_mark = ProcessMark::of(h.pid);
-                        }
-                        self.broker_alive = true;
-                    }
+                    Message::Hello(h) => self.broker_hello(&h),
                     Message::MediumDone(d) if d.tick == t => {
                         self.medium.add(&d);
                         *done = Some(
@@ -380,54 +383,6 @@ impl Run<'_> {
             }),
         );
         Self::send_logged(&mut self.ports.to_broker, &env);
-    }
-
-    /// Re-checks the peers: drops dead agents from `live` (telling the broker) and notices a
-    /// dead broker. Returns true when something changed. Peers whose pid is marked are read
-    /// from `/proc` (a small read each); only a peer without a mark makes the world list the
-    /// domain's nodes, whose cost grows with their number. A death found lists them once
-    /// more, which removes the dead node's stale resources.
-    fn check_peers(&mut self, t: Tick, live: &mut BTreeSet<AgentId>) -> bool {
-        self.last_peer_check = Instant::now();
-        let unmarked = live.iter().any(|a| !self.marks.contains_key(a))
-            || (self.broker_alive && self.broker_mark.is_none());
-        let listing = match unmarked.then(|| self.ep.peers()).transpose() {
-            Ok(l) => l,
-            Err(e) => {
-                warn!(error = %e, "peer_check_failed");
-                return false;
-            }
-        };
-        let alive = |name: &str, mark: Option<&ProcessMark>| match (mark, &listing) {
-            (Some(m), _) => m.alive(),
-            (None, Some(l)) => state_of(l, name) == PeerState::Alive,
-            (None, None) => true,
-        };
-        let mut changed = false;
-        for a in live.clone() {
-            if !alive(&services::agent_node(a), self.marks.get(&a)) {
-                warn!(agent = a.0, tick = t.0, "agent_dead");
-                self.world.mark_dead(a);
-                live.remove(&a);
-                // Its step will not come (the broker is rung below either way).
-                self.ports.countdown.count_off(t.0, 1);
-                changed = true;
-            }
-        }
-        if self.broker_alive && !alive(services::BROKER_NODE, self.broker_mark.as_ref()) {
-            warn!(tick = t.0, "broker_dead: continuing without a medium");
-            self.broker_alive = false;
-            changed = true;
-        } else if changed && self.broker_alive {
-            self.tick_start(t, live);
-            if let Err(e) = self.ports.broker_wake.ring() {
-                warn!(error = %e, "ring_failed");
-            }
-        }
-        if changed {
-            let _ = self.ep.peers();
-        }
-        changed
     }
 
     fn play(&mut self, sleeper: &Sleeper<'_>, t: Tick) -> Result<StepReport, WorldNodeError> {
@@ -531,34 +486,6 @@ impl Run<'_> {
                 if live.is_empty() {
                     return Ok(actions);
                 }
-            }
-        }
-    }
-
-    /// Agents found dead (or replaced by a new process) leave the tick and wait to rejoin;
-    /// the broker, if it follows, hears the amended live set.
-    fn drop_replaced(
-        &mut self,
-        t: Tick,
-        with_broker: bool,
-        live: &mut BTreeSet<AgentId>,
-        actions: &mut BTreeMap<AgentId, Command>,
-    ) {
-        if self.replaced.is_empty() {
-            return;
-        }
-        for a in std::mem::take(&mut self.replaced) {
-            warn!(agent = a.0, tick = t.0, "agent_dead");
-            self.world.mark_dead(a);
-            live.remove(&a);
-            self.ports.countdown.count_off(t.0, 1);
-            actions.remove(&a);
-            self.joins.insert(a);
-        }
-        if self.broker_alive && with_broker {
-            self.tick_start(t, live);
-            if let Err(e) = self.ports.broker_wake.ring() {
-                warn!(error = %e, "ring_failed");
             }
         }
     }
