@@ -135,39 +135,15 @@ fn a_crashed_agent_that_aborts_without_cleanup_is_dropped_too() {
     // The world started by hand, the broker and two agents, one of which aborts at tick 50.
     let dir = TempDir::new("crash");
     let d = TestDomain::new("crash");
-    let map = dir.join("small.map");
-    write_small_map(&map);
-    let map = map.display().to_string();
-    // Untyped dirt: no learning, so no key file is needed for processes started by hand.
-    let common = [
-        "--domain",
-        d.name.as_str(),
-        "--map",
-        map.as_str(),
-        "--agents",
-        "2",
-        "--fl",
-        "none",
-    ];
-    let with = |extra: &[&str]| -> Vec<String> {
-        extra
-            .iter()
-            .chain(common.iter())
-            .map(|s| s.to_string())
-            .collect()
-    };
-    let args = |v: &Vec<String>| v.iter().map(String::as_str).collect::<Vec<_>>().join(" ");
-    let world_args = with(&["world", "--startup-timeout-s", "60"]);
-    let w: Vec<&str> = world_args.iter().map(String::as_str).collect();
-    let world = ChildGuard::spawn(&w);
-    let broker_args = with(&["broker"]);
-    let _broker = ChildGuard::spawn(&broker_args.iter().map(String::as_str).collect::<Vec<_>>());
-    let a0 = with(&["agent", "--id", "0"]);
-    let _a0 = ChildGuard::spawn(&a0.iter().map(String::as_str).collect::<Vec<_>>());
-    let a1 = with(&["agent", "--id", "1", "--crash-at-tick", "50"]);
-    let _a1 = ChildGuard::spawn(&a1.iter().map(String::as_str).collect::<Vec<_>>());
+    let hand = ByHand::new(&dir, &d, 2);
+    let world_args = ["world", "--startup-timeout-s", "60"];
+    let world = hand.spawn(&world_args);
+    let _broker = hand.spawn(&["broker"]);
+    let _a0 = hand.spawn(&["agent", "--id", "0"]);
+    let _a1 = hand.spawn(&["agent", "--id", "1", "--crash-at-tick", "50"]);
     let o = world.wait(Duration::from_secs(120));
-    assert!(o.status.success(), "{} ({})", text(&o), args(&world_args));
+    let words = hand.args(&world_args).join(" ");
+    assert!(o.status.success(), "{} ({words})", text(&o));
     let result: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(result["outcome"]["dead_agents"], 1);
     assert_eq!(result["outcome"]["coverage"], 1.0);
@@ -349,23 +325,14 @@ fn a_restarted_agent_rejoins_the_run() {
     let dir = TempDir::new("rejoin");
     let d = TestDomain::new("rejoin");
     let log = dir.join("world.jsonl").display().to_string();
-    let common = ["--domain", d.name.as_str(), "--agents", "2", "--fl", "none"];
-    let args = |extra: &[&str]| -> Vec<String> {
-        extra
-            .iter()
-            .chain(common.iter())
-            .map(|s| s.to_string())
-            .collect()
-    };
-    let spawn =
-        |v: Vec<String>| ChildGuard::spawn(&v.iter().map(String::as_str).collect::<Vec<_>>());
-    let world = spawn(args(&["world", "--log", &log]));
-    let _broker = spawn(args(&["broker"]));
-    let _a0 = spawn(args(&["agent", "--id", "0"]));
-    let crashing = spawn(args(&["agent", "--id", "1", "--crash-at-tick", "50"]));
+    let hand = ByHand::on_default_floor(&d, 2);
+    let world = hand.spawn(&["world", "--log", &log]);
+    let _broker = hand.spawn(&["broker"]);
+    let _a0 = hand.spawn(&["agent", "--id", "0"]);
+    let crashing = hand.spawn(&["agent", "--id", "1", "--crash-at-tick", "50"]);
     let o = crashing.wait(Duration::from_secs(60));
     assert!(!o.status.success(), "the agent aborted");
-    let _again = spawn(args(&["agent", "--id", "1"]));
+    let _again = hand.spawn(&["agent", "--id", "1"]);
     let o = world.wait(Duration::from_secs(120));
     assert!(o.status.success(), "{}", text(&o));
     let result: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -480,31 +447,10 @@ fn a_process_started_with_another_scenario_is_refused_and_the_keys_are_named() {
     // By hand: world and broker with seed 1, an agent with seed 2 and another PER.
     let dir = TempDir::new("mismatch");
     let d = TestDomain::new("mismatch");
-    let map = dir.join("small.map");
-    write_small_map(&map);
-    let map = map.display().to_string();
-    let common = [
-        "--domain",
-        d.name.as_str(),
-        "--map",
-        map.as_str(),
-        "--agents",
-        "1",
-        "--fl",
-        "none",
-    ];
-    let with = |extra: &[&str]| -> Vec<String> {
-        extra
-            .iter()
-            .chain(common.iter())
-            .map(|s| s.to_string())
-            .collect()
-    };
-    let spawn =
-        |v: Vec<String>| ChildGuard::spawn(&v.iter().map(String::as_str).collect::<Vec<_>>());
-    let world = spawn(with(&["world", "--startup-timeout-s", "60"]));
-    let _broker = spawn(with(&["broker"]));
-    let _agent = spawn(with(&["agent", "--id", "0", "--seed", "2", "--per", "0.3"]));
+    let hand = ByHand::new(&dir, &d, 1);
+    let world = hand.spawn(&["world", "--startup-timeout-s", "60"]);
+    let _broker = hand.spawn(&["broker"]);
+    let _agent = hand.spawn(&["agent", "--id", "0", "--seed", "2", "--per", "0.3"]);
     let o = world.wait(Duration::from_secs(60));
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let err = text(&o);

@@ -50,6 +50,17 @@ pub fn curves_csv<'a>(
     out
 }
 
+/// Writes [`curves_csv`] as `dir/curves.csv`.
+pub fn write_curves<'a>(
+    dir: &Path,
+    keys: &str,
+    runs: impl IntoIterator<Item = (String, &'a Timeseries)>,
+) -> Result<()> {
+    let path = dir.join("curves.csv");
+    std::fs::write(&path, curves_csv(keys, runs))
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
 /// The command line that produced a table, as its first line names it.
 pub fn command_line() -> String {
     std::env::args().collect::<Vec<_>>().join(" ")

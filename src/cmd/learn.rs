@@ -158,10 +158,7 @@ impl LearnCmd {
             let keys = format!("{},{}", self.settings[r.setting].name(), r.summary.seed);
             (keys, &r.series)
         });
-        std::fs::write(
-            self.out.join("curves.csv"),
-            experiment::curves_csv("setting,seed", curves),
-        )?;
+        experiment::write_curves(&self.out, "setting,seed", curves)?;
         let md = self.markdown(&base, &runs)?;
         std::fs::write(self.out.join("learn.md"), &md)?;
         print!("{md}");

@@ -142,10 +142,7 @@ impl SweepCmd {
             let keys = format!("{},{},{},{}", s.policy, s.agents, s.pe, s.seed);
             (keys, &r.series)
         });
-        std::fs::write(
-            out.join("curves.csv"),
-            experiment::curves_csv("policy,agents,pe,seed", curves),
-        )?;
+        experiment::write_curves(out, "policy,agents,pe,seed", curves)?;
         let mut md = String::new();
         writeln!(
             md,

@@ -119,6 +119,49 @@ impl Drop for ChildGuard {
     }
 }
 
+/// Processes started by hand, as a user would in several terminals: every one gets the same
+/// `--domain`, `--agents`, `--fl none` (untyped dirt: no learning, so no key file) and floor,
+/// after its own arguments.
+pub struct ByHand {
+    common: Vec<String>,
+}
+
+impl ByHand {
+    /// On a small floor written into `dir`.
+    pub fn new(dir: &TempDir, d: &TestDomain, agents: u16) -> ByHand {
+        let map = dir.join("small.map");
+        write_small_map(&map);
+        let mut hand = ByHand::on_default_floor(d, agents);
+        hand.common
+            .extend(["--map".to_string(), map.display().to_string()]);
+        hand
+    }
+
+    /// On the embedded default floor.
+    pub fn on_default_floor(d: &TestDomain, agents: u16) -> ByHand {
+        let agents = agents.to_string();
+        let common = ["--domain", &d.name, "--agents", &agents, "--fl", "none"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        ByHand { common }
+    }
+
+    /// `robowire ARGS... COMMON...`, as words.
+    pub fn args(&self, args: &[&str]) -> Vec<String> {
+        args.iter()
+            .map(|s| s.to_string())
+            .chain(self.common.iter().cloned())
+            .collect()
+    }
+
+    /// Starts `robowire ARGS... COMMON...`.
+    pub fn spawn(&self, args: &[&str]) -> ChildGuard {
+        let words = self.args(args);
+        ChildGuard::spawn(&words.iter().map(String::as_str).collect::<Vec<_>>())
+    }
+}
+
 /// Runs robowire to completion under a watchdog.
 pub fn robowire(args: &[&str]) -> Output {
     ChildGuard::spawn(args).wait(Duration::from_secs(240))

@@ -271,10 +271,7 @@ impl RadioCmd {
             let keys = format!("{},{}", self.settings[r.setting].name(), r.summary.seed);
             (keys, &r.series)
         });
-        std::fs::write(
-            out.join("curves.csv"),
-            experiment::curves_csv("setting,seed", curves),
-        )?;
+        experiment::write_curves(out, "setting,seed", curves)?;
         let md = report.markdown()?;
         std::fs::write(out.join("radio.md"), &md)?;
         print!("{md}");
