@@ -169,3 +169,36 @@ fn radio_writes_its_table_csv_and_figures_with_paired_changes() {
         assert!(out.join(f).is_file(), "{f}");
     }
 }
+
+#[test]
+fn radio_rows_differ_in_the_radio_alone_unless_learning_is_asked_for() {
+    let dir = TempDir::new("radio-fl");
+    let small = dir.join("small.map");
+    write_small_map(&small);
+    let small = small.display().to_string();
+    for (extra, learning) in [
+        (&[][..], "learning none"),
+        (&["--fl", "local"][..], "learning local"),
+    ] {
+        let out = dir.join(&learning.replace(' ', "-"));
+        let out_s = out.display().to_string();
+        let mut args = vec![
+            "radio",
+            "--map",
+            &small,
+            "--agents",
+            "2",
+            "--seeds",
+            "1",
+            "--settings",
+            "none,ideal",
+            "--out",
+            &out_s,
+        ];
+        args.extend(extra);
+        let o = robowire(&args);
+        assert!(o.status.success(), "{}", text(&o));
+        let md = std::fs::read_to_string(out.join("radio.md")).unwrap();
+        assert!(md.lines().next().unwrap().contains(learning), "{md}");
+    }
+}

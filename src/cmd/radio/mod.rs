@@ -123,7 +123,8 @@ pub struct RadioCmd {
     #[arg(long, value_delimiter = ',', value_name = "FILE|DIR")]
     maps: Vec<PathBuf>,
     /// The base scenario (agents, policy, map, pe, align, latency, airtime, ...); its comm,
-    /// medium kind, PER, range and seed are replaced by the experiment's
+    /// medium kind, PER, range and seed are replaced by the experiment's, and its learning is
+    /// off (`--fl none`) unless `--fl` is given, so the rows differ in the radio alone
     #[command(flatten)]
     scenario: ScenarioArgs,
 }
@@ -140,7 +141,12 @@ pub(super) struct Run {
 impl RadioCmd {
     /// Runs the experiment.
     pub fn execute(self) -> Result<ExitCode> {
-        let (base, grid) = self.scenario.resolve()?;
+        let (mut base, grid) = self.scenario.resolve()?;
+        if self.scenario.fl.is_none() {
+            // Learning traffic would ride on every row's radio, and on the `none` row's too:
+            // the rows would differ in more than the radio.
+            base.fl.mode = robowire_proto::scenario::FlMode::None;
+        }
         if self.seeds == 0 {
             bail!("--seeds 0: need at least one seed");
         }

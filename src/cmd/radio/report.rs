@@ -83,12 +83,13 @@ impl Report<'_> {
         let mut md = String::new();
         writeln!(
             md,
-            "Produced by `{}`: {} agents, policy {}, pe {}, align {} ({} seeds each, median).\n",
+            "Produced by `{}`: {} agents, policy {}, pe {}, align {}, learning {} ({} seeds each, median).\n",
             super::super::experiment::command_line(),
             self.base.agents,
             self.base.policy.name(),
             self.base.pe,
             self.base.align.name(),
+            self.base.fl.mode.name(),
             self.seeds
         )?;
         writeln!(
