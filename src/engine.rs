@@ -66,6 +66,16 @@ pub fn run(
     run_returning_offsets(s, grid, progress).map(|(r, _)| r)
 }
 
+/// The world after `tick` ticks of `s` (or at the run's end, if it ends sooner), played in
+/// this thread: what `robowire replay --tick` draws.
+pub fn world_after(s: &Scenario, grid: Grid, tick: u64) -> Result<World, WorldConfigError> {
+    let mut e = Engine::new(s, &grid)?;
+    while e.world.end().is_none() && e.world.tick().0 <= tick {
+        e.tick(s, &Threads::One);
+    }
+    Ok(e.world)
+}
+
 /// [`run`] with the agents' steps spread over `threads`; the result is the same.
 pub fn run_on(
     s: &Scenario,

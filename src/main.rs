@@ -46,6 +46,9 @@ enum Command {
     /// Run the federated-learning experiments in-process (settings x seeds); write learn.csv,
     /// learn.md and accuracy-per-round figures
     Learn(cmd::learn::LearnCmd),
+    /// Play a run folder's scenario again in-process and check its trace digest, or print the
+    /// floor at a tick
+    Replay(cmd::replay::ReplayCmd),
     /// Remove what a domain's processes left behind (for processes started by hand)
     Clean(cmd::clean::CleanCmd),
     /// Inspect floors (MovingAI .map files)
@@ -69,6 +72,7 @@ fn main() -> ExitCode {
         Command::Sweep(c) => c.execute(),
         Command::Radio(c) => c.execute(),
         Command::Learn(c) => c.execute(),
+        Command::Replay(c) => c.execute(),
         Command::Clean(c) => c.execute(),
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),

@@ -274,3 +274,56 @@ fn the_readme_scenario_example_runs_and_keeps_the_default_for_unnamed_keys() {
     assert!(s["command_line"].as_str().unwrap().contains("--scenario"));
     assert!(s["machine"]["cores"].as_u64().unwrap() >= 1);
 }
+
+#[test]
+fn replay_checks_a_runs_trace_refuses_other_versions_and_draws_a_tick() {
+    let dir = TempDir::new("replay");
+    let d = TestDomain::new("replay");
+    let small = dir.join("small.map");
+    write_small_map(&small);
+    let small = small.display().to_string();
+    let flags = ["--map", small.as_str(), "--agents", "2", "--fl", "none"];
+    let (o, run) = run_in(&dir, "run", Some(&d), &flags);
+    assert!(o.status.success(), "{}", text(&o));
+    let run_s = run.display().to_string();
+    let o = robowire(&["replay", &run_s]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("as recorded"), "{}", text(&o));
+    let o = robowire(&["replay", &run_s, "--tick", "3"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(out.starts_with(&format!("{run_s} after tick 3: ")), "{out}");
+    assert!(
+        out.contains('#') && out.contains('0') && out.contains('1'),
+        "{out}"
+    );
+    // A summary whose digest was changed, and one of another version.
+    let path = run.join("summary.json");
+    let good = std::fs::read_to_string(&path).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&good).unwrap();
+    v["trace_digest"] = "00000000000000000000000000000000".into();
+    std::fs::write(&path, v.to_string()).unwrap();
+    let o = robowire(&["replay", &run_s]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("the replay's trace differs"),
+        "{}",
+        text(&o)
+    );
+    v["version"] = "0.0.0".into();
+    std::fs::write(&path, v.to_string()).unwrap();
+    let o = robowire(&["replay", &run_s]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("written by robowire 0.0.0"),
+        "{}",
+        text(&o)
+    );
+    let o = robowire(&["replay", &dir.join("nothing").display().to_string()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        text(&o).contains("is") && text(&o).contains("a run folder?"),
+        "{}",
+        text(&o)
+    );
+}

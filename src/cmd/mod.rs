@@ -8,6 +8,7 @@ pub mod map;
 pub mod nodes;
 pub mod pool;
 pub mod radio;
+pub mod replay;
 pub mod run;
 pub mod sweep;
 

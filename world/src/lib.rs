@@ -32,6 +32,7 @@ mod fixtures;
 pub mod moves;
 pub mod node;
 pub mod noise;
+pub mod render;
 pub mod result;
 pub mod sim;
 pub mod timeseries;
