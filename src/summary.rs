@@ -259,7 +259,7 @@ impl Summary {
             wall_seconds,
             engine: engine.to_string(),
             trace_digest: o.trace_digest.clone(),
-            comm: format!("{:?}", s.comm).to_lowercase(),
+            comm: s.comm.name().to_string(),
             align: s.align.name().to_string(),
             medium: format!("{:?}", s.medium.kind).to_lowercase(),
             frames_sent: r.medium.frames_sent,

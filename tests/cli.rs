@@ -199,6 +199,11 @@ fn sweep_and_learn_write_their_tables_and_figures() {
     assert_eq!(check_curves(&sweep, "policy,agents,pe,seed", 8), ticks);
     let md = std::fs::read_to_string(sweep.join("results.md")).unwrap();
     assert!(
+        md.contains("Base scenario (each run replaces its agents, policy, pe and seed)")
+            && md.contains("```toml\nname = "),
+        "{md}"
+    );
+    assert!(
         md.contains("tidy: ticks to 95 %") && md.contains("frontier: ticks to 95 %"),
         "{md}"
     );
@@ -229,6 +234,11 @@ fn sweep_and_learn_write_their_tables_and_figures() {
     check_curves(&learn, "setting,seed", 4);
     let md = std::fs::read_to_string(learn.join("learn.md")).unwrap();
     assert!(md.contains("| local") && md.contains("| fedavg"), "{md}");
+    assert!(
+        md.contains("comm share") || md.contains("comm none"),
+        "{md}"
+    );
+    assert!(md.contains("Base scenario") && md.contains("[fl]"), "{md}");
     assert!(learn.join("accuracy-per-round-per0.svg").is_file());
 }
 

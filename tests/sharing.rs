@@ -200,5 +200,9 @@ fn radio_rows_differ_in_the_radio_alone_unless_learning_is_asked_for() {
         assert!(o.status.success(), "{}", text(&o));
         let md = std::fs::read_to_string(out.join("radio.md")).unwrap();
         assert!(md.lines().next().unwrap().contains(learning), "{md}");
+        assert!(
+            md.contains("Base scenario") && md.contains("[medium]"),
+            "{md}"
+        );
     }
 }

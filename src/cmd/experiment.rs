@@ -61,6 +61,15 @@ pub fn write_curves<'a>(
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// The full base scenario of an experiment's table, as TOML in a fenced block, after a line
+/// that says what each run replaces (`replaced`, e.g. "agents, policy, pe and seed").
+pub fn base_block(base: &Scenario, replaced: &str) -> String {
+    format!(
+        "Base scenario (each run replaces its {replaced}):\n\n```toml\n{}```\n\n",
+        base.to_toml()
+    )
+}
+
 /// The command line that produced a table, as its first line names it.
 pub fn command_line() -> String {
     std::env::args().collect::<Vec<_>>().join(" ")

@@ -205,14 +205,15 @@ impl LearnCmd {
         let mut md = String::new();
         writeln!(
             md,
-            "Produced by `{}`: {} agents, policy {}, comm {:?}, round {} ticks ({} seeds each, median).\n",
+            "Produced by `{}`: {} agents, policy {}, comm {}, round {} ticks ({} seeds each, median).\n",
             experiment::command_line(),
             base.agents,
             base.policy.name(),
-            base.comm,
+            base.comm.name(),
             base.fl.round,
             self.seeds
         )?;
+        md += &experiment::base_block(base, "learning setting and seed");
         writeln!(
             md,
             "| setting | test accuracy | loss L | M_SUM loss | delta | wrong-mode ticks | ticks to 100 % | updates aggregated / sent | learning bytes per round |"

@@ -79,7 +79,7 @@ impl SweepCmd {
         experiment::out_dir(&self.out)?;
         if self.maps.is_empty() {
             let runs = self.run_grid(&base, &grid, &policies)?;
-            self.write(&self.out, &policies, &runs)?;
+            self.write(&self.out, &base, &policies, &runs)?;
             return Ok(ExitCode::SUCCESS);
         }
         let mut rows = Vec::new();
@@ -89,13 +89,14 @@ impl SweepCmd {
             b.map = path.display().to_string();
             let runs = self.run_grid(&b, &grid, &policies)?;
             let name = super::floors::stem(&path);
-            self.write(&self.out.join(&name), &policies, &runs)?;
+            self.write(&self.out.join(&name), &b, &policies, &runs)?;
             rows.push((
                 name,
                 runs.into_iter().map(|r| r.summary).collect::<Vec<_>>(),
             ));
         }
-        let md = self.over_maps(&policies, &rows);
+        let md = self.over_maps(&policies, &rows)
+            + &experiment::base_block(&base, "map, agents, policy, pe and seed");
         std::fs::write(self.out.join("results.md"), &md)?;
         print!("{md}");
         eprintln!("sweep: wrote {}/results.md", self.out.display());
@@ -134,7 +135,13 @@ impl SweepCmd {
     }
 
     /// sweep.csv, results.md and the coverage figures of one floor's runs, into `out`.
-    fn write(&self, out: &Path, policies: &[PolicyKind], runs: &[Run]) -> Result<()> {
+    fn write(
+        &self,
+        out: &Path,
+        base: &Scenario,
+        policies: &[PolicyKind],
+        runs: &[Run],
+    ) -> Result<()> {
         experiment::out_dir(out)?;
         std::fs::write(out.join("sweep.csv"), sweep_csv(runs))?;
         let curves = runs.iter().map(|r| {
@@ -150,6 +157,7 @@ impl SweepCmd {
             experiment::command_line(),
             self.seeds
         )?;
+        md += &experiment::base_block(base, "agents, policy, pe and seed");
         writeln!(
             md,
             "| pe | agents | lower bound | {} |",

@@ -76,6 +76,16 @@ pub enum CommMode {
     Share,
 }
 
+impl CommMode {
+    /// Its name on the command line and in the summary.
+    pub fn name(self) -> &'static str {
+        match self {
+            CommMode::None => "none",
+            CommMode::Share => "share",
+        }
+    }
+}
+
 impl std::str::FromStr for CommMode {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {

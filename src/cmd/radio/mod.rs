@@ -236,8 +236,9 @@ impl RadioCmd {
              map; a family's is the median over its maps, with its worst map beside it. \
              `offsets wrong` and `unfinished runs` are summed over seeds (and maps); `first / \
              last offset` is the median tick at which the first and the last ordered pair of \
-             robots aligned.\n",
+             robots aligned.\n\n",
         );
+        md += &experiment::base_block(base, "radio (comm, medium), map and seed");
         experiment::out_dir(&self.out)?;
         std::fs::write(self.out.join("radio.md"), &md)?;
         let mut csv = String::from("map,family,free_cells,setting,ticks_to_100,unfinished,offsets_wrong,first_offset,last_offset\n");

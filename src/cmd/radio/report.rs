@@ -92,6 +92,7 @@ impl Report<'_> {
             self.base.fl.mode.name(),
             self.seeds
         )?;
+        md += &super::super::experiment::base_block(self.base, "radio (comm, medium) and seed");
         writeln!(
             md,
             "| setting | ticks to 95 % | ticks to 100 % | vs none | paired vs none | \
