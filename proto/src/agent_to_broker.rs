@@ -22,11 +22,10 @@ pub struct AgentStep {
     pub offsets_known: u16,
 }
 
-/// A process announcing itself; resent until it is taken into the run.
+/// A process announcing itself; resent until it is taken into the run. Its pid is the
+/// envelope's.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Hello {
-    /// The operating-system process id of the sender, for logs.
-    pub pid: u32,
     /// The sender's resolved scenario as TOML: the world refuses a process whose scenario
     /// differs from its own, naming the keys (`scenario::differing_keys`).
     pub scenario: String,

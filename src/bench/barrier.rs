@@ -219,7 +219,6 @@ pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
                     Origin::Broker,
                     0,
                     Message::Hello(Hello {
-                        pid: std::process::id(),
                         scenario: String::new(),
                     }),
                 ));
@@ -300,7 +299,6 @@ pub fn agent(domain: &Domain, agents: usize, id: AgentId) -> Result<()> {
                     me,
                     0,
                     Message::Hello(Hello {
-                        pid: std::process::id(),
                         scenario: String::new(),
                     }),
                 ));

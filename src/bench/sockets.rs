@@ -128,7 +128,6 @@ pub fn broker(dir: &Path, agents: usize) -> Result<()> {
         Origin::Broker,
         0,
         Message::Hello(robowire_proto::agent_to_broker::Hello {
-            pid: std::process::id(),
             scenario: String::new(),
         }),
     )?;
@@ -183,7 +182,6 @@ pub fn agent(dir: &Path, id: AgentId) -> Result<()> {
         me,
         0,
         Message::Hello(robowire_proto::agent_to_broker::Hello {
-            pid: std::process::id(),
             scenario: String::new(),
         }),
     )?;

@@ -97,9 +97,7 @@ impl Follower {
             return;
         }
         self.last_hello = Instant::now();
-        let pid = std::process::id();
         let hello = Hello {
-            pid,
             scenario: self.scenario.clone(),
         };
         let env = self.envelope(Tick(0), Message::Hello(hello));

@@ -21,7 +21,6 @@ fn hello(seq: u32) -> Envelope {
         seq,
         pid: 1,
         body: Message::Hello(crate::agent_to_broker::Hello {
-            pid: 1,
             scenario: String::new(),
         }),
     }

@@ -315,14 +315,16 @@ impl Run<'_> {
     ) {
         loop {
             match self.ports.steps.receive() {
-                Ok(Some(Ok(env))) => match (env.from, env.body) {
-                    (Origin::Agent(a), Message::Step(step))
+                Ok(Some(Ok(env))) => match (env.from, env.pid, env.body) {
+                    (Origin::Agent(a), _, Message::Step(step))
                         if step.tick == t && live.contains(&a) =>
                     {
                         actions.insert(a, (step.action, step.mode, step.offsets_known));
                     }
-                    (Origin::Agent(a), Message::Hello(h)) if a.index() < self.world.agents() => {
-                        self.agent_hello(a, &h, live)
+                    (Origin::Agent(a), pid, Message::Hello(h))
+                        if a.index() < self.world.agents() =>
+                    {
+                        self.agent_hello(a, pid, &h, live)
                     }
                     _ => {}
                 },
@@ -344,7 +346,7 @@ impl Run<'_> {
         loop {
             match self.ports.from_broker.receive() {
                 Ok(Some(Ok(env))) => match env.body {
-                    Message::Hello(h) => self.broker_hello(&h),
+                    Message::Hello(h) => self.broker_hello(env.pid, &h),
                     Message::MediumDone(d) if d.tick == t => {
                         self.medium.add(&d);
                         *done = Some(

@@ -9,53 +9,59 @@ impl Run<'_> {
     /// An agent's hello: its process is marked; one whose scenario differs from the world's
     /// is refused (and named); one not live joins (or rejoins) at the next tick; a new process
     /// under a live agent's id means the old one is gone.
-    pub(super) fn agent_hello(&mut self, a: AgentId, h: &Hello, live: &BTreeSet<AgentId>) {
+    pub(super) fn agent_hello(
+        &mut self,
+        a: AgentId,
+        pid: u32,
+        h: &Hello,
+        live: &BTreeSet<AgentId>,
+    ) {
         let keys = differing_keys(&self.scenario_toml, &h.scenario);
         if !keys.is_empty() {
             if self.refused.insert(a, keys.clone()).is_none() {
                 warn!(
                     agent = a.0,
-                    pid = h.pid,
+                    pid = pid,
                     keys = keys.join(", "),
                     "agent_refused"
                 );
             }
             return;
         }
-        let known = self.pids.insert(a, h.pid);
-        if known != Some(h.pid) {
-            match ProcessMark::of(h.pid) {
+        let known = self.pids.insert(a, pid);
+        if known != Some(pid) {
+            match ProcessMark::of(pid) {
                 Some(m) => self.marks.insert(a, m),
                 None => self.marks.remove(&a),
             };
         }
         if !live.contains(&a) {
             if self.joins.insert(a) {
-                info!(agent = a.0, pid = h.pid, "agent_hello");
+                info!(agent = a.0, pid = pid, "agent_hello");
             }
-        } else if known.is_some_and(|old| old != h.pid) {
+        } else if known.is_some_and(|old| old != pid) {
             // A new process took the id while the old one was still counted live: the old
             // one is gone.
-            warn!(agent = a.0, old_pid = known, pid = h.pid, "agent_replaced");
+            warn!(agent = a.0, old_pid = known, pid = pid, "agent_replaced");
             self.replaced.insert(a);
         }
     }
 
     /// The broker's hello: refused (and named) when its scenario differs from the world's,
     /// else its process is marked and the medium is there.
-    pub(super) fn broker_hello(&mut self, h: &Hello) {
+    pub(super) fn broker_hello(&mut self, pid: u32, h: &Hello) {
         let keys = differing_keys(&self.scenario_toml, &h.scenario);
         if !keys.is_empty() {
             if self.broker_refused.replace(keys.clone()).is_none() {
-                warn!(pid = h.pid, keys = keys.join(", "), "broker_refused");
+                warn!(pid = pid, keys = keys.join(", "), "broker_refused");
             }
             return;
         }
         if !self.broker_alive {
-            info!(pid = h.pid, "broker_hello");
+            info!(pid = pid, "broker_hello");
         }
-        if self.broker_mark.is_none_or(|m| m.pid() != h.pid) {
-            self.broker_mark = ProcessMark::of(h.pid);
+        if self.broker_mark.is_none_or(|m| m.pid() != pid) {
+            self.broker_mark = ProcessMark::of(pid);
         }
         self.broker_alive = true;
     }
