@@ -77,11 +77,6 @@ impl Timeseries {
         self.rows.push(row);
     }
 
-    /// The rows so far.
-    pub fn rows(&self) -> &[Row] {
-        &self.rows
-    }
-
     /// The CSV text: [`HEADER`], then a line per tick; the learning columns are empty in
     /// ticks that closed no round. Floats are written in full (Rust's shortest round trip).
     pub fn to_csv(&self) -> String {

@@ -122,7 +122,8 @@ impl Countdown {
     }
 
     /// The steps of `tick` still to come; `None` when the word is armed for another tick.
-    pub fn remaining(&self, tick: u64) -> Option<u32> {
+    #[cfg(test)]
+    fn remaining(&self, tick: u64) -> Option<u32> {
         let w = self.word().load(Ordering::Acquire);
         (tick_of(w) == tick as u32).then_some(remaining_of(w))
     }

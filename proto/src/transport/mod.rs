@@ -29,7 +29,7 @@ pub use countdown::Countdown;
 pub use domain::{Domain, MAX_DOMAIN_LEN, ROOT_BASE};
 pub use endpoint::{state_of, Endpoint, Inlet, Outlet, PeerState, Shape};
 pub use follower::{Follower, FollowerError};
-pub use process::{ProcStat, ProcessMark};
+pub use process::ProcessMark;
 use thiserror::Error;
 pub use wake::{Bell, Ipc, Ringer, Sleeper, Wake, TIMER_EVENT, TIMER_PERIOD};
 
