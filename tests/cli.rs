@@ -159,9 +159,7 @@ fn a_disconnected_map_is_accepted_with_a_warning_and_counts_reachable_cells() {
 #[test]
 fn sweep_and_learn_write_their_tables_and_figures() {
     let dir = TempDir::new("experiments");
-    let small = dir.join("small.map");
-    write_small_map(&small);
-    let small = small.display().to_string();
+    let small = small_map(&dir);
     let sweep = dir.join("sweep");
     let o = robowire(&[
         "sweep",
@@ -289,9 +287,7 @@ fn the_readme_scenario_example_runs_and_keeps_the_default_for_unnamed_keys() {
 fn replay_checks_a_runs_trace_refuses_other_versions_and_draws_a_tick() {
     let dir = TempDir::new("replay");
     let d = TestDomain::new("replay");
-    let small = dir.join("small.map");
-    write_small_map(&small);
-    let small = small.display().to_string();
+    let small = small_map(&dir);
     let flags = ["--map", small.as_str(), "--agents", "2", "--fl", "none"];
     let (o, run) = run_in(&dir, "run", Some(&d), &flags);
     assert!(o.status.success(), "{}", text(&o));

@@ -119,9 +119,7 @@ fn a_fixed_seed_gives_a_fixed_trace_for_every_policy() {
         ("random", "3ae6bc4c7c53a554094dc4e2a211c724"),
     ];
     let dir = TempDir::new("digest");
-    let map = dir.join("small.map");
-    write_small_map(&map);
-    let map = map.display().to_string();
+    let map = small_map(&dir);
     let mut got = Vec::new();
     for (policy, _) in expected {
         let out = dir.join(policy).display().to_string();

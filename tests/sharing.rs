@@ -11,9 +11,7 @@ fn run(dir: &TempDir, name: &str, extra: &[&str]) -> serde_json::Value {
 #[test]
 fn sharing_works_with_every_policy() {
     let dir = TempDir::new("share-all");
-    let small = dir.join("small.map");
-    write_small_map(&small);
-    let small = small.display().to_string();
+    let small = small_map(&dir);
     for policy in ["tidy", "frontier", "q-cep", "q", "q-fdp", "random"] {
         let mut args = vec![
             "--policy",
@@ -173,9 +171,7 @@ fn radio_writes_its_table_csv_and_figures_with_paired_changes() {
 #[test]
 fn radio_rows_differ_in_the_radio_alone_unless_learning_is_asked_for() {
     let dir = TempDir::new("radio-fl");
-    let small = dir.join("small.map");
-    write_small_map(&small);
-    let small = small.display().to_string();
+    let small = small_map(&dir);
     for (extra, learning) in [
         (&[][..], "learning none"),
         (&["--fl", "local"][..], "learning local"),

@@ -119,6 +119,13 @@ impl Drop for ChildGuard {
     }
 }
 
+/// Writes the small test floor as `dir/small.map` and returns its path as a string.
+pub fn small_map(dir: &TempDir) -> String {
+    let path = dir.join("small.map");
+    write_small_map(&path);
+    path.display().to_string()
+}
+
 /// Processes started by hand, as a user would in several terminals: every one gets the same
 /// `--domain`, `--agents`, `--fl none` (untyped dirt: no learning, so no key file) and floor,
 /// after its own arguments.
@@ -129,11 +136,8 @@ pub struct ByHand {
 impl ByHand {
     /// On a small floor written into `dir`.
     pub fn new(dir: &TempDir, d: &TestDomain, agents: u16) -> ByHand {
-        let map = dir.join("small.map");
-        write_small_map(&map);
         let mut hand = ByHand::on_default_floor(d, agents);
-        hand.common
-            .extend(["--map".to_string(), map.display().to_string()]);
+        hand.common.extend(["--map".to_string(), small_map(dir)]);
         hand
     }
 
