@@ -17,6 +17,7 @@ use robowire_proto::map::Grid;
 use robowire_proto::scenario::Scenario;
 use robowire_proto::world_to_broker::TickStart;
 use robowire_world::alignment_check::{self, FoundOffset};
+use robowire_world::paths::Paths;
 use robowire_world::result::WorldResult;
 use robowire_world::sim::{StepReport, World, WorldConfig, WorldConfigError};
 use robowire_world::timeseries::{Row, Timeseries};
@@ -83,7 +84,29 @@ pub fn run_on(
     threads: &Threads,
     progress: impl FnMut(&StepReport),
 ) -> Result<WorldResult, WorldConfigError> {
-    run_on_watching(s, grid, threads, progress, |_, _| {}).map(|(r, _)| r)
+    run_on_watching(s, grid, threads, progress, |_, _| {}).map(|f| f.result)
+}
+
+/// What a run leaves besides its [`WorldResult`]: what only the agents and the medium know.
+#[derive(Debug)]
+pub struct Finished {
+    /// The run's result.
+    pub result: WorldResult,
+    /// Every offset the agents found, with when and how.
+    pub found: Vec<FoundOffset>,
+    /// Every frame's fate per sender and receiver.
+    pub links: robowire_broker::links::Links,
+}
+
+/// [`run_on`], returning the offsets found and the links' counts too (what `robowire run`
+/// writes into the run folder).
+pub fn run_finished(
+    s: &Scenario,
+    grid: Grid,
+    threads: &Threads,
+    progress: impl FnMut(&StepReport),
+) -> Result<Finished, WorldConfigError> {
+    run_on_watching(s, grid, threads, progress, |_, _| {})
 }
 
 /// [`run`], also returning every offset the agents found (with when and how).
@@ -103,7 +126,7 @@ pub fn run_watching_agents(
     progress: impl FnMut(&StepReport),
     watch: impl FnMut(Tick, &[Agent]),
 ) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
-    run_on_watching(s, grid, &Threads::One, progress, watch)
+    run_on_watching(s, grid, &Threads::One, progress, watch).map(|f| (f.result, f.found))
 }
 
 fn run_on_watching(
@@ -112,7 +135,7 @@ fn run_on_watching(
     threads: &Threads,
     mut progress: impl FnMut(&StepReport),
     mut watch: impl FnMut(Tick, &[Agent]),
-) -> Result<(WorldResult, Vec<FoundOffset>), WorldConfigError> {
+) -> Result<Finished, WorldConfigError> {
     let mut e = Engine::new(s, &grid)?;
     let started = std::time::Instant::now();
     while e.world.end().is_none() {
@@ -137,8 +160,13 @@ fn run_on_watching(
         malformed_messages: 0,
         wall_seconds: started.elapsed().as_secs_f64(),
         timeseries: std::mem::take(&mut e.series),
+        paths: std::mem::take(&mut e.paths),
     };
-    Ok((result, found))
+    Ok(Finished {
+        result,
+        found,
+        links: e.broker.links().clone(),
+    })
 }
 
 /// The three cores of a run in one thread, and what passes between them.
@@ -150,6 +178,7 @@ struct Engine {
     inboxes: Vec<Inbox>,
     totals: MediumTotals,
     series: Timeseries,
+    paths: Paths,
     chooser: Chooser,
 }
 
@@ -228,6 +257,7 @@ impl Engine {
             inboxes,
             totals: MediumTotals::default(),
             series: Timeseries::default(),
+            paths: Paths::default(),
             chooser: Chooser::default(),
         })
     }
@@ -270,9 +300,13 @@ impl Engine {
             .iter()
             .map(|x| u64::from(x.offsets_known))
             .sum();
+        if t.0 == 1 {
+            self.paths.record(&self.world, 0);
+        }
         let report = self.world.step_with_modes(&actions, &modes);
         self.series
             .push(Row::of(&report, live.len(), Some(&closed.done), offsets));
+        self.paths.record(&self.world, t.0);
         report
     }
 

@@ -203,6 +203,8 @@ fn spawn_all(
         l.run_dir.join("world.result.json").display().to_string(),
         "--timeseries".into(),
         l.run_dir.join("timeseries.csv").display().to_string(),
+        "--paths".into(),
+        l.run_dir.join("paths.csv").display().to_string(),
         "--progress-ms".into(),
         "100".into(),
         "--startup-timeout-s".into(),
@@ -215,6 +217,10 @@ fn spawn_all(
     let mut broker_args = vec!["broker".to_string()];
     broker_args.extend(common("broker.jsonl"));
     broker_args.extend(key_args.clone());
+    broker_args.extend([
+        "--links".into(),
+        l.run_dir.join("links.csv").display().to_string(),
+    ]);
     procs.push(spawn(
         exe,
         "broker",
@@ -444,6 +450,10 @@ pub fn is_run_file(name: &str) -> bool {
             | "broker.stderr"
             | "world.result.json"
             | "timeseries.csv"
+            | "paths.csv"
+            | "links.csv"
+            | "offsets.csv"
+            | "run.mcap"
             | "summary.json"
             | "processes.json"
     ) || numbered("agent-", ".jsonl")

@@ -7,6 +7,48 @@ use robowire_proto::services;
 use robowire_proto::transport::{Endpoint, Shape};
 use std::time::{Duration, Instant};
 
+/// `paths.csv`, `links.csv` and `offsets.csv` are the same from processes (`a`) and the
+/// in-process twin (`c`), and add up to the summary's figures.
+fn the_recorded_files_agree(a: &std::path::Path, c: &std::path::Path) {
+    let read = |d: &std::path::Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    for f in ["paths.csv", "links.csv", "offsets.csv"] {
+        assert_eq!(
+            read(a, f),
+            read(c, f),
+            "{f} of processes and in-process twin"
+        );
+    }
+    let sa = summary(a);
+    let cols = |text: &str| -> Vec<Vec<String>> {
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect()
+    };
+    let paths = cols(&read(a, "paths.csv"));
+    assert_eq!(paths.len() as u64, 8 * (1 + sa["ticks"].as_u64().unwrap()));
+    let links = cols(&read(a, "links.csv"));
+    let sum = |k: usize| -> u64 { links.iter().map(|r| r[k].parse::<u64>().unwrap()).sum() };
+    assert_eq!(sum(2), sa["frames_delivered"].as_u64().unwrap());
+    let dropped = &sa["frames_dropped"];
+    assert_eq!(sum(3), dropped["loss"].as_u64().unwrap_or(0));
+    assert_eq!(sum(4), dropped["range"].as_u64().unwrap_or(0));
+    assert!(
+        links.iter().any(|r| r[1] == "center"),
+        "updates reach the center"
+    );
+    let offsets = cols(&read(a, "offsets.csv"));
+    let found: u64 = sa["offsets_found"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(offsets.len() as u64, found);
+    let wrong = offsets.iter().filter(|r| r[6] == "false").count() as u64;
+    assert_eq!(wrong, sa["offsets_wrong"].as_u64().unwrap());
+}
+
 #[test]
 fn eight_agent_processes_clean_the_default_floor_and_match_the_in_process_twin() {
     let dir = TempDir::new("eight");
@@ -72,6 +114,7 @@ fn eight_agent_processes_clean_the_default_floor_and_match_the_in_process_twin()
         std::fs::read_to_string(c.join("timeseries.csv")).unwrap(),
         "timeseries.csv of processes and in-process twin"
     );
+    the_recorded_files_agree(&a, &c);
     let rows: Vec<Vec<&str>> = series.lines().map(|l| l.split(',').collect()).collect();
     assert_eq!(rows[0][0], "tick");
     assert_eq!(

@@ -17,6 +17,7 @@
 //! ```
 
 pub mod fusion;
+pub mod links;
 pub mod medium;
 pub mod node;
 pub mod relay;

@@ -2,6 +2,7 @@
 //! when every agent the world named has stepped (or the deadline passed), publishes every
 //! `Inbox(t+1)` and then `MediumDone(t)`, and wakes the world.
 
+use crate::links::Links;
 use crate::relay::Broker;
 use robowire_proto::agent_to_broker::AgentStep;
 use robowire_proto::codec::{Message, Origin};
@@ -52,8 +53,8 @@ struct Open {
     since: Instant,
 }
 
-/// Runs the broker until the world says the run is over.
-pub fn serve(cfg: &BrokerNodeConfig) -> Result<(), BrokerNodeError> {
+/// Runs the broker until the world says the run is over. Returns every frame's fate per link.
+pub fn serve(cfg: &BrokerNodeConfig) -> Result<Links, BrokerNodeError> {
     let s = &cfg.scenario;
     let n = s.agents as usize;
     let ep = Endpoint::create(&cfg.domain, services::BROKER_NODE)?;
@@ -71,7 +72,8 @@ pub fn serve(cfg: &BrokerNodeConfig) -> Result<(), BrokerNodeError> {
     let bell = ep.bell(services::BROKER_WAKE, cfg.wake_peers)?;
     let mut core = Broker::with_fusion(s, &cfg.grid, cfg.key, cfg.test.clone());
     let follower = Follower::new(Origin::Broker, s.to_toml());
-    bell.with_sleeper(|sleeper| main(&ep, &mut ports, &mut core, follower, sleeper))?
+    bell.with_sleeper(|sleeper| main(&ep, &mut ports, &mut core, follower, sleeper))??;
+    Ok(core.links().clone())
 }
 
 fn main(

@@ -2,6 +2,7 @@
 //! takes the world's `TickStart(t)` and the steps that arrived for tick `t`, and returns every
 //! live agent's `Inbox(t + latency)` due now and the `MediumDone(t)` for the world.
 
+use crate::links::Links;
 use crate::medium::{Link, Medium};
 use robowire_proto::agent_to_broker::AgentStep;
 use robowire_proto::broker_to_agent::{Delivered, Inbox};
@@ -70,6 +71,8 @@ pub struct Broker {
     fusion: Option<(crate::fusion::Fusion, Pos)>,
     /// Updates in flight to the center: the tick they arrive → (sender, update).
     to_center: BTreeMap<Tick, Vec<(AgentId, robowire_proto::learning::ModelUpdate)>>,
+    /// Every frame's fate per sender and receiver (`links.csv`).
+    links: Links,
 }
 
 impl std::fmt::Debug for Broker {
@@ -133,12 +136,18 @@ impl Broker {
             totals: MediumTotals::default(),
             fusion: None,
             to_center: BTreeMap::new(),
+            links: Links::default(),
         }
     }
 
     /// Totals so far.
     pub fn totals(&self) -> &MediumTotals {
         &self.totals
+    }
+
+    /// Every frame's fate so far, per sender and receiver.
+    pub fn links(&self) -> &Links {
+        &self.links
     }
 
     /// Closes tick `start.tick`. `steps` are the steps that arrived in time, in any order; only
@@ -170,6 +179,7 @@ impl Broker {
                 q.push_back(frame.clone());
                 if self.timing.airtime > 0 && q.len() > self.timing.queue {
                     q.pop_front();
+                    self.links.queued(*from);
                     tracing::debug!(tick = t.0, from = from.0, "frame_dropped_queue_full");
                     *tally.dropped.entry(DropReason::Queue).or_default() += 1;
                 }
@@ -238,7 +248,9 @@ impl Broker {
                     tick: start.tick.0,
                     nonce,
                 };
-                match self.medium.judge(&link) {
+                let verdict = self.medium.judge(&link);
+                self.links.count(from, CENTER, verdict);
+                match verdict {
                     Ok(()) => {
                         tally.delivered += 1;
                         self.to_center.entry(due).or_default().push((from, u));
@@ -255,7 +267,8 @@ impl Broker {
         };
         let medium = &mut self.medium;
         let pending = &mut self.pending;
-        broadcast(start, sender, frame, valid, tally, |link| {
+        let links = &mut self.links;
+        broadcast(start, sender, frame, valid, (tally, links), |link| {
             let verdict = medium.judge(link);
             if verdict.is_ok() {
                 queue_delivery(pending, due, link.to, link.from, frame);
@@ -307,7 +320,8 @@ impl Broker {
         };
         let medium = &mut self.medium;
         let pending = &mut self.pending;
-        broadcast(start, sender, &global, true, tally, |link| {
+        let links = &mut self.links;
+        broadcast(start, sender, &global, true, (tally, links), |link| {
             let verdict = medium.judge(link);
             if verdict.is_ok() {
                 queue_delivery(pending, due, link.to, CENTER, &global);
@@ -418,14 +432,14 @@ fn take_airtime(q: &mut VecDeque<Vec<u8>>, airtime: u64) -> Vec<Vec<u8>> {
 }
 
 /// Judges `frame` from `sender` on the link to every other live agent with `judge` (which also
-/// queues the deliveries), counting deliveries and drops; an invalid frame is dropped as
-/// malformed for every receiver.
+/// queues the deliveries), counting deliveries and drops in the tick's tally and per link; an
+/// invalid frame is dropped as malformed for every receiver.
 fn broadcast(
     start: &TickStart,
     sender: Sender,
     frame: &[u8],
     valid: bool,
-    tally: &mut Tally,
+    (tally, links): (&mut Tally, &mut Links),
     mut judge: impl FnMut(&Link) -> Result<(), DropReason>,
 ) {
     for (k, to) in start.live.iter().enumerate() {
@@ -446,6 +460,7 @@ fn broadcast(
         } else {
             Err(DropReason::Malformed)
         };
+        links.count(sender.id, *to, verdict);
         match verdict {
             Ok(()) => tally.delivered += 1,
             Err(reason) => {

@@ -10,6 +10,7 @@ pub mod pool;
 pub mod radio;
 pub mod replay;
 pub mod run;
+pub mod run_files;
 pub mod sweep;
 
 /// The median of run results where `None` means "not reached": those sort last, as infinity.

@@ -69,6 +69,9 @@ pub struct WorldCmd {
     /// Write the per-tick time series (CSV) here
     #[arg(long, value_name = "FILE")]
     timeseries: Option<PathBuf>,
+    /// Write every robot's true cell after every tick (CSV) here
+    #[arg(long, value_name = "FILE")]
+    paths: Option<PathBuf>,
     /// Print a JSON progress line on stdout every this many ms (0: never)
     #[arg(long, default_value_t = 0)]
     progress_ms: u64,
@@ -95,6 +98,10 @@ impl WorldCmd {
             std::fs::write(path, result.timeseries.to_csv())
                 .with_context(|| format!("--timeseries {}", path.display()))?;
         }
+        if let Some(path) = &self.paths {
+            std::fs::write(path, result.paths.to_csv())
+                .with_context(|| format!("--paths {}", path.display()))?;
+        }
         let json = serde_json::to_string_pretty(&result)?;
         match &self.result {
             Some(path) => std::fs::write(path, json)
@@ -110,6 +117,9 @@ impl WorldCmd {
 pub struct BrokerCmd {
     #[command(flatten)]
     common: ProcessArgs,
+    /// Write every frame's fate per sender and receiver (CSV) here when the run ends
+    #[arg(long, value_name = "FILE")]
+    links: Option<PathBuf>,
 }
 
 impl BrokerCmd {
@@ -128,7 +138,11 @@ impl BrokerCmd {
             test,
         });
         crate::logging::log_done();
-        done?;
+        let links = done?;
+        if let Some(path) = &self.links {
+            std::fs::write(path, links.to_csv())
+                .with_context(|| format!("--links {}", path.display()))?;
+        }
         Ok(ExitCode::SUCCESS)
     }
 }

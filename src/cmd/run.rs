@@ -114,47 +114,6 @@ impl Console {
     }
 }
 
-/// The offsets the agents found, read from the `offset_found` events of their logs, checked
-/// against the world's origins.
-fn offsets_from_logs(
-    run_dir: &std::path::Path,
-    agents: u16,
-    origins: &[[i32; 2]],
-    ticks: u64,
-) -> Result<robowire_world::alignment_check::OffsetStats> {
-    use robowire_proto::geom::Pos;
-    use robowire_world::alignment_check::{check, FoundOffset};
-    let mut found = Vec::new();
-    for i in 0..agents {
-        let path = run_dir.join(format!("agent-{i}.jsonl"));
-        let Ok(text) = std::fs::read_to_string(&path) else {
-            continue; // an agent that never started writes no log; the world reports it
-        };
-        for (n, line) in text.lines().enumerate() {
-            if !line.contains("\"offset_found\"") {
-                continue;
-            }
-            let v: serde_json::Value = serde_json::from_str(line)
-                .with_context(|| format!("{}:{}: not a JSON line", path.display(), n + 1))?;
-            let f = &v["fields"];
-            let num = |k: &str| {
-                f[k].as_i64().with_context(|| {
-                    format!("{}:{}: offset_found without `{k}`", path.display(), n + 1)
-                })
-            };
-            found.push(FoundOffset {
-                agent: num("agent")? as u16,
-                peer: num("peer")? as u16,
-                offset: Pos::new(num("x")? as i32, num("y")? as i32),
-                method: f["method"].as_str().unwrap_or("unknown").to_string(),
-                tick: num("tick")? as u64,
-            });
-        }
-    }
-    let origins: Vec<Pos> = origins.iter().map(|[x, y]| Pos::new(*x, *y)).collect();
-    Ok(check(&found, &origins, ticks))
-}
-
 impl RunCmd {
     /// Runs the experiment.
     pub fn execute(self) -> Result<ExitCode> {
@@ -179,16 +138,14 @@ impl RunCmd {
             let mut last = Instant::now();
             let threads = engine::Threads::new(self.threads).context("--threads")?;
             tracing::info!(threads = threads.count(), "in_process_engine");
-            let r = engine::run_on(&s, grid, &threads, |rep| {
+            let f = engine::run_finished(&s, grid, &threads, |rep| {
                 if last.elapsed() >= Duration::from_millis(100) || rep.end.is_some() {
                     last = Instant::now();
                     console.update(rep.tick.0, rep.coverage, s.agents as u64);
                 }
             })?;
-            let path = run_dir.join("timeseries.csv");
-            std::fs::write(&path, r.timeseries.to_csv())
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            (r, "in-process")
+            super::run_files::write_in_process(&run_dir, &f)?;
+            (f.result, "in-process")
         } else {
             match self.as_processes(&s, &grid, &run_dir, &stop, &mut console)? {
                 Some(r) => (r, "process"),
@@ -277,7 +234,8 @@ impl RunCmd {
             .with_context(|| format!("cannot read {}", path.display()))?;
         let mut r: WorldResult = serde_json::from_str(&text)
             .with_context(|| format!("{} is corrupt", path.display()))?;
-        r.offsets = offsets_from_logs(run_dir, s.agents, &r.origins, r.outcome.ticks)?;
+        r.offsets =
+            super::run_files::offsets_from_logs(run_dir, s.agents, &r.origins, r.outcome.ticks)?;
         if s.fl.mode.typed() {
             // The agents' final models and samples, written into the run folder at the end
             // (never sent over the medium); a dead agent's file may be missing.

@@ -43,11 +43,7 @@ pub fn check(found: &[FoundOffset], origins: &[Pos], ticks: u64) -> OffsetStats 
     let mut first_wrong: BTreeMap<u16, u64> = BTreeMap::new();
     for f in found {
         *s.found.entry(f.method.clone()).or_default() += 1;
-        let truth = match (origins.get(f.peer as usize), origins.get(f.agent as usize)) {
-            (Some(b), Some(a)) => Some(b.minus(*a)),
-            _ => None,
-        };
-        if truth != Some(f.offset) {
+        if !is_right(f, origins) {
             s.wrong += 1;
             let t = first_wrong.entry(f.agent).or_insert(f.tick);
             *t = (*t).min(f.tick);
@@ -56,6 +52,40 @@ pub fn check(found: &[FoundOffset], origins: &[Pos], ticks: u64) -> OffsetStats 
     }
     s.wrong_offset_ticks = first_wrong.values().map(|t| ticks.saturating_sub(*t)).sum();
     s
+}
+
+/// Whether `f` agrees with the true frame origins (`origin(peer) − origin(agent)`).
+pub fn is_right(f: &FoundOffset, origins: &[Pos]) -> bool {
+    match (origins.get(f.peer as usize), origins.get(f.agent as usize)) {
+        (Some(b), Some(a)) => b.minus(*a) == f.offset,
+        _ => false,
+    }
+}
+
+/// The columns of `offsets.csv`, in order.
+pub const CSV_HEADER: &str = "tick,robot,peer,method,x,y,right";
+
+/// `offsets.csv`: one line per offset found, by tick, then robot, then peer: when robot
+/// found where peer's frame origin lies in its own frame (`x`, `y`), how, and whether that
+/// agrees with the truth (`right`: `true` or `false`).
+pub fn to_csv(found: &[FoundOffset], origins: &[Pos]) -> String {
+    let mut sorted: Vec<&FoundOffset> = found.iter().collect();
+    sorted.sort_by_key(|f| (f.tick, f.agent, f.peer));
+    let mut out = String::from(CSV_HEADER);
+    out.push('\n');
+    for f in sorted {
+        out.push_str(&format!(
+            "{},{},{},{},{},{},{}\n",
+            f.tick,
+            f.agent,
+            f.peer,
+            f.method,
+            f.offset.x,
+            f.offset.y,
+            is_right(f, origins)
+        ));
+    }
+    out
 }
 
 #[cfg(test)]
@@ -90,5 +120,30 @@ mod tests {
         // Agent 1 held a wrong offset from tick 13 to 100: 88 robot-ticks (the second wrong
         // one, from tick 40, adds none); agent 0's offset is right.
         assert_eq!(s.wrong_offset_ticks, 88);
+    }
+
+    #[test]
+    fn the_csv_lists_offsets_by_tick_and_marks_the_wrong_ones() {
+        let origins = [Pos::new(10, 5), Pos::new(4, 9)];
+        let found = [
+            FoundOffset {
+                agent: 0,
+                peer: 1,
+                offset: Pos::new(-6, 4),
+                method: "rendezvous".into(),
+                tick: 30,
+            },
+            FoundOffset {
+                agent: 1,
+                peer: 0,
+                offset: Pos::new(6, -3),
+                method: "match".into(),
+                tick: 12,
+            },
+        ];
+        assert_eq!(
+            to_csv(&found, &origins),
+            "tick,robot,peer,method,x,y,right\n12,1,0,match,6,-3,false\n30,0,1,rendezvous,-6,4,true\n"
+        );
     }
 }

@@ -32,6 +32,7 @@ mod fixtures;
 pub mod moves;
 pub mod node;
 pub mod noise;
+pub mod paths;
 pub mod render;
 pub mod result;
 pub mod sim;

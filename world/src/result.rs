@@ -37,6 +37,9 @@ pub struct WorldResult {
     /// Every tick's row (`timeseries.csv`, written beside the result, not inside it).
     #[serde(skip)]
     pub timeseries: crate::timeseries::Timeseries,
+    /// Every robot's true cell after every tick (`paths.csv`, written beside the result).
+    #[serde(skip)]
+    pub paths: crate::paths::Paths,
 }
 
 /// How well the robots' final models sense dirt, and the pooled baseline M_SUM (Eq. 9.15).

@@ -8,6 +8,7 @@
 //! nodes: a dead agent is dropped from the live set (and the broker told), a dead broker turns
 //! the run broker-less (agents then wake the world directly).
 
+use crate::paths::Paths;
 use crate::result::WorldResult;
 use crate::sim::{StepReport, World, WorldConfig, WorldConfigError};
 use crate::timeseries::{Row, Timeseries};
@@ -125,6 +126,8 @@ struct Run<'a> {
     last_done: Option<MediumDone>,
     /// Every tick's row so far.
     series: Timeseries,
+    /// Every robot's cell after every tick so far.
+    paths: Paths,
     /// The world's resolved scenario as TOML, to compare every hello's with.
     scenario_toml: String,
     /// Agents refused for another scenario, with the keys that differ.
@@ -175,6 +178,7 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
         last_peer_check: Instant::now(),
         last_done: None,
         series: Timeseries::default(),
+        paths: Paths::default(),
         scenario_toml: s.to_toml(),
         refused: BTreeMap::new(),
         broker_refused: None,
@@ -198,6 +202,7 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
         offsets: Default::default(),
         fl: None,
         timeseries: std::mem::take(&mut run.series),
+        paths: std::mem::take(&mut run.paths),
     })
 }
 
@@ -428,11 +433,15 @@ impl Run<'_> {
                 warn!(agent = a.0, tick = t.0, "agent_late");
             }
         }
+        if t.0 == 1 {
+            self.paths.record(&self.world, 0);
+        }
         let report = self.world.step_with_modes(&entries, &modes);
         let offsets = actions.values().map(|c| u64::from(c.2)).sum();
         let medium = self.last_done.take().filter(|d| d.tick == t);
         self.series
             .push(Row::of(&report, live.len(), medium.as_ref(), offsets));
+        self.paths.record(&self.world, t.0);
         Ok(report)
     }
 

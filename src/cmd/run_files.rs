@@ -1,0 +1,76 @@
+//! The files of a run folder that `robowire run` writes itself: what the in-process engine
+//! returns, and the offsets the agent processes logged.
+
+use crate::engine::Finished;
+use anyhow::{Context, Result};
+use robowire_proto::geom::Pos;
+use robowire_world::alignment_check::{self, FoundOffset, OffsetStats};
+use std::path::Path;
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn origins_of(origins: &[[i32; 2]]) -> Vec<Pos> {
+    origins.iter().map(|[x, y]| Pos::new(*x, *y)).collect()
+}
+
+/// An in-process run's `timeseries.csv`, `paths.csv`, `links.csv` and `offsets.csv`: the
+/// files the world, broker and launcher write for a run of processes.
+pub fn write_in_process(run_dir: &Path, f: &Finished) -> Result<()> {
+    let r = &f.result;
+    write(&run_dir.join("timeseries.csv"), &r.timeseries.to_csv())?;
+    write(&run_dir.join("paths.csv"), &r.paths.to_csv())?;
+    write(&run_dir.join("links.csv"), &f.links.to_csv())?;
+    let origins = origins_of(&r.origins);
+    write(
+        &run_dir.join("offsets.csv"),
+        &alignment_check::to_csv(&f.found, &origins),
+    )
+}
+
+/// The offsets the agents found, read from the `offset_found` events of their logs, checked
+/// against the world's origins; writes them to `offsets.csv`.
+pub fn offsets_from_logs(
+    run_dir: &Path,
+    agents: u16,
+    origins: &[[i32; 2]],
+    ticks: u64,
+) -> Result<OffsetStats> {
+    let mut found = Vec::new();
+    for i in 0..agents {
+        let path = run_dir.join(format!("agent-{i}.jsonl"));
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue; // an agent that never started writes no log; the world reports it
+        };
+        for (n, line) in text.lines().enumerate() {
+            if line.contains("\"offset_found\"") {
+                found.push(offset_of_line(&path, n + 1, line)?);
+            }
+        }
+    }
+    let origins = origins_of(origins);
+    write(
+        &run_dir.join("offsets.csv"),
+        &alignment_check::to_csv(&found, &origins),
+    )?;
+    Ok(alignment_check::check(&found, &origins, ticks))
+}
+
+/// One `offset_found` event of `path`'s line `n`.
+fn offset_of_line(path: &Path, n: usize, line: &str) -> Result<FoundOffset> {
+    let v: serde_json::Value = serde_json::from_str(line)
+        .with_context(|| format!("{}:{n}: not a JSON line", path.display()))?;
+    let f = &v["fields"];
+    let num = |k: &str| {
+        f[k].as_i64()
+            .with_context(|| format!("{}:{n}: offset_found without `{k}`", path.display()))
+    };
+    Ok(FoundOffset {
+        agent: num("agent")? as u16,
+        peer: num("peer")? as u16,
+        offset: Pos::new(num("x")? as i32, num("y")? as i32),
+        method: f["method"].as_str().unwrap_or("unknown").to_string(),
+        tick: num("tick")? as u64,
+    })
+}
