@@ -14,6 +14,7 @@ mod figure;
 mod fl;
 mod launcher;
 mod logging;
+mod report;
 mod scenario_args;
 mod summary;
 
@@ -49,6 +50,9 @@ enum Command {
     /// Play a run folder's scenario again in-process and check its trace digest, or print the
     /// floor at a tick
     Replay(cmd::replay::ReplayCmd),
+    /// Write a self-contained HTML report of one or more run folders (paths, coverage, links,
+    /// alignment, learning, every figure explained)
+    Report(report::ReportCmd),
     /// Remove what a domain's processes left behind (for processes started by hand)
     Clean(cmd::clean::CleanCmd),
     /// Inspect floors (MovingAI .map files)
@@ -73,6 +77,7 @@ fn main() -> ExitCode {
         Command::Radio(c) => c.execute(),
         Command::Learn(c) => c.execute(),
         Command::Replay(c) => c.execute(),
+        Command::Report(c) => c.execute(),
         Command::Clean(c) => c.execute(),
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),

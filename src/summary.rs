@@ -97,6 +97,27 @@ pub struct Summary {
     pub machine: Option<Machine>,
 }
 
+/// The scalar leaves of `v` (null included, lists left out) with their keys joined by dots
+/// under `prefix`: `time_use.before_95.cleaning`, `fl.accuracy`.
+pub fn leaves<'a>(prefix: &str, v: &'a serde_json::Value) -> Vec<(String, &'a serde_json::Value)> {
+    use serde_json::Value;
+    match v {
+        Value::Object(m) => m
+            .iter()
+            .flat_map(|(k, x)| {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                leaves(&key, x)
+            })
+            .collect(),
+        Value::Array(_) => Vec::new(),
+        x => vec![(prefix.to_string(), x)],
+    }
+}
+
 /// The `machine` object of `summary.json`.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Machine {

@@ -8,5 +8,6 @@ mod corpus;
 mod learning;
 mod policies;
 mod processes;
+mod report;
 mod scale;
 mod sharing;

@@ -168,7 +168,13 @@ impl RunCmd {
         if stop.load(Ordering::Relaxed) {
             return Ok(ExitCode::from(130));
         }
-        println!("run folder  {}\n{}", run_dir.display(), summary.render());
+        let report = crate::report::write(std::slice::from_ref(&run_dir), &run_dir.join("report"))?;
+        println!(
+            "run folder  {}\n{}\nreport      {}",
+            run_dir.display(),
+            summary.render(),
+            report.display()
+        );
         Ok(if summary.end.as_deref() == Some("covered") {
             ExitCode::SUCCESS
         } else {

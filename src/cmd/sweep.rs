@@ -278,24 +278,13 @@ fn sweep_csv(runs: &[Run]) -> String {
 /// out.
 fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, String)>) {
     use serde_json::Value;
-    match v {
-        Value::Object(m) => {
-            for (k, x) in m {
-                let key = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                flatten(&key, x, out);
-            }
-        }
-        Value::Array(_) => {}
-        Value::Null => out.push((prefix.to_string(), String::new())),
-        Value::String(s) => out.push((
-            prefix.to_string(),
-            format!("\"{}\"", s.replace('"', "\"\"")),
-        )),
-        x => out.push((prefix.to_string(), x.to_string())),
+    for (key, x) in crate::summary::leaves(prefix, v) {
+        let cell = match x {
+            Value::Null => String::new(),
+            Value::String(s) => format!("\"{}\"", s.replace('"', "\"\"")),
+            x => x.to_string(),
+        };
+        out.push((key, cell));
     }
 }
 
