@@ -105,8 +105,9 @@ pub fn run_finished(
     grid: Grid,
     threads: &Threads,
     progress: impl FnMut(&StepReport),
+    rec: Option<&mut crate::record::roles::InProcess>,
 ) -> Result<Finished, WorldConfigError> {
-    run_on_watching(s, grid, threads, progress, |_, _| {})
+    run_on_recording(s, grid, threads, progress, |_, _| {}, rec)
 }
 
 /// [`run`], also returning every offset the agents found (with when and how).
@@ -133,16 +134,35 @@ fn run_on_watching(
     s: &Scenario,
     grid: Grid,
     threads: &Threads,
+    progress: impl FnMut(&StepReport),
+    watch: impl FnMut(Tick, &[Agent]),
+) -> Result<Finished, WorldConfigError> {
+    run_on_recording(s, grid, threads, progress, watch, None)
+}
+
+fn run_on_recording(
+    s: &Scenario,
+    grid: Grid,
+    threads: &Threads,
     mut progress: impl FnMut(&StepReport),
     mut watch: impl FnMut(Tick, &[Agent]),
+    mut rec: Option<&mut crate::record::roles::InProcess>,
 ) -> Result<Finished, WorldConfigError> {
     let mut e = Engine::new(s, &grid)?;
+    if let Some(r) = &mut rec {
+        e.broker.record_fates();
+        e.recording = true;
+        r.start(&e.world);
+    }
     let started = std::time::Instant::now();
     while e.world.end().is_none() {
         let t = e.world.tick();
         let report = e.tick(s, threads);
         progress(&report);
         watch(t, &e.agents);
+        if let (Some(r), Some((start, fates))) = (&mut rec, &e.last) {
+            r.tick(&e.world, e.series.last(), start, fates, &e.agents);
+        }
     }
     let found = e.found_offsets();
     let origins = e.world.origins().to_vec();
@@ -180,6 +200,9 @@ struct Engine {
     series: Timeseries,
     paths: Paths,
     chooser: Chooser,
+    /// The last tick's start and every frame's fate in it (kept for a recording only).
+    last: Option<(TickStart, Vec<robowire_broker::links::Fate>)>,
+    recording: bool,
 }
 
 /// Picks, tick by tick, whether the agents' steps go to the pool or stay in the calling
@@ -259,6 +282,8 @@ impl Engine {
             series: Timeseries::default(),
             paths: Paths::default(),
             chooser: Chooser::default(),
+            last: None,
+            recording: false,
         })
     }
 
@@ -274,7 +299,8 @@ impl Engine {
             deadline_ms: s.tick_deadline_ms,
         };
         let steps = self.step_agents(&live, threads);
-        let closed = self.broker.step(&start, &steps);
+        let mut closed = self.broker.step(&start, &steps);
+        let fates = std::mem::take(&mut closed.fates);
         self.totals.add(&closed.done);
         for (a, inbox) in closed.inboxes {
             self.inboxes[a.index()] = inbox;
@@ -307,6 +333,9 @@ impl Engine {
         self.series
             .push(Row::of(&report, live.len(), Some(&closed.done), offsets));
         self.paths.record(&self.world, t.0);
+        if self.recording {
+            self.last = Some((start, fates));
+        }
         report
     }
 

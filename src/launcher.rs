@@ -38,6 +38,14 @@ pub struct Launch<'a> {
     pub stop: Arc<AtomicBool>,
     /// How long the world waits for everyone to join.
     pub startup_timeout_s: u64,
+    /// Each process records its part of `run.mcap` ([`part_file`]), grids every this many
+    /// ticks; `None`: no recording.
+    pub record_every: Option<u64>,
+}
+
+/// The part of `run.mcap` process `name` (`world`, `broker`, `agent-<i>`) records.
+pub fn part_file(run_dir: &Path, name: &str) -> PathBuf {
+    run_dir.join(format!("{name}.mcap.part"))
 }
 
 struct Proc {
@@ -186,14 +194,24 @@ fn spawn_all(
 ) -> Result<std::process::ChildStdout> {
     let scenario = l.run_dir.join("scenario.toml");
     let common = |log: &str| -> Vec<String> {
-        vec![
+        let mut v = vec![
             "--scenario".into(),
             scenario.display().to_string(),
             "--domain".into(),
             l.domain.name().to_string(),
             "--log".into(),
             l.run_dir.join(log).display().to_string(),
-        ]
+        ];
+        if let Some(every) = l.record_every {
+            let name = log.trim_end_matches(".jsonl");
+            v.extend([
+                "--record".into(),
+                part_file(l.run_dir, name).display().to_string(),
+                "--record-every".into(),
+                every.to_string(),
+            ]);
+        }
+        v
     };
     let key_args = vec!["--fl-key".to_string(), key_file.display().to_string()];
     let mut world_args = vec!["world".to_string()];
@@ -456,7 +474,10 @@ pub fn is_run_file(name: &str) -> bool {
             | "run.mcap"
             | "summary.json"
             | "processes.json"
+            | "world.mcap.part"
+            | "broker.mcap.part"
     ) || numbered("agent-", ".jsonl")
+        || numbered("agent-", ".mcap.part")
         || numbered("agent-", ".stderr")
         || numbered("samples-agent-", ".json")
 }

@@ -14,6 +14,7 @@ mod figure;
 mod fl;
 mod launcher;
 mod logging;
+mod record;
 mod report;
 mod scenario_args;
 mod summary;

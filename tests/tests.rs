@@ -8,6 +8,7 @@ mod corpus;
 mod learning;
 mod policies;
 mod processes;
+mod recording;
 mod report;
 mod scale;
 mod sharing;

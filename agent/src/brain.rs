@@ -179,6 +179,11 @@ impl Agent {
         &self.belief
     }
 
+    /// The cell it headed for in its last step, in its private frame (none when it had none).
+    pub fn goal(&self) -> Option<Pos> {
+        self.last.goal
+    }
+
     /// The last beacon heard from each peer.
     pub fn peers(&self) -> &BTreeMap<AgentId, PeerSeen> {
         self.team.peers()

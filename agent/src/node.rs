@@ -41,8 +41,15 @@ pub struct AgentNodeConfig {
 /// Why the agent process failed.
 pub type AgentNodeError = robowire_proto::transport::FollowerError;
 
-/// Runs the agent until the world says the run is over.
-pub fn serve(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
+/// What a recording sees of the agent: the agent after each step, once the step is sent.
+pub type Watch<'a> = dyn FnMut(&Agent, Tick) + 'a;
+
+/// Runs the agent until the world says the run is over. `watch`, when given, sees the agent
+/// after every step ([`Watch`]).
+pub fn serve(
+    cfg: &AgentNodeConfig,
+    mut watch: Option<&mut Watch<'_>>,
+) -> Result<(), AgentNodeError> {
     let s = &cfg.scenario;
     let n = s.agents as usize;
     let id = cfg.id;
@@ -79,7 +86,11 @@ pub fn serve(cfg: &AgentNodeConfig) -> Result<(), AgentNodeError> {
                         .inspect_err(|e| warn!(error = %e, "countdown_not_opened"))
                         .ok();
                 }
+                let t = obs.tick;
                 shell.step(obs, cfg.crash_at_tick)?;
+                if let Some(w) = &mut watch {
+                    w(&shell.core, t);
+                }
                 continue;
             }
             Read::Observation(_) | Read::Nothing => {}

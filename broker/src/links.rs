@@ -39,7 +39,12 @@ pub struct Links {
     slots: usize,
     cells: Vec<LinkCount>,
     queued: Vec<u64>,
+    /// This tick's fates in the order judged, when asked for ([`Links::keep_tick_log`]).
+    tick_log: Option<Vec<Fate>>,
 }
+
+/// One frame's fate on one link: sender, receiver, and delivered or why not.
+pub type Fate = (AgentId, AgentId, Result<(), DropReason>);
 
 fn slot(a: AgentId) -> usize {
     if a == CENTER {
@@ -73,8 +78,24 @@ impl Links {
         self.slots = n;
     }
 
+    /// From now on, keeps each tick's fates for [`Links::take_tick_log`] (for a recording).
+    pub fn keep_tick_log(&mut self) {
+        self.tick_log = Some(Vec::new());
+    }
+
+    /// The fates counted since the last call (empty unless [`Links::keep_tick_log`]).
+    pub fn take_tick_log(&mut self) -> Vec<Fate> {
+        self.tick_log
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
     /// Counts one frame's fate on the link `from` → `to`.
     pub fn count(&mut self, from: AgentId, to: AgentId, verdict: Result<(), DropReason>) {
+        if let Some(log) = &mut self.tick_log {
+            log.push((from, to, verdict));
+        }
         let (f, t) = (slot(from), slot(to));
         self.grow(f.max(t) + 1);
         let c = &mut self.cells[f * self.slots + t];
@@ -159,9 +180,17 @@ mod tests {
         l.queued(AgentId(1));
         l.queued(AgentId(1));
         let csv = l.to_csv();
-        let lines: Vec<&str> = csv.lines().collect();
+        assert!(l.take_tick_log().is_empty(), "no log unless asked");
+        l.keep_tick_log();
+        l.count(AgentId(2), AgentId(3), Ok(()));
+        assert_eq!(l.take_tick_log(), [(AgentId(2), AgentId(3), Ok(()))]);
+        assert!(l.take_tick_log().is_empty());
+        l.count(AgentId(2), AgentId(3), Err(DropReason::Loss));
+        let lines: Vec<String> = l.to_csv().lines().map(str::to_string).collect();
+        // By sender: the center, robots 0, 2 and 5, then the queue drops.
+        assert_eq!(lines[4], "2,3,1,1,0,0,0");
         assert_eq!(
-            lines,
+            csv.lines().collect::<Vec<_>>(),
             [
                 HEADER,
                 "center,5,0,0,0,0,1",

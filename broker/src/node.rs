@@ -40,6 +40,10 @@ pub struct BrokerNodeConfig {
 /// Why the broker process failed.
 pub type BrokerNodeError = robowire_proto::transport::FollowerError;
 
+/// What a recording sees of each closed tick: its start (the live robots and their true
+/// cells) and every frame's fate.
+pub type Watch<'a> = dyn FnMut(&TickStart, &[crate::links::Fate]) + 'a;
+
 struct Ports {
     steps: Inlet,
     from_world: Inlet,
@@ -54,7 +58,12 @@ struct Open {
 }
 
 /// Runs the broker until the world says the run is over. Returns every frame's fate per link.
-pub fn serve(cfg: &BrokerNodeConfig) -> Result<Links, BrokerNodeError> {
+/// `watch`, when given, sees each closed tick's start and every frame's fate, after the tick's
+/// messages are out (for a recording).
+pub fn serve(
+    cfg: &BrokerNodeConfig,
+    mut watch: Option<&mut Watch<'_>>,
+) -> Result<Links, BrokerNodeError> {
     let s = &cfg.scenario;
     let n = s.agents as usize;
     let ep = Endpoint::create(&cfg.domain, services::BROKER_NODE)?;
@@ -71,8 +80,11 @@ pub fn serve(cfg: &BrokerNodeConfig) -> Result<Links, BrokerNodeError> {
     };
     let bell = ep.bell(services::BROKER_WAKE, cfg.wake_peers)?;
     let mut core = Broker::with_fusion(s, &cfg.grid, cfg.key, cfg.test.clone());
+    if watch.is_some() {
+        core.record_fates();
+    }
     let follower = Follower::new(Origin::Broker, s.to_toml());
-    bell.with_sleeper(|sleeper| main(&ep, &mut ports, &mut core, follower, sleeper))??;
+    bell.with_sleeper(|sleeper| main(&ep, &mut ports, &mut core, follower, sleeper, &mut watch))??;
     Ok(core.links().clone())
 }
 
@@ -82,6 +94,7 @@ fn main(
     core: &mut Broker,
     mut follower: Follower,
     sleeper: &Sleeper<'_>,
+    watch: &mut Option<&mut Watch<'_>>,
 ) -> Result<(), BrokerNodeError> {
     let mut ticks = Ticks::default();
     loop {
@@ -92,7 +105,7 @@ fn main(
             return Ok(());
         }
         ticks.read_steps(ports)?;
-        if ticks.close_if_due(ports, core, &mut follower)? {
+        if ticks.close_if_due(ports, core, &mut follower, watch)? {
             continue;
         }
         let timeout = match &ticks.open {
@@ -172,6 +185,7 @@ impl Ticks {
         ports: &mut Ports,
         core: &mut Broker,
         follower: &mut Follower,
+        watch: &mut Option<&mut Watch<'_>>,
     ) -> Result<bool, BrokerNodeError> {
         let Some(o) = &self.open else {
             return Ok(false);
@@ -195,7 +209,8 @@ impl Ticks {
         if have < live {
             warn!(tick = t.0, have, live, "deadline_passed");
         }
-        let out = core.step(&o.start, &arrived);
+        let mut out = core.step(&o.start, &arrived);
+        let fates = std::mem::take(&mut out.fates);
         for (a, inbox) in out.inboxes {
             let env = follower.envelope(t, Message::Inbox(inbox));
             if let Some(outlet) = ports.inboxes.get_mut(a.index()) {
@@ -213,6 +228,9 @@ impl Ticks {
         let env = follower.envelope(t, Message::MediumDone(out.done));
         ports.to_world.send(&env)?;
         ports.world_wake.ring()?;
+        if let Some(w) = watch {
+            w(&o.start, &fates);
+        }
         self.closed = t;
         self.steps.retain(|k, _| *k > t);
         self.open = None;

@@ -23,6 +23,9 @@ pub struct Closed {
     pub inboxes: Vec<(AgentId, Inbox)>,
     /// For the world.
     pub done: MediumDone,
+    /// Every frame's fate this tick, per receiver, in the order judged: empty unless
+    /// [`Broker::record_fates`] was called (a recording draws them).
+    pub fates: Vec<crate::links::Fate>,
 }
 
 /// Latency, airtime and queueing: what every model shares.
@@ -150,6 +153,11 @@ impl Broker {
         &self.links
     }
 
+    /// From now on, each tick's [`Closed`] lists every frame's fate.
+    pub fn record_fates(&mut self) {
+        self.links.keep_tick_log();
+    }
+
     /// Closes tick `start.tick`. `steps` are the steps that arrived in time, in any order; only
     /// those of agents in `start.live` for this tick count. Frames are judged per receiver, in
     /// a fixed order (sender, frame, receiver), so the outcome does not depend on arrival order.
@@ -165,7 +173,12 @@ impl Broker {
         let inboxes = self.hand_out(start);
         let done = tally.done(t, &taken);
         self.totals.add(&done);
-        Closed { inboxes, done }
+        let fates = self.links.take_tick_log();
+        Closed {
+            inboxes,
+            done,
+            fates,
+        }
     }
 
     /// Frames join their sender's queue; a full queue drops its oldest frame. With unlimited

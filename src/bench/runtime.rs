@@ -139,6 +139,8 @@ fn as_processes(s: &Scenario) -> Result<(f64, u64, Vec<ProcessRecord>)> {
             kill: Vec::new(),
             stop: Arc::new(AtomicBool::new(false)),
             startup_timeout_s: 120,
+            // The bench measures the runtime, not the recording.
+            record_every: None,
         },
         |_| {},
     )?;

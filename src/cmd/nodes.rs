@@ -27,8 +27,23 @@ pub struct ProcessArgs {
     /// run folder); needed by the broker and the agents with `--fl fedavg`
     #[arg(long, value_name = "FILE")]
     pub fl_key: Option<PathBuf>,
+    /// Record this process's part of the run (MCAP) here; `robowire run` merges the parts
+    /// into run.mcap
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Ticks between two recorded grids (floor, believed maps)
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    pub record_every: u64,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
+}
+
+/// Closes a process's recording; a failed one is logged, never the run's failure (the
+/// launcher reports the part as broken when it merges).
+fn close_recording(sink: crate::record::Sink) {
+    if let Err(e) = sink.finish() {
+        tracing::warn!(error = %format!("{e:#}"), "recording_failed");
+    }
 }
 
 impl ProcessArgs {
@@ -91,7 +106,17 @@ impl WorldCmd {
             startup_timeout: Duration::from_secs(self.startup_timeout_s),
             progress_every: (self.progress_ms > 0).then(|| Duration::from_millis(self.progress_ms)),
         };
-        let result = world_node::serve(&cfg);
+        let mut sink = crate::record::Sink::open(self.common.record.as_deref())?;
+        let on = sink.is_on();
+        let part = crate::record::roles::WorldPart {
+            every: self.common.record_every,
+        };
+        let mut watch = |w: &robowire_world::sim::World,
+                         row: Option<&robowire_world::timeseries::Row>| {
+            sink.with(|rec| part.tick(rec, w, row));
+        };
+        let result = world_node::serve(&cfg, on.then_some(&mut watch as &mut world_node::Watch));
+        close_recording(sink);
         crate::logging::log_done();
         let result = result?;
         if let Some(path) = &self.timeseries {
@@ -129,14 +154,30 @@ impl BrokerCmd {
         let key = self.common.key(&scenario)?;
         let wake_peers = wake_peers(scenario.agents as usize);
         let test = robowire_world::dirt::test_samples(&grid, scenario.seed);
-        let done = broker_node::serve(&BrokerNodeConfig {
-            scenario,
-            domain,
-            wake_peers,
-            grid,
-            key,
-            test,
-        });
+        let mut sink = crate::record::Sink::open(self.common.record.as_deref())?;
+        let on = sink.is_on();
+        let part = crate::record::roles::BrokerPart {
+            every: self.common.record_every,
+            height: grid.height(),
+            access_point: robowire_broker::relay::access_point(&grid),
+        };
+        let mut watch = |start: &robowire_proto::world_to_broker::TickStart,
+                         fates: &[robowire_broker::links::Fate]| {
+            sink.with(|rec| part.tick(rec, start, fates));
+        };
+        let watch = on.then_some(&mut watch as &mut broker_node::Watch);
+        let done = broker_node::serve(
+            &BrokerNodeConfig {
+                scenario,
+                domain,
+                wake_peers,
+                grid,
+                key,
+                test,
+            },
+            watch,
+        );
+        close_recording(sink);
         crate::logging::log_done();
         let links = done?;
         if let Some(path) = &self.links {
@@ -177,16 +218,27 @@ impl AgentCmd {
         }
         let key = self.common.key(&scenario)?;
         let wake_peers = wake_peers(scenario.agents as usize);
-        let done = agent_node::serve(&AgentNodeConfig {
-            scenario,
-            domain,
-            id: AgentId(self.id),
-            wake_peers,
-            own_wake_peers: AGENT_WAKE_PEERS,
-            crash_at_tick: self.crash_at_tick,
-            key,
-            samples_out: self.samples_out.clone(),
-        });
+        let mut sink = crate::record::Sink::open(self.common.record.as_deref())?;
+        let on = sink.is_on();
+        let mut part = crate::record::roles::AgentPart::new(self.common.record_every);
+        let mut watch = |a: &robowire_agent::brain::Agent, t: robowire_proto::ids::Tick| {
+            sink.with(|rec| part.tick(rec, a, t.0));
+        };
+        let watch = on.then_some(&mut watch as &mut agent_node::Watch);
+        let done = agent_node::serve(
+            &AgentNodeConfig {
+                scenario,
+                domain,
+                id: AgentId(self.id),
+                wake_peers,
+                own_wake_peers: AGENT_WAKE_PEERS,
+                crash_at_tick: self.crash_at_tick,
+                key,
+                samples_out: self.samples_out.clone(),
+            },
+            watch,
+        );
+        close_recording(sink);
         crate::logging::log_done();
         done?;
         Ok(ExitCode::SUCCESS)

@@ -48,6 +48,12 @@ pub struct RunCmd {
     /// Print only the summary (no progress)
     #[arg(long, short)]
     quiet: bool,
+    /// Do not record run.mcap (the Foxglove / Rerun recording)
+    #[arg(long)]
+    no_record: bool,
+    /// Ticks between two recorded grids in run.mcap (the floor, each robot's believed map)
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    record_every: u64,
 }
 
 fn parse_kill(s: &str) -> Result<(String, u64), String> {
@@ -138,13 +144,20 @@ impl RunCmd {
             let mut last = Instant::now();
             let threads = engine::Threads::new(self.threads).context("--threads")?;
             tracing::info!(threads = threads.count(), "in_process_engine");
-            let f = engine::run_finished(&s, grid, &threads, |rep| {
-                if last.elapsed() >= Duration::from_millis(100) || rep.end.is_some() {
-                    last = Instant::now();
-                    console.update(rep.tick.0, rep.coverage, s.agents as u64);
-                }
-            })?;
-            super::run_files::write_in_process(&run_dir, &f)?;
+            let mut rec = self.recording(&run_dir, &grid, s.agents);
+            let f = engine::run_finished(
+                &s,
+                grid,
+                &threads,
+                |rep| {
+                    if last.elapsed() >= Duration::from_millis(100) || rep.end.is_some() {
+                        last = Instant::now();
+                        console.update(rep.tick.0, rep.coverage, s.agents as u64);
+                    }
+                },
+                rec.as_mut(),
+            )?;
+            super::run_files::write_in_process(&run_dir, &f, rec)?;
             (f.result, "in-process")
         } else {
             match self.as_processes(&s, &grid, &run_dir, &stop, &mut console)? {
@@ -175,11 +188,36 @@ impl RunCmd {
             summary.render(),
             report.display()
         );
+        let mcap = run_dir.join("run.mcap");
+        if let Some(meta) = std::fs::metadata(&mcap).ok().filter(|_| !self.no_record) {
+            println!(
+                "recording   {} ({:.1} MB; open it in Foxglove or Rerun)",
+                mcap.display(),
+                meta.len() as f64 / 1e6
+            );
+        }
         Ok(if summary.end.as_deref() == Some("covered") {
             ExitCode::SUCCESS
         } else {
             ExitCode::from(3)
         })
+    }
+
+    /// The in-process recording into `run.mcap`, unless `--no-record`; one that cannot be
+    /// created is a warning (the run goes on without it).
+    fn recording(
+        &self,
+        run_dir: &Path,
+        grid: &Grid,
+        agents: u16,
+    ) -> Option<crate::record::roles::InProcess> {
+        if self.no_record {
+            return None;
+        }
+        let path = run_dir.join("run.mcap");
+        crate::record::roles::InProcess::create(&path, self.record_every, grid, agents)
+            .map_err(|e| eprintln!("warning: no recording: {e:#}"))
+            .ok()
     }
 
     /// Creates the run folder (removing an earlier run's files, and saying so) and writes the
@@ -229,6 +267,7 @@ impl RunCmd {
                 kill: self.kill.clone(),
                 stop: stop.clone(),
                 startup_timeout_s: self.startup_timeout_s,
+                record_every: (!self.no_record).then_some(self.record_every),
             },
             |p| console.update(p.tick, p.coverage, p.live),
         )?;
@@ -240,8 +279,11 @@ impl RunCmd {
             .with_context(|| format!("cannot read {}", path.display()))?;
         let mut r: WorldResult = serde_json::from_str(&text)
             .with_context(|| format!("{} is corrupt", path.display()))?;
-        r.offsets =
-            super::run_files::offsets_from_logs(run_dir, s.agents, &r.origins, r.outcome.ticks)?;
+        let found = super::run_files::offsets_from_logs(run_dir, s.agents)?;
+        r.offsets = super::run_files::write_offsets(run_dir, &found, &r.origins, r.outcome.ticks)?;
+        if !self.no_record {
+            super::run_files::merge_recording(run_dir, s.agents, &found, &r.origins);
+        }
         if s.fl.mode.typed() {
             // The agents' final models and samples, written into the run folder at the end
             // (never sent over the medium); a dead agent's file may be missing.

@@ -1,7 +1,8 @@
 //! The files of a run folder that `robowire run` writes itself: what the in-process engine
-//! returns, and the offsets the agent processes logged.
+//! returns, the offsets the agent processes logged, and `run.mcap` from the processes' parts.
 
 use crate::engine::Finished;
+use crate::record::roles::InProcess;
 use anyhow::{Context, Result};
 use robowire_proto::geom::Pos;
 use robowire_world::alignment_check::{self, FoundOffset, OffsetStats};
@@ -15,9 +16,17 @@ fn origins_of(origins: &[[i32; 2]]) -> Vec<Pos> {
     origins.iter().map(|[x, y]| Pos::new(*x, *y)).collect()
 }
 
-/// An in-process run's `timeseries.csv`, `paths.csv`, `links.csv` and `offsets.csv`: the
-/// files the world, broker and launcher write for a run of processes.
-pub fn write_in_process(run_dir: &Path, f: &Finished) -> Result<()> {
+/// A recording problem is a warning on the console and in the launcher's log: the run's
+/// results stand without it.
+fn warn_recording(what: &str) {
+    eprintln!("warning: run.mcap: {what}");
+    tracing::warn!(problem = what, "recording_incomplete");
+}
+
+/// An in-process run's `timeseries.csv`, `paths.csv`, `links.csv` and `offsets.csv` (the
+/// files the world, broker and launcher write for a run of processes), and its recording
+/// closed with the alignment events.
+pub fn write_in_process(run_dir: &Path, f: &Finished, rec: Option<InProcess>) -> Result<()> {
     let r = &f.result;
     write(&run_dir.join("timeseries.csv"), &r.timeseries.to_csv())?;
     write(&run_dir.join("paths.csv"), &r.paths.to_csv())?;
@@ -26,17 +35,61 @@ pub fn write_in_process(run_dir: &Path, f: &Finished) -> Result<()> {
     write(
         &run_dir.join("offsets.csv"),
         &alignment_check::to_csv(&f.found, &origins),
-    )
+    )?;
+    if let Some(rec) = rec {
+        if let Err(e) = rec.finish(&f.found, &origins) {
+            warn_recording(&format!("{e:#}"));
+        }
+    }
+    Ok(())
 }
 
-/// The offsets the agents found, read from the `offset_found` events of their logs, checked
-/// against the world's origins; writes them to `offsets.csv`.
-pub fn offsets_from_logs(
+/// Checks the offsets `found` against the world's origins and writes them to `offsets.csv`.
+pub fn write_offsets(
     run_dir: &Path,
-    agents: u16,
+    found: &[FoundOffset],
     origins: &[[i32; 2]],
     ticks: u64,
 ) -> Result<OffsetStats> {
+    let origins = origins_of(origins);
+    write(
+        &run_dir.join("offsets.csv"),
+        &alignment_check::to_csv(found, &origins),
+    )?;
+    Ok(alignment_check::check(found, &origins, ticks))
+}
+
+/// Merges the processes' parts into `run.mcap` with the alignment events, and removes the
+/// parts; a part that is missing or broken (its process was killed) is said.
+pub fn merge_recording(run_dir: &Path, agents: u16, found: &[FoundOffset], origins: &[[i32; 2]]) {
+    let mut names = vec!["world".to_string(), "broker".to_string()];
+    names.extend((0..agents).map(|i| format!("agent-{i}")));
+    let parts: Vec<_> = names
+        .iter()
+        .map(|n| crate::launcher::part_file(run_dir, n))
+        .collect();
+    let done = (|| -> Result<Vec<String>> {
+        let mut rec = crate::record::Recorder::create(&run_dir.join("run.mcap"))?;
+        let (_, bad) = crate::record::merge(&parts, &mut rec)?;
+        crate::record::roles::alignment(&mut rec, found, &origins_of(origins))?;
+        rec.finish()?;
+        Ok(bad)
+    })();
+    match done {
+        Ok(bad) => {
+            for b in bad {
+                warn_recording(&format!("part {b} left out"));
+            }
+        }
+        Err(e) => warn_recording(&format!("{e:#}")),
+    }
+    for p in parts {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
+/// The offsets the agents found, read from the `offset_found` events of their logs.
+pub fn offsets_from_logs(run_dir: &Path, agents: u16) -> Result<Vec<FoundOffset>> {
     let mut found = Vec::new();
     for i in 0..agents {
         let path = run_dir.join(format!("agent-{i}.jsonl"));
@@ -49,12 +102,7 @@ pub fn offsets_from_logs(
             }
         }
     }
-    let origins = origins_of(origins);
-    write(
-        &run_dir.join("offsets.csv"),
-        &alignment_check::to_csv(&found, &origins),
-    )?;
-    Ok(alignment_check::check(&found, &origins, ticks))
+    Ok(found)
 }
 
 /// One `offset_found` event of `path`'s line `n`.

@@ -77,6 +77,11 @@ impl Timeseries {
         self.rows.push(row);
     }
 
+    /// The last row added.
+    pub fn last(&self) -> Option<&Row> {
+        self.rows.last()
+    }
+
     /// The CSV text: [`HEADER`], then a line per tick; the learning columns are empty in
     /// ticks that closed no round. Floats are written in full (Rust's shortest round trip).
     pub fn to_csv(&self) -> String {

@@ -100,7 +100,13 @@ struct Ports {
     broker_wake: Ringer,
 }
 
+/// What a recording sees of the run: the world before the first tick (no row yet) and after
+/// each tick, with the tick's row.
+pub type Watch<'a> = dyn FnMut(&World, Option<&Row>) + 'a;
+
 struct Run<'a> {
+    /// Sees the world after every tick (for a recording).
+    watch: Option<&'a mut Watch<'a>>,
     ep: Endpoint,
     ports: Ports,
     world: World,
@@ -136,8 +142,12 @@ struct Run<'a> {
     broker_refused: Option<Vec<String>>,
 }
 
-/// Runs the world process until the run ends. Returns what it reports.
-pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
+/// Runs the world process until the run ends. Returns what it reports. `watch`, when given,
+/// sees the world before the first tick and after each ([`Watch`]).
+pub fn serve<'a>(
+    cfg: &'a WorldNodeConfig,
+    watch: Option<&'a mut Watch<'a>>,
+) -> Result<WorldResult, WorldNodeError> {
     let s = &cfg.scenario;
     let world = World::new(cfg.grid.clone(), &WorldConfig::from_scenario(s))?;
     let n = s.agents as usize;
@@ -160,6 +170,7 @@ pub fn serve(cfg: &WorldNodeConfig) -> Result<WorldResult, WorldNodeError> {
     };
     let bell = ep.bell(services::WORLD_WAKE, wake_peers(n))?;
     let mut run = Run {
+        watch,
         ep,
         ports,
         world,
@@ -435,6 +446,9 @@ impl Run<'_> {
         }
         if t.0 == 1 {
             self.paths.record(&self.world, 0);
+            if let Some(w) = &mut self.watch {
+                w(&self.world, None);
+            }
         }
         let report = self.world.step_with_modes(&entries, &modes);
         let offsets = actions.values().map(|c| u64::from(c.2)).sum();
@@ -442,6 +456,9 @@ impl Run<'_> {
         self.series
             .push(Row::of(&report, live.len(), medium.as_ref(), offsets));
         self.paths.record(&self.world, t.0);
+        if let Some(w) = &mut self.watch {
+            w(&self.world, self.series.last());
+        }
         Ok(report)
     }
 
