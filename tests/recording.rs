@@ -53,7 +53,9 @@ fn the_recording_holds_every_topic_and_its_floor_is_the_worlds_truth() {
     assert_eq!(count("/robots"), 201);
     assert_eq!(count("/coverage"), 200);
     assert_eq!(count("/radio"), 200, "every tick with up to 16 robots");
+    assert_eq!(count("/robots/points"), 201);
     assert_eq!(count("/floor"), 5);
+    assert_eq!(count("/floor/image"), 5);
     assert_eq!(count("/tf"), 5);
     for i in 0..8 {
         assert_eq!(count(&format!("/robot_{i}/belief")), 5, "robot {i}");

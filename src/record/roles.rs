@@ -18,6 +18,10 @@ use serde_json::json;
 pub mod topic {
     /// The floor's cleaning state (`foxglove.Grid` in `world`).
     pub const FLOOR: &str = "/floor";
+    /// The same as an image (`foxglove.RawImage`), for Rerun.
+    pub const FLOOR_IMAGE: &str = "/floor/image";
+    /// The robots as coloured points (`foxglove.PointCloud`), for Rerun.
+    pub const ROBOT_POINTS: &str = "/robots/points";
     /// Where each robot's private frame lies (`foxglove.FrameTransforms`).
     pub const TF: &str = "/tf";
     /// The robots at their true cells (`foxglove.SceneUpdate`).
@@ -89,6 +93,7 @@ impl WorldPart {
         let h = world.grid().height();
         let live: Vec<(u16, Pos)> = world.live().iter().map(|a| (a.0, world.pose(*a))).collect();
         rec.log(topic::ROBOTS, t, &scene::robots(t, &live, h))?;
+        rec.log(topic::ROBOT_POINTS, t, &scene::robot_points(t, &live, h))?;
         if t.is_multiple_of(self.every.max(1)) || world.end().is_some() {
             let g = world.grid();
             let state = |x: usize, y: usize| {
@@ -108,6 +113,9 @@ impl WorldPart {
                 &scene::FLOOR_PALETTE,
             );
             rec.log(topic::FLOOR, t, &floor)?;
+            let size = (g.width(), h);
+            let image = scene::image("world", t, size, state, &scene::FLOOR_PALETTE);
+            rec.log(topic::FLOOR_IMAGE, t, &image)?;
             rec.log(topic::TF, t, &scene::transforms(t, world.origins(), h))?;
         }
         let Some(r) = row else {

@@ -9,8 +9,9 @@
 
 use foxglove::messages::{
     line_primitive, log, packed_element_field::NumericType, Color, CubePrimitive, FrameTransform,
-    FrameTransforms, Grid, LinePrimitive, Log, PackedElementField, Point3, Pose, Quaternion,
-    SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive, Timestamp, Vector2, Vector3,
+    FrameTransforms, Grid, LinePrimitive, Log, PackedElementField, Point3, PointCloud, Pose,
+    Quaternion, RawImage, SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive, Timestamp,
+    Vector2, Vector3,
 };
 use robowire_proto::geom::Pos;
 
@@ -93,6 +94,68 @@ pub fn grid(
             field("blue", 2),
             field("alpha", 3),
             field("state", 4),
+        ],
+        data: data.into(),
+    }
+}
+
+/// The same states as an `rgb8` image, rows top (map order) first: what Rerun draws (its
+/// Foxglove decoder turns `RawImage` into an image, not yet `Grid`).
+pub fn image(
+    frame: &str,
+    tick: u64,
+    (width, height): (usize, usize),
+    state: impl Fn(usize, usize) -> u8,
+    palette: &[[u8; 4]],
+) -> RawImage {
+    let mut data = Vec::with_capacity(width * height * 3);
+    for row in 0..height {
+        for x in 0..width {
+            let c = palette[state(x, row) as usize % palette.len()];
+            data.extend_from_slice(&c[..3]);
+        }
+    }
+    RawImage {
+        timestamp: Some(timestamp(tick)),
+        frame_id: frame.to_string(),
+        width: width as u32,
+        height: height as u32,
+        encoding: "rgb8".into(),
+        step: 3 * width as u32,
+        data: data.into(),
+    }
+}
+
+/// The robots as coloured points in `world` (what Rerun draws; Foxglove draws `/robots`):
+/// fields `x`, `y`, `z` (float32) and `red`, `green`, `blue`, `alpha`.
+pub fn robot_points(tick: u64, robots: &[(u16, Pos)], height: usize) -> PointCloud {
+    let mut data = Vec::with_capacity(robots.len() * 16);
+    for (i, p) in robots {
+        let (x, y) = world_xy(*p, height);
+        for v in [x as f32, y as f32, 0.4] {
+            data.extend_from_slice(&v.to_le_bytes());
+        }
+        let c = colour(crate::report::svg::colour(*i as usize), 1.0);
+        data.extend([c.r, c.g, c.b, 1.0].map(|v| (v * 255.0).round() as u8));
+    }
+    let field = |name: &str, offset: u32, t: NumericType| PackedElementField {
+        name: name.to_string(),
+        offset,
+        r#type: t as i32,
+    };
+    PointCloud {
+        timestamp: Some(timestamp(tick)),
+        frame_id: "world".into(),
+        pose: Some(pose(0.0, 0.0, 0.0)),
+        point_stride: 16,
+        fields: vec![
+            field("x", 0, NumericType::Float32),
+            field("y", 4, NumericType::Float32),
+            field("z", 8, NumericType::Float32),
+            field("red", 12, NumericType::Uint8),
+            field("green", 13, NumericType::Uint8),
+            field("blue", 14, NumericType::Uint8),
+            field("alpha", 15, NumericType::Uint8),
         ],
         data: data.into(),
     }
