@@ -54,6 +54,9 @@ enum Command {
     /// Write a self-contained HTML report of one or more run folders (paths, coverage, links,
     /// alignment, learning, every figure explained)
     Report(report::ReportCmd),
+    /// Complete the run folder of processes started by hand with --run-dir: summary.json,
+    /// run.mcap and the report, as `run` writes them
+    Collect(cmd::collect::CollectCmd),
     /// Remove what a domain's processes left behind (for processes started by hand)
     Clean(cmd::clean::CleanCmd),
     /// Inspect floors (MovingAI .map files)
@@ -79,6 +82,7 @@ fn main() -> ExitCode {
         Command::Learn(c) => c.execute(),
         Command::Replay(c) => c.execute(),
         Command::Report(c) => c.execute(),
+        Command::Collect(c) => c.execute(),
         Command::Clean(c) => c.execute(),
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),

@@ -132,3 +132,59 @@ fn a_killed_robot_leaves_its_part_out_and_the_rest_is_recorded() {
     assert!(m["/robot_0/belief"].len() >= 3);
     assert!(!run.join("agent-1.mcap.part").exists());
 }
+
+#[test]
+fn processes_started_by_hand_into_a_run_folder_are_collected_like_a_run() {
+    let dir = TempDir::new("hand-dir");
+    let d = TestDomain::new("hdir");
+    let hand = ByHand::new(&dir, &d, 2);
+    let folder = dir.join("lab");
+    let f = folder.display().to_string();
+    let world = hand.spawn(&["world", "--run-dir", &f, "--startup-timeout-s", "60"]);
+    let broker = hand.spawn(&["broker", "--run-dir", &f]);
+    let a0 = hand.spawn(&["agent", "--id", "0", "--run-dir", &f]);
+    let a1 = hand.spawn(&["agent", "--id", "1", "--run-dir", &f]);
+    let o = world.wait(std::time::Duration::from_secs(120));
+    assert!(o.status.success(), "{}", text(&o));
+    for p in [broker, a0, a1] {
+        let o = p.wait(std::time::Duration::from_secs(30));
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    let o = robowire(&["collect", &f]);
+    assert!(o.status.success(), "{}", text(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("report      ") && stdout.contains("recording   "),
+        "{stdout}"
+    );
+    // The same summary and files as the in-process twin of the same scenario.
+    let map = small_map(&dir);
+    let twin_args: Vec<&str> = [
+        "--agents",
+        "2",
+        "--fl",
+        "none",
+        "--in-process",
+        "--map",
+        &map,
+    ]
+    .to_vec();
+    let (o, c) = run_in(&dir, "twin", None, &twin_args);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&folder);
+    assert_eq!(s["engine"], "process");
+    assert_eq!(comparable(s), comparable(summary(&c)));
+    for file in ["timeseries.csv", "paths.csv", "links.csv", "offsets.csv"] {
+        assert_eq!(
+            std::fs::read_to_string(folder.join(file)).unwrap(),
+            std::fs::read_to_string(c.join(file)).unwrap(),
+            "{file}"
+        );
+    }
+    assert_eq!(messages(&folder), messages(&c), "the recordings");
+    assert!(folder.join("report/index.html").is_file());
+    assert!(
+        folder.join("agent-1.jsonl").is_file(),
+        "the logs went to the folder"
+    );
+}

@@ -228,6 +228,13 @@ fn the_report_refuses_a_folder_that_is_no_run_and_names_a_broken_line() {
         "{}",
         text(&o)
     );
+    let o = robowire(&["collect", dir.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("scenario.toml: missing; the world writes it"),
+        "{}",
+        text(&o)
+    );
     let (o, folder) = run_in(
         &dir,
         "run",

@@ -1,6 +1,7 @@
 //! One module per subcommand; each parses its flags and calls a library's `run`.
 
 pub mod clean;
+pub mod collect;
 pub mod experiment;
 pub mod floors;
 pub mod learn;

@@ -27,6 +27,11 @@ pub struct ProcessArgs {
     /// run folder); needed by the broker and the agents with `--fl fedavg`
     #[arg(long, value_name = "FILE")]
     pub fl_key: Option<PathBuf>,
+    /// A run folder for processes started by hand: the log, the recording's part and the
+    /// process's result files go there under the names `robowire run` uses (explicit flags
+    /// win), and `robowire collect DIR` completes it with summary.json, run.mcap and the report
+    #[arg(long, value_name = "DIR")]
+    pub run_dir: Option<PathBuf>,
     /// Record this process's part of the run (MCAP) here; `robowire run` merges the parts
     /// into run.mcap
     #[arg(long, value_name = "FILE")]
@@ -47,14 +52,38 @@ fn close_recording(sink: crate::record::Sink) {
 }
 
 impl ProcessArgs {
+    /// `explicit`, else `file` in the run folder, if there is one.
+    fn file(&self, explicit: &Option<PathBuf>, file: &str) -> Option<PathBuf> {
+        explicit
+            .clone()
+            .or_else(|| self.run_dir.as_ref().map(|d| d.join(file)))
+    }
+
+    /// Where this process (`world`, `broker`, `agent-<i>`) records its part.
+    fn record_file(&self, name: &str) -> Option<PathBuf> {
+        self.record.clone().or_else(|| {
+            self.run_dir
+                .as_ref()
+                .map(|d| crate::launcher::part_file(d, name))
+        })
+    }
+
     fn setup(
         &self,
+        name: &str,
     ) -> Result<(
         robowire_proto::scenario::Scenario,
         robowire_proto::map::Grid,
         Domain,
     )> {
-        logging::init(self.log.as_deref(), "info")?;
+        if let Some(dir) = &self.run_dir {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("--run-dir {}: cannot create it", dir.display()))?;
+        }
+        logging::init(
+            self.file(&self.log, &format!("{name}.jsonl")).as_deref(),
+            "info",
+        )?;
         let (s, grid) = self.scenario.resolve()?;
         let domain =
             Domain::new(&self.domain).with_context(|| format!("--domain {}", self.domain))?;
@@ -98,7 +127,12 @@ pub struct WorldCmd {
 impl WorldCmd {
     /// Runs the world process.
     pub fn execute(self) -> Result<ExitCode> {
-        let (scenario, grid, domain) = self.common.setup()?;
+        let (scenario, grid, domain) = self.common.setup("world")?;
+        if let Some(dir) = &self.common.run_dir {
+            let path = dir.join("scenario.toml");
+            std::fs::write(&path, scenario.to_toml())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
         let cfg = WorldNodeConfig {
             scenario,
             domain,
@@ -106,7 +140,7 @@ impl WorldCmd {
             startup_timeout: Duration::from_secs(self.startup_timeout_s),
             progress_every: (self.progress_ms > 0).then(|| Duration::from_millis(self.progress_ms)),
         };
-        let mut sink = crate::record::Sink::open(self.common.record.as_deref())?;
+        let mut sink = crate::record::Sink::open(self.common.record_file("world").as_deref())?;
         let on = sink.is_on();
         let part = crate::record::roles::WorldPart {
             every: self.common.record_every,
@@ -119,16 +153,16 @@ impl WorldCmd {
         close_recording(sink);
         crate::logging::log_done();
         let result = result?;
-        if let Some(path) = &self.timeseries {
+        if let Some(path) = &self.common.file(&self.timeseries, "timeseries.csv") {
             std::fs::write(path, result.timeseries.to_csv())
                 .with_context(|| format!("--timeseries {}", path.display()))?;
         }
-        if let Some(path) = &self.paths {
+        if let Some(path) = &self.common.file(&self.paths, "paths.csv") {
             std::fs::write(path, result.paths.to_csv())
                 .with_context(|| format!("--paths {}", path.display()))?;
         }
         let json = serde_json::to_string_pretty(&result)?;
-        match &self.result {
+        match &self.common.file(&self.result, "world.result.json") {
             Some(path) => std::fs::write(path, json)
                 .with_context(|| format!("--result {}", path.display()))?,
             None => println!("{json}"),
@@ -150,11 +184,11 @@ pub struct BrokerCmd {
 impl BrokerCmd {
     /// Runs the broker process.
     pub fn execute(self) -> Result<ExitCode> {
-        let (scenario, grid, domain) = self.common.setup()?;
+        let (scenario, grid, domain) = self.common.setup("broker")?;
         let key = self.common.key(&scenario)?;
         let wake_peers = wake_peers(scenario.agents as usize);
         let test = robowire_world::dirt::test_samples(&grid, scenario.seed);
-        let mut sink = crate::record::Sink::open(self.common.record.as_deref())?;
+        let mut sink = crate::record::Sink::open(self.common.record_file("broker").as_deref())?;
         let on = sink.is_on();
         let part = crate::record::roles::BrokerPart {
             every: self.common.record_every,
@@ -180,7 +214,7 @@ impl BrokerCmd {
         close_recording(sink);
         crate::logging::log_done();
         let links = done?;
-        if let Some(path) = &self.links {
+        if let Some(path) = &self.common.file(&self.links, "links.csv") {
             std::fs::write(path, links.to_csv())
                 .with_context(|| format!("--links {}", path.display()))?;
         }
@@ -208,7 +242,8 @@ pub struct AgentCmd {
 impl AgentCmd {
     /// Runs one agent process.
     pub fn execute(self) -> Result<ExitCode> {
-        let (scenario, _, domain) = self.common.setup()?;
+        let name = format!("agent-{}", self.id);
+        let (scenario, _, domain) = self.common.setup(&name)?;
         if self.id >= scenario.agents {
             anyhow::bail!(
                 "--id {}: must be below --agents {}",
@@ -218,7 +253,7 @@ impl AgentCmd {
         }
         let key = self.common.key(&scenario)?;
         let wake_peers = wake_peers(scenario.agents as usize);
-        let mut sink = crate::record::Sink::open(self.common.record.as_deref())?;
+        let mut sink = crate::record::Sink::open(self.common.record_file(&name).as_deref())?;
         let on = sink.is_on();
         let mut part = crate::record::roles::AgentPart::new(self.common.record_every);
         let mut watch = |a: &robowire_agent::brain::Agent, t: robowire_proto::ids::Tick| {
@@ -234,7 +269,10 @@ impl AgentCmd {
                 own_wake_peers: AGENT_WAKE_PEERS,
                 crash_at_tick: self.crash_at_tick,
                 key,
-                samples_out: self.samples_out.clone(),
+                samples_out: self.common.file(
+                    &self.samples_out,
+                    &format!("samples-agent-{}.json", self.id),
+                ),
             },
             watch,
         );

@@ -175,32 +175,11 @@ impl RunCmd {
         console.finish();
         let summary = Summary::new(&s, &result, result.wall_seconds, engine_name)
             .with_provenance(super::experiment::command_line());
-        let path = run_dir.join("summary.json");
-        std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        super::run_files::write_summary(&run_dir, &summary)?;
         if stop.load(Ordering::Relaxed) {
             return Ok(ExitCode::from(130));
         }
-        let report = crate::report::write(std::slice::from_ref(&run_dir), &run_dir.join("report"))?;
-        println!(
-            "run folder  {}\n{}\nreport      {}",
-            run_dir.display(),
-            summary.render(),
-            report.display()
-        );
-        let mcap = run_dir.join("run.mcap");
-        if let Some(meta) = std::fs::metadata(&mcap).ok().filter(|_| !self.no_record) {
-            println!(
-                "recording   {} ({:.1} MB; open it in Foxglove or Rerun)",
-                mcap.display(),
-                meta.len() as f64 / 1e6
-            );
-        }
-        Ok(if summary.end.as_deref() == Some("covered") {
-            ExitCode::SUCCESS
-        } else {
-            ExitCode::from(3)
-        })
+        super::run_files::present(&run_dir, &summary, !self.no_record)
     }
 
     /// The in-process recording into `run.mcap`, unless `--no-record`; one that cannot be
@@ -274,29 +253,6 @@ impl RunCmd {
         if finished.interrupted {
             return Ok(None);
         }
-        let path = run_dir.join("world.result.json");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        let mut r: WorldResult = serde_json::from_str(&text)
-            .with_context(|| format!("{} is corrupt", path.display()))?;
-        let found = super::run_files::offsets_from_logs(run_dir, s.agents)?;
-        r.offsets = super::run_files::write_offsets(run_dir, &found, &r.origins, r.outcome.ticks)?;
-        if !self.no_record {
-            super::run_files::merge_recording(run_dir, s.agents, &found, &r.origins);
-        }
-        if s.fl.mode.typed() {
-            // The agents' final models and samples, written into the run folder at the end
-            // (never sent over the medium); a dead agent's file may be missing.
-            let models: Vec<crate::fl::AgentModel> = (0..s.agents)
-                .filter_map(|i| {
-                    let p = run_dir.join(format!("samples-agent-{i}.json"));
-                    crate::fl::read_samples(&p)
-                        .map_err(|e| eprintln!("warning: {e:#}"))
-                        .ok()
-                })
-                .collect();
-            r.fl = crate::fl::evaluate(s, grid, &models, r.outcome.ticks);
-        }
-        Ok(Some(r))
+        super::run_files::complete(run_dir, s, grid, !self.no_record).map(Some)
     }
 }

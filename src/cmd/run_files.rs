@@ -3,10 +3,15 @@
 
 use crate::engine::Finished;
 use crate::record::roles::InProcess;
+use crate::summary::Summary;
 use anyhow::{Context, Result};
 use robowire_proto::geom::Pos;
+use robowire_proto::map::Grid;
+use robowire_proto::scenario::Scenario;
 use robowire_world::alignment_check::{self, FoundOffset, OffsetStats};
+use robowire_world::result::WorldResult;
 use std::path::Path;
+use std::process::ExitCode;
 
 fn write(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
@@ -120,5 +125,67 @@ fn offset_of_line(path: &Path, n: usize, line: &str) -> Result<FoundOffset> {
         offset: Pos::new(num("x")? as i32, num("y")? as i32),
         method: f["method"].as_str().unwrap_or("unknown").to_string(),
         tick: num("tick")? as u64,
+    })
+}
+
+/// Completes what the processes of a run left in `run_dir`: the world's result with the
+/// offsets from the agents' logs (also written to `offsets.csv`) and the learning evaluation
+/// from their sample files, and (when `record`) `run.mcap` merged from the parts. The same
+/// for a run `robowire run` launched and for processes started by hand (`robowire collect`).
+pub fn complete(run_dir: &Path, s: &Scenario, grid: &Grid, record: bool) -> Result<WorldResult> {
+    let path = run_dir.join("world.result.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let mut r: WorldResult =
+        serde_json::from_str(&text).with_context(|| format!("{} is corrupt", path.display()))?;
+    let found = offsets_from_logs(run_dir, s.agents)?;
+    r.offsets = write_offsets(run_dir, &found, &r.origins, r.outcome.ticks)?;
+    if record {
+        merge_recording(run_dir, s.agents, &found, &r.origins);
+    }
+    if s.fl.mode.typed() {
+        // The agents' final models and samples, written into the run folder at the end
+        // (never sent over the medium); a dead agent's file may be missing.
+        let models: Vec<crate::fl::AgentModel> = (0..s.agents)
+            .filter_map(|i| {
+                let p = run_dir.join(format!("samples-agent-{i}.json"));
+                crate::fl::read_samples(&p)
+                    .map_err(|e| eprintln!("warning: {e:#}"))
+                    .ok()
+            })
+            .collect();
+        r.fl = crate::fl::evaluate(s, grid, &models, r.outcome.ticks);
+    }
+    Ok(r)
+}
+
+/// Writes `summary.json`.
+pub fn write_summary(run_dir: &Path, summary: &Summary) -> Result<()> {
+    let path = run_dir.join("summary.json");
+    write(&path, &(serde_json::to_string_pretty(summary)? + "\n"))
+}
+
+/// Writes the report and prints the run's summary, the report's path and the recording's;
+/// the exit code: 0 when the floor was covered, 3 when not.
+pub fn present(run_dir: &Path, summary: &Summary, record: bool) -> Result<ExitCode> {
+    let report = crate::report::write(&[run_dir.to_path_buf()], &run_dir.join("report"))?;
+    println!(
+        "run folder  {}\n{}\nreport      {}",
+        run_dir.display(),
+        summary.render(),
+        report.display()
+    );
+    let mcap = run_dir.join("run.mcap");
+    if let Some(meta) = std::fs::metadata(&mcap).ok().filter(|_| record) {
+        println!(
+            "recording   {} ({:.1} MB; open it in Foxglove or Rerun)",
+            mcap.display(),
+            meta.len() as f64 / 1e6
+        );
+    }
+    Ok(if summary.end.as_deref() == Some("covered") {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
     })
 }
