@@ -247,28 +247,31 @@ impl LearnCmd {
         Ok(md)
     }
 
-    /// Accuracy per round, one figure per PER, for the plain settings.
+    /// Accuracy per round, one figure per PER, every setting of that PER (robust
+    /// aggregators, Byzantine robots and quantized updates too): the median over seeds with
+    /// its inter-quartile band.
     fn figures(&self, base: &Scenario, runs: &[Run]) -> Result<()> {
         let mut pers: Vec<f64> = self.settings.iter().map(|s| s.per).collect();
         pers.sort_by(f64::total_cmp);
         pers.dedup();
         for per in pers {
-            let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+            let mut series: BTreeMap<String, figure::Series> = BTreeMap::new();
             for (k, setting) in self.settings.iter().enumerate() {
-                if setting.per != per || setting.byzantine > 0 || setting.quant != 0 {
+                if setting.per != per {
                     continue;
                 }
                 let g: Vec<&Run> = runs.iter().filter(|r| r.setting == k).collect();
                 let rounds = g.iter().map(|r| r.curve.len()).min().unwrap_or(0);
-                let line = (0..rounds)
-                    .map(|i| {
-                        (
-                            g[0].curve[i].0 as f64,
-                            100.0 * super::median_f64(g.iter().map(|r| r.curve[i].1).collect()),
-                        )
-                    })
-                    .collect();
-                series.insert(setting.name(), line);
+                let mut s = figure::Series::default();
+                for i in 0..rounds {
+                    let round = g[0].curve[i].0 as f64;
+                    let v = g.iter().map(|r| 100.0 * r.curve[i].1).collect();
+                    if let Some((q1, m, q3)) = figure::quartiles(v) {
+                        s.points.push((round, m));
+                        s.band.push((round, q1, q3));
+                    }
+                }
+                series.insert(setting.name(), s);
             }
             let stem = format!("accuracy-per-round-per{per}");
             figure::chart(
@@ -276,13 +279,14 @@ impl LearnCmd {
                 &self.out.join(format!("{stem}.png")),
                 &Chart {
                     title: &format!(
-                        "test accuracy per round, {} agents, PER {per} (median of {} seeds)",
+                        "test accuracy per round, {} agents, PER {per} (median and IQR of {} seeds)",
                         base.agents, self.seeds
                     ),
                     x_desc: "round",
-                    y_desc: "test accuracy (%)",
+                    y_desc: "test accuracy (%), median and inter-quartile range over seeds",
                     series: &series,
                     marks: true,
+                    x_integer: true,
                 },
             )?;
         }

@@ -213,13 +213,15 @@ impl SweepCmd {
             write!(line, " {} / {}{} |", show(t95), show(t100), ratio)?;
             curves.insert(
                 policy.name().to_string(),
-                figure::median_curve(&group.iter().map(|r| r.curve.as_slice()).collect::<Vec<_>>()),
+                figure::quartile_curves(
+                    &group.iter().map(|r| r.curve.as_slice()).collect::<Vec<_>>(),
+                ),
             );
         }
         writeln!(*md, "| {pe} | {agents} | {lb} |{line}")?;
         let stem = format!("coverage-n{agents}-pe{pe}");
         let title = format!(
-            "coverage over time, {agents} agents, pe = {pe} (median of {} seeds)",
+            "coverage over time, {agents} agents, pe = {pe} (median and IQR of {} seeds)",
             self.seeds
         );
         figure::coverage(

@@ -187,43 +187,75 @@ impl Report<'_> {
         Ok(())
     }
 
-    /// `ticks-over-per.svg/png`: the fixed medium's PER on x; none and ideal as flat references.
+    /// The quartiles over seeds of setting `k`'s ticks to 100 % (runs that never finished
+    /// left out; `None` when none finished).
+    fn t100_quartiles(&self, k: usize) -> Option<(f64, f64, f64)> {
+        let v = self
+            .group(k)
+            .filter_map(|r| r.summary.ticks_to_100)
+            .map(|t| t as f64)
+            .collect();
+        crate::figure::quartiles(v)
+    }
+
+    /// `ticks-over-per.svg/png`: the fixed medium's PER on x with the inter-quartile band
+    /// over seeds; `ideal` is the point at PER 0, `none` (no radio) a flat reference.
     pub fn ticks_over_per(&self, out: &Path) -> Result<()> {
-        let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-        let mut per_line = Vec::new();
+        let mut series: BTreeMap<String, figure::Series> = BTreeMap::new();
+        let mut fixed = figure::Series::default();
         let mut max_per: f64 = 0.0;
-        for (k, setting) in self.settings.iter().enumerate() {
-            if let (Setting::Fixed(p), Some(t)) = (setting, self.t100(k)) {
-                per_line.push((*p, t as f64));
-                max_per = max_per.max(*p);
-            }
+        let mut by_per: Vec<(f64, (f64, f64, f64))> = self
+            .settings
+            .iter()
+            .enumerate()
+            .filter_map(|(k, s)| match s {
+                Setting::Fixed(p) => self.t100_quartiles(k).map(|q| (*p, q)),
+                _ => None,
+            })
+            .collect();
+        by_per.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (p, (q1, m, q3)) in by_per {
+            fixed.points.push((p, m));
+            fixed.band.push((p, q1, q3));
+            max_per = max_per.max(p);
         }
-        per_line.sort_by(|a, b| a.0.total_cmp(&b.0));
         let x_end = if max_per > 0.0 { max_per } else { 1.0 };
         for (k, setting) in self.settings.iter().enumerate() {
-            if let (Setting::None | Setting::Ideal, Some(t)) = (setting, self.t100(k)) {
-                let name = match setting {
-                    Setting::None => "comm none",
-                    _ => "share, ideal (PER 0)",
-                };
-                series.insert(name.into(), vec![(0.0, t as f64), (x_end, t as f64)]);
+            let Some((_, m, _)) = self.t100_quartiles(k) else {
+                continue;
+            };
+            match setting {
+                Setting::None => {
+                    series.insert(
+                        "comm none".into(),
+                        figure::Series::line(vec![(0.0, m), (x_end, m)]),
+                    );
+                }
+                Setting::Ideal => {
+                    series.insert(
+                        "share, ideal (PER 0)".into(),
+                        figure::Series::line(vec![(0.0, m)]),
+                    );
+                }
+                _ => {}
             }
         }
-        if !per_line.is_empty() {
-            series.insert("share, fixed PER".into(), per_line);
+        if !fixed.points.is_empty() {
+            series.insert("share, fixed PER".into(), fixed);
         }
         figure::chart(
             &out.join("ticks-over-per.svg"),
             &out.join("ticks-over-per.png"),
             &Chart {
                 title: &format!(
-                    "ticks to 100 % over PER, {} agents (median of {} seeds)",
+                    "ticks to 100 % over PER, {} agents (median and IQR of {} seeds)",
                     self.base.agents, self.seeds
                 ),
                 x_desc: "packet error rate of the fixed medium",
-                y_desc: "ticks to 100 %",
+                y_desc: "ticks to 100 %, median and inter-quartile range over seeds",
                 series: &series,
                 marks: true,
+                x_integer: false,
             },
         )?;
         Ok(())
@@ -234,7 +266,7 @@ impl Report<'_> {
     pub fn offsets_over_time(&self, out: &Path) -> Result<()> {
         let pairs = (self.base.agents as f64 * (self.base.agents as f64 - 1.0)).max(1.0);
         let horizon = self.runs.iter().map(|r| r.summary.ticks).max().unwrap_or(1);
-        let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+        let mut series: BTreeMap<String, figure::Series> = BTreeMap::new();
         for (k, setting) in self.settings.iter().enumerate() {
             if *setting == Setting::None {
                 continue;
@@ -252,7 +284,7 @@ impl Report<'_> {
                     (t as f64, 100.0 * v[v.len() / 2] as f64 / pairs)
                 })
                 .collect();
-            series.insert(setting.name(), line);
+            series.insert(setting.name(), figure::Series::line(line));
         }
         figure::chart(
             &out.join("offsets-over-time.svg"),
@@ -266,6 +298,7 @@ impl Report<'_> {
                 y_desc: "ordered agent pairs aligned (%)",
                 series: &series,
                 marks: false,
+                x_integer: true,
             },
         )?;
         Ok(())
