@@ -168,10 +168,15 @@ fn the_report_opens_in_a_browser_with_every_figure_and_the_summarys_numbers() {
     );
     let dom = browse(&browser, &dir.join("profile"), &page, &["--dump-dom"]);
     let figures = every_figure_rendered(&dom, &html);
-    // Paths, heat map, coverage, time use, links, pairs, timeline, accuracy, loss.
+    // Paths, heat map, the 4 believed maps, coverage, time use, links, pairs, timeline,
+    // accuracy, loss.
     assert_eq!(
-        figures, 9,
+        figures, 13,
         "every figure of a run with sharing and learning"
+    );
+    assert!(
+        html.contains("red cells contradict the floor (0 in the maps drawn)"),
+        "every believed map agrees with the floor"
     );
     the_table_shows_the_summary(&dom, 0, &summary(&run));
     let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("report-screenshot.png");

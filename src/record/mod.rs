@@ -77,7 +77,11 @@ impl Recorder {
     pub fn create(path: &Path) -> Result<Recorder> {
         let file =
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        // zstd in the calling thread at its fastest level: a run has one recorder per process,
+        // and worker threads per recorder would crowd the cores the robots need.
         let opts = mcap::WriteOptions::new()
+            .compression_threads(0)
+            .compression_level(1)
             .profile("")
             .library(format!("robowire {}", env!("CARGO_PKG_VERSION")));
         let w = opts

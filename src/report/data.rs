@@ -47,6 +47,8 @@ pub struct RunData {
     pub links: Option<LinkMap>,
     /// `offsets.csv`.
     pub offsets: Option<Vec<Found>>,
+    /// Each robot's last believed map, from `run.mcap`.
+    pub beliefs: Option<Vec<super::beliefs::Believed>>,
 }
 
 /// A CSV file's rows as maps from column name to cell, with the file and line for errors.
@@ -252,11 +254,12 @@ impl RunData {
             name,
             summary,
             json,
-            grid,
             series: series(dir)?,
             paths: paths(dir)?,
             links: links(dir)?,
             offsets: offsets(dir)?,
+            beliefs: super::beliefs::read(dir, grid.height())?,
+            grid,
         })
     }
 

@@ -4,6 +4,7 @@
 //! rounds, and every figure of `summary.json` explained; several runs also side by side.
 //! Everything is inline (no network): the file can be mailed or archived as it is.
 
+mod beliefs;
 mod data;
 mod explain;
 mod page;

@@ -13,7 +13,8 @@ padding:0 1em;color:#222}h1{font-size:1.6em}h2{border-bottom:2px solid #0072B2;p
 margin-top:2em}h3{margin-top:1.6em}figure{margin:1em 0}figcaption{font-size:.9em;color:#444;\
 max-width:800px}table{border-collapse:collapse;font-size:.9em}td,th{border-bottom:1px solid #ddd;\
 padding:.25em .6em;text-align:left;vertical-align:top}td.v{font-variant-numeric:tabular-nums;\
-white-space:nowrap}pre{background:#f6f6f6;padding:.8em;overflow-x:auto}.note{color:#8a4b00}";
+white-space:nowrap}.small{display:flex;flex-wrap:wrap;gap:0 1em}.small figure{margin:.4em 0}\
+pre{background:#f6f6f6;padding:.8em;overflow-x:auto}.note{color:#8a4b00}";
 
 /// After the page is laid out, counts the figures and names any that drew nothing, in the
 /// body's `data-figures` and `data-figures-empty` (what the browser test reads).
@@ -100,6 +101,7 @@ fn run_section(r: &RunData, i: usize) -> String {
     );
     let _ = writeln!(out, "<pre>{}</pre>", esc(&s.render()));
     out += &floor_figures(r, i);
+    out += &belief_figures(r, i);
     out += &coverage_figure(r, i);
     out += &time_use_figure(r, i);
     out += &radio_figures(r, i);
@@ -129,6 +131,56 @@ fn floor_figures(r: &RunData, i: usize) -> String {
          are where robots waited or crossed often; white cells were never stood on.",
     );
     out
+}
+
+/// At most this many robots' believed maps are drawn (the rest are counted).
+const BELIEFS_DRAWN: usize = 16;
+
+fn belief_figures(r: &RunData, i: usize) -> String {
+    let mut out = String::from("<h3>What each robot believed</h3>\n");
+    let Some(beliefs) = &r.beliefs else {
+        return out + &note("run.mcap is missing from the run folder: no believed maps to draw.");
+    };
+    if beliefs.is_empty() {
+        return out + &note("run.mcap holds no believed map.");
+    }
+    let mut total_wrong = 0;
+    let mut figs = String::new();
+    for b in beliefs.iter().take(BELIEFS_DRAWN) {
+        let (svg, wrong) = plots::belief_map(&r.grid, &b.cells);
+        total_wrong += wrong;
+        figs += &figure(
+            &format!("belief-{i}-{}", b.robot),
+            &svg,
+            &format!(
+                "robot {} at tick {}: {} cells known{}",
+                b.robot,
+                b.tick,
+                b.cells.len(),
+                if wrong > 0 {
+                    format!(", {wrong} contradict the floor")
+                } else {
+                    String::new()
+                }
+            ),
+        );
+    }
+    let _ = writeln!(
+        out,
+        "<p>Each robot's own map at the end of the recording, placed on the floor by its true \
+         origin (the robot never knew it): orange believed dirty, blue believed clean, black \
+         obstacles, grey the floor's obstacles it never saw; red cells contradict the floor \
+         ({total_wrong} in the maps drawn{}).</p>",
+        if beliefs.len() > BELIEFS_DRAWN {
+            format!(
+                "; the first {BELIEFS_DRAWN} of {} robots are drawn",
+                beliefs.len()
+            )
+        } else {
+            String::new()
+        }
+    );
+    out + "<div class=\"small\">" + &figs + "</div>\n"
 }
 
 fn coverage_line(r: &RunData, name: &str) -> Line {

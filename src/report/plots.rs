@@ -412,9 +412,70 @@ fn ticks_of(ticks: u64) -> Vec<u64> {
         .collect()
 }
 
+/// One robot's believed map over the true floor, small: the floor's obstacles light grey,
+/// the robot's cells believed dirty orange, believed clean sky blue, believed obstacles black,
+/// and red where the belief contradicts the floor (an obstacle believed free, or a free cell
+/// believed an obstacle). Returns the picture and the number of red cells.
+pub fn belief_map(grid: &Grid, cells: &[((i32, i32), u8)]) -> (String, usize) {
+    use robowire_proto::geom::Pos;
+    let c = (420.0 / grid.width().max(1) as f64).clamp(1.0, 8.0);
+    let (w, h) = (grid.width() as f64 * c, grid.height() as f64 * c);
+    let mut s = svg_open(w, h);
+    let _ = write!(s, r##"<rect width="{w:.1}" height="{h:.1}" fill="#fff"/>"##);
+    obstacles(&mut s, grid, c, "#ccc");
+    let mut wrong = 0;
+    for ((x, y), state) in cells {
+        let p = Pos::new(*x, *y);
+        let inside =
+            *x >= 0 && *y >= 0 && (*x as usize) < grid.width() && (*y as usize) < grid.height();
+        let free = inside && grid.is_free(p);
+        let contradicts = (*state == 3 && free) || (*state != 3 && !free);
+        let fill = match (contradicts, state) {
+            (true, _) => {
+                wrong += 1;
+                "#D55E00"
+            }
+            (false, 1) => "#E69F00",
+            (false, 2) => "#56B4E9",
+            _ => "#000",
+        };
+        if inside {
+            let _ = write!(
+                s,
+                r#"<rect x="{:.1}" y="{:.1}" width="{c:.1}" height="{c:.1}" fill="{fill}"/>"#,
+                *x as f64 * c,
+                *y as f64 * c
+            );
+        }
+    }
+    s.push_str("</svg>");
+    (s, wrong)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_belief_that_contradicts_the_floor_is_counted() {
+        let grid = Grid::from_rows(&["..@", "..."]).unwrap();
+        // Right: (0, 0) free and dirty, (2, 0) an obstacle; wrong: (1, 1) believed an
+        // obstacle, (2, 0) believed free by a second cell entry, and a cell off the floor.
+        let cells = [
+            ((0, 0), 1),
+            ((2, 0), 3),
+            ((1, 1), 3),
+            ((2, 0), 2),
+            ((5, 5), 2),
+        ];
+        let (svg, wrong) = belief_map(&grid, &cells);
+        assert_eq!(wrong, 3);
+        assert_eq!(
+            svg.matches("#D55E00").count(),
+            2,
+            "the two wrong cells on the floor"
+        );
+    }
 
     #[test]
     fn the_scale_runs_from_dark_purple_to_yellow() {
