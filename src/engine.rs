@@ -110,6 +110,17 @@ pub fn run_finished(
     run_on_recording(s, grid, threads, progress, |_, _| {}, rec)
 }
 
+/// [`run_watching_agents`], recorded into `rec` when given (`--record` of the experiments).
+pub fn run_watching_recorded(
+    s: &Scenario,
+    grid: Grid,
+    progress: impl FnMut(&StepReport),
+    watch: impl FnMut(Tick, &[Agent]),
+    rec: Option<&mut crate::record::roles::InProcess>,
+) -> Result<Finished, WorldConfigError> {
+    run_on_recording(s, grid, &Threads::One, progress, watch, rec)
+}
+
 /// [`run`], also returning every offset the agents found (with when and how).
 pub fn run_returning_offsets(
     s: &Scenario,

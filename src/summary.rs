@@ -269,12 +269,7 @@ impl Summary {
             ticks_to_100: o.ticks_to_100,
             coverage: o.coverage,
             ticks: o.ticks,
-            end: o.end.map(|e| {
-                serde_json::to_value(e)
-                    .ok()
-                    .and_then(|v| v.as_str().map(str::to_string))
-                    .unwrap_or_default()
-            }),
+            end: o.end.map(|e| e.name().to_string()),
             late_steps: o.late_steps,
             dead_agents: o.dead_agents,
             wall_seconds,
@@ -282,7 +277,7 @@ impl Summary {
             trace_digest: o.trace_digest.clone(),
             comm: s.comm.name().to_string(),
             align: s.align.name().to_string(),
-            medium: format!("{:?}", s.medium.kind).to_lowercase(),
+            medium: s.medium.kind.name().to_string(),
             frames_sent: r.medium.frames_sent,
             frames_delivered: r.medium.frames_delivered,
             // Every reason is listed, zero or not, so readers need not guess the keys.
@@ -293,7 +288,7 @@ impl Summary {
                     r.medium
                         .frames_dropped
                         .iter()
-                        .map(|(k, v)| (format!("{k:?}").to_lowercase(), *v)),
+                        .map(|(k, v)| (k.name().to_string(), *v)),
                 )
                 .collect(),
             bytes_sent: r.medium.bytes_sent,

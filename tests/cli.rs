@@ -179,6 +179,7 @@ fn sweep_and_learn_write_their_tables_and_figures() {
         "none",
         "--jobs",
         "2",
+        "--record",
         "--out",
         &sweep.display().to_string(),
     ]);
@@ -195,6 +196,15 @@ fn sweep_and_learn_write_their_tables_and_figures() {
         .map(|l| l.split(',').nth(ticks_col).unwrap().parse().unwrap())
         .collect();
     assert_eq!(check_curves(&sweep, "policy,agents,pe,seed", 8), ticks);
+    // --record: run k (its row in sweep.csv) recorded one /coverage message per tick it played.
+    for (k, t) in ticks.iter().enumerate() {
+        let bytes = std::fs::read(sweep.join(format!("recordings/run-{k}.mcap"))).unwrap();
+        let coverage = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .filter(|m| m.as_ref().unwrap().channel.topic == "/coverage")
+            .count() as u64;
+        assert_eq!(coverage, *t, "run {k}");
+    }
     let md = std::fs::read_to_string(sweep.join("results.md")).unwrap();
     assert!(
         md.contains("Base scenario (each run replaces its agents, policy, pe and seed)")

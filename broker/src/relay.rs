@@ -481,7 +481,7 @@ fn broadcast(
                     tick = start.tick.0,
                     from = sender.id.0,
                     to = to.0,
-                    ?reason,
+                    reason = reason.name(),
                     "frame_dropped"
                 );
                 *tally.dropped.entry(reason).or_default() += 1;

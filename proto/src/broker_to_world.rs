@@ -31,6 +31,18 @@ pub enum DropReason {
     Malformed,
 }
 
+impl DropReason {
+    /// Its name in logs, `links.csv` and the summary.
+    pub fn name(self) -> &'static str {
+        match self {
+            DropReason::Loss => "loss",
+            DropReason::Range => "range",
+            DropReason::Queue => "queue",
+            DropReason::Malformed => "malformed",
+        }
+    }
+}
+
 /// `MediumDone(t)`: all `Inbox(t+1)` are published. Carries the actions of the agents whose
 /// steps arrived in time, so the world applies exactly the steps whose frames the medium
 /// carried: the two can never disagree about who took part.

@@ -136,3 +136,61 @@ mod tests {
         assert_eq!(lines.len(), 3, "a run without ticks adds no line");
     }
 }
+
+/// `--record`: the experiments' runs are not recorded unless asked; asked, run `i` (the row
+/// of the command's CSV, counting from 0) writes `OUT/recordings/run-<i>.mcap`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RecordArgs {
+    /// Record every run into OUT/recordings/run-<i>.mcap (i: its row in the CSV from 0)
+    #[arg(long)]
+    pub record: bool,
+    /// With --record: ticks between two recorded grids
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    pub record_every: u64,
+}
+
+impl RecordArgs {
+    /// The recording of run `i` into `out/recordings/`, when asked.
+    pub fn recorder(
+        &self,
+        out: &Path,
+        i: usize,
+        grid: &robowire_proto::map::Grid,
+        agents: u16,
+    ) -> Result<Option<crate::record::roles::InProcess>> {
+        if !self.record {
+            return Ok(None);
+        }
+        let dir = out.join("recordings");
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        let path = dir.join(format!("run-{i}.mcap"));
+        crate::record::roles::InProcess::create(&path, self.record_every, grid, agents).map(Some)
+    }
+
+    /// Runs `s` on `grid` in this thread, recorded as run `i` when asked, with `progress` and
+    /// `watch` as [`crate::engine::run_watching_agents`] takes them.
+    pub fn run(
+        &self,
+        out: &Path,
+        i: usize,
+        s: &Scenario,
+        grid: &robowire_proto::map::Grid,
+        progress: impl FnMut(&robowire_world::sim::StepReport),
+        watch: impl FnMut(robowire_proto::ids::Tick, &[robowire_agent::brain::Agent]),
+    ) -> Result<crate::engine::Finished> {
+        let mut rec = self.recorder(out, i, grid, s.agents)?;
+        let f =
+            crate::engine::run_watching_recorded(s, grid.clone(), progress, watch, rec.as_mut())?;
+        if let Some(rec) = rec {
+            let origins: Vec<robowire_proto::geom::Pos> = f
+                .result
+                .origins
+                .iter()
+                .map(|[x, y]| robowire_proto::geom::Pos::new(*x, *y))
+                .collect();
+            rec.finish(&f.found, &origins)?;
+        }
+        Ok(f)
+    }
+}

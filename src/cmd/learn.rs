@@ -6,7 +6,6 @@
 //! (one row per run), `learn.md` (medians per setting) and `accuracy-per-round-<medium>.svg/png`.
 
 use super::experiment;
-use crate::engine;
 use crate::figure::{self, Chart};
 use crate::scenario_args::ScenarioArgs;
 use crate::summary::Summary;
@@ -125,6 +124,8 @@ pub struct LearnCmd {
     /// are replaced by the experiment's
     #[command(flatten)]
     scenario: ScenarioArgs,
+    #[command(flatten)]
+    record: super::experiment::RecordArgs,
 }
 
 struct Run {
@@ -149,10 +150,12 @@ impl LearnCmd {
         }
         let cells = experiment::grid(&self.settings, self.seeds, &base, Setting::apply)?;
         experiment::out_dir(&self.out)?;
-        let runs: Vec<Run> =
-            super::pool::map(&cells, super::pool::jobs(self.jobs), "learn", |(k, s)| {
-                run_one(*k, s, &grid)
-            })?;
+        let runs: Vec<Run> = super::pool::map(
+            &cells,
+            super::pool::jobs(self.jobs),
+            "learn",
+            |i, (k, s)| run_one(*k, s, &grid, (&self.record, &self.out, i)),
+        )?;
         std::fs::write(self.out.join("learn.csv"), self.csv(&runs)?)?;
         let curves = runs.iter().map(|r| {
             let keys = format!("{},{}", self.settings[r.setting].name(), r.summary.seed);
@@ -297,36 +300,46 @@ impl LearnCmd {
 /// One run of the grid, in-process, with the accuracy of the setting's model per round: the
 /// global model's for fedavg (from the fusion center's rounds), M_SUM's for central (trained
 /// round by round on the samples so far), else the mean of the robots' own models.
-fn run_one(k: usize, s: &Scenario, grid: &Grid) -> Result<Run> {
+fn run_one(
+    k: usize,
+    s: &Scenario,
+    grid: &Grid,
+    (record, out, i): (&experiment::RecordArgs, &std::path::Path, usize),
+) -> Result<Run> {
     let test = robowire_world::dirt::test_samples(grid, s.seed);
     let mut central = Pooled::new(TrainParams::from_config(&s.fl));
     let mut curve = Vec::new();
     let round = s.fl.round as u64;
-    let (mut r, _) = engine::run_watching_agents(
-        s,
-        grid.clone(),
-        |_| {},
-        |t, agents| {
-            if t.0 < round || t.0 % round != s.fl.deadline as u64 || s.fl.mode == FlMode::Fedavg {
-                return;
-            }
-            let acc = if s.fl.mode == FlMode::Central {
-                let pooled: Vec<Sample> = agents
-                    .iter()
-                    .flat_map(|a| a.learner().samples().to_vec())
-                    .collect();
-                central.train_round(&pooled);
-                central.model().accuracy(&test)
-            } else {
-                agents
-                    .iter()
-                    .map(|a| a.learner().model().accuracy(&test))
-                    .sum::<f64>()
-                    / agents.len().max(1) as f64
-            };
-            curve.push(((t.0 / round) as u32, acc));
-        },
-    )?;
+    let mut r = record
+        .run(
+            out,
+            i,
+            s,
+            grid,
+            |_| {},
+            |t, agents| {
+                if t.0 < round || t.0 % round != s.fl.deadline as u64 || s.fl.mode == FlMode::Fedavg
+                {
+                    return;
+                }
+                let acc = if s.fl.mode == FlMode::Central {
+                    let pooled: Vec<Sample> = agents
+                        .iter()
+                        .flat_map(|a| a.learner().samples().to_vec())
+                        .collect();
+                    central.train_round(&pooled);
+                    central.model().accuracy(&test)
+                } else {
+                    agents
+                        .iter()
+                        .map(|a| a.learner().model().accuracy(&test))
+                        .sum::<f64>()
+                        / agents.len().max(1) as f64
+                };
+                curve.push(((t.0 / round) as u32, acc));
+            },
+        )?
+        .result;
     let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
     let series = std::mem::take(&mut r.timeseries);
     if s.fl.mode == FlMode::Fedavg {

@@ -13,13 +13,14 @@ pub fn jobs(jobs: Option<usize>) -> usize {
     })
 }
 
-/// `f` of every item on `jobs` threads, results in the items' order; progress on stderr every
-/// 10 items, prefixed `label`. The first error stops the workers and is returned.
+/// `f(i, item)` of every item (`i` its index) on `jobs` threads, results in the items'
+/// order; progress on stderr every 10 items, prefixed `label`. The first error stops the
+/// workers and is returned.
 pub fn map<T: Sync, R: Send>(
     items: &[T],
     jobs: usize,
     label: &str,
-    f: impl Fn(&T) -> Result<R> + Sync,
+    f: impl Fn(usize, &T) -> Result<R> + Sync,
 ) -> Result<Vec<R>> {
     let total = items.len();
     let next = AtomicUsize::new(0);
@@ -35,7 +36,7 @@ pub fn map<T: Sync, R: Send>(
                         if i >= total {
                             return Ok(());
                         }
-                        let r = f(&items[i]).inspect_err(|_| {
+                        let r = f(i, &items[i]).inspect_err(|_| {
                             next.store(total, Ordering::Relaxed);
                         })?;
                         results.lock().expect("no worker panics")[i] = Some(r);
@@ -68,10 +69,11 @@ mod tests {
     fn results_keep_the_items_order_and_an_error_is_returned() {
         let items: Vec<u32> = (0..25).collect();
         assert_eq!(
-            map(&items, 3, "test", |x| Ok(x * 2)).unwrap(),
-            items.iter().map(|x| x * 2).collect::<Vec<_>>()
+            map(&items, 3, "test", |i, x| Ok((i as u32, x * 2))).unwrap(),
+            items.iter().map(|x| (*x, x * 2)).collect::<Vec<_>>(),
+            "each item with its index, in order"
         );
-        let err = map(&items, 2, "test", |x| {
+        let err = map(&items, 2, "test", |_, x| {
             if *x == 7 {
                 anyhow::bail!("item 7 failed")
             }

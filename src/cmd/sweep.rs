@@ -4,7 +4,6 @@
 //! coverage (%) over time, one curve per policy (median over seeds), as SVG and PNG.
 
 use super::experiment;
-use crate::engine;
 use crate::figure;
 use crate::scenario_args::ScenarioArgs;
 use crate::summary::Summary;
@@ -48,6 +47,8 @@ pub struct SweepCmd {
     /// and pe are replaced by the grid's
     #[command(flatten)]
     scenario: ScenarioArgs,
+    #[command(flatten)]
+    record: super::experiment::RecordArgs,
 }
 
 struct Run {
@@ -78,7 +79,7 @@ impl SweepCmd {
         }
         experiment::out_dir(&self.out)?;
         if self.maps.is_empty() {
-            let runs = self.run_grid(&base, &grid, &policies)?;
+            let runs = self.run_grid(&base, &grid, &policies, &self.out)?;
             self.write(&self.out, &base, &policies, &runs)?;
             return Ok(ExitCode::SUCCESS);
         }
@@ -87,8 +88,8 @@ impl SweepCmd {
             let grid = Grid::load(&path)?;
             let mut b = base.clone();
             b.map = path.display().to_string();
-            let runs = self.run_grid(&b, &grid, &policies)?;
             let name = super::floors::stem(&path);
+            let runs = self.run_grid(&b, &grid, &policies, &self.out.join(&name))?;
             self.write(&self.out.join(&name), &b, &policies, &runs)?;
             rows.push((
                 name,
@@ -103,8 +104,15 @@ impl SweepCmd {
         Ok(ExitCode::SUCCESS)
     }
 
-    /// Every policy × agents × pe × seed on `grid`, in-process on the pool.
-    fn run_grid(&self, base: &Scenario, grid: &Grid, policies: &[PolicyKind]) -> Result<Vec<Run>> {
+    /// Every policy × agents × pe × seed on `grid`, in-process on the pool (recorded into
+    /// `out/recordings/` with `--record`).
+    fn run_grid(
+        &self,
+        base: &Scenario,
+        grid: &Grid,
+        policies: &[PolicyKind],
+        out: &Path,
+    ) -> Result<Vec<Run>> {
         let mut cells = Vec::new();
         for &policy in policies {
             for &agents in &self.agents_list {
@@ -121,9 +129,13 @@ impl SweepCmd {
                 }
             }
         }
-        super::pool::map(&cells, super::pool::jobs(self.jobs), "sweep", |s| {
+        super::pool::map(&cells, super::pool::jobs(self.jobs), "sweep", |i, s| {
             let mut curve = Vec::new();
-            let mut r = engine::run(s, grid.clone(), |rep| curve.push(rep.coverage as f32))?;
+            let progress = |rep: &robowire_world::sim::StepReport| curve.push(rep.coverage as f32);
+            let mut r = self
+                .record
+                .run(out, i, s, grid, progress, |_, _| {})?
+                .result;
             let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
             let series = std::mem::take(&mut r.timeseries);
             Ok(Run {

@@ -69,6 +69,17 @@ pub enum EndReason {
     NoAgents,
 }
 
+impl EndReason {
+    /// Its name in logs and the summary (as serialized).
+    pub fn name(self) -> &'static str {
+        match self {
+            EndReason::Covered => "covered",
+            EndReason::MaxTicks => "max-ticks",
+            EndReason::NoAgents => "no-agents",
+        }
+    }
+}
+
 /// What one tick did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepReport {
@@ -143,4 +154,21 @@ pub struct WorldOutcome {
     pub time_use: [TimeUse; 2],
     /// Hex SHA-256 (first 16 bytes) of every tick's `(tick, agent, pose, action)` sequence.
     pub trace_digest: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_end_reason_is_named_as_it_is_serialized() {
+        for (e, name) in [
+            (EndReason::Covered, "covered"),
+            (EndReason::MaxTicks, "max-ticks"),
+            (EndReason::NoAgents, "no-agents"),
+        ] {
+            assert_eq!(e.name(), name);
+            assert_eq!(serde_json::to_value(e).unwrap(), serde_json::json!(name));
+        }
+    }
 }

@@ -227,6 +227,18 @@ pub enum MediumKind {
     Multiwall,
 }
 
+impl MediumKind {
+    /// Its name, as the flag and the summary spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            MediumKind::Ideal => "ideal",
+            MediumKind::Fixed => "fixed",
+            MediumKind::Disk => "disk",
+            MediumKind::Multiwall => "multiwall",
+        }
+    }
+}
+
 impl std::str::FromStr for MediumKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {

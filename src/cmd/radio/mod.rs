@@ -8,7 +8,6 @@
 mod report;
 
 use super::{experiment, floors};
-use crate::engine;
 use crate::scenario_args::ScenarioArgs;
 use crate::summary::Summary;
 use anyhow::{bail, Result};
@@ -16,6 +15,7 @@ use clap::Args;
 use robowire_proto::map::Grid;
 use robowire_proto::scenario::{CommMode, MediumKind, Scenario};
 use std::fmt::Write as _;
+use std::path::Path;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -127,6 +127,8 @@ pub struct RadioCmd {
     /// off (`--fl none`) unless `--fl` is given, so the rows differ in the radio alone
     #[command(flatten)]
     scenario: ScenarioArgs,
+    #[command(flatten)]
+    record: experiment::RecordArgs,
 }
 
 pub(super) struct Run {
@@ -152,7 +154,7 @@ impl RadioCmd {
         }
         experiment::out_dir(&self.out)?;
         if self.maps.is_empty() {
-            let runs = self.run_grid(&base, &grid)?;
+            let runs = self.run_grid(&base, &grid, &self.out)?;
             self.write(&self.out, &base, &runs)?;
             return Ok(ExitCode::SUCCESS);
         }
@@ -161,8 +163,9 @@ impl RadioCmd {
             let grid = Grid::load(&path)?;
             let mut b = base.clone();
             b.map = path.display().to_string();
-            let runs = self.run_grid(&b, &grid)?;
-            self.write(&self.out.join(floors::stem(&path)), &b, &runs)?;
+            let out = self.out.join(floors::stem(&path));
+            let runs = self.run_grid(&b, &grid, &out)?;
+            self.write(&out, &b, &runs)?;
             rows.push(self.map_row(&path, &grid, &runs));
         }
         self.write_maps(&base, &rows)?;
@@ -170,21 +173,27 @@ impl RadioCmd {
     }
 
     /// Every setting × seed on `grid`, in-process on the pool.
-    fn run_grid(&self, base: &Scenario, grid: &Grid) -> Result<Vec<Run>> {
+    fn run_grid(&self, base: &Scenario, grid: &Grid, out: &Path) -> Result<Vec<Run>> {
         let cells = experiment::grid(&self.settings, self.seeds, base, Setting::apply)?;
-        super::pool::map(&cells, super::pool::jobs(self.jobs), "radio", |(k, s)| {
-            let (mut r, found) = engine::run_returning_offsets(s, grid.clone(), |_| {})?;
-            let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
-            let series = std::mem::take(&mut r.timeseries);
-            let mut ticks: Vec<u64> = found.iter().map(|f| f.tick).collect();
-            ticks.sort_unstable();
-            Ok(Run {
-                setting: *k,
-                summary,
-                found: ticks,
-                series,
-            })
-        })
+        super::pool::map(
+            &cells,
+            super::pool::jobs(self.jobs),
+            "radio",
+            |i, (k, s)| {
+                let f = self.record.run(out, i, s, grid, |_| {}, |_, _| {})?;
+                let (mut r, found) = (f.result, f.found);
+                let summary = Summary::new(s, &r, r.wall_seconds, "in-process");
+                let series = std::mem::take(&mut r.timeseries);
+                let mut ticks: Vec<u64> = found.iter().map(|f| f.tick).collect();
+                ticks.sort_unstable();
+                Ok(Run {
+                    setting: *k,
+                    summary,
+                    found: ticks,
+                    series,
+                })
+            },
+        )
     }
 
     /// One map's results per setting, for the tables over maps.

@@ -280,7 +280,12 @@ impl Run<'_> {
             }
             if let Some(end) = report.end {
                 *wall = started.elapsed().as_secs_f64();
-                info!(tick = t.0, ?end, coverage = report.coverage, "run_ended");
+                info!(
+                    tick = t.0,
+                    end = end.name(),
+                    coverage = report.coverage,
+                    "run_ended"
+                );
                 return Ok(());
             }
         }
