@@ -83,7 +83,7 @@ pub fn merge_recording(run_dir: &Path, agents: u16, found: &[FoundOffset], origi
     match done {
         Ok(bad) => {
             for b in bad {
-                warn_recording(&format!("part {b} left out"));
+                warn_recording(&format!("part {b}"));
             }
         }
         Err(e) => warn_recording(&format!("{e:#}")),

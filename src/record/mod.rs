@@ -167,20 +167,20 @@ impl Recorder {
 
 /// Copies every message of the part files `parts` (each in time order) into `rec`, in time
 /// order across them (ties: the order of `parts`). A part that is missing (its process died
-/// before it wrote one) or cut short is skipped up to where it breaks, and named in the
-/// result: `(messages copied, parts that were missing or broken)`.
+/// before it wrote one) is left out, one cut short (a killed process) is kept up to where it
+/// breaks; each is said in the result: `(messages copied, what was wrong with which part)`.
 pub fn merge(parts: &[PathBuf], rec: &mut Recorder) -> Result<(u64, Vec<String>)> {
     let mut bad = Vec::new();
     let mut all: Vec<(u64, usize, String, SchemaSpec, Vec<u8>)> = Vec::new();
     for (k, part) in parts.iter().enumerate() {
         let Ok(bytes) = std::fs::read(part) else {
-            bad.push(format!("{} (missing)", part.display()));
+            bad.push(format!("{} is missing: left out", part.display()));
             continue;
         };
         let stream = match mcap::MessageStream::new(&bytes) {
             Ok(s) => s,
             Err(e) => {
-                bad.push(format!("{} ({e})", part.display()));
+                bad.push(format!("{} is not MCAP ({e}): left out", part.display()));
                 continue;
             }
         };
@@ -188,7 +188,10 @@ pub fn merge(parts: &[PathBuf], rec: &mut Recorder) -> Result<(u64, Vec<String>)
             let m = match m {
                 Ok(m) => m,
                 Err(e) => {
-                    bad.push(format!("{} ({e})", part.display()));
+                    bad.push(format!(
+                        "{} is cut short ({e}): its messages up to there are kept",
+                        part.display()
+                    ));
                     break;
                 }
             };
