@@ -38,13 +38,7 @@ fn the_recorded_files_agree(a: &std::path::Path, c: &std::path::Path) {
         "updates reach the center"
     );
     let offsets = cols(&read(a, "offsets.csv"));
-    let found: u64 = sa["offsets_found"]
-        .as_object()
-        .unwrap()
-        .values()
-        .map(|v| v.as_u64().unwrap())
-        .sum();
-    assert_eq!(offsets.len() as u64, found);
+    assert_eq!(offsets.len() as u64, offsets_found(&sa));
     let wrong = offsets.iter().filter(|r| r[6] == "false").count() as u64;
     assert_eq!(wrong, sa["offsets_wrong"].as_u64().unwrap());
 }
@@ -425,13 +419,7 @@ fn lossy_media_give_the_same_trace_as_processes_and_in_process() {
             "{flags:?} drops frames"
         );
         if flags.contains(&"share") {
-            let found: u64 = sa["offsets_found"]
-                .as_object()
-                .unwrap()
-                .values()
-                .map(|v| v.as_u64().unwrap())
-                .sum();
-            assert!(found > 0, "robots met and aligned");
+            assert!(offsets_found(&sa) > 0, "robots met and aligned");
             assert_eq!(sa["offsets_wrong"], 0, "no wrong offset is ever accepted");
         }
         assert_eq!(comparable(sa), comparable(sb), "{flags:?}");
@@ -475,12 +463,7 @@ fn a_reused_run_folder_holds_the_new_run_only() {
         assert_eq!(shutdowns, 1, "run {k}'s agent-0.jsonl:\n{log}");
         assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
     }
-    let found: u64 = summaries[0]["offsets_found"]
-        .as_object()
-        .unwrap()
-        .values()
-        .filter_map(|v| v.as_u64())
-        .sum();
+    let found = offsets_found(&summaries[0]);
     assert!(found > 0, "some offsets by tick 400");
     assert_eq!(summaries[0], summaries[1], "the same run, counted once");
 }

@@ -49,12 +49,7 @@ fn every_pair_aligns_without_a_wrong_offset_and_sharing_finishes_sooner() {
     let none = run(&dir, "none", &[&common[..], &["--comm", "none"]].concat());
     let share = run(&dir, "share", &[&common[..], &["--comm", "share"]].concat());
     assert_eq!(share["align"], "rendezvous+match");
-    let found: u64 = share["offsets_found"]
-        .as_object()
-        .unwrap()
-        .values()
-        .map(|v| v.as_u64().unwrap())
-        .sum();
+    let found = offsets_found(&share);
     assert_eq!(found, 8 * 7, "{}", share["offsets_found"]);
     assert!(share["offsets_found"]["cleaning"].as_u64().unwrap_or(0) > 0);
     assert_eq!(share["offsets_wrong"], 0);
@@ -82,12 +77,7 @@ fn rooms_alike_do_not_fool_matching_by_cleaning() {
         ],
     );
     assert_eq!(s["offsets_wrong"], 0, "{}", s["offsets_found"]);
-    let found: u64 = s["offsets_found"]
-        .as_object()
-        .expect("offsets by method")
-        .values()
-        .filter_map(|v| v.as_u64())
-        .sum();
+    let found = offsets_found(&s);
     assert_eq!(
         found, 56,
         "every ordered pair aligned: {}",

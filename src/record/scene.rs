@@ -31,16 +31,28 @@ pub fn own_xy(p: Pos) -> (f64, f64) {
     (p.x as f64 + 0.5, -(p.y as f64) + 0.5)
 }
 
+/// No rotation.
+const IDENTITY: Quaternion = Quaternion {
+    x: 0.0,
+    y: 0.0,
+    z: 0.0,
+    w: 1.0,
+};
+
 fn pose(x: f64, y: f64, z: f64) -> Pose {
     Pose {
         position: Some(Vector3 { x, y, z }),
-        orientation: Some(Quaternion {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            w: 1.0,
-        }),
+        orientation: Some(IDENTITY),
     }
+}
+
+/// A cube's or sphere's size: `side` along every axis.
+fn size(side: f64) -> Option<Vector3> {
+    Some(Vector3 {
+        x: side,
+        y: side,
+        z: side,
+    })
 }
 
 /// An opaque colour from `#rrggbb`.
@@ -191,12 +203,7 @@ pub fn transforms(tick: u64, origins: &[Pos], height: usize) -> FrameTransforms 
                         y: y - 0.5,
                         z: 0.0,
                     }),
-                    rotation: Some(Quaternion {
-                        x: 0.0,
-                        y: 0.0,
-                        z: 0.0,
-                        w: 1.0,
-                    }),
+                    rotation: Some(IDENTITY),
                 }
             })
             .collect(),
@@ -216,11 +223,7 @@ pub fn robots(tick: u64, robots: &[(u16, Pos)], height: usize) -> SceneUpdate {
         let c = crate::report::svg::colour(*i as usize);
         e.cubes.push(CubePrimitive {
             pose: Some(pose(x, y, 0.4)),
-            size: Some(Vector3 {
-                x: 0.8,
-                y: 0.8,
-                z: 0.8,
-            }),
+            size: size(0.8),
             color: Some(colour(c, 1.0)),
         });
         e.texts.push(TextPrimitive {
@@ -250,11 +253,7 @@ pub fn goal(tick: u64, robot: u16, goal: Option<Pos>) -> SceneUpdate {
         let (x, y) = own_xy(g);
         e.spheres.push(SpherePrimitive {
             pose: Some(pose(x, y, 0.3)),
-            size: Some(Vector3 {
-                x: 0.6,
-                y: 0.6,
-                z: 0.6,
-            }),
+            size: size(0.6),
             color: Some(colour(crate::report::svg::colour(robot as usize), 0.6)),
         });
     }

@@ -188,6 +188,16 @@ pub fn summary(dir: &Path) -> Value {
     .unwrap()
 }
 
+/// Offsets found by every method together (`offsets_found` of a summary).
+pub fn offsets_found(summary: &Value) -> u64 {
+    summary["offsets_found"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum()
+}
+
 /// The summary without the keys that legitimately differ between engines and runs.
 pub fn comparable(mut v: Value) -> Value {
     let m = v.as_object_mut().unwrap();
