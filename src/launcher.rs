@@ -186,33 +186,36 @@ pub fn launch(l: &Launch<'_>, on_progress: impl FnMut(Progress)) -> Result<Finis
 
 /// Starts the world, the broker and every agent (each pushed on `procs` as it starts, so a
 /// failure half-way still reaps the others); returns the world's progress stream.
+/// The arguments every process of a launched run gets: the scenario, the domain, its log
+/// `log` in the run folder and, when recording, its part of `run.mcap`.
+fn common_args(l: &Launch<'_>, log: &str) -> Vec<String> {
+    let mut v = vec![
+        "--scenario".into(),
+        l.run_dir.join("scenario.toml").display().to_string(),
+        "--domain".into(),
+        l.domain.name().to_string(),
+        "--log".into(),
+        l.run_dir.join(log).display().to_string(),
+    ];
+    if let Some(every) = l.record_every {
+        let name = log.trim_end_matches(".jsonl");
+        v.extend([
+            "--record".into(),
+            part_file(l.run_dir, name).display().to_string(),
+            "--record-every".into(),
+            every.to_string(),
+        ]);
+    }
+    v
+}
+
 fn spawn_all(
     l: &Launch<'_>,
     exe: &Path,
     key_file: &Path,
     procs: &mut Vec<Proc>,
 ) -> Result<std::process::ChildStdout> {
-    let scenario = l.run_dir.join("scenario.toml");
-    let common = |log: &str| -> Vec<String> {
-        let mut v = vec![
-            "--scenario".into(),
-            scenario.display().to_string(),
-            "--domain".into(),
-            l.domain.name().to_string(),
-            "--log".into(),
-            l.run_dir.join(log).display().to_string(),
-        ];
-        if let Some(every) = l.record_every {
-            let name = log.trim_end_matches(".jsonl");
-            v.extend([
-                "--record".into(),
-                part_file(l.run_dir, name).display().to_string(),
-                "--record-every".into(),
-                every.to_string(),
-            ]);
-        }
-        v
-    };
+    let common = |log: &str| common_args(l, log);
     let key_args = vec!["--fl-key".to_string(), key_file.display().to_string()];
     let mut world_args = vec!["world".to_string()];
     world_args.extend(common("world.jsonl"));

@@ -156,6 +156,52 @@ fn a_disconnected_map_is_accepted_with_a_warning_and_counts_reachable_cells() {
     assert_eq!(summary(std::path::Path::new(&out))["free_cells"], 9);
 }
 
+/// `--record`: run k (its row in sweep.csv) recorded one /coverage message per tick played.
+fn each_run_recorded_its_ticks(sweep: &std::path::Path, ticks: &[u64]) {
+    for (k, t) in ticks.iter().enumerate() {
+        let bytes = std::fs::read(sweep.join(format!("recordings/run-{k}.mcap"))).unwrap();
+        let coverage = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .filter(|m| m.as_ref().unwrap().channel.topic == "/coverage")
+            .count() as u64;
+        assert_eq!(coverage, *t, "run {k}");
+    }
+}
+
+/// `learn` on the small floor: its table, curves, markdown and figure.
+fn learn_writes_its_table_and_figures(dir: &TempDir, small: &str) {
+    let learn = dir.join("learn");
+    let o = robowire(&[
+        "learn",
+        "--map",
+        small,
+        "--agents",
+        "2",
+        "--settings",
+        "local,fedavg",
+        "--seeds",
+        "2",
+        "--max-ticks",
+        "300",
+        "--jobs",
+        "2",
+        "--out",
+        &learn.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let csv = std::fs::read_to_string(learn.join("learn.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 2, "{csv}");
+    check_curves(&learn, "setting,seed", 4);
+    let md = std::fs::read_to_string(learn.join("learn.md")).unwrap();
+    assert!(md.contains("| local") && md.contains("| fedavg"), "{md}");
+    assert!(
+        md.contains("comm share") || md.contains("comm none"),
+        "{md}"
+    );
+    assert!(md.contains("Base scenario") && md.contains("[fl]"), "{md}");
+    assert!(learn.join("accuracy-per-round-per0.svg").is_file());
+}
+
 #[test]
 fn sweep_and_learn_write_their_tables_and_figures() {
     let dir = TempDir::new("experiments");
@@ -196,15 +242,7 @@ fn sweep_and_learn_write_their_tables_and_figures() {
         .map(|l| l.split(',').nth(ticks_col).unwrap().parse().unwrap())
         .collect();
     assert_eq!(check_curves(&sweep, "policy,agents,pe,seed", 8), ticks);
-    // --record: run k (its row in sweep.csv) recorded one /coverage message per tick it played.
-    for (k, t) in ticks.iter().enumerate() {
-        let bytes = std::fs::read(sweep.join(format!("recordings/run-{k}.mcap"))).unwrap();
-        let coverage = mcap::MessageStream::new(&bytes)
-            .unwrap()
-            .filter(|m| m.as_ref().unwrap().channel.topic == "/coverage")
-            .count() as u64;
-        assert_eq!(coverage, *t, "run {k}");
-    }
+    each_run_recorded_its_ticks(&sweep, &ticks);
     let md = std::fs::read_to_string(sweep.join("results.md")).unwrap();
     assert!(
         md.contains("Base scenario (each run replaces its agents, policy, pe and seed)")
@@ -218,36 +256,7 @@ fn sweep_and_learn_write_their_tables_and_figures() {
     for f in ["coverage-n1-pe0.svg", "coverage-n2-pe0.png"] {
         assert!(sweep.join(f).is_file(), "{f}");
     }
-    let learn = dir.join("learn");
-    let o = robowire(&[
-        "learn",
-        "--map",
-        &small,
-        "--agents",
-        "2",
-        "--settings",
-        "local,fedavg",
-        "--seeds",
-        "2",
-        "--max-ticks",
-        "300",
-        "--jobs",
-        "2",
-        "--out",
-        &learn.display().to_string(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
-    let csv = std::fs::read_to_string(learn.join("learn.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 2 * 2, "{csv}");
-    check_curves(&learn, "setting,seed", 4);
-    let md = std::fs::read_to_string(learn.join("learn.md")).unwrap();
-    assert!(md.contains("| local") && md.contains("| fedavg"), "{md}");
-    assert!(
-        md.contains("comm share") || md.contains("comm none"),
-        "{md}"
-    );
-    assert!(md.contains("Base scenario") && md.contains("[fl]"), "{md}");
-    assert!(learn.join("accuracy-per-round-per0.svg").is_file());
+    learn_writes_its_table_and_figures(&dir, &small);
 }
 
 /// The README's scenario example runs as written, and a file that names only some keys keeps

@@ -7,6 +7,59 @@ use robowire_proto::services;
 use robowire_proto::transport::{Endpoint, Shape};
 use std::time::{Duration, Instant};
 
+/// Every live robot-tick of the run (`robots` robots, no death) is counted once by what it
+/// did, and the robots cleaned each of the `cells` once.
+fn the_time_use_adds_up(sa: &serde_json::Value, robots: u64, cells: u64) {
+    let use_of = |part: &str, key: &str| sa["time_use"][part][key].as_u64().unwrap();
+    let keys = [
+        "cleaning",
+        "wrong_mode",
+        "travel",
+        "blocked_by_robot",
+        "blocked_other",
+        "idle",
+    ];
+    let robot_ticks: u64 = ["before_95", "from_95"]
+        .iter()
+        .flat_map(|part| keys.iter().map(move |k| use_of(part, k)))
+        .sum();
+    assert_eq!(robot_ticks, robots * sa["ticks"].as_u64().unwrap());
+    assert_eq!(
+        use_of("before_95", "cleaning") + use_of("from_95", "cleaning"),
+        cells
+    );
+    assert!(use_of("from_95", "cleaning") > 0);
+}
+
+/// The per-tick time series of processes (`a`) and in-process twin (`c`): one row per tick,
+/// the same from both engines, adding up to the default floor.
+fn the_time_series_agree(a: &std::path::Path, c: &std::path::Path) {
+    let series = std::fs::read_to_string(a.join("timeseries.csv")).unwrap();
+    assert_eq!(
+        series,
+        std::fs::read_to_string(c.join("timeseries.csv")).unwrap(),
+        "timeseries.csv of processes and in-process twin"
+    );
+    let rows: Vec<Vec<&str>> = series.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows[0][0], "tick");
+    assert_eq!(rows.len() as u64, 1 + summary(a)["ticks"].as_u64().unwrap());
+    let col = |name: &str| rows[0].iter().position(|c| *c == name).unwrap();
+    let last = rows.last().unwrap();
+    assert_eq!(last[col("clean")], "6760");
+    assert_eq!(last[col("coverage")], "1");
+    let cleaned: u64 = rows[1..]
+        .iter()
+        .map(|r| r[col("cleaned")].parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(cleaned, 6760, "the cleaned column adds up to the floor");
+    let rounds = rows[1..]
+        .iter()
+        .filter(|r| !r[col("fl_accuracy")].is_empty())
+        .count();
+    assert!(rounds > 0, "learning rounds appear when they close");
+    assert!(rows[1..].iter().any(|r| r[col("offsets_known")] != "0"));
+}
+
 /// `paths.csv`, `links.csv` and `offsets.csv` are the same from processes (`a`) and the
 /// in-process twin (`c`), and add up to the summary's figures.
 fn the_recorded_files_agree(a: &std::path::Path, c: &std::path::Path) {
@@ -70,26 +123,7 @@ fn eight_agent_processes_clean_the_default_floor_and_match_the_in_process_twin()
         sa["frames_delivered"].as_u64().unwrap() > 0,
         "beacons travel end to end"
     );
-    // Every live robot-tick is counted once by what it did, and the robots cleaned each cell once.
-    let use_of = |part: &str, key: &str| sa["time_use"][part][key].as_u64().unwrap();
-    let keys = [
-        "cleaning",
-        "wrong_mode",
-        "travel",
-        "blocked_by_robot",
-        "blocked_other",
-        "idle",
-    ];
-    let robot_ticks: u64 = ["before_95", "from_95"]
-        .iter()
-        .flat_map(|part| keys.iter().map(move |k| use_of(part, k)))
-        .sum();
-    assert_eq!(robot_ticks, 8 * sa["ticks"].as_u64().unwrap());
-    assert_eq!(
-        use_of("before_95", "cleaning") + use_of("from_95", "cleaning"),
-        6760
-    );
-    assert!(use_of("from_95", "cleaning") > 0);
+    the_time_use_adds_up(&sa, 8, 6760);
     assert_eq!(summary(&c)["engine"], "in-process");
     assert_eq!(
         comparable(sa.clone()),
@@ -101,35 +135,8 @@ fn eight_agent_processes_clean_the_default_floor_and_match_the_in_process_twin()
         comparable(summary(&c)),
         "processes and in-process twin"
     );
-    // The per-tick time series: one row per tick, the same from both engines.
-    let series = std::fs::read_to_string(a.join("timeseries.csv")).unwrap();
-    assert_eq!(
-        series,
-        std::fs::read_to_string(c.join("timeseries.csv")).unwrap(),
-        "timeseries.csv of processes and in-process twin"
-    );
+    the_time_series_agree(&a, &c);
     the_recorded_files_agree(&a, &c);
-    let rows: Vec<Vec<&str>> = series.lines().map(|l| l.split(',').collect()).collect();
-    assert_eq!(rows[0][0], "tick");
-    assert_eq!(
-        rows.len() as u64,
-        1 + summary(&a)["ticks"].as_u64().unwrap()
-    );
-    let col = |name: &str| rows[0].iter().position(|c| *c == name).unwrap();
-    let last = rows.last().unwrap();
-    assert_eq!(last[col("clean")], "6760");
-    assert_eq!(last[col("coverage")], "1");
-    let cleaned: u64 = rows[1..]
-        .iter()
-        .map(|r| r[col("cleaned")].parse::<u64>().unwrap())
-        .sum();
-    assert_eq!(cleaned, 6760, "the cleaned column adds up to the floor");
-    let rounds = rows[1..]
-        .iter()
-        .filter(|r| !r[col("fl_accuracy")].is_empty())
-        .count();
-    assert!(rounds > 0, "learning rounds appear when they close");
-    assert!(rows[1..].iter().any(|r| r[col("offsets_known")] != "0"));
     // The run folder: resolved scenario, one JSON-lines log per process.
     assert!(std::fs::read_to_string(a.join("scenario.toml"))
         .unwrap()

@@ -132,6 +132,38 @@ fn every_figure_rendered(dom: &str, html: &str) -> usize {
     figures
 }
 
+/// Two runs side by side: the in-process twin beside the processes' run `run`, whose page
+/// alone had `figures` figures.
+fn two_runs_side_by_side(browser: &Path, dir: &TempDir, run: &Path, figures: usize) {
+    let (o, twin) = run_in(
+        dir,
+        "twin",
+        None,
+        &["--agents", "4", "--max-ticks", "900", "--in-process"],
+    );
+    assert!(
+        o.status.code() == Some(0) || o.status.code() == Some(3),
+        "{}",
+        text(&o)
+    );
+    let both = dir.join("both");
+    let (r, t) = (run.display().to_string(), twin.display().to_string());
+    let o = robowire(&["report", &r, &t, "--out", both.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let html = std::fs::read_to_string(both.join("index.html")).unwrap();
+    let dom = browse(
+        browser,
+        &dir.join("profile"),
+        &both.join("index.html"),
+        &["--dump-dom"],
+    );
+    assert!(
+        every_figure_rendered(&dom, &html) > 2 * figures,
+        "both runs and the comparison"
+    );
+    the_table_shows_the_summary(&dom, 1, &summary(&twin));
+}
+
 #[test]
 fn the_report_opens_in_a_browser_with_every_figure_and_the_summarys_numbers() {
     let Some(browser) = chromium() else {
@@ -193,34 +225,7 @@ fn the_report_opens_in_a_browser_with_every_figure_and_the_summarys_numbers() {
     let size = std::fs::metadata(&shot).map(|m| m.len()).unwrap_or(0);
     assert!(size > 50_000, "a screenshot of the page ({size} bytes)");
     eprintln!("screenshot kept at {}", shot.display());
-    // Two runs side by side: the in-process twin beside the processes.
-    let (o, twin) = run_in(
-        &dir,
-        "twin",
-        None,
-        &["--agents", "4", "--max-ticks", "900", "--in-process"],
-    );
-    assert!(
-        o.status.code() == Some(0) || o.status.code() == Some(3),
-        "{}",
-        text(&o)
-    );
-    let both = dir.join("both");
-    let (r, t) = (run.display().to_string(), twin.display().to_string());
-    let o = robowire(&["report", &r, &t, "--out", both.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", text(&o));
-    let html = std::fs::read_to_string(both.join("index.html")).unwrap();
-    let dom = browse(
-        &browser,
-        &dir.join("profile"),
-        &both.join("index.html"),
-        &["--dump-dom"],
-    );
-    assert!(
-        every_figure_rendered(&dom, &html) > 2 * figures,
-        "both runs and the comparison"
-    );
-    the_table_shows_the_summary(&dom, 1, &summary(&twin));
+    two_runs_side_by_side(&browser, &dir, &run, figures);
 }
 
 #[test]

@@ -383,9 +383,15 @@ pub fn alignment_timeline(robots: u16, ticks: u64, found: &[Found]) -> String {
             );
         }
     }
+    method_legend(&mut s, &methods, left, top + h + 42.0);
+    s.push_str("</svg>");
+    s
+}
+
+/// The timeline's legend: a coloured dot per method, then the cross, on the row at `y`.
+fn method_legend(s: &mut String, methods: &[&str], left: f64, y: f64) {
     for (k, m) in methods.iter().enumerate() {
         let x = left + k as f64 * 120.0;
-        let y = top + h + 42.0;
         let _ = write!(
             s,
             r#"<circle cx="{x:.1}" cy="{y:.1}" r="5" fill="{}"/><text x="{:.1}" y="{:.1}" font-size="12">{}</text>"#,
@@ -399,10 +405,8 @@ pub fn alignment_timeline(robots: u16, ticks: u64, found: &[Found]) -> String {
         s,
         r#"<text x="{:.1}" y="{:.1}" font-size="12">× wrong offset · x axis: tick</text>"#,
         left + methods.len() as f64 * 120.0,
-        top + h + 46.0
+        y + 4.0
     );
-    s.push_str("</svg>");
-    s
 }
 
 fn ticks_of(ticks: u64) -> Vec<u64> {
