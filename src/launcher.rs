@@ -32,7 +32,8 @@ pub struct Launch<'a> {
     pub domain: Domain,
     /// Agents.
     pub agents: u16,
-    /// `(process, tick)`: SIGKILL that process once the world reports that tick (fault injection).
+    /// `(process, tick)`: that process SIGKILLs itself on reaching that tick, before its part of
+    /// it (fault injection, exact: the same faults give the same run).
     pub kill: Vec<(String, u64)>,
     /// Set by SIGINT/SIGTERM handlers.
     pub stop: Arc<AtomicBool>,
@@ -197,8 +198,12 @@ fn common_args(l: &Launch<'_>, log: &str) -> Vec<String> {
         "--log".into(),
         l.run_dir.join(log).display().to_string(),
     ];
+    let name = log.trim_end_matches(".jsonl");
+    // A fault strikes inside its process at exactly its tick (the earliest, if several).
+    if let Some(t) = l.kill.iter().filter(|(n, _)| n == name).map(|k| k.1).min() {
+        v.extend(["--sigkill-at-tick".into(), t.to_string()]);
+    }
     if let Some(every) = l.record_every {
-        let name = log.trim_end_matches(".jsonl");
         v.extend([
             "--record".into(),
             part_file(l.run_dir, name).display().to_string(),
@@ -294,8 +299,9 @@ fn progress_lines(
     (rx, reader)
 }
 
-/// Follows the world's progress until it exits: injects the `--kill` faults when their tick
-/// comes, passes Ctrl-C on as SIGTERM, then lets the others shut down (SIGTERM after 5 s).
+/// Follows the world's progress until it exits, passes Ctrl-C on as SIGTERM, then lets the
+/// others shut down (SIGTERM after 5 s). The `--kill` faults strike inside their processes
+/// (`--sigkill-at-tick`), at exactly their tick.
 fn supervise(
     l: &Launch<'_>,
     procs: &mut [Proc],
@@ -303,22 +309,17 @@ fn supervise(
     mut on_progress: impl FnMut(Progress),
 ) -> Result<Finished> {
     let (rx, reader) = progress_lines(stdout);
-    let mut kills = l.kill.clone();
     let mut interrupted = false;
+    // Until the world's first line (tick 0: everyone joined), a child that exits fails the run.
+    let mut started = false;
     loop {
+        if !started {
+            started = exited_in_start_up(procs, &rx, &mut on_progress)?;
+        }
         match rx.recv_timeout(Duration::from_millis(50)) {
             Ok(p) => {
-                kills.retain(|(name, tick)| {
-                    if p.tick < *tick {
-                        return true;
-                    }
-                    if let Some(proc) = procs.iter_mut().find(|x| x.name == *name) {
-                        tracing::warn!(process = %name, tick = p.tick, "sigkill_injected");
-                        proc.signal(libc::SIGKILL);
-                    }
-                    false
-                });
-                on_progress(p);
+                started = true;
+                on_progress(p)
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => {
@@ -348,6 +349,41 @@ fn supervise(
         leftovers_removed: 0,
         interrupted,
     })
+}
+
+/// During start-up: fails with the first child other than the world that has exited
+/// ("agent-1 exited during start-up (signal SIGKILL)"), unless the world's first progress
+/// line turns up meanwhile: it is handed to `on_progress` and the result is `true` (start-up
+/// was over). `false`: nobody exited.
+fn exited_in_start_up(
+    procs: &mut [Proc],
+    rx: &mpsc::Receiver<Progress>,
+    on_progress: &mut impl FnMut(Progress),
+) -> Result<bool> {
+    let Some(dead) = procs[1..].iter_mut().find_map(|p| {
+        let name = p.name.clone();
+        p.poll().map(|s| (name, s))
+    }) else {
+        return Ok(false);
+    };
+    // The world's line may still be on its way while a child died just after start-up.
+    if let Ok(p) = rx.recv_timeout(Duration::from_millis(300)) {
+        on_progress(p);
+        return Ok(true);
+    }
+    let how = match (
+        dead.1.code(),
+        std::os::unix::process::ExitStatusExt::signal(&dead.1),
+    ) {
+        (Some(c), _) => format!("exit code {c}"),
+        (None, Some(s)) => format!("signal {}", signal_name(s)),
+        (None, None) => "unknown status".into(),
+    };
+    tracing::error!(process = %dead.0, status = %how, "exited_during_start_up");
+    bail!(
+        "{} exited during start-up ({how}); see its .stderr and .jsonl in the run folder",
+        dead.0
+    )
 }
 
 /// Waits up to `grace` for every process to exit.

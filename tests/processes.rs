@@ -493,3 +493,72 @@ fn a_process_started_with_another_scenario_is_refused_and_the_keys_are_named() {
         "{err}"
     );
 }
+
+#[test]
+fn a_kill_strikes_at_exactly_its_tick_and_gives_the_same_run_every_time() {
+    let dir = TempDir::new("exact-kill");
+    let runs: Vec<_> = (0..2)
+        .map(|k| {
+            let d = TestDomain::new(&format!("ek{k}"));
+            let args = [
+                "--agents",
+                "4",
+                "--max-ticks",
+                "400",
+                "--kill",
+                "agent-1@50",
+                "--kill",
+                "broker@120",
+            ];
+            let (o, out) = run_in(&dir, &format!("r{k}"), Some(&d), &args);
+            assert!(
+                o.status.code() == Some(0) || o.status.code() == Some(3),
+                "{}",
+                text(&o)
+            );
+            out
+        })
+        .collect();
+    let (a, b) = (summary(&runs[0]), summary(&runs[1]));
+    assert_eq!(a["dead_agents"], 1);
+    assert_eq!(
+        a["trace_digest"], b["trace_digest"],
+        "the same faults, the same run"
+    );
+    assert_eq!(a["brokerless_ticks"], b["brokerless_ticks"]);
+    assert!(
+        a["brokerless_ticks"].as_u64().unwrap() > 0,
+        "the broker died"
+    );
+    // Robot 1 stood on the floor until tick 49 and was gone from tick 50.
+    let paths = std::fs::read_to_string(runs[0].join("paths.csv")).unwrap();
+    let last = paths
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("1"))
+        .map(|l| l.split(',').next().unwrap().parse::<u64>().unwrap())
+        .max();
+    assert_eq!(last, Some(49));
+}
+
+#[test]
+fn a_process_that_dies_in_start_up_fails_the_run_at_once_and_says_who() {
+    let dir = TempDir::new("start-dead");
+    for victim in ["agent-1", "broker"] {
+        let d = TestDomain::new(&format!("sd{}", &victim[..2]));
+        let started = Instant::now();
+        let kill = format!("{victim}@0");
+        let (o, _) = run_in(&dir, victim, Some(&d), &["--agents", "2", "--kill", &kill]);
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+        assert!(
+            text(&o).contains(&format!("{victim} exited during start-up (signal SIGKILL)")),
+            "{}",
+            text(&o)
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(15),
+            "not after the start-up timeout"
+        );
+        assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+    }
+}

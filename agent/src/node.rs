@@ -30,8 +30,9 @@ pub struct AgentNodeConfig {
     pub wake_peers: usize,
     /// Notifier bound of the agent's own wake-up event (must match the world's).
     pub own_wake_peers: usize,
-    /// Fault injection: abort the process (no cleanup, like a crash) on reaching this tick.
-    pub crash_at_tick: Option<u64>,
+    /// Fault injection: the process ends itself (abort or SIGKILL, no cleanup) on reaching
+    /// this tick, before stepping it.
+    pub fault: Option<robowire_proto::fault::FaultAt>,
     /// The run's key for signing model updates.
     pub key: [u8; robowire_proto::learning::KEY_LEN],
     /// With typed dirt: write the final model and samples here when the run ends.
@@ -72,6 +73,11 @@ pub fn serve(
     let bell = ep
         .bell(&services::agent_wake(id), cfg.own_wake_peers)?
         .with_timer(services::AGENT_TIMER);
+    if let Some(f) = cfg.fault.filter(|f| f.tick == 0) {
+        // Tick 0 is start-up: the process dies with its services open, before its hello.
+        warn!(fault = f.fault.name(), "fault_injected_in_start_up");
+        f.strike();
+    }
     bell.with_sleeper(|sleeper| loop {
         shell.follower.hello(&mut shell.steps, &shell.world_wake);
         match shell.read_observations()? {
@@ -87,7 +93,7 @@ pub fn serve(
                         .ok();
                 }
                 let t = obs.tick;
-                shell.step(obs, cfg.crash_at_tick)?;
+                shell.step(obs, cfg.fault)?;
                 if let Some(w) = &mut watch {
                     w(&shell.core, t);
                 }
@@ -173,12 +179,16 @@ impl Shell {
 
     /// One tick: read the inbox, run the core, publish the step and wake the broker (or the
     /// world, when it says there is no broker).
-    fn step(&mut self, obs: Observation, crash_at: Option<u64>) -> Result<(), AgentNodeError> {
+    fn step(
+        &mut self,
+        obs: Observation,
+        fault: Option<robowire_proto::fault::FaultAt>,
+    ) -> Result<(), AgentNodeError> {
         self.read_inboxes()?;
         let t = obs.tick;
-        if crash_at.is_some_and(|k| t.0 >= k) {
-            warn!(tick = t.0, "crash_injected");
-            std::process::abort();
+        if let Some(f) = fault.filter(|f| f.due(t.0)) {
+            warn!(tick = t.0, fault = f.fault.name(), "fault_injected");
+            f.strike();
         }
         let _span = info_span!("tick", tick = t.0).entered();
         let inbox_t = self.inboxes.remove(&t).unwrap_or(Inbox {

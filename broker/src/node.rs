@@ -35,6 +35,8 @@ pub struct BrokerNodeConfig {
     /// The held-out test set the fusion center evaluates global models on (`fedavg`; the
     /// launcher draws it from the world's truth).
     pub test: Vec<robowire_proto::learning::Sample>,
+    /// Fault injection: the process ends itself on reaching this tick, before closing it.
+    pub fault: Option<robowire_proto::fault::FaultAt>,
 }
 
 /// Why the broker process failed.
@@ -83,8 +85,17 @@ pub fn serve(
     if watch.is_some() {
         core.record_fates();
     }
+    if let Some(f) = cfg.fault.filter(|f| f.tick == 0) {
+        // Tick 0 is start-up: the process dies with its services open, before its hello.
+        warn!(fault = f.fault.name(), "fault_injected_in_start_up");
+        f.strike();
+    }
     let follower = Follower::new(Origin::Broker, s.to_toml());
-    bell.with_sleeper(|sleeper| main(&ep, &mut ports, &mut core, follower, sleeper, &mut watch))??;
+    bell.with_sleeper(|sleeper| {
+        main(
+            &ep, &mut ports, &mut core, follower, sleeper, &mut watch, cfg.fault,
+        )
+    })??;
     Ok(core.links().clone())
 }
 
@@ -95,8 +106,12 @@ fn main(
     mut follower: Follower,
     sleeper: &Sleeper<'_>,
     watch: &mut Option<&mut Watch<'_>>,
+    fault: Option<robowire_proto::fault::FaultAt>,
 ) -> Result<(), BrokerNodeError> {
-    let mut ticks = Ticks::default();
+    let mut ticks = Ticks {
+        fault,
+        ..Ticks::default()
+    };
     loop {
         follower.hello(&mut ports.to_world, &ports.world_wake);
         // The world's word first: it is published before any step of its tick.
@@ -125,6 +140,8 @@ struct Ticks {
     open: Option<Open>,
     closed: Tick,
     steps: BTreeMap<Tick, BTreeMap<AgentId, AgentStep>>,
+    /// Fault injection: ends the process on reaching its tick.
+    fault: Option<robowire_proto::fault::FaultAt>,
 }
 
 impl Ticks {
@@ -191,6 +208,10 @@ impl Ticks {
             return Ok(false);
         };
         let t = o.start.tick;
+        if let Some(f) = self.fault.filter(|f| f.due(t.0)) {
+            warn!(tick = t.0, fault = f.fault.name(), "fault_injected");
+            f.strike();
+        }
         let live = o.start.live.len();
         let have = self.steps.get(&t).map_or(0, |m| {
             o.start.live.iter().filter(|a| m.contains_key(a)).count()

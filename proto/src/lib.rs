@@ -23,6 +23,7 @@ pub mod agent_to_broker;
 pub mod broker_to_agent;
 pub mod broker_to_world;
 pub mod codec;
+pub mod fault;
 pub mod flood;
 pub mod frame;
 pub mod geom;

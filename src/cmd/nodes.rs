@@ -6,6 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use robowire_agent::node::{self as agent_node, AgentNodeConfig};
 use robowire_broker::node::{self as broker_node, BrokerNodeConfig};
+use robowire_proto::fault::{Fault, FaultAt};
 use robowire_proto::ids::AgentId;
 use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
 use robowire_proto::transport::Domain;
@@ -171,11 +172,20 @@ impl WorldCmd {
     }
 }
 
+/// A fault at `tick`, if one is given.
+fn fault_at(tick: Option<u64>, fault: Fault) -> Option<FaultAt> {
+    tick.map(|tick| FaultAt { tick, fault })
+}
+
 /// `robowire broker`
 #[derive(Args, Debug)]
 pub struct BrokerCmd {
     #[command(flatten)]
     common: ProcessArgs,
+    /// Fault injection: SIGKILL this process at this tick, before it closes it (what `run
+    /// --kill broker@TICK` does)
+    #[arg(long, value_name = "TICK")]
+    sigkill_at_tick: Option<u64>,
     /// Write every frame's fate per sender and receiver (CSV) here when the run ends
     #[arg(long, value_name = "FILE")]
     links: Option<PathBuf>,
@@ -208,6 +218,7 @@ impl BrokerCmd {
                 grid,
                 key,
                 test,
+                fault: fault_at(self.sigkill_at_tick, Fault::Kill),
             },
             watch,
         );
@@ -229,8 +240,12 @@ pub struct AgentCmd {
     #[arg(long)]
     id: u16,
     /// Fault injection: abort this process (no cleanup, like a crash) at this tick
-    #[arg(long, value_name = "TICK")]
+    #[arg(long, value_name = "TICK", conflicts_with = "sigkill_at_tick")]
     crash_at_tick: Option<u64>,
+    /// Fault injection: SIGKILL this process at this tick, before it steps it (what `run
+    /// --kill agent-<id>@TICK` does)
+    #[arg(long, value_name = "TICK")]
+    sigkill_at_tick: Option<u64>,
     /// With typed dirt: write the final model and the samples here when the run ends (for the
     /// evaluation only; samples never go over the medium)
     #[arg(long, value_name = "FILE")]
@@ -267,7 +282,8 @@ impl AgentCmd {
                 id: AgentId(self.id),
                 wake_peers,
                 own_wake_peers: AGENT_WAKE_PEERS,
-                crash_at_tick: self.crash_at_tick,
+                fault: fault_at(self.crash_at_tick, Fault::Abort)
+                    .or(fault_at(self.sigkill_at_tick, Fault::Kill)),
                 key,
                 samples_out: self.common.file(
                     &self.samples_out,

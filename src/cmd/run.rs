@@ -38,8 +38,9 @@ pub struct RunCmd {
     /// same with any number)
     #[arg(long, default_value_t = 0, requires = "in_process")]
     threads: usize,
-    /// Fault injection: SIGKILL a process once the world reaches TICK (repeatable), e.g.
-    /// agent-3@200 or broker@500
+    /// Fault injection: the process SIGKILLs itself on reaching TICK, before its part of it,
+    /// so the same faults give the same run (repeatable), e.g. agent-3@200 or broker@500; @0
+    /// kills it during start-up
     #[arg(long, value_name = "NAME@TICK", value_parser = parse_kill)]
     kill: Vec<(String, u64)>,
     /// Seconds the world waits for every process to join

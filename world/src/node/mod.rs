@@ -237,6 +237,10 @@ impl Run<'_> {
 
     fn main(&mut self, sleeper: &Sleeper<'_>, wall: &mut f64) -> Result<(), WorldNodeError> {
         self.startup(sleeper)?;
+        if self.cfg.progress_every.is_some() {
+            // Tick 0: everyone joined (the launcher watches start-up until this line).
+            self.progress_line(0, 0.0);
+        }
         let mut last_progress = Instant::now();
         let started = Instant::now();
         loop {
@@ -267,15 +271,7 @@ impl Run<'_> {
                     "progress"
                 );
                 if self.cfg.progress_every.is_some() {
-                    let mut out = std::io::stdout().lock();
-                    let _ = writeln!(
-                        out,
-                        "{{\"tick\":{},\"coverage\":{},\"live\":{}}}",
-                        t.0,
-                        report.coverage,
-                        self.world.live().len()
-                    );
-                    let _ = out.flush();
+                    self.progress_line(t.0, report.coverage);
                 }
             }
             if let Some(end) = report.end {
@@ -406,6 +402,17 @@ impl Run<'_> {
             }),
         );
         Self::send_logged(&mut self.ports.to_broker, &env);
+    }
+
+    /// A JSON progress line on stdout, for the launcher.
+    fn progress_line(&self, tick: u64, coverage: f64) {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(
+            out,
+            "{{\"tick\":{tick},\"coverage\":{coverage},\"live\":{}}}",
+            self.world.live().len()
+        );
+        let _ = out.flush();
     }
 
     fn play(&mut self, sleeper: &Sleeper<'_>, t: Tick) -> Result<StepReport, WorldNodeError> {
