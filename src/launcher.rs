@@ -35,6 +35,8 @@ pub struct Launch<'a> {
     /// `(process, tick)`: that process SIGKILLs itself on reaching that tick, before its part of
     /// it (fault injection, exact: the same faults give the same run).
     pub kill: Vec<(String, u64)>,
+    /// `(agent, (tick, ms))`: that agent stands still for `ms` on reaching the tick.
+    pub pause: Vec<(String, (u64, u64))>,
     /// Set by SIGINT/SIGTERM handlers.
     pub stop: Arc<AtomicBool>,
     /// How long the world waits for everyone to join.
@@ -202,6 +204,9 @@ fn common_args(l: &Launch<'_>, log: &str) -> Vec<String> {
     // A fault strikes inside its process at exactly its tick (the earliest, if several).
     if let Some(t) = l.kill.iter().filter(|(n, _)| n == name).map(|k| k.1).min() {
         v.extend(["--sigkill-at-tick".into(), t.to_string()]);
+    }
+    if let Some((_, (t, ms))) = l.pause.iter().find(|(n, _)| n == name) {
+        v.extend(["--pause-at-tick".into(), format!("{t}:{ms}")]);
     }
     if let Some(every) = l.record_every {
         v.extend([

@@ -562,3 +562,29 @@ fn a_process_that_dies_in_start_up_fails_the_run_at_once_and_says_who() {
         assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
     }
 }
+
+#[test]
+fn a_paused_agent_is_late_for_the_pause_then_catches_up_and_the_run_finishes() {
+    // A robot that stands still for 1 s at tick 100 (as if SIGSTOPped and resumed) misses the
+    // 200 ms deadlines of about five ticks, then steps again; the others go on cleaning.
+    let dir = TempDir::new("pause");
+    let d = TestDomain::new("pause");
+    let args = [
+        "--agents",
+        "4",
+        "--tick-deadline-ms",
+        "200",
+        "--pause",
+        "agent-2@100:1000",
+    ];
+    let s = run_ok(&dir, "p", Some(&d), &args);
+    assert_eq!(s["coverage"], 1.0, "the run finishes");
+    assert_eq!(s["dead_agents"], 0);
+    let late = s["late_steps"].as_u64().unwrap();
+    assert!(
+        (3..=10).contains(&late),
+        "{late} late steps for a 1 s pause"
+    );
+    let log = std::fs::read_to_string(dir.join("p").join("agent-2.jsonl")).unwrap();
+    assert!(log.contains("\"pause_injected\""), "the pause is logged");
+}

@@ -33,6 +33,9 @@ pub struct AgentNodeConfig {
     /// Fault injection: the process ends itself (abort or SIGKILL, no cleanup) on reaching
     /// this tick, before stepping it.
     pub fault: Option<robowire_proto::fault::FaultAt>,
+    /// Fault injection: `(tick, ms)`: on reaching the tick the process stands still for that
+    /// long before stepping it, as if stopped (SIGSTOP) and resumed.
+    pub pause: Option<(u64, u64)>,
     /// The run's key for signing model updates.
     pub key: [u8; robowire_proto::learning::KEY_LEN],
     /// With typed dirt: write the final model and samples here when the run ends.
@@ -93,6 +96,10 @@ pub fn serve(
                         .ok();
                 }
                 let t = obs.tick;
+                if let Some((_, ms)) = cfg.pause.filter(|p| p.0 == t.0) {
+                    warn!(tick = t.0, ms, "pause_injected");
+                    std::thread::sleep(std::time::Duration::from_millis(ms));
+                }
                 shell.step(obs, cfg.fault)?;
                 if let Some(w) = &mut watch {
                     w(&shell.core, t);

@@ -137,6 +137,7 @@ fn as_processes(s: &Scenario) -> Result<(f64, u64, Vec<ProcessRecord>)> {
             domain: Domain::new(&Domain::unique_name("bnc"))?,
             agents: s.agents,
             kill: Vec::new(),
+            pause: Vec::new(),
             stop: Arc::new(AtomicBool::new(false)),
             startup_timeout_s: 120,
             // The bench measures the runtime, not the recording.

@@ -172,6 +172,18 @@ impl WorldCmd {
     }
 }
 
+/// `TICK:MS`, e.g. `200:1000`.
+pub fn parse_pause(s: &str) -> Result<(u64, u64), String> {
+    let (t, ms) = s
+        .split_once(':')
+        .ok_or_else(|| format!("`{s}`: expected TICK:MS, e.g. 200:1000"))?;
+    let num = |v: &str, what: &str| {
+        v.parse::<u64>()
+            .map_err(|_| format!("`{s}`: `{v}` is not a {what}"))
+    };
+    Ok((num(t, "tick")?, num(ms, "number of milliseconds")?))
+}
+
 /// A fault at `tick`, if one is given.
 fn fault_at(tick: Option<u64>, fault: Fault) -> Option<FaultAt> {
     tick.map(|tick| FaultAt { tick, fault })
@@ -246,6 +258,10 @@ pub struct AgentCmd {
     /// --kill agent-<id>@TICK` does)
     #[arg(long, value_name = "TICK")]
     sigkill_at_tick: Option<u64>,
+    /// Fault injection: stand still for MS milliseconds on reaching TICK, before stepping it,
+    /// as if stopped and resumed (what `run --pause agent-<id>@TICK:MS` does)
+    #[arg(long, value_name = "TICK:MS", value_parser = parse_pause)]
+    pause_at_tick: Option<(u64, u64)>,
     /// With typed dirt: write the final model and the samples here when the run ends (for the
     /// evaluation only; samples never go over the medium)
     #[arg(long, value_name = "FILE")]
@@ -284,6 +300,7 @@ impl AgentCmd {
                 own_wake_peers: AGENT_WAKE_PEERS,
                 fault: fault_at(self.crash_at_tick, Fault::Abort)
                     .or(fault_at(self.sigkill_at_tick, Fault::Kill)),
+                pause: self.pause_at_tick,
                 key,
                 samples_out: self.common.file(
                     &self.samples_out,

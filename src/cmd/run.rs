@@ -43,6 +43,10 @@ pub struct RunCmd {
     /// kills it during start-up
     #[arg(long, value_name = "NAME@TICK", value_parser = parse_kill)]
     kill: Vec<(String, u64)>,
+    /// Fault injection: the agent stands still for MS milliseconds on reaching TICK, before
+    /// stepping it, as if stopped and resumed (repeatable), e.g. agent-2@100:1000
+    #[arg(long, value_name = "NAME@TICK:MS", value_parser = parse_pause)]
+    pause: Vec<(String, (u64, u64))>,
     /// Seconds the world waits for every process to join
     #[arg(long, default_value_t = 30)]
     startup_timeout_s: u64,
@@ -55,6 +59,18 @@ pub struct RunCmd {
     /// Ticks between two recorded grids in run.mcap (the floor, each robot's believed map)
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     record_every: u64,
+}
+
+fn parse_pause(s: &str) -> Result<(String, (u64, u64)), String> {
+    let (name, rest) = s
+        .split_once('@')
+        .ok_or_else(|| format!("`{s}`: expected agent-<id>@TICK:MS, e.g. agent-2@100:1000"))?;
+    if robowire_proto::services::agent_of_node(name).is_none() {
+        return Err(format!(
+            "`{s}`: `{name}` is not `agent-<id>` (only agents pause)"
+        ));
+    }
+    Ok((name.to_string(), super::nodes::parse_pause(rest)?))
 }
 
 fn parse_kill(s: &str) -> Result<(String, u64), String> {
@@ -125,12 +141,17 @@ impl RunCmd {
     /// Runs the experiment.
     pub fn execute(self) -> Result<ExitCode> {
         let (s, grid) = self.scenario.resolve()?;
-        for (name, _) in &self.kill {
+        let names = self
+            .kill
+            .iter()
+            .map(|k| &k.0)
+            .chain(self.pause.iter().map(|p| &p.0));
+        for name in names {
             if let Some(a) =
                 robowire_proto::services::agent_of_node(name).filter(|a| a.0 >= s.agents)
             {
                 bail!(
-                    "--kill {name}@..: there is no agent {a} among {} agents",
+                    "--kill/--pause {name}@..: there is no agent {a} among {} agents",
                     s.agents
                 );
             }
@@ -245,6 +266,7 @@ impl RunCmd {
                 domain,
                 agents: s.agents,
                 kill: self.kill.clone(),
+                pause: self.pause.clone(),
                 stop: stop.clone(),
                 startup_timeout_s: self.startup_timeout_s,
                 record_every: (!self.no_record).then_some(self.record_every),
