@@ -150,6 +150,8 @@ pub struct Finished {
 
 /// Spawns and supervises the processes; `on_progress` sees each progress line of the world.
 pub fn launch(l: &Launch<'_>, on_progress: impl FnMut(Progress)) -> Result<Finished> {
+    // Held until the run is over: no second launcher can take this domain meanwhile.
+    let _lock = l.domain.lock()?;
     let busy = l.domain.live_nodes();
     if !busy.is_empty() {
         bail!(

@@ -588,3 +588,58 @@ fn a_paused_agent_is_late_for_the_pause_then_catches_up_and_the_run_finishes() {
     let log = std::fs::read_to_string(dir.join("p").join("agent-2.jsonl")).unwrap();
     assert!(log.contains("\"pause_injected\""), "the pause is logged");
 }
+
+#[test]
+fn two_launchers_started_at_once_on_one_domain_never_share_it() {
+    let dir = TempDir::new("race");
+    let d = TestDomain::new("race");
+    let out = |k: &str| dir.join(k).display().to_string();
+    let (oa, ob) = (out("a"), out("b"));
+    let args = |o: &str| {
+        [
+            "run",
+            "--quiet",
+            "--agents",
+            "2",
+            "--max-ticks",
+            "200",
+            "--domain",
+            &d.name,
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([o.to_string()])
+        .collect::<Vec<_>>()
+    };
+    let (wa, wb) = (args(&oa), args(&ob));
+    let a = ChildGuard::spawn(&wa.iter().map(String::as_str).collect::<Vec<_>>());
+    let b = ChildGuard::spawn(&wb.iter().map(String::as_str).collect::<Vec<_>>());
+    let outs = [
+        a.wait(Duration::from_secs(120)),
+        b.wait(Duration::from_secs(120)),
+    ];
+    let refused = outs
+        .iter()
+        .filter(|o| text(o).contains("in use by another robowire launcher"))
+        .count();
+    let ran = outs
+        .iter()
+        .filter(|o| o.status.code() == Some(0) || o.status.code() == Some(3))
+        .count();
+    // Either one ran while the other was refused, or (if the first had ended already) both
+    // ran one after the other; never two at once in one domain.
+    assert!(
+        refused + ran == 2 && ran >= 1,
+        "{}\n{}",
+        text(&outs[0]),
+        text(&outs[1])
+    );
+    for (o, dir) in outs.iter().zip([&oa, &ob]) {
+        if o.status.code() == Some(3) || o.status.code() == Some(0) {
+            let s = summary(std::path::Path::new(dir));
+            assert_eq!(s["dead_agents"], 0, "undisturbed");
+            assert_eq!(s["late_steps"], 0);
+        }
+    }
+}

@@ -21,6 +21,7 @@ mod countdown;
 mod domain;
 mod endpoint;
 mod follower;
+mod lock;
 mod process;
 #[cfg(test)]
 mod tests;
@@ -29,6 +30,7 @@ pub use countdown::Countdown;
 pub use domain::{Domain, MAX_DOMAIN_LEN, ROOT_BASE};
 pub use endpoint::{state_of, Endpoint, Inlet, Outlet, PeerState, Shape};
 pub use follower::{Follower, FollowerError};
+pub use lock::{DomainLock, LockError};
 pub use process::ProcessMark;
 use thiserror::Error;
 pub use wake::{Bell, Ipc, Ringer, Sleeper, Wake, TIMER_EVENT, TIMER_PERIOD};
