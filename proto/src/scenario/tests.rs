@@ -83,6 +83,11 @@ fn out_of_range_values_name_field_and_value() {
         (|s| s.fl.batch = 0, "fl.batch"),
         (|s| s.fl.l2 = f64::NAN, "fl.l2"),
         (|s| s.fl.norm_bound = 0.0, "fl.norm_bound"),
+        (|s| s.fl.norm_bound = f64::INFINITY, "fl.norm_bound"),
+        (|s| s.fl.epochs = 1_000_000_000, "fl.epochs"),
+        (|s| s.fl.epochs = 0, "fl.epochs"),
+        (|s| s.fl.batch = 1 << 20, "fl.batch"),
+        (|s| s.fdp_depth = 1_000_000, "fdp_depth"),
     ] {
         let mut sut = Scenario::default();
         f(&mut sut);

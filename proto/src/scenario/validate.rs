@@ -3,6 +3,14 @@
 
 use super::{bad, FieldError, Scenario};
 
+/// The most local epochs a robot may train per round (`fl.epochs`; the default is 5).
+pub const MAX_EPOCHS: u32 = 1000;
+/// The largest training batch (`fl.batch`; the default is 16).
+pub const MAX_BATCH: u32 = 65_536;
+/// The largest fixed-depth planning window (`fdp_depth`, Manhattan distance d of Eq. 8.23;
+/// the default is 3): the window holds about 2d² cells, searched every step.
+pub const MAX_FDP_DEPTH: u32 = 256;
+
 impl Scenario {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), FieldError> {
@@ -74,22 +82,43 @@ impl Scenario {
         if !(f.lr > 0.0 && f.lr.is_finite()) {
             return Err(bad("fl.lr", f.lr, "must be positive"));
         }
-        if f.batch == 0 {
-            return Err(bad("fl.batch", 0, "must be at least 1"));
+        // Upper bounds where a value sets work per tick: past them every robot would miss
+        // every deadline, which looks like a slow run rather than a wrong scenario.
+        if !(1..=MAX_BATCH).contains(&f.batch) {
+            return Err(bad(
+                "fl.batch",
+                f.batch,
+                &format!("must be within 1..={MAX_BATCH}"),
+            ));
+        }
+        if !(1..=MAX_EPOCHS).contains(&f.epochs) {
+            return Err(bad(
+                "fl.epochs",
+                f.epochs,
+                &format!("must be within 1..={MAX_EPOCHS}"),
+            ));
         }
         if !(f.l2 >= 0.0 && f.l2.is_finite()) {
             return Err(bad("fl.l2", f.l2, "must be ≥ 0"));
         }
-        if f.norm_bound.is_nan() || f.norm_bound <= 0.0 {
-            return Err(bad("fl.norm_bound", f.norm_bound, "must be positive"));
+        if !(f.norm_bound > 0.0 && f.norm_bound.is_finite()) {
+            return Err(bad(
+                "fl.norm_bound",
+                f.norm_bound,
+                "must be positive and finite",
+            ));
         }
         Ok(())
     }
 
     /// The policies' parameters and the `[learning]` table.
     fn validate_policies(&self) -> Result<(), FieldError> {
-        if self.fdp_depth == 0 {
-            return Err(bad("fdp_depth", 0, "must be at least 1"));
+        if !(1..=MAX_FDP_DEPTH).contains(&self.fdp_depth) {
+            return Err(bad(
+                "fdp_depth",
+                self.fdp_depth,
+                &format!("must be within 1..={MAX_FDP_DEPTH}"),
+            ));
         }
         if self.cep_a == 0 {
             return Err(bad("cep_a", 0, "must be at least 1"));
