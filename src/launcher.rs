@@ -148,6 +148,17 @@ pub struct Finished {
     pub interrupted: bool,
 }
 
+/// Removes what earlier runs killed by SIGKILL left behind: domains untouched for 10 s that no
+/// process holds and none of whose nodes lives.
+fn sweep_abandoned() {
+    for d in Domain::abandoned(Duration::from_secs(10)) {
+        match d.remove_leftovers() {
+            Ok(r) => tracing::info!(domain = d.name(), removed = %r, "abandoned_domain_cleaned"),
+            Err(e) => tracing::warn!(domain = d.name(), error = %e, "abandoned_domain_not_cleaned"),
+        }
+    }
+}
+
 /// Spawns and supervises the processes; `on_progress` sees each progress line of the world.
 pub fn launch(l: &Launch<'_>, on_progress: impl FnMut(Progress)) -> Result<Finished> {
     // Held until the run is over: no second launcher can take this domain meanwhile.
@@ -163,6 +174,7 @@ pub fn launch(l: &Launch<'_>, on_progress: impl FnMut(Progress)) -> Result<Finis
     l.domain
         .remove_leftovers()
         .with_context(|| format!("cannot clean stale files of domain {}", l.domain.name()))?;
+    sweep_abandoned();
     let exe = std::env::current_exe().context("cannot find this executable")?;
     // The run's MAC key for model updates, readable by its owner only, shared by the broker
     // (the fusion center) and the agents.
@@ -228,7 +240,13 @@ fn spawn_all(
     procs: &mut Vec<Proc>,
 ) -> Result<std::process::ChildStdout> {
     let common = |log: &str| common_args(l, log);
-    let key_args = vec!["--fl-key".to_string(), key_file.display().to_string()];
+    // The agents and the broker wait longer than the world, whose error names who is missing.
+    let key_args = vec![
+        "--fl-key".to_string(),
+        key_file.display().to_string(),
+        "--startup-timeout-s".into(),
+        (l.startup_timeout_s + 10).to_string(),
+    ];
     let mut world_args = vec!["world".to_string()];
     world_args.extend(common("world.jsonl"));
     world_args.extend([
@@ -415,7 +433,7 @@ fn reap(l: &Launch<'_>, procs: &mut [Proc]) -> usize {
         l.run_dir.join("processes.json"),
         serde_json::to_string_pretty(&records).unwrap_or_default() + "\n",
     );
-    let removed = l.domain.remove_leftovers().unwrap_or(0);
+    let removed = l.domain.remove_leftovers().map(|r| r.total()).unwrap_or(0);
     for r in &records {
         let signal = r.signal.map(signal_name);
         tracing::info!(

@@ -5,6 +5,7 @@ mod util;
 
 mod cli;
 mod corpus;
+mod faults;
 mod learning;
 mod policies;
 mod processes;

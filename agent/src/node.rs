@@ -30,6 +30,8 @@ pub struct AgentNodeConfig {
     pub wake_peers: usize,
     /// Notifier bound of the agent's own wake-up event (must match the world's).
     pub own_wake_peers: usize,
+    /// How long it waits for a world to take it into a run before it gives up.
+    pub startup_timeout: std::time::Duration,
     /// Fault injection: the process ends itself (abort or SIGKILL, no cleanup) on reaching
     /// this tick, before stepping it.
     pub fault: Option<robowire_proto::fault::FaultAt>,
@@ -68,7 +70,7 @@ pub fn serve(
         broker_wake: ep.ringer(services::BROKER_WAKE, cfg.wake_peers)?,
         world_wake: ep.ringer(services::WORLD_WAKE, cfg.wake_peers)?,
         core: Agent::new(agent_cfg),
-        follower: Follower::new(Origin::Agent(id), s.to_toml()),
+        follower: Follower::new(Origin::Agent(id), s.to_toml(), cfg.startup_timeout),
         inboxes: BTreeMap::new(),
         last_tick: Tick(0),
         countdown: None,

@@ -35,6 +35,8 @@ pub struct BrokerNodeConfig {
     /// The held-out test set the fusion center evaluates global models on (`fedavg`; the
     /// launcher draws it from the world's truth).
     pub test: Vec<robowire_proto::learning::Sample>,
+    /// How long it waits for a world to take it into a run before it gives up.
+    pub startup_timeout: std::time::Duration,
     /// Fault injection: the process ends itself on reaching this tick, before closing it.
     pub fault: Option<robowire_proto::fault::FaultAt>,
 }
@@ -90,7 +92,7 @@ pub fn serve(
         warn!(fault = f.fault.name(), "fault_injected_in_start_up");
         f.strike();
     }
-    let follower = Follower::new(Origin::Broker, s.to_toml());
+    let follower = Follower::new(Origin::Broker, s.to_toml(), cfg.startup_timeout);
     bell.with_sleeper(|sleeper| {
         main(
             &ep, &mut ports, &mut core, follower, sleeper, &mut watch, cfg.fault,

@@ -40,6 +40,11 @@ pub struct ProcessArgs {
     /// Ticks between two recorded grids (floor, believed maps)
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     pub record_every: u64,
+    /// Seconds to wait at start-up: the world for every agent and the broker to say hello,
+    /// an agent or the broker for a world to take it into a run; then it gives up, saying why
+    #[arg(long, value_name = "S", default_value_t = 30,
+          value_parser = clap::value_parser!(u64).range(1..=3600))]
+    pub startup_timeout_s: u64,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
 }
@@ -120,9 +125,10 @@ pub struct WorldCmd {
     /// Print a JSON progress line on stdout every this many ms (0: never)
     #[arg(long, default_value_t = 0)]
     progress_ms: u64,
-    /// Seconds to wait for every agent (and the broker) to join
-    #[arg(long, default_value_t = 30)]
-    startup_timeout_s: u64,
+    /// Run without a broker: no medium, no radio, no learning over it (without this flag a
+    /// world whose broker never says hello fails at the end of its start-up timeout)
+    #[arg(long)]
+    without_broker: bool,
 }
 
 impl WorldCmd {
@@ -138,7 +144,8 @@ impl WorldCmd {
             scenario,
             domain,
             grid,
-            startup_timeout: Duration::from_secs(self.startup_timeout_s),
+            startup_timeout: Duration::from_secs(self.common.startup_timeout_s),
+            without_broker: self.without_broker,
             progress_every: (self.progress_ms > 0).then(|| Duration::from_millis(self.progress_ms)),
         };
         let mut sink = crate::record::Sink::open(self.common.record_file("world").as_deref())?;
@@ -230,6 +237,7 @@ impl BrokerCmd {
                 grid,
                 key,
                 test,
+                startup_timeout: Duration::from_secs(self.common.startup_timeout_s),
                 fault: fault_at(self.sigkill_at_tick, Fault::Kill),
             },
             watch,
@@ -298,6 +306,7 @@ impl AgentCmd {
                 id: AgentId(self.id),
                 wake_peers,
                 own_wake_peers: AGENT_WAKE_PEERS,
+                startup_timeout: Duration::from_secs(self.common.startup_timeout_s),
                 fault: fault_at(self.crash_at_tick, Fault::Abort)
                     .or(fault_at(self.sigkill_at_tick, Fault::Kill)),
                 pause: self.pause_at_tick,

@@ -47,8 +47,8 @@ pub struct RunCmd {
     /// stepping it, as if stopped and resumed (repeatable), e.g. agent-2@100:1000
     #[arg(long, value_name = "NAME@TICK:MS", value_parser = parse_pause)]
     pause: Vec<(String, (u64, u64))>,
-    /// Seconds the world waits for every process to join
-    #[arg(long, default_value_t = 30)]
+    /// Seconds the world waits for every process to join, 1..=3600
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..=3600))]
     startup_timeout_s: u64,
     /// Print only the summary (no progress)
     #[arg(long, short)]

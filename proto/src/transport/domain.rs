@@ -144,24 +144,123 @@ impl Domain {
         found
     }
 
-    /// Deletes every leftover of the domain (run it only when no process of the domain is alive).
-    /// Returns how many entries it removed.
-    pub fn remove_leftovers(&self) -> std::io::Result<usize> {
-        let mut removed = 0;
+    /// Deletes every leftover of the domain (run it only when no process of the domain is alive):
+    /// its shared memory, its root folder and the lock files no process holds. Says what it
+    /// removed.
+    pub fn remove_leftovers(&self) -> std::io::Result<Removed> {
+        let mut removed = Removed::default();
+        let gone = |r: std::io::Result<()>| match r {
+            Ok(()) => Ok(true),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+            Err(e) => Err(e),
+        };
         for path in self.leftovers() {
-            let result = if path.is_dir() {
-                std::fs::remove_dir_all(&path)
-            } else {
-                std::fs::remove_file(&path)
-            };
-            match result {
-                Ok(()) => removed += 1,
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                Err(e) => return Err(e),
+            if path.is_dir() {
+                let files = count_entries(&path) + 1;
+                if gone(std::fs::remove_dir_all(&path))? {
+                    removed.root_entries += files;
+                }
+            } else if gone(std::fs::remove_file(&path))? {
+                removed.shared_memory += 1;
+            }
+        }
+        for path in self.stale_locks() {
+            if gone(std::fs::remove_file(&path))? {
+                removed.locks += 1;
             }
         }
         Ok(removed)
     }
+}
+
+impl Domain {
+    /// Whether any process holds a lock of the domain (its launcher's, or the claim of one of
+    /// its nodes): then it is in use, whatever its nodes' records say.
+    pub fn held(&self) -> bool {
+        let name = self.name();
+        let stale = self.stale_locks();
+        std::fs::read_dir(super::lock_dir())
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| (e.file_name().to_string_lossy().to_string(), e.path()))
+            .filter(|(n, _)| n.starts_with(&format!("{name}.")) && n.ends_with(".lock"))
+            .any(|(_, p)| !stale.contains(&p))
+    }
+
+    /// Every domain on this machine that was left behind: a root folder under [`ROOT_BASE`]
+    /// untouched for `min_age`, no lock of it held, no live node. What a launcher killed by
+    /// SIGKILL (which no handler sees) leaves; the next `robowire run` and `robowire clean`
+    /// remove them.
+    pub fn abandoned(min_age: std::time::Duration) -> Vec<Domain> {
+        let old = |p: &std::path::Path| {
+            std::fs::metadata(p)
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|age| age >= min_age)
+        };
+        let mut found: Vec<Domain> = std::fs::read_dir(ROOT_BASE)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| old(&e.path()))
+            .filter_map(|e| Domain::new(&e.file_name().to_string_lossy()).ok())
+            .filter(|d| !d.held() && d.live_nodes().is_empty())
+            .collect();
+        found.sort_by(|a, b| a.name.cmp(&b.name));
+        found
+    }
+}
+
+/// What [`Domain::remove_leftovers`] removed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Removed {
+    /// Shared-memory objects under `/dev/shm`.
+    pub shared_memory: usize,
+    /// The domain's root folder and the entries under it (node and service records, event
+    /// sockets, their folders).
+    pub root_entries: usize,
+    /// Lock files left by killed holders.
+    pub locks: usize,
+}
+
+impl Removed {
+    /// Everything removed.
+    pub fn total(&self) -> usize {
+        self.shared_memory + self.root_entries + self.locks
+    }
+}
+
+impl std::fmt::Display for Removed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.total() == 0 {
+            return write!(f, "nothing to remove");
+        }
+        write!(
+            f,
+            "removed {} shared-memory object{}, {} entr{} under {ROOT_BASE}/, {} stale lock{}",
+            self.shared_memory,
+            if self.shared_memory == 1 { "" } else { "s" },
+            self.root_entries,
+            if self.root_entries == 1 { "y" } else { "ies" },
+            self.locks,
+            if self.locks == 1 { "" } else { "s" },
+        )
+    }
+}
+
+/// Entries (files and folders) under `dir`, at any depth.
+fn count_entries(dir: &std::path::Path) -> usize {
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| match e.file_type() {
+            Ok(t) if t.is_dir() => 1 + count_entries(&e.path()),
+            _ => 1,
+        })
+        .sum()
 }
 
 fn base36(mut v: u64) -> String {

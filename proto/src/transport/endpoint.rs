@@ -45,6 +45,8 @@ pub struct Endpoint {
     node: Node<Ipc>,
     domain: Domain,
     undeliverable: Arc<AtomicU64>,
+    /// This process's claim on its node name, dropped after the node.
+    _claim: DomainLock,
 }
 
 impl std::fmt::Debug for Endpoint {
@@ -77,6 +79,7 @@ impl Endpoint {
             detail,
         };
         let node_name = NodeName::new(name).map_err(|e| err(format!("{e:?}")))?;
+        let claim = domain.claim(name)?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&domain.config)
@@ -87,6 +90,7 @@ impl Endpoint {
             node,
             domain: domain.clone(),
             undeliverable: Arc::new(AtomicU64::new(0)),
+            _claim: claim,
         })
     }
 

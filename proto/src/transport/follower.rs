@@ -21,6 +21,12 @@ pub enum FollowerError {
     /// SIGINT or SIGTERM.
     #[error("stopped by a termination signal")]
     Terminated,
+    /// No world took it into a run within its start-up timeout.
+    #[error(
+        "no world took this process into a run within {0:?}: is `robowire world` running with \
+         the same --domain (the world's log names a refused process and the keys that differ)?"
+    )]
+    NotTaken(Duration),
 }
 
 /// A follower's part of the join protocol and its envelope numbering.
@@ -37,12 +43,15 @@ pub struct Follower {
     /// When the world was last heard from, and its process as first seen.
     last_heard: Instant,
     world: Option<ProcessMark>,
+    /// When it started, and how long it waits to be taken in.
+    started: Instant,
+    startup_timeout: Duration,
 }
 
 impl Follower {
-    /// A follower of `scenario` (its resolved TOML) that has not joined yet and says hello
-    /// at once.
-    pub fn new(origin: Origin, scenario: String) -> Follower {
+    /// A follower of `scenario` (its resolved TOML) that has not joined yet, says hello at
+    /// once and gives up when no world has taken it in after `startup_timeout`.
+    pub fn new(origin: Origin, scenario: String, startup_timeout: Duration) -> Follower {
         Follower {
             origin,
             scenario,
@@ -53,6 +62,8 @@ impl Follower {
             last_world_check: Instant::now(),
             last_heard: Instant::now(),
             world: None,
+            started: Instant::now(),
+            startup_timeout,
         }
     }
 
@@ -107,7 +118,8 @@ impl Follower {
         let _ = world_wake.ring();
     }
 
-    /// Sleeps for at most `timeout`. A termination signal ends the process's loop; a sleep that
+    /// Sleeps for at most `timeout`. A termination signal ends the process's loop, and so does a
+    /// sleep that times out before the world took it in and after the start-up timeout; a sleep that
     /// times out checks, once joined, when the world has been silent for [`WORLD_CHECK_EVERY`]
     /// and at most that often, that the world still runs (`last_tick` goes into the error when
     /// it does not): by its pid, or by listing the domain's nodes when its pid is not known. A
@@ -123,6 +135,9 @@ impl Follower {
             Wake::Terminate => Err(FollowerError::Terminated),
             Wake::Notified => Ok(()),
             Wake::Timeout => {
+                if !self.joined && self.started.elapsed() >= self.startup_timeout {
+                    return Err(FollowerError::NotTaken(self.startup_timeout));
+                }
                 let due = self.joined
                     && self.last_heard.elapsed() >= WORLD_CHECK_EVERY
                     && self.last_world_check.elapsed() >= WORLD_CHECK_EVERY;

@@ -8,16 +8,20 @@ use std::io::{Seek, Write};
 use std::os::fd::AsRawFd;
 use std::path::PathBuf;
 
-/// Why a domain could not be locked.
+/// Why a domain, or a process's place in it, could not be locked.
 #[derive(Debug, thiserror::Error)]
 pub enum LockError {
     /// Another process holds it.
-    #[error("--domain {domain}: in use by another robowire launcher (pid {holder}); pick another domain")]
+    #[error("--domain {domain}: {what} (pid {holder}); {hint}")]
     Held {
         /// The domain.
         domain: String,
+        /// What is held: "in use by another robowire launcher", "`agent-3` already runs".
+        what: String,
         /// The holder's pid as it wrote it (`unknown` if unreadable).
         holder: String,
+        /// What to do about it.
+        hint: &'static str,
     },
     /// The lock file could not be opened or locked.
     #[error("--domain {domain}: cannot lock {path}: {source}")]
@@ -42,58 +46,114 @@ pub struct DomainLock {
 impl Drop for DomainLock {
     fn drop(&mut self) {
         // Removed while still locked: whoever opened it meanwhile finds, once it has the lock,
-        // that the path no longer names its file, and starts over (see `Domain::lock`).
+        // that the path no longer names its file, and starts over (see `take`).
         let _ = std::fs::remove_file(&self.path);
     }
+}
+
+/// The folder of every domain's lock files: `<temp>/robowire-domains`.
+pub fn lock_dir() -> PathBuf {
+    std::env::temp_dir().join("robowire-domains")
 }
 
 impl Domain {
     /// Where the lock of this domain lives: `<temp>/robowire-domains/<name>.lock`.
     pub fn lock_path(&self) -> PathBuf {
-        std::env::temp_dir()
-            .join("robowire-domains")
-            .join(format!("{}.lock", self.name()))
+        lock_dir().join(format!("{}.lock", self.name()))
     }
 
-    /// Takes the domain for this process, or says who holds it.
+    /// Where the claim of node `node` lives: `<temp>/robowire-domains/<name>.<node>.lock`.
+    pub fn claim_path(&self, node: &str) -> PathBuf {
+        lock_dir().join(format!("{}.{node}.lock", self.name()))
+    }
+
+    /// The domain's lock files that no process holds (a killed holder leaves its file; the
+    /// next holder takes it over, `robowire clean` removes it).
+    pub fn stale_locks(&self) -> Vec<PathBuf> {
+        let lock = format!("{}.lock", self.name());
+        let claim = format!("{}.", self.name());
+        let mut found: Vec<PathBuf> = std::fs::read_dir(lock_dir())
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| {
+                let n = e.file_name().to_string_lossy().to_string();
+                n == lock || (n.starts_with(&claim) && n.ends_with(".lock"))
+            })
+            .map(|e| e.path())
+            .filter(|p| matches!(try_lock(p), Ok(Some(_))))
+            .collect();
+        found.sort();
+        found
+    }
+
+    /// Takes the domain for this process (a launcher), or says who holds it.
     pub fn lock(&self) -> Result<DomainLock, LockError> {
-        let path = self.lock_path();
-        let io = |source| LockError::Io {
-            domain: self.name().to_string(),
-            path: path.clone(),
-            source,
+        take(
+            self,
+            self.lock_path(),
+            "in use by another robowire launcher".into(),
+            "pick another domain",
+        )
+    }
+
+    /// Claims node name `node` (`world`, `broker`, `agent-3`) in the domain for this process,
+    /// or says who has it: two processes can never run as one node (two agents with one
+    /// `--id` would both read its observations and both step).
+    pub fn claim(&self, node: &str) -> Result<DomainLock, LockError> {
+        take(
+            self,
+            self.claim_path(node),
+            format!("`{node}` already runs"),
+            "every process of a domain needs its own role and --id",
+        )
+    }
+}
+
+/// Takes the lock at `path`, or says who holds it.
+fn take(
+    d: &Domain,
+    path: PathBuf,
+    what: String,
+    hint: &'static str,
+) -> Result<DomainLock, LockError> {
+    let io = |source| LockError::Io {
+        domain: d.name().to_string(),
+        path: path.clone(),
+        source,
+    };
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    loop {
+        let Some(mut file) = try_lock(&path).map_err(io)? else {
+            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            let holder = holder.trim();
+            return Err(LockError::Held {
+                domain: d.name().to_string(),
+                what,
+                holder: if holder.is_empty() {
+                    "unknown".into()
+                } else {
+                    holder.to_string()
+                },
+                hint,
+            });
         };
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(io)?;
+        // The lock counts only if the path still names the file locked: an earlier holder
+        // may have removed it between our open and our lock.
+        use std::os::unix::fs::MetadataExt;
+        let same = match (file.metadata(), std::fs::metadata(&path)) {
+            (Ok(a), Ok(b)) => a.ino() == b.ino() && a.dev() == b.dev(),
+            _ => false,
+        };
+        if !same {
+            continue;
         }
-        loop {
-            let Some(mut file) = try_lock(&path).map_err(io)? else {
-                let holder = std::fs::read_to_string(&path).unwrap_or_default();
-                let holder = holder.trim();
-                return Err(LockError::Held {
-                    domain: self.name().to_string(),
-                    holder: if holder.is_empty() {
-                        "unknown".into()
-                    } else {
-                        holder.to_string()
-                    },
-                });
-            };
-            // The lock counts only if the path still names the file locked: an earlier holder
-            // may have removed it between our open and our lock.
-            use std::os::unix::fs::MetadataExt;
-            let same = match (file.metadata(), std::fs::metadata(&path)) {
-                (Ok(a), Ok(b)) => a.ino() == b.ino() && a.dev() == b.dev(),
-                _ => false,
-            };
-            if !same {
-                continue;
-            }
-            file.set_len(0).map_err(io)?;
-            file.rewind().map_err(io)?;
-            write!(file, "{}", std::process::id()).map_err(io)?;
-            return Ok(DomainLock { _file: file, path });
-        }
+        file.set_len(0).map_err(io)?;
+        file.rewind().map_err(io)?;
+        write!(file, "{}", std::process::id()).map_err(io)?;
+        return Ok(DomainLock { _file: file, path });
     }
 }
 
@@ -138,5 +198,24 @@ mod tests {
             !d.lock_path().exists(),
             "a released lock leaves no file behind"
         );
+    }
+
+    #[test]
+    fn a_node_name_is_claimed_once_and_a_dead_claim_is_stale() {
+        let d = Domain::new(&Domain::unique_name("claim")).unwrap();
+        let launcher = d.lock().expect("a free domain");
+        let first = d.claim("agent-0").expect("free");
+        let other = d.claim("agent-1").expect("another name is free");
+        let err = d.claim("agent-0").expect_err("taken");
+        let text = err.to_string();
+        assert!(text.contains("`agent-0` already runs"), "{text}");
+        assert!(text.contains(&std::process::id().to_string()), "{text}");
+        assert!(d.stale_locks().is_empty(), "every lock is held");
+        drop((first, other, launcher));
+        // A holder killed leaves its file, unheld: stale.
+        let path = d.claim_path("agent-5");
+        std::fs::write(&path, "123").unwrap();
+        assert_eq!(d.stale_locks(), vec![path.clone()]);
+        std::fs::remove_file(path).unwrap();
     }
 }

@@ -27,10 +27,10 @@ mod process;
 mod tests;
 mod wake;
 pub use countdown::Countdown;
-pub use domain::{Domain, MAX_DOMAIN_LEN, ROOT_BASE};
+pub use domain::{Domain, Removed, MAX_DOMAIN_LEN, ROOT_BASE};
 pub use endpoint::{state_of, Endpoint, Inlet, Outlet, PeerState, Shape};
 pub use follower::{Follower, FollowerError};
-pub use lock::{DomainLock, LockError};
+pub use lock::{lock_dir, DomainLock, LockError};
 pub use process::ProcessMark;
 use thiserror::Error;
 pub use wake::{Bell, Ipc, Ringer, Sleeper, Wake, TIMER_EVENT, TIMER_PERIOD};
@@ -44,6 +44,9 @@ pub enum TransportError {
          (iceoryx2's event sockets carry the name twice in a path of at most 107 bytes)"
     )]
     BadDomain(String),
+    /// Another process already runs as this node in the domain.
+    #[error(transparent)]
+    Claimed(#[from] LockError),
     /// The node could not be created.
     #[error("cannot create node `{name}` in domain `{domain}`: {detail}")]
     NodeCreate {

@@ -44,6 +44,8 @@ pub struct WorldNodeConfig {
     pub domain: Domain,
     /// How long to wait for every agent (and the broker) to say hello.
     pub startup_timeout: Duration,
+    /// Run without a broker (no medium) instead of failing when none says hello in time.
+    pub without_broker: bool,
     /// Print one JSON progress line per this interval to stdout (for the launcher).
     pub progress_every: Option<Duration>,
     /// The floor.
@@ -67,6 +69,12 @@ pub enum WorldNodeError {
         /// How long the world waited.
         timeout: Duration,
     },
+    /// The broker never said hello (and the world was not told to run without one).
+    #[error(
+        "no broker joined within {0:?}: start `robowire broker` with the same --domain, or \
+         give the world --without-broker to run with no medium"
+    )]
+    NoBroker(Duration),
     /// SIGINT or SIGTERM.
     #[error("stopped by a termination signal at tick {0}")]
     Terminated(u64),
@@ -298,7 +306,7 @@ impl Run<'_> {
             if let Some(refusal) = self.refusal() {
                 return Err(refusal);
             }
-            if joined.len() == n && self.broker_alive {
+            if joined.len() == n && (self.broker_alive || self.cfg.without_broker) {
                 break;
             }
             if Instant::now() >= deadline {
@@ -311,8 +319,7 @@ impl Run<'_> {
                         timeout: self.cfg.startup_timeout,
                     });
                 }
-                warn!("no broker joined: running without a medium");
-                break;
+                return Err(WorldNodeError::NoBroker(self.cfg.startup_timeout));
             }
             if sleeper.sleep(POLL)? == Wake::Terminate {
                 return Err(WorldNodeError::Terminated(0));

@@ -1,0 +1,278 @@
+//! Faults and hand-started processes: exact kills and pauses, deaths in start-up, a domain
+//! or a process's place in it taken twice, a process without its peers, cleaning up.
+
+use crate::util::*;
+use robowire_proto::transport::Endpoint;
+use std::time::{Duration, Instant};
+
+#[test]
+fn clean_removes_a_domains_leftovers_but_not_while_it_is_in_use() {
+    let d = TestDomain::new("clean");
+    let squatter = Endpoint::create(&d.domain(), "squatter").unwrap();
+    let o = robowire(&["clean", "--domain", &d.name]);
+    assert!(!o.status.success(), "refused while a process is alive");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("squatter"));
+    drop(squatter);
+    assert!(
+        !d.leftovers().is_empty(),
+        "a node leaves iceoryx2's global_mgmt file behind"
+    );
+    let shm = d
+        .leftovers()
+        .iter()
+        .filter(|p| p.starts_with("/dev/shm"))
+        .count();
+    let o = robowire(&["clean", "--domain", &d.name]);
+    assert!(o.status.success(), "{}", text(&o));
+    let said = String::from_utf8_lossy(&o.stdout).to_string();
+    let plural = if shm == 1 { "" } else { "s" };
+    assert!(
+        said.contains(&format!("removed {shm} shared-memory object{plural}")),
+        "says what it removed: {said}"
+    );
+    assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+    let o = robowire(&["clean", "--domain", &d.name]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("nothing to remove"));
+    // Without --domain: every abandoned domain (here, one left as a killed launcher leaves it).
+    drop(Endpoint::create(&d.domain(), "squatter").unwrap());
+    assert!(!d.leftovers().is_empty());
+    let o = robowire(&["clean"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains(&format!("domain {}: removed", d.name)),
+        "{}",
+        text(&o)
+    );
+    assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+}
+
+#[test]
+fn a_second_process_with_one_id_is_refused_at_once_naming_the_first() {
+    let d = TestDomain::new("dupid");
+    let hand = ByHand::on_default_floor(&d, 2);
+    let first = hand.spawn(&["agent", "--id", "0", "--startup-timeout-s", "60"]);
+    // The first holds its claim from before its node exists: wait until it is there.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !d.domain().claim_path("agent-0").exists() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pid = first.0.as_ref().unwrap().id();
+    let o = hand
+        .spawn(&["agent", "--id", "0"])
+        .wait(Duration::from_secs(20));
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains(&format!("`agent-0` already runs (pid {pid})")),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn a_process_no_world_takes_in_gives_up_after_its_start_up_timeout_saying_why() {
+    let d = TestDomain::new("alone");
+    let hand = ByHand::on_default_floor(&d, 2);
+    for role in [&["agent", "--id", "1"][..], &["broker"][..]] {
+        let mut args = role.to_vec();
+        args.extend(["--startup-timeout-s", "1"]);
+        let o = hand.spawn(&args).wait(Duration::from_secs(30));
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+        assert!(
+            text(&o).contains("no world took this process into a run within 1s"),
+            "{}",
+            text(&o)
+        );
+    }
+}
+
+#[test]
+fn a_world_whose_broker_never_comes_fails_unless_told_to_run_without_one() {
+    let dir = TempDir::new("nobroker");
+    let d = TestDomain::new("nobroker");
+    let hand = ByHand::new(&dir, &d, 1);
+    let world = hand.spawn(&["world", "--startup-timeout-s", "2"]);
+    let _agent = hand.spawn(&["agent", "--id", "0"]);
+    let o = world.wait(Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("no broker joined within 2s"),
+        "{}",
+        text(&o)
+    );
+    drop(_agent);
+    let world = hand.spawn(&["world", "--startup-timeout-s", "20", "--without-broker"]);
+    let _agent = hand.spawn(&["agent", "--id", "0"]);
+    let o = world.wait(Duration::from_secs(120));
+    assert!(o.status.success(), "{}", text(&o));
+    let result: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(result["outcome"]["coverage"], 1.0);
+}
+
+#[test]
+fn a_process_started_with_another_scenario_is_refused_and_the_keys_are_named() {
+    // By hand: world and broker with seed 1, an agent with seed 2 and another PER.
+    let dir = TempDir::new("mismatch");
+    let d = TestDomain::new("mismatch");
+    let hand = ByHand::new(&dir, &d, 1);
+    let world = hand.spawn(&["world", "--startup-timeout-s", "60"]);
+    let _broker = hand.spawn(&["broker"]);
+    let _agent = hand.spawn(&["agent", "--id", "0", "--seed", "2", "--per", "0.3"]);
+    let o = world.wait(Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let err = text(&o);
+    assert!(
+        err.contains("agent-0 was started with another scenario")
+            && err.contains("medium.per, seed differ"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_kill_strikes_at_exactly_its_tick_and_gives_the_same_run_every_time() {
+    let dir = TempDir::new("exact-kill");
+    let runs: Vec<_> = (0..2)
+        .map(|k| {
+            let d = TestDomain::new(&format!("ek{k}"));
+            let args = [
+                "--agents",
+                "4",
+                "--max-ticks",
+                "400",
+                "--kill",
+                "agent-1@50",
+                "--kill",
+                "broker@120",
+            ];
+            let (o, out) = run_in(&dir, &format!("r{k}"), Some(&d), &args);
+            assert!(
+                o.status.code() == Some(0) || o.status.code() == Some(3),
+                "{}",
+                text(&o)
+            );
+            out
+        })
+        .collect();
+    let (a, b) = (summary(&runs[0]), summary(&runs[1]));
+    assert_eq!(a["dead_agents"], 1);
+    assert_eq!(
+        a["trace_digest"], b["trace_digest"],
+        "the same faults, the same run"
+    );
+    assert_eq!(a["brokerless_ticks"], b["brokerless_ticks"]);
+    assert!(
+        a["brokerless_ticks"].as_u64().unwrap() > 0,
+        "the broker died"
+    );
+    // Robot 1 stood on the floor until tick 49 and was gone from tick 50.
+    let paths = std::fs::read_to_string(runs[0].join("paths.csv")).unwrap();
+    let last = paths
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("1"))
+        .map(|l| l.split(',').next().unwrap().parse::<u64>().unwrap())
+        .max();
+    assert_eq!(last, Some(49));
+}
+
+#[test]
+fn a_process_that_dies_in_start_up_fails_the_run_at_once_and_says_who() {
+    let dir = TempDir::new("start-dead");
+    for victim in ["agent-1", "broker"] {
+        let d = TestDomain::new(&format!("sd{}", &victim[..2]));
+        let started = Instant::now();
+        let kill = format!("{victim}@0");
+        let (o, _) = run_in(&dir, victim, Some(&d), &["--agents", "2", "--kill", &kill]);
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+        assert!(
+            text(&o).contains(&format!("{victim} exited during start-up (signal SIGKILL)")),
+            "{}",
+            text(&o)
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(15),
+            "not after the start-up timeout"
+        );
+        assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+    }
+}
+
+#[test]
+fn a_paused_agent_is_late_for_the_pause_then_catches_up_and_the_run_finishes() {
+    // A robot that stands still for 1 s at tick 100 (as if SIGSTOPped and resumed) misses the
+    // 200 ms deadlines of about five ticks, then steps again; the others go on cleaning.
+    let dir = TempDir::new("pause");
+    let d = TestDomain::new("pause");
+    let args = [
+        "--agents",
+        "4",
+        "--tick-deadline-ms",
+        "200",
+        "--pause",
+        "agent-2@100:1000",
+    ];
+    let s = run_ok(&dir, "p", Some(&d), &args);
+    assert_eq!(s["coverage"], 1.0, "the run finishes");
+    assert_eq!(s["dead_agents"], 0);
+    let late = s["late_steps"].as_u64().unwrap();
+    assert!(
+        (3..=10).contains(&late),
+        "{late} late steps for a 1 s pause"
+    );
+    let log = std::fs::read_to_string(dir.join("p").join("agent-2.jsonl")).unwrap();
+    assert!(log.contains("\"pause_injected\""), "the pause is logged");
+}
+
+#[test]
+fn two_launchers_started_at_once_on_one_domain_never_share_it() {
+    let dir = TempDir::new("race");
+    let d = TestDomain::new("race");
+    let out = |k: &str| dir.join(k).display().to_string();
+    let (oa, ob) = (out("a"), out("b"));
+    let args = |o: &str| {
+        [
+            "run",
+            "--quiet",
+            "--agents",
+            "2",
+            "--max-ticks",
+            "200",
+            "--domain",
+            &d.name,
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([o.to_string()])
+        .collect::<Vec<_>>()
+    };
+    let (wa, wb) = (args(&oa), args(&ob));
+    let a = ChildGuard::spawn(&wa.iter().map(String::as_str).collect::<Vec<_>>());
+    let b = ChildGuard::spawn(&wb.iter().map(String::as_str).collect::<Vec<_>>());
+    let outs = [
+        a.wait(Duration::from_secs(120)),
+        b.wait(Duration::from_secs(120)),
+    ];
+    let refused = outs
+        .iter()
+        .filter(|o| text(o).contains("in use by another robowire launcher"))
+        .count();
+    let ran = outs
+        .iter()
+        .filter(|o| o.status.code() == Some(0) || o.status.code() == Some(3))
+        .count();
+    // Either one ran while the other was refused, or (if the first had ended already) both
+    // ran one after the other; never two at once in one domain.
+    assert!(
+        refused + ran == 2 && ran >= 1,
+        "{}\n{}",
+        text(&outs[0]),
+        text(&outs[1])
+    );
+    for (o, dir) in outs.iter().zip([&oa, &ob]) {
+        if o.status.code() == Some(3) || o.status.code() == Some(0) {
+            let s = summary(std::path::Path::new(dir));
+            assert_eq!(s["dead_agents"], 0, "undisturbed");
+            assert_eq!(s["late_steps"], 0);
+        }
+    }
+}
