@@ -113,7 +113,7 @@ fn spawn(
     stdout: Stdio,
     stderr_file: &Path,
 ) -> Result<Proc> {
-    let stderr = std::fs::File::create(stderr_file)
+    let stderr = robowire_proto::files::create_nofollow(stderr_file)
         .with_context(|| format!("cannot create {}", stderr_file.display()))?;
     let mut cmd = Command::new(exe);
     cmd.args(args)
@@ -429,7 +429,7 @@ fn reap(l: &Launch<'_>, procs: &mut [Proc]) -> usize {
         }
     }
     let records: Vec<ProcessRecord> = procs.iter().map(|p| p.record(l.run_dir)).collect();
-    let _ = std::fs::write(
+    let _ = robowire_proto::files::write_atomic(
         l.run_dir.join("processes.json"),
         serde_json::to_string_pretty(&records).unwrap_or_default() + "\n",
     );
@@ -548,20 +548,31 @@ pub fn is_run_file(name: &str) -> bool {
 
 /// Removes an earlier run's files ([`is_run_file`]) from `run_dir`, so a reused `--out`
 /// folder holds one run: the logs are appended to (a restarted agent adds to its own), and
-/// two runs' `offset_found` events in one log counted every offset twice. Returns how many
-/// files it removed.
+/// two runs' `offset_found` events in one log counted every offset twice. A symbolic link
+/// under a run file's name is removed (the link, never its target); a folder under one fails
+/// the run before it starts. Returns how many files it removed.
 pub fn clear_run_files(run_dir: &Path) -> Result<usize> {
-    let mut removed = 0;
-    let entries = std::fs::read_dir(run_dir)
+    let listing = std::fs::read_dir(run_dir)
         .with_context(|| format!("--out {}: cannot list the run folder", run_dir.display()))?;
-    for entry in entries {
+    let mut found = Vec::new();
+    for entry in listing {
         let entry = entry?;
-        let name = entry.file_name();
-        if entry.file_type()?.is_file() && name.to_str().is_some_and(is_run_file) {
-            std::fs::remove_file(entry.path())
-                .with_context(|| format!("cannot remove {}", entry.path().display()))?;
-            removed += 1;
+        let name = entry.file_name().to_string_lossy().to_string();
+        if is_run_file(&name) {
+            found.push((entry.path(), name, entry.file_type()?));
         }
+    }
+    // Every name checked before anything is removed: a refused folder loses nothing.
+    if let Some((_, name, _)) = found.iter().find(|(_, _, kind)| kind.is_dir()) {
+        bail!(
+            "--out {}: {name} is a folder, where the run writes a file; move it away",
+            run_dir.display()
+        );
+    }
+    let mut removed = 0;
+    for (path, _, _) in found {
+        std::fs::remove_file(&path).with_context(|| format!("cannot remove {}", path.display()))?;
+        removed += 1;
     }
     Ok(removed)
 }

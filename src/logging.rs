@@ -30,10 +30,7 @@ pub fn init(log: Option<&Path>, default_filter: &str) -> Result<()> {
         EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(default_filter));
     match log {
         Some(path) => {
-            let file = std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(path)
+            let file = robowire_proto::files::append_nofollow(path)
                 .with_context(|| format!("--log {}: cannot open for writing", path.display()))?;
             tracing_subscriber::fmt()
                 .json()

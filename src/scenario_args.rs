@@ -118,7 +118,10 @@ impl ScenarioArgs {
                 let flag = match e.field {
                     "fl.round" => "fl-round",
                     "fl.quant" => "fl-quant",
-                    f => f.strip_prefix("fl.").unwrap_or(f),
+                    f => f
+                        .strip_prefix("fl.")
+                        .or(f.strip_prefix("medium."))
+                        .unwrap_or(f),
                 };
                 bail!("--{} {}: {}", flag.replace('_', "-"), e.value, e.reason);
             }
@@ -198,19 +201,19 @@ impl ScenarioArgs {
         }
         if let Some(v) = self.per {
             s.medium.per = v;
-            from_flag.push("per");
+            from_flag.push("medium.per");
         }
         if let Some(v) = self.range {
             s.medium.range = v;
-            from_flag.push("range");
+            from_flag.push("medium.range");
         }
         if let Some(v) = self.latency {
             s.medium.latency = int_flag("latency", v, "1..=4294967295")?;
-            from_flag.push("latency");
+            from_flag.push("medium.latency");
         }
         if let Some(v) = self.airtime {
             s.medium.airtime = int_flag("airtime", v, "0..=4294967295")?;
-            from_flag.push("airtime");
+            from_flag.push("medium.airtime");
         }
         if let Some(v) = self.fdp_depth {
             s.fdp_depth = int_flag("fdp-depth", v, "1..=4294967295")?;

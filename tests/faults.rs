@@ -276,3 +276,42 @@ fn two_launchers_started_at_once_on_one_domain_never_share_it() {
         }
     }
 }
+
+#[test]
+fn run_files_are_never_written_through_a_planted_link_and_a_folder_in_their_place_fails_at_once() {
+    let dir = TempDir::new("links");
+    let out = dir.join("run");
+    std::fs::create_dir_all(&out).unwrap();
+    let precious = dir.join("precious");
+    std::fs::write(&precious, "keep me").unwrap();
+    for name in ["summary.json", "world.jsonl", "run.mcap", "scenario.toml"] {
+        std::os::unix::fs::symlink(&precious, out.join(name)).unwrap();
+    }
+    let d = TestDomain::new("links");
+    let args = ["--agents", "2", "--max-ticks", "50"];
+    let (o, _) = run_in(&dir, "run", Some(&d), &args);
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", text(&o));
+    assert_eq!(std::fs::read_to_string(&precious).unwrap(), "keep me");
+    for name in ["summary.json", "world.jsonl", "run.mcap", "scenario.toml"] {
+        let m = std::fs::symlink_metadata(out.join(name)).unwrap();
+        assert!(m.is_file(), "{name} is the run's own file now");
+    }
+    // A folder where the run writes summary.json: refused before anything starts.
+    std::fs::remove_file(out.join("summary.json")).unwrap();
+    std::fs::create_dir(out.join("summary.json")).unwrap();
+    let log = std::fs::read(out.join("world.jsonl")).unwrap();
+    let started = Instant::now();
+    let (o, _) = run_in(&dir, "run", Some(&d), &args);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("summary.json is a folder"),
+        "{}",
+        text(&o)
+    );
+    assert!(started.elapsed() < Duration::from_secs(10), "at once");
+    assert_eq!(
+        std::fs::read(out.join("world.jsonl")).unwrap(),
+        log,
+        "nothing started, the earlier run's files kept"
+    );
+}

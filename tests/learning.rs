@@ -129,25 +129,40 @@ fn bad_learning_flags_and_key_files_are_refused_with_the_flag_or_file_named() {
     let o = robowire(&["broker", "--domain", "flkey", "--fl", "fedavg"]);
     assert!(!o.status.success());
     assert!(text(&o).contains("--fl-key"), "{}", text(&o));
+    use std::os::unix::fs::PermissionsExt;
     let bad = dir.join("bad.key");
-    std::fs::write(&bad, "not a key").unwrap();
-    let o = robowire(&[
-        "agent",
-        "--id",
-        "0",
-        "--domain",
-        "flkey",
-        "--fl",
-        "fedavg",
-        "--fl-key",
-        bad.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    assert!(
-        text(&o).contains("bad.key") && text(&o).contains("64 hex digits"),
-        "{}",
-        text(&o)
-    );
+    let agent_with = |key: &std::path::Path| {
+        robowire(&[
+            "agent",
+            "--id",
+            "0",
+            "--domain",
+            "flkey",
+            "--fl",
+            "fedavg",
+            "--fl-key",
+            key.to_str().unwrap(),
+        ])
+    };
+    for (content, mode, want) in [
+        ("not a key", 0o600, "found 'n' at character 1"),
+        ("abcd", 0o600, "expected 64 hex digits, found 4"),
+        (
+            &"ab".repeat(32)[..],
+            0o644,
+            "readable by others (mode 0644)",
+        ),
+    ] {
+        std::fs::write(&bad, content).unwrap();
+        std::fs::set_permissions(&bad, std::fs::Permissions::from_mode(mode)).unwrap();
+        let o = agent_with(&bad);
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+        assert!(
+            text(&o).contains("bad.key") && text(&o).contains(want),
+            "{want}: {}",
+            text(&o)
+        );
+    }
 }
 
 #[test]

@@ -256,7 +256,7 @@ impl Shell {
         if let Some(path) = samples_out {
             let file = self.core.learner().model_file();
             let json = serde_json::to_vec(&file).expect("serialises");
-            if let Err(e) = std::fs::write(path, json) {
+            if let Err(e) = robowire_proto::files::write_atomic(path, json) {
                 warn!(path = %path.display(), error = %e, "samples_not_written");
             }
         }

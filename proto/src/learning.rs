@@ -163,9 +163,16 @@ impl ModelUpdate {
 /// Parses a key file's text: 64 hex digits.
 pub fn parse_key(text: &str) -> Result<[u8; KEY_LEN], String> {
     let t = text.trim();
-    if t.len() != 2 * KEY_LEN || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+    if let Some((i, c)) = t.char_indices().find(|(_, c)| !c.is_ascii_hexdigit()) {
         return Err(format!(
-            "expected {} hex digits, found {} characters",
+            "expected {} hex digits, found {c:?} at character {}",
+            2 * KEY_LEN,
+            t[..i].chars().count() + 1
+        ));
+    }
+    if t.len() != 2 * KEY_LEN {
+        return Err(format!(
+            "expected {} hex digits, found {}",
             2 * KEY_LEN,
             t.len()
         ));
@@ -221,6 +228,11 @@ mod tests {
         let k: [u8; KEY_LEN] = std::array::from_fn(|i| i as u8 * 7);
         assert_eq!(parse_key(&key_hex(&k)).unwrap(), k);
         assert!(parse_key("abc").unwrap_err().contains("64 hex digits"));
-        assert!(parse_key(&"g".repeat(64)).is_err());
+        let e = parse_key(&format!("{}g{}", "a".repeat(10), "b".repeat(53))).unwrap_err();
+        assert_eq!(e, "expected 64 hex digits, found 'g' at character 11");
+        assert_eq!(
+            parse_key("abc").unwrap_err(),
+            "expected 64 hex digits, found 3"
+        );
     }
 }

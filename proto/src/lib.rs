@@ -24,6 +24,7 @@ pub mod broker_to_agent;
 pub mod broker_to_world;
 pub mod codec;
 pub mod fault;
+pub mod files;
 pub mod flood;
 pub mod frame;
 pub mod geom;

@@ -295,7 +295,7 @@ impl BenchCmd {
         };
         print!("{}", render(&report));
         if let Some(p) = &self.json {
-            std::fs::write(p, serde_json::to_string_pretty(&report)? + "\n")
+            robowire_proto::files::write_atomic(p, serde_json::to_string_pretty(&report)? + "\n")
                 .with_context(|| format!("--json {}", p.display()))?;
         }
         Ok(std::process::ExitCode::SUCCESS)

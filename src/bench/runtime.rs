@@ -130,7 +130,7 @@ fn rate(r: &WorldResult) -> f64 {
 fn as_processes(s: &Scenario) -> Result<(f64, u64, Vec<ProcessRecord>)> {
     let dir = std::env::temp_dir().join(format!("robowire-bench-{}", Domain::unique_name("rt")));
     std::fs::create_dir_all(&dir)?;
-    std::fs::write(dir.join("scenario.toml"), s.to_toml())?;
+    robowire_proto::files::write_atomic(dir.join("scenario.toml"), s.to_toml())?;
     let finished = launcher::launch(
         &Launch {
             run_dir: &dir,

@@ -57,7 +57,7 @@ pub fn write_curves<'a>(
     runs: impl IntoIterator<Item = (String, &'a Timeseries)>,
 ) -> Result<()> {
     let path = dir.join("curves.csv");
-    std::fs::write(&path, curves_csv(keys, runs))
+    robowire_proto::files::write_atomic(&path, curves_csv(keys, runs))
         .with_context(|| format!("cannot write {}", path.display()))
 }
 

@@ -156,14 +156,14 @@ impl LearnCmd {
             "learn",
             |i, (k, s)| run_one(*k, s, &grid, (&self.record, &self.out, i)),
         )?;
-        std::fs::write(self.out.join("learn.csv"), self.csv(&runs)?)?;
+        robowire_proto::files::write_atomic(self.out.join("learn.csv"), self.csv(&runs)?)?;
         let curves = runs.iter().map(|r| {
             let keys = format!("{},{}", self.settings[r.setting].name(), r.summary.seed);
             (keys, &r.series)
         });
         experiment::write_curves(&self.out, "setting,seed", curves)?;
         let md = self.markdown(&base, &runs)?;
-        std::fs::write(self.out.join("learn.md"), &md)?;
+        robowire_proto::files::write_atomic(self.out.join("learn.md"), &md)?;
         print!("{md}");
         self.figures(&base, &runs)?;
         eprintln!(

@@ -62,7 +62,7 @@ fn write_specs(specs: &[robowire_world::corpus::Spec], out: &std::path::Path) ->
     for spec in specs {
         let grid = generate(spec);
         let path = out.join(format!("{}.map", spec.name()));
-        std::fs::write(&path, grid.to_movingai())
+        robowire_proto::files::write_atomic(&path, grid.to_movingai())
             .with_context(|| format!("cannot write {}", path.display()))?;
         let s = grid.stats();
         println!(

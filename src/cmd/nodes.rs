@@ -137,7 +137,7 @@ impl WorldCmd {
         let (scenario, grid, domain) = self.common.setup("world")?;
         if let Some(dir) = &self.common.run_dir {
             let path = dir.join("scenario.toml");
-            std::fs::write(&path, scenario.to_toml())
+            robowire_proto::files::write_atomic(&path, scenario.to_toml())
                 .with_context(|| format!("cannot write {}", path.display()))?;
         }
         let cfg = WorldNodeConfig {
@@ -162,16 +162,16 @@ impl WorldCmd {
         crate::logging::log_done();
         let result = result?;
         if let Some(path) = &self.common.file(&self.timeseries, "timeseries.csv") {
-            std::fs::write(path, result.timeseries.to_csv())
+            robowire_proto::files::write_atomic(path, result.timeseries.to_csv())
                 .with_context(|| format!("--timeseries {}", path.display()))?;
         }
         if let Some(path) = &self.common.file(&self.paths, "paths.csv") {
-            std::fs::write(path, result.paths.to_csv())
+            robowire_proto::files::write_atomic(path, result.paths.to_csv())
                 .with_context(|| format!("--paths {}", path.display()))?;
         }
         let json = serde_json::to_string_pretty(&result)?;
         match &self.common.file(&self.result, "world.result.json") {
-            Some(path) => std::fs::write(path, json)
+            Some(path) => robowire_proto::files::write_atomic(path, json)
                 .with_context(|| format!("--result {}", path.display()))?,
             None => println!("{json}"),
         }
@@ -246,7 +246,7 @@ impl BrokerCmd {
         crate::logging::log_done();
         let links = done?;
         if let Some(path) = &self.common.file(&self.links, "links.csv") {
-            std::fs::write(path, links.to_csv())
+            robowire_proto::files::write_atomic(path, links.to_csv())
                 .with_context(|| format!("--links {}", path.display()))?;
         }
         Ok(ExitCode::SUCCESS)

@@ -238,7 +238,7 @@ impl RunCmd {
                 run_dir.display()
             );
         }
-        std::fs::write(run_dir.join("scenario.toml"), s.to_toml())
+        robowire_proto::files::write_atomic(run_dir.join("scenario.toml"), s.to_toml())
             .with_context(|| format!("cannot write {}", run_dir.join("scenario.toml").display()))?;
         Ok(run_dir)
     }

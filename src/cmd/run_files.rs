@@ -14,7 +14,8 @@ use std::path::Path;
 use std::process::ExitCode;
 
 fn write(path: &Path, text: &str) -> Result<()> {
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+    robowire_proto::files::write_atomic(path, text)
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn origins_of(origins: &[[i32; 2]]) -> Vec<Pos> {

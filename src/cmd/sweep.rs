@@ -98,7 +98,7 @@ impl SweepCmd {
         }
         let md = self.over_maps(&policies, &rows)
             + &experiment::base_block(&base, "map, agents, policy, pe and seed");
-        std::fs::write(self.out.join("results.md"), &md)?;
+        robowire_proto::files::write_atomic(self.out.join("results.md"), &md)?;
         print!("{md}");
         eprintln!("sweep: wrote {}/results.md", self.out.display());
         Ok(ExitCode::SUCCESS)
@@ -155,7 +155,7 @@ impl SweepCmd {
         runs: &[Run],
     ) -> Result<()> {
         experiment::out_dir(out)?;
-        std::fs::write(out.join("sweep.csv"), sweep_csv(runs))?;
+        robowire_proto::files::write_atomic(out.join("sweep.csv"), sweep_csv(runs))?;
         let curves = runs.iter().map(|r| {
             let s = &r.summary;
             let keys = format!("{},{},{},{}", s.policy, s.agents, s.pe, s.seed);
@@ -185,7 +185,7 @@ impl SweepCmd {
                 self.row(&mut md, out, policies, runs, (pe, agents))?;
             }
         }
-        std::fs::write(out.join("results.md"), &md)?;
+        robowire_proto::files::write_atomic(out.join("results.md"), &md)?;
         print!("{md}");
         eprintln!(
             "sweep: wrote {}/sweep.csv, results.md and coverage-*.svg/png",

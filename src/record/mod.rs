@@ -75,8 +75,8 @@ impl std::fmt::Debug for Recorder {
 impl Recorder {
     /// Creates (or replaces) the file at `path`.
     pub fn create(path: &Path) -> Result<Recorder> {
-        let file =
-            File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        let file = robowire_proto::files::create_nofollow(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
         // zstd in the calling thread at its fastest level: a run has one recorder per process,
         // and worker threads per recorder would crowd the cores the robots need.
         let opts = mcap::WriteOptions::new()

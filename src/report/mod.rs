@@ -57,6 +57,7 @@ pub fn write(runs: &[PathBuf], out: &Path) -> Result<PathBuf> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("--out {}: cannot create the folder", out.display()))?;
     let path = out.join("index.html");
-    std::fs::write(&path, html).with_context(|| format!("cannot write {}", path.display()))?;
+    robowire_proto::files::write_atomic(&path, html)
+        .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(path)
 }

@@ -7,6 +7,7 @@ mod kinds;
 #[cfg(test)]
 mod tests;
 mod validate;
+pub use validate::INT_RANGES;
 
 pub use config::{FlConfig, LearningConfig, MediumConfig, MultiWallConfig};
 pub use kinds::{Aggregator, AlignMode, CommMode, FlMode, MediumKind, PolicyKind};

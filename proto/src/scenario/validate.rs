@@ -11,9 +11,47 @@ pub const MAX_BATCH: u32 = 65_536;
 /// the default is 3): the window holds about 2d² cells, searched every step.
 pub const MAX_FDP_DEPTH: u32 = 256;
 
+/// The range of every whole-number key (inclusive), besides those above and the ones whose
+/// bounds depend on other keys (`fl.deadline`, `cep_b`, `fl.byzantine`): past the upper bound
+/// a value would only make a run that never ends, misses every deadline or holds every frame
+/// for ever, which looks like a slow run rather than a wrong scenario. docs/scenario.md lists
+/// them.
+pub const INT_RANGES: &[(&str, u64, u64)] = &[
+    ("max_ticks", 1, 100_000_000),
+    ("tick_deadline_ms", 1, 600_000),
+    ("beacon_period", 0, 100_000),
+    ("keyframe_period", 1, 100_000),
+    ("cep_a", 1, 100_000),
+    ("fl.round", 2, 1_000_000),
+    ("medium.latency", 1, 1_000),
+    ("medium.queue", 1, 65_536),
+    ("medium.airtime", 0, 1_000_000_000),
+];
+
 impl Scenario {
+    /// Every key of [`INT_RANGES`] with its value here.
+    fn int_values(&self) -> [(&'static str, u64); 9] {
+        [
+            ("max_ticks", self.max_ticks),
+            ("tick_deadline_ms", self.tick_deadline_ms as u64),
+            ("beacon_period", self.beacon_period as u64),
+            ("keyframe_period", self.keyframe_period as u64),
+            ("cep_a", self.cep_a as u64),
+            ("fl.round", self.fl.round as u64),
+            ("medium.latency", self.medium.latency as u64),
+            ("medium.queue", self.medium.queue as u64),
+            ("medium.airtime", self.medium.airtime as u64),
+        ]
+    }
+
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), FieldError> {
+        for ((key, v), (k, lo, hi)) in self.int_values().iter().zip(INT_RANGES) {
+            debug_assert_eq!(key, k);
+            if !(*lo..=*hi).contains(v) {
+                return Err(bad(key, v, &format!("must be within {lo}..={hi}")));
+            }
+        }
         self.validate_run()?;
         self.validate_fl()?;
         self.validate_policies()?;
@@ -28,9 +66,6 @@ impl Scenario {
         if !(0.0..=1.0).contains(&self.pe) {
             return Err(bad("pe", self.pe, "must be a probability within [0, 1]"));
         }
-        if self.max_ticks == 0 {
-            return Err(bad("max_ticks", self.max_ticks, "must be at least 1"));
-        }
         if !(self.target_coverage > 0.0 && self.target_coverage <= 1.0) {
             return Err(bad(
                 "target_coverage",
@@ -38,18 +73,12 @@ impl Scenario {
                 "must be within (0, 1]",
             ));
         }
-        if self.tick_deadline_ms == 0 {
-            return Err(bad("tick_deadline_ms", 0, "must be at least 1"));
-        }
         if !self.starts.is_empty() && self.starts.len() != self.agents as usize {
             return Err(bad(
                 "starts",
                 format!("{} cells", self.starts.len()),
                 &format!("must list exactly one cell per agent ({})", self.agents),
             ));
-        }
-        if self.keyframe_period == 0 {
-            return Err(bad("keyframe_period", 0, "must be at least 1"));
         }
         if self.map.trim().is_empty() {
             return Err(bad("map", "\"\"", "must be \"default\" or a path"));
@@ -60,9 +89,6 @@ impl Scenario {
     /// The `[fl]` table.
     fn validate_fl(&self) -> Result<(), FieldError> {
         let f = &self.fl;
-        if f.round < 2 {
-            return Err(bad("fl.round", f.round, "must be at least 2"));
-        }
         if f.deadline == 0 || f.deadline >= f.round {
             return Err(bad("fl.deadline", f.deadline, "must be within 1..fl.round"));
         }
@@ -120,14 +146,11 @@ impl Scenario {
                 &format!("must be within 1..={MAX_FDP_DEPTH}"),
             ));
         }
-        if self.cep_a == 0 {
-            return Err(bad("cep_a", 0, "must be at least 1"));
-        }
-        if self.cep_b < self.cep_a {
+        if self.cep_b < self.cep_a || self.cep_b > 100_000 {
             return Err(bad(
                 "cep_b",
                 self.cep_b,
-                &format!("must be at least cep_a ({})", self.cep_a),
+                &format!("must be within cep_a ({})..=100000", self.cep_a),
             ));
         }
         let l = &self.learning;
@@ -161,16 +184,18 @@ impl Scenario {
     fn validate_medium(&self) -> Result<(), FieldError> {
         let m = &self.medium;
         if !(0.0..=1.0).contains(&m.per) {
-            return Err(bad("per", m.per, "must be a probability within [0, 1]"));
+            return Err(bad(
+                "medium.per",
+                m.per,
+                "must be a probability within [0, 1]",
+            ));
         }
-        if !(m.range > 0.0 && m.range.is_finite()) {
-            return Err(bad("range", m.range, "must be a positive number of cells"));
-        }
-        if m.latency == 0 {
-            return Err(bad("latency", 0, "must be at least 1 tick"));
-        }
-        if m.queue == 0 {
-            return Err(bad("medium.queue", 0, "must be at least 1 frame"));
+        if !(m.range > 0.0 && m.range <= 1e6) {
+            return Err(bad(
+                "medium.range",
+                m.range,
+                "must be a positive number of cells, at most 1e6",
+            ));
         }
         let w = &m.multiwall;
         if ![

@@ -249,7 +249,7 @@ impl RadioCmd {
         );
         md += &experiment::base_block(base, "radio (comm, medium), map and seed");
         experiment::out_dir(&self.out)?;
-        std::fs::write(self.out.join("radio.md"), &md)?;
+        robowire_proto::files::write_atomic(self.out.join("radio.md"), &md)?;
         let mut csv = String::from("map,family,free_cells,setting,ticks_to_100,unfinished,offsets_wrong,first_offset,last_offset\n");
         let opt = |v: Option<u64>| v.map_or(String::new(), |v| v.to_string());
         for r in rows {
@@ -269,7 +269,7 @@ impl RadioCmd {
                 )?;
             }
         }
-        std::fs::write(self.out.join("maps.csv"), csv)?;
+        robowire_proto::files::write_atomic(self.out.join("maps.csv"), csv)?;
         eprintln!("radio: wrote {}/radio.md and maps.csv", self.out.display());
         Ok(())
     }
@@ -282,14 +282,14 @@ impl RadioCmd {
             base,
             runs,
         };
-        std::fs::write(out.join("radio.csv"), report.csv()?)?;
+        robowire_proto::files::write_atomic(out.join("radio.csv"), report.csv()?)?;
         let curves = runs.iter().map(|r| {
             let keys = format!("{},{}", self.settings[r.setting].name(), r.summary.seed);
             (keys, &r.series)
         });
         experiment::write_curves(out, "setting,seed", curves)?;
         let md = report.markdown()?;
-        std::fs::write(out.join("radio.md"), &md)?;
+        robowire_proto::files::write_atomic(out.join("radio.md"), &md)?;
         print!("{md}");
         report.ticks_over_per(out)?;
         report.offsets_over_time(out)?;
