@@ -12,6 +12,7 @@ mod cmd;
 mod engine;
 mod figure;
 mod fl;
+mod fuzz;
 mod launcher;
 mod logging;
 mod record;
@@ -63,6 +64,9 @@ enum Command {
     Map(cmd::map::MapCmd),
     /// Measure the runtime on this machine
     Bench(bench::BenchCmd),
+    /// Fuzz every decoder of foreign input (messages, frames, a robot hearing frames, scenario,
+    /// map and key files) from a seed corpus; prints a table, saves findings
+    Fuzz(fuzz::FuzzCmd),
     /// One side of a benchmark (started by `robowire bench`)
     #[command(hide = true)]
     BenchNode(bench::BenchNodeCmd),
@@ -86,6 +90,7 @@ fn main() -> ExitCode {
         Command::Clean(c) => c.execute(),
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),
+        Command::Fuzz(c) => c.execute(),
         Command::BenchNode(c) => c.execute(),
     };
     match result {

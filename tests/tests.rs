@@ -6,6 +6,7 @@ mod util;
 mod cli;
 mod corpus;
 mod faults;
+mod fuzz;
 mod learning;
 mod policies;
 mod processes;

@@ -272,7 +272,7 @@ impl Agent {
         let share = self.share();
         for d in &inbox.frames {
             let f = match codec::decode_frame(&d.bytes) {
-                Ok(f) if f.header.sender == d.from => f,
+                Ok(f) if f.header.sender == d.from && f.within_bounds() => f,
                 Ok(_) | Err(_) => {
                     self.stats.frames_rejected += 1;
                     continue;

@@ -232,7 +232,7 @@ impl Broker {
         let from_pos = start.pose_of(from).expect("live agents have poses");
         let decoded = codec::decode_frame(frame)
             .ok()
-            .filter(|f| f.header.sender == from);
+            .filter(|f| f.header.sender == from && f.within_bounds());
         let valid = decoded
             .as_ref()
             .is_some_and(|f| !matches!(f.body, FrameBody::Global(_)));

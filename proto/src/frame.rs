@@ -82,3 +82,69 @@ pub struct RadioFrame {
     /// The payload.
     pub body: FrameBody,
 }
+
+impl RadioFrame {
+    /// Whether every cell and offset it names can exist: a robot's private frame has its
+    /// origin at the robot's start, so its positions lie within ±[`crate::map::MAX_SIDE`] and
+    /// an offset between two frames within twice that; a keyframe's part is below its count.
+    /// A frame that decodes but fails this is as malformed as one that does not decode (one
+    /// naming a cell a million cells away would have a receiver build tables that size).
+    pub fn within_bounds(&self) -> bool {
+        let side = crate::map::MAX_SIDE as u32;
+        let cell = |p: &Pos| p.x.unsigned_abs() < side && p.y.unsigned_abs() < side;
+        let offset = |p: &Pos| p.x.unsigned_abs() < 2 * side && p.y.unsigned_abs() < 2 * side;
+        match &self.body {
+            FrameBody::Beacon(b) => {
+                cell(&b.pos)
+                    && b.goal.as_ref().is_none_or(cell)
+                    && b.offsets.iter().chain(&b.proposals).all(|(_, o)| offset(o))
+            }
+            FrameBody::Map(m) => {
+                m.keyframe.is_none_or(|(part, of)| part < of)
+                    && m.cells.iter().all(|(p, _)| cell(p))
+            }
+            FrameBody::Update(_) | FrameBody::Global(_) => true,
+        }
+    }
+}
+
+#[cfg(test)]
+mod bounds_tests {
+    use super::*;
+
+    fn beacon(pos: Pos, offset: Pos) -> RadioFrame {
+        RadioFrame {
+            header: FrameHeader {
+                sender: AgentId(1),
+                tick: Tick(3),
+                seq: 0,
+            },
+            body: FrameBody::Beacon(Beacon {
+                pos,
+                goal: None,
+                offsets: vec![(AgentId(2), offset)],
+                proposals: vec![],
+            }),
+        }
+    }
+
+    #[test]
+    fn cells_and_offsets_beyond_any_floor_are_out_of_bounds() {
+        let side = crate::map::MAX_SIDE as i32;
+        assert!(beacon(Pos::new(-side + 1, side - 1), Pos::new(2 * side - 1, 0)).within_bounds());
+        assert!(!beacon(Pos::new(side, 0), Pos::new(0, 0)).within_bounds());
+        assert!(!beacon(Pos::new(0, 0), Pos::new(0, -2 * side)).within_bounds());
+        let map = |cells: Vec<(Pos, CellFact)>, keyframe| RadioFrame {
+            body: FrameBody::Map(MapDelta {
+                seq: 1,
+                cells,
+                keyframe,
+            }),
+            ..beacon(Pos::new(0, 0), Pos::new(0, 0))
+        };
+        assert!(map(vec![(Pos::new(5, -5), CellFact::Free)], Some((0, 2))).within_bounds());
+        assert!(!map(vec![(Pos::new(5, -5), CellFact::Free)], Some((2, 2))).within_bounds());
+        assert!(!map(vec![(Pos::new(i32::MIN, 0), CellFact::Obstacle)], None).within_bounds());
+    }
+}
+

@@ -1,0 +1,419 @@
+//! What is fuzzed: every decoder of foreign input, each as a function from bytes to "accepted"
+//! or "refused" that must never panic, and the seed inputs a short real run produces.
+//!
+//! - `envelope`: a message between processes (`codec::decode`); an accepted one must encode
+//!   back to a message that decodes to itself.
+//! - `frame`: a radio frame (`codec::decode_frame`), the same round trip.
+//! - `hearing`: a robot hearing frames: a live two-robot run in which robot 0's inbox is
+//!   replaced by the input each tick (split into frames from any sender id), so decoded but
+//!   absurd frames (far cells, huge keyframes, foreign updates) reach alignment, merging and
+//!   learning.
+//! - `scenario`: a scenario file over the embedded default, validated, and the world's check
+//!   of a hello's scenario against its own (`differing_keys`).
+//! - `map`: a MovingAI map file, its statistics, and a world placed on it.
+//! - `key`: a key file.
+
+use crate::scenario_args::DEFAULT_SCENARIO;
+use robowire_agent::brain::{Agent, AgentConfig};
+use robowire_broker::relay::Broker;
+use robowire_proto::agent_to_broker::{AgentStep, Hello};
+use robowire_proto::broker_to_agent::{Delivered, Inbox};
+use robowire_proto::codec::{self, Envelope, Message, Origin};
+use robowire_proto::ids::{AgentId, Tick};
+use robowire_proto::map::Grid;
+use robowire_proto::scenario::{differing_keys, Scenario};
+use robowire_proto::world_to_broker::TickStart;
+use robowire_world::sim::{World, WorldConfig};
+
+/// A decoder under test.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Target {
+    /// Messages between processes.
+    Envelope,
+    /// Radio frames.
+    Frame,
+    /// A robot hearing frames.
+    Hearing,
+    /// Scenario files.
+    Scenario,
+    /// Map files.
+    Map,
+    /// Key files.
+    Key,
+}
+
+impl Target {
+    /// Every target.
+    pub const ALL: [Target; 6] = [
+        Target::Envelope,
+        Target::Frame,
+        Target::Hearing,
+        Target::Scenario,
+        Target::Map,
+        Target::Key,
+    ];
+
+    /// Its name on the command line and in the corpus folder.
+    pub fn name(self) -> &'static str {
+        match self {
+            Target::Envelope => "envelope",
+            Target::Frame => "frame",
+            Target::Hearing => "hearing",
+            Target::Scenario => "scenario",
+            Target::Map => "map",
+            Target::Key => "key",
+        }
+    }
+
+    /// The target of this name.
+    pub fn parse(s: &str) -> Result<Target, String> {
+        Target::ALL
+            .into_iter()
+            .find(|t| t.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = Target::ALL.iter().map(|t| t.name()).collect();
+                format!("`{s}`: not a fuzz target (one of {})", names.join(", "))
+            })
+    }
+
+    /// Whether its inputs are text (the mutator then also inserts words).
+    pub fn text(self) -> bool {
+        matches!(self, Target::Scenario | Target::Map | Target::Key)
+    }
+}
+
+/// What a target made of one input.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Decoded (and, for a round trip, came back the same).
+    Accepted,
+    /// Refused with an error.
+    Refused,
+}
+
+/// A target's state between inputs: the hearing target's live run.
+pub struct Harness {
+    target: Target,
+    session: Option<Session>,
+    runs: u64,
+}
+
+impl Harness {
+    /// A harness for `target`.
+    pub fn new(target: Target) -> Harness {
+        Harness {
+            target,
+            session: None,
+            runs: 0,
+        }
+    }
+
+    /// Throws away state a panic may have left half-changed.
+    pub fn reset(&mut self) {
+        self.session = None;
+    }
+
+    /// Feeds one input. Panics are the finding; a round trip that does not come back is one
+    /// too (it panics with what differed).
+    pub fn feed(&mut self, input: &[u8]) -> Verdict {
+        let text = || String::from_utf8_lossy(input);
+        let ok = |b: bool| {
+            if b {
+                Verdict::Accepted
+            } else {
+                Verdict::Refused
+            }
+        };
+        match self.target {
+            Target::Envelope => ok(envelope_round_trip(input)),
+            Target::Frame => ok(frame_round_trip(input)),
+            Target::Scenario => ok(scenario(&text())),
+            Target::Map => ok(map(&text())),
+            Target::Key => ok(robowire_proto::learning::parse_key(&text()).is_ok()),
+            Target::Hearing => {
+                if self
+                    .session
+                    .as_ref()
+                    .is_none_or(|s| s.world.end().is_some())
+                {
+                    self.runs += 1;
+                    self.session = Some(Session::new(self.runs));
+                }
+                let s = self.session.as_mut().expect("made above");
+                ok(s.tick(input))
+            }
+        }
+    }
+}
+
+fn envelope_round_trip(input: &[u8]) -> bool {
+    let Ok(env) = codec::decode(input) else {
+        return false;
+    };
+    // Compared as bytes: a NaN weight is not equal to itself.
+    let mut again = Vec::new();
+    codec::encode(&env, &mut again);
+    let back = codec::decode(&again).expect("an encoded envelope decodes");
+    let mut twice = Vec::new();
+    codec::encode(&back, &mut twice);
+    assert_eq!(again, twice, "envelope round trip");
+    true
+}
+
+fn frame_round_trip(input: &[u8]) -> bool {
+    let Ok(frame) = codec::decode_frame(input) else {
+        return false;
+    };
+    let again = codec::encode_frame(&frame);
+    let back = codec::decode_frame(&again).expect("an encoded frame decodes");
+    assert_eq!(again, codec::encode_frame(&back), "frame round trip");
+    true
+}
+
+fn scenario(text: &str) -> bool {
+    let base = default_scenario();
+    let _ = differing_keys(&base.to_toml(), text);
+    match Scenario::from_toml_over(&base, text, "fuzz.toml") {
+        Ok(s) => s.validate().is_ok(),
+        Err(_) => false,
+    }
+}
+
+fn map(text: &str) -> bool {
+    let Ok(grid) = Grid::parse(text, "fuzz.map") else {
+        return false;
+    };
+    let _ = grid.stats();
+    let s = Scenario {
+        agents: 2,
+        ..default_scenario()
+    };
+    World::new(grid, &WorldConfig::from_scenario(&s)).is_ok()
+}
+
+/// The embedded default scenario.
+pub fn default_scenario() -> Scenario {
+    Scenario::from_toml(DEFAULT_SCENARIO, "embedded").expect("the embedded default parses")
+}
+
+/// The scenario of the hearing target's runs and of the seed corpus: the embedded default with
+/// two robots sharing over an ideal medium (every frame heard), fedavg with rounds every 20
+/// ticks so updates and global models come early.
+fn session_scenario(seed: u64) -> Scenario {
+    let mut s = default_scenario();
+    s.medium.kind = robowire_proto::scenario::MediumKind::Ideal;
+    s.agents = 2;
+    s.seed = seed;
+    s.max_ticks = 2_000;
+    s.fl.round = 20;
+    s
+}
+
+/// A live run of world, broker and robots in one thread, as the in-process engine plays it.
+struct Session {
+    world: World,
+    broker: Broker,
+    agents: Vec<Agent>,
+    inboxes: Vec<Inbox>,
+    deadline_ms: u32,
+}
+
+impl Session {
+    fn new(seed: u64) -> Session {
+        let s = session_scenario(seed);
+        let grid = Grid::default_floor();
+        let key = [7; robowire_proto::learning::KEY_LEN];
+        let test = robowire_world::dirt::test_samples(&grid, s.seed);
+        let world = World::new(grid.clone(), &WorldConfig::from_scenario(&s)).expect("fits");
+        let agents = (0..s.agents)
+            .map(|i| {
+                let mut c = AgentConfig::from_scenario(&s, AgentId(i));
+                c.key = key;
+                Agent::new(c)
+            })
+            .collect();
+        Session {
+            world,
+            broker: Broker::with_fusion(&s, &grid, key, test),
+            agents,
+            inboxes: vec![Inbox::default(); s.agents as usize],
+            deadline_ms: s.tick_deadline_ms,
+        }
+    }
+
+    /// One tick with robot 0's inbox replaced by `input`; true when some of it decoded as a
+    /// frame. With `tap`, every message of the tick is handed to it (the seed corpus).
+    fn tick_tapped(&mut self, input: Option<&[u8]>, tap: &mut dyn FnMut(Message)) -> bool {
+        let t = self.world.tick();
+        let live = self.world.live();
+        let mut decoded = false;
+        if let Some(bytes) = input {
+            let frames = split_frames(bytes);
+            decoded = frames.iter().any(|d| codec::decode_frame(&d.bytes).is_ok());
+            self.inboxes[0] = Inbox { tick: t, frames };
+        }
+        let start = TickStart {
+            tick: t,
+            poses: live.iter().map(|a| self.world.pose(*a)).collect(),
+            live: live.clone(),
+            deadline_ms: self.deadline_ms,
+        };
+        tap(Message::TickStart(start.clone()));
+        let mut steps: Vec<(AgentId, AgentStep)> = Vec::new();
+        for a in &live {
+            let obs = self.world.observe(*a, true);
+            let inbox = std::mem::take(&mut self.inboxes[a.index()]);
+            tap(Message::Inbox(inbox.clone()));
+            let step = self.agents[a.index()].step(&obs, &inbox);
+            tap(Message::Observation(obs));
+            tap(Message::Step(step.clone()));
+            steps.push((*a, step));
+        }
+        let closed = self.broker.step(&start, &steps);
+        for (a, inbox) in closed.inboxes {
+            self.inboxes[a.index()] = inbox;
+        }
+        let actions: Vec<_> = live
+            .iter()
+            .map(|a| (*a, closed.done.taken.iter().find(|x| x.agent == *a)))
+            .map(|(a, x)| (a, x.map(|x| x.action)))
+            .collect();
+        let modes: Vec<_> = (0..self.agents.len())
+            .map(|i| {
+                let x = closed.done.taken.iter().find(|x| x.agent.index() == i);
+                x.and_then(|x| x.mode)
+            })
+            .collect();
+        tap(Message::MediumDone(closed.done));
+        self.world.step_with_modes(&actions, &modes);
+        decoded
+    }
+
+    fn tick(&mut self, input: &[u8]) -> bool {
+        self.tick_tapped(Some(input), &mut |_| {})
+    }
+}
+
+/// An input as an inbox: frames separated by the frame magic, each from the sender its first
+/// byte names (any id, a center's or one that no robot has).
+fn split_frames(bytes: &[u8]) -> Vec<Delivered> {
+    let magic = robowire_proto::frame::FRAME_MAGIC;
+    let mut starts: Vec<usize> = (0..bytes.len().saturating_sub(3))
+        .filter(|i| bytes[*i..*i + 4] == magic)
+        .collect();
+    if starts.first() != Some(&0) {
+        starts.insert(0, 0);
+    }
+    starts.push(bytes.len());
+    starts
+        .windows(2)
+        .map(|w| Delivered {
+            from: AgentId(bytes.get(w[0].saturating_sub(1)).copied().unwrap_or(1) as u16 % 4),
+            bytes: bytes[w[0]..w[1]].to_vec(),
+        })
+        .collect()
+}
+
+/// Seed inputs for every target from a short real run (envelopes of every kind, the frames the
+/// robots sent, the inboxes robot 0 heard) and the files robowire ships or writes.
+pub fn seeds(target: Target) -> Vec<Vec<u8>> {
+    match target {
+        Target::Scenario => vec![
+            DEFAULT_SCENARIO.as_bytes().to_vec(),
+            default_scenario().to_toml().into_bytes(),
+            b"agents = 3\n[fl]\nmode = \"none\"\n".to_vec(),
+        ],
+        Target::Map => vec![
+            Grid::default_floor().to_movingai().into_bytes(),
+            b"type octile\nheight 2\nwidth 3\nmap\n..@\n...\n".to_vec(),
+        ],
+        Target::Key => vec![format!("{}\n", "0123456789abcdef".repeat(4)).into_bytes()],
+        Target::Envelope | Target::Frame | Target::Hearing => run_seeds(target),
+    }
+}
+
+fn run_seeds(target: Target) -> Vec<Vec<u8>> {
+    let mut s = Session::new(1);
+    let mut out: Vec<Vec<u8>> = Vec::new();
+    let hello = Message::Hello(Hello {
+        scenario: session_scenario(1).to_toml(),
+    });
+    let keep = |m: Message, t: u64, out: &mut Vec<Vec<u8>>| match (target, &m) {
+        (Target::Envelope, _) => {
+            let mut bytes = Vec::new();
+            let env = Envelope {
+                from: Origin::World,
+                tick: Tick(t),
+                seq: t as u32,
+                pid: 4242,
+                body: m,
+            };
+            codec::encode(&env, &mut bytes);
+            out.push(bytes);
+        }
+        (Target::Frame, Message::Step(step)) => out.extend(step.frames.iter().cloned()),
+        (Target::Hearing, Message::Inbox(inbox)) if !inbox.frames.is_empty() => {
+            out.push(inbox.frames.iter().flat_map(|d| d.bytes.clone()).collect())
+        }
+        (Target::Hearing, Message::Step(step)) if !step.frames.is_empty() => {
+            out.push(step.frames.concat())
+        }
+        _ => {}
+    };
+    keep(hello, 0, &mut out);
+    for t in 1..=120 {
+        let mut msgs = Vec::new();
+        s.tick_tapped(None, &mut |m| msgs.push(m));
+        for m in msgs {
+            keep(m, t, &mut out);
+        }
+    }
+    out.sort();
+    out.dedup();
+    // A corpus of a few kinds of each: the shortest and the longest, and every tenth between.
+    out.sort_by_key(|v| v.len());
+    let n = out.len();
+    out.into_iter()
+        .enumerate()
+        .filter(|(i, _)| i % 10 == 0 || *i + 1 == n)
+        .map(|(_, v)| v)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_seed_is_accepted_by_its_target_and_a_mangled_one_refused() {
+        for t in Target::ALL {
+            let seeds = seeds(t);
+            assert!(!seeds.is_empty(), "{t:?} has seeds");
+            let mut h = Harness::new(t);
+            let accepted = seeds
+                .iter()
+                .filter(|s| h.feed(s) == Verdict::Accepted)
+                .count();
+            assert_eq!(accepted, seeds.len(), "{t:?}: every seed decodes");
+            assert_eq!(h.feed(b"\x00garbage"), Verdict::Refused, "{t:?}");
+        }
+    }
+
+    #[test]
+    fn an_input_splits_into_frames_at_the_frame_magic_with_a_sender_each() {
+        let m = robowire_proto::frame::FRAME_MAGIC;
+        let input = [&b"xy"[..], &m, b"ab", &m, b"c"].concat();
+        let frames = split_frames(&input);
+        let bytes: Vec<&[u8]> = frames.iter().map(|d| &d.bytes[..]).collect();
+        assert_eq!(
+            bytes,
+            vec![
+                &b"xy"[..],
+                &[&m[..], b"ab"].concat(),
+                &[&m[..], b"c"].concat()
+            ]
+        );
+        assert!(frames.iter().all(|d| d.from.0 < 4));
+        assert!(split_frames(&[]).iter().all(|d| d.bytes.is_empty()));
+    }
+}
