@@ -187,6 +187,7 @@ fn run_on_recording(
         outcome: e.world.outcome(),
         medium: e.totals,
         brokerless_ticks: 0,
+        broker_rejoins: 0,
         undeliverable: 0,
         malformed_messages: 0,
         wall_seconds: started.elapsed().as_secs_f64(),

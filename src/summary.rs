@@ -39,6 +39,12 @@ pub struct Summary {
     pub late_steps: u64,
     /// Agents that died.
     pub dead_agents: u64,
+    /// Agents that came back after they died (restarted processes).
+    #[serde(default)]
+    pub agents_rejoined: u64,
+    /// Times a restarted broker came back.
+    #[serde(default)]
+    pub broker_rejoined: u64,
     /// Wall-clock seconds of the run (start-up excluded).
     pub wall_seconds: f64,
     /// "process" or "in-process".
@@ -272,6 +278,8 @@ impl Summary {
             end: o.end.map(|e| e.name().to_string()),
             late_steps: o.late_steps,
             dead_agents: o.dead_agents,
+            agents_rejoined: o.rejoined_agents,
+            broker_rejoined: r.broker_rejoins,
             wall_seconds,
             engine: engine.to_string(),
             trace_digest: o.trace_digest.clone(),
@@ -344,7 +352,7 @@ impl Summary {
              to 100 %    {t100}{ratio}\n\
              coverage    {cov:.2} % after {ticks} ticks ({end})\n\
              time        {time}\n\
-             faults      {late} late steps, {dead} dead agents, {bl} ticks without broker\n\
+             faults      {late} late steps, {dead} dead agents ({rejoined} back), {bl} ticks without broker{brejoined}\n\
              radio       {medium}: {sent} frames sent; per receiver {deliv} delivered, {dropped} dropped; {bytes} bytes\n\
              {align}\
              {learning}\
@@ -366,6 +374,11 @@ impl Summary {
             time = self.render_time(),
             late = self.late_steps,
             dead = self.dead_agents,
+            rejoined = self.agents_rejoined,
+            brejoined = match self.broker_rejoined {
+                0 => String::new(),
+                n => format!(", broker back {n}x"),
+            },
             bl = self.brokerless_ticks,
             medium = self.medium,
             sent = self.frames_sent,

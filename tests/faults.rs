@@ -315,3 +315,78 @@ fn run_files_are_never_written_through_a_planted_link_and_a_folder_in_their_plac
         "nothing started, the earlier run's files kept"
     );
 }
+
+#[test]
+fn with_restarts_a_killed_agent_resumes_from_its_checkpoint_and_a_killed_broker_comes_back() {
+    let dir = TempDir::new("restart");
+    let d = TestDomain::new("restart");
+    let args = [
+        "--agents",
+        "4",
+        "--restart",
+        "on-failure:2",
+        "--kill",
+        "agent-1@120",
+        "--kill",
+        "broker@300",
+    ];
+    let (o, out) = run_in(&dir, "r", Some(&d), &args);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let s = summary(&out);
+    assert_eq!(s["coverage"], 1.0);
+    assert_eq!(s["dead_agents"], 1);
+    assert_eq!(s["agents_rejoined"], 1);
+    assert_eq!(s["broker_rejoined"], 1);
+    assert_eq!(s["offsets_wrong"], 0, "its frame is the one its peers know");
+    assert_eq!(s["late_steps"], 0, "a death costs no deadline");
+    let log = std::fs::read_to_string(out.join("agent-1.jsonl")).unwrap();
+    assert!(
+        log.contains("\"checkpoint_restored\"") && log.contains("\"tick\":100"),
+        "resumed from the checkpoint of tick 100 (every 50 ticks)"
+    );
+    let procs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("processes.json")).unwrap())
+            .unwrap();
+    let restarts: Vec<(String, u64)> = procs
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["name"].as_str().unwrap().to_string(),
+                p["restarts"].as_u64().unwrap(),
+            )
+        })
+        .filter(|(_, n)| *n > 0)
+        .collect();
+    assert_eq!(
+        restarts,
+        [("broker".to_string(), 1), ("agent-1".to_string(), 1)]
+    );
+    assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+    // Without --restart the same faults leave the agent dead.
+    let (o, out) = run_in(
+        &dir,
+        "n",
+        Some(&d),
+        &args[..2]
+            .iter()
+            .chain(&args[4..])
+            .copied()
+            .collect::<Vec<_>>(),
+    );
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", text(&o));
+    assert_eq!(summary(&out)["agents_rejoined"], 0);
+}
+
+#[test]
+fn a_bad_restart_policy_is_refused_naming_it() {
+    for (v, want) in [
+        ("always", "expected never or on-failure"),
+        ("on-failure:0", "within 1..=100"),
+    ] {
+        let o = robowire(&["run", "--restart", v]);
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+        assert!(text(&o).contains(want), "{}", text(&o));
+    }
+}

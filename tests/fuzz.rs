@@ -21,7 +21,15 @@ fn every_decoder_takes_mutated_input_without_a_panic() {
     let names: Vec<&str> = rows.iter().map(|r| r[0]).collect();
     assert_eq!(
         names,
-        ["envelope", "frame", "hearing", "scenario", "map", "key"]
+        [
+            "envelope",
+            "frame",
+            "hearing",
+            "scenario",
+            "map",
+            "key",
+            "checkpoint"
+        ]
     );
     for r in &rows {
         assert_eq!(r[1], "3000", "{r:?}");

@@ -8,7 +8,7 @@ use robowire_proto::world_to_agent::Observation;
 use rustc_hash::FxHashMap as HashMap;
 
 /// What the agent knows of one cell.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Known {
     /// Never sensed.
     #[default]
@@ -22,7 +22,7 @@ pub enum Known {
 /// Log-odds of the prior belief that a newly seen cell is dirty: ln(0.9 / 0.1).
 const PRIOR_LOG_ODDS: f32 = 2.197_224_5;
 
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Cell {
     known: Known,
     /// The agent stood on it (and so cleaned it).
@@ -41,7 +41,7 @@ struct Cell {
 
 /// The private occupancy grid with dirt beliefs. Indexing is dense: the grid is a rectangle
 /// that doubles when a cell outside it is written.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Belief {
     min: Pos,
     width: usize,

@@ -164,6 +164,20 @@ impl Agent {
         }
     }
 
+    /// Its next frame and map-frame sequence numbers.
+    pub(crate) fn counters(&self) -> (u32, u32) {
+        (self.seq, self.map_seq)
+    }
+
+    /// Takes over a checkpoint's map, model and counters (checked by `Agent::restore`).
+    pub(crate) fn resume(&mut self, cp: &crate::checkpoint::Checkpoint) -> Result<(), String> {
+        self.learner.restore(&cp.model, cp.adopted)?;
+        self.belief = cp.belief.clone();
+        self.seq = cp.seq;
+        self.map_seq = cp.map_seq;
+        Ok(())
+    }
+
     /// Its id.
     pub fn id(&self) -> AgentId {
         self.cfg.id
@@ -260,6 +274,10 @@ impl Agent {
             if o.moved {
                 self.pos = self.pos.step(o.action);
             }
+        }
+        if let Some(p) = obs.pose {
+            // Restarted: carry on where the robot stands in its own frame.
+            self.pos = p;
         }
         self.belief.observe(self.pos, obs);
         if self.share() {

@@ -19,13 +19,15 @@
 //! let mut agent = Agent::new(AgentConfig::from_scenario(&s, AgentId(0)));
 //! let free = Neighbour { blocked: false, robot: None, dirty: true };
 //! let obs = Observation { tick: Tick(1), here_dirty: true, neighbours: [free; 4],
-//!                         last: None, oracle: vec![], broker_alive: false, features: None };
+//!                         last: None, oracle: vec![], broker_alive: false, features: None,
+//!                         pose: None };
 //! let step = agent.step(&obs, &Inbox::default());
 //! assert_ne!(step.action, robowire_proto::geom::Action::Stay);
 //! ```
 
 pub mod belief;
 pub mod brain;
+pub mod checkpoint;
 pub mod comm;
 pub mod learn;
 pub mod node;

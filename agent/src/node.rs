@@ -42,6 +42,9 @@ pub struct AgentNodeConfig {
     pub key: [u8; robowire_proto::learning::KEY_LEN],
     /// With typed dirt: write the final model and samples here when the run ends.
     pub samples_out: Option<std::path::PathBuf>,
+    /// Resume from this checkpoint file if it exists, and write it (atomically) after every
+    /// this many ticks.
+    pub checkpoint: Option<(std::path::PathBuf, u64)>,
 }
 
 /// Why the agent process failed.
@@ -75,6 +78,10 @@ pub fn serve(
         last_tick: Tick(0),
         countdown: None,
     };
+    let digest = crate::checkpoint::scenario_digest(&s.to_toml());
+    if let Some((path, _)) = &cfg.checkpoint {
+        resume(&mut shell.core, path, digest)?;
+    }
     let bell = ep
         .bell(&services::agent_wake(id), cfg.own_wake_peers)?
         .with_timer(services::AGENT_TIMER);
@@ -103,6 +110,9 @@ pub fn serve(
                     std::thread::sleep(std::time::Duration::from_millis(ms));
                 }
                 shell.step(obs, cfg.fault)?;
+                if let Some((path, _)) = cfg.checkpoint.as_ref().filter(|c| t.0 % c.1 == 0) {
+                    save(&shell.core, path, t, digest);
+                }
                 if let Some(w) = &mut watch {
                     w(&shell.core, t);
                 }
@@ -215,7 +225,11 @@ impl Shell {
             "step"
         );
         let env = self.follower.envelope(t, Message::Step(step));
-        self.steps.send(&env)?;
+        // A subscriber whose queue is full (one that stopped reading) refuses the step; the
+        // others have it, and the tick counts this agent late where it is missing.
+        if let Err(e) = self.steps.send(&env) {
+            warn!(tick = t.0, error = %e, "step_not_delivered");
+        }
         // The collector (the broker, or the world without one) is woken once a tick, by the
         // step that completes it; without the shared count, by every step.
         if self.countdown.as_ref().is_none_or(|c| c.count_off(t.0, 1)) {
@@ -260,5 +274,39 @@ impl Shell {
                 warn!(path = %path.display(), error = %e, "samples_not_written");
             }
         }
+    }
+}
+
+/// Resumes `agent` from the checkpoint at `path`, if there is one. A file that is there but
+/// does not decode, or is another robot's or scenario's, stops the process naming it: the
+/// file is only ever replaced whole (by rename), so it is not a torn write.
+fn resume(agent: &mut Agent, path: &std::path::Path, digest: u64) -> Result<(), AgentNodeError> {
+    let bytes = match std::fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(checkpoint_error(path, &e.to_string())),
+    };
+    let cp = crate::checkpoint::Checkpoint::decode(&bytes)
+        .map_err(|e| checkpoint_error(path, &e.to_string()))?;
+    agent
+        .restore(&cp, digest)
+        .map_err(|e| checkpoint_error(path, &e))?;
+    info!(tick = cp.tick.0, path = %path.display(), "checkpoint_restored");
+    Ok(())
+}
+
+fn checkpoint_error(path: &std::path::Path, why: &str) -> AgentNodeError {
+    AgentNodeError::Checkpoint(format!(
+        "{}: {why} (remove it to start afresh)",
+        path.display()
+    ))
+}
+
+/// Writes `agent`'s checkpoint after tick `t` (temp file and rename); a failure is logged, the
+/// run goes on.
+fn save(agent: &Agent, path: &std::path::Path, t: Tick, digest: u64) {
+    let bytes = agent.checkpoint(t, digest).encode();
+    if let Err(e) = robowire_proto::files::write_atomic(path, bytes) {
+        warn!(path = %path.display(), error = %e, "checkpoint_not_written");
     }
 }

@@ -19,7 +19,7 @@ use thiserror::Error;
 /// The first four bytes of every message between processes.
 pub const MAGIC: [u8; 4] = *b"RWIR";
 /// The wire version; bumped whenever any message or frame changes shape.
-pub const VERSION: u16 = 11;
+pub const VERSION: u16 = 12;
 /// The largest message or frame the decoder accepts.
 pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
 const HEADER_BYTES: usize = 6;
@@ -115,6 +115,16 @@ pub enum DecodeError {
 
 fn config() -> impl bincode::config::Config {
     bincode::config::standard().with_limit::<MAX_MESSAGE_BYTES>()
+}
+
+/// Encodes any value under its own 4-byte magic (checkpoints use this): magic, version, body.
+pub fn encode_tagged<T: Serialize>(magic: [u8; 4], value: &T, out: &mut Vec<u8>) {
+    encode_with(magic, value, out)
+}
+
+/// Decodes a value written by [`encode_tagged`] with the same magic, checked like a message.
+pub fn decode_tagged<T: DeserializeOwned>(magic: [u8; 4], bytes: &[u8]) -> Result<T, DecodeError> {
+    decode_with(magic, bytes)
 }
 
 fn encode_with<T: Serialize>(magic: [u8; 4], value: &T, out: &mut Vec<u8>) {

@@ -147,4 +147,3 @@ mod bounds_tests {
         assert!(!map(vec![(Pos::new(i32::MIN, 0), CellFact::Obstacle)], None).within_bounds());
     }
 }
-

@@ -3,6 +3,13 @@
 //! function of its inputs (seed, tick, who, what) and the processes and the in-process twin
 //! draw the same numbers in any order.
 
+/// FNV-1a, 64 bits: a short stable digest of bytes (not for security).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
 /// SplitMix64's finaliser (Steele, Lea and Flood): a bijective 64-bit mixer with good
 /// avalanche; `mix(s)` is SplitMix64's output for state `s`.
 pub fn mix(mut z: u64) -> u64 {
@@ -24,6 +31,12 @@ pub fn normal_pair(u1: f64, u2: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fnv1a_gives_the_published_values() {
+        assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
+    }
 
     #[test]
     fn mix_is_splitmix64() {

@@ -60,6 +60,7 @@ pub fn dummy_observation(t: u64) -> Observation {
         oracle: Vec::new(),
         broker_alive: true,
         features: None,
+        pose: None,
     }
 }
 

@@ -140,6 +140,7 @@ fn as_processes(s: &Scenario) -> Result<(f64, u64, Vec<ProcessRecord>)> {
             pause: Vec::new(),
             stop: Arc::new(AtomicBool::new(false)),
             startup_timeout_s: 120,
+            restart: None,
             // The bench measures the runtime, not the recording.
             record_every: None,
         },

@@ -274,6 +274,15 @@ pub struct AgentCmd {
     /// evaluation only; samples never go over the medium)
     #[arg(long, value_name = "FILE")]
     samples_out: Option<PathBuf>,
+    /// Resume from this checkpoint if it exists (its private map, dirt-sensor model and
+    /// samples), and write it atomically every --checkpoint-every ticks (what `run --restart`
+    /// passes)
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// Ticks between two checkpoints
+    #[arg(long, value_name = "K", default_value_t = 50,
+          value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    checkpoint_every: u64,
     #[command(flatten)]
     common: ProcessArgs,
 }
@@ -315,6 +324,7 @@ impl AgentCmd {
                     &self.samples_out,
                     &format!("samples-agent-{}.json", self.id),
                 ),
+                checkpoint: self.checkpoint.map(|p| (p, self.checkpoint_every)),
             },
             watch,
         );

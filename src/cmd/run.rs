@@ -47,6 +47,11 @@ pub struct RunCmd {
     /// stepping it, as if stopped and resumed (repeatable), e.g. agent-2@100:1000
     #[arg(long, value_name = "NAME@TICK:MS", value_parser = parse_pause)]
     pause: Vec<(String, (u64, u64))>,
+    /// Restart policy for agents and the broker: `never`, or `on-failure[:N]` (N restarts per
+    /// process at most, default 3): a process that dies during the run is started again after a
+    /// backoff, an agent resuming from its checkpoint (written every 50 ticks)
+    #[arg(long, value_name = "POLICY", default_value = "never", value_parser = parse_restart)]
+    restart: RestartPolicy,
     /// Seconds the world waits for every process to join, 1..=3600
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..=3600))]
     startup_timeout_s: u64,
@@ -270,6 +275,7 @@ impl RunCmd {
                 stop: stop.clone(),
                 startup_timeout_s: self.startup_timeout_s,
                 record_every: (!self.no_record).then_some(self.record_every),
+                restart: self.restart.0,
             },
             |p| console.update(p.tick, p.coverage, p.live),
         )?;
@@ -277,5 +283,22 @@ impl RunCmd {
             return Ok(None);
         }
         super::run_files::complete(run_dir, s, grid, !self.no_record).map(Some)
+    }
+}
+
+/// `--restart`: the most restarts per process (`None`: never).
+#[derive(Clone, Copy, Debug)]
+pub struct RestartPolicy(pub Option<u32>);
+
+/// `never` or `on-failure[:N]`.
+fn parse_restart(s: &str) -> Result<RestartPolicy, String> {
+    match s.split_once(':') {
+        None if s == "never" => Ok(RestartPolicy(None)),
+        None if s == "on-failure" => Ok(RestartPolicy(Some(3))),
+        Some(("on-failure", n)) => match n.parse::<u32>() {
+            Ok(n) if (1..=100).contains(&n) => Ok(RestartPolicy(Some(n))),
+            _ => Err(format!("`{s}`: N must be within 1..=100")),
+        },
+        _ => Err(format!("`{s}`: expected never or on-failure[:N]")),
     }
 }

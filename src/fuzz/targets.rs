@@ -12,6 +12,7 @@
 //!   of a hello's scenario against its own (`differing_keys`).
 //! - `map`: a MovingAI map file, its statistics, and a world placed on it.
 //! - `key`: a key file.
+//! - `checkpoint`: a robot's checkpoint file, decoded and restored into a robot.
 
 use crate::scenario_args::DEFAULT_SCENARIO;
 use robowire_agent::brain::{Agent, AgentConfig};
@@ -40,17 +41,20 @@ pub enum Target {
     Map,
     /// Key files.
     Key,
+    /// Checkpoint files.
+    Checkpoint,
 }
 
 impl Target {
     /// Every target.
-    pub const ALL: [Target; 6] = [
+    pub const ALL: [Target; 7] = [
         Target::Envelope,
         Target::Frame,
         Target::Hearing,
         Target::Scenario,
         Target::Map,
         Target::Key,
+        Target::Checkpoint,
     ];
 
     /// Its name on the command line and in the corpus folder.
@@ -62,6 +66,7 @@ impl Target {
             Target::Scenario => "scenario",
             Target::Map => "map",
             Target::Key => "key",
+            Target::Checkpoint => "checkpoint",
         }
     }
 
@@ -130,6 +135,7 @@ impl Harness {
             Target::Scenario => ok(scenario(&text())),
             Target::Map => ok(map(&text())),
             Target::Key => ok(robowire_proto::learning::parse_key(&text()).is_ok()),
+            Target::Checkpoint => ok(checkpoint(input)),
             Target::Hearing => {
                 if self
                     .session
@@ -168,6 +174,16 @@ fn frame_round_trip(input: &[u8]) -> bool {
     let back = codec::decode_frame(&again).expect("an encoded frame decodes");
     assert_eq!(again, codec::encode_frame(&back), "frame round trip");
     true
+}
+
+fn checkpoint(input: &[u8]) -> bool {
+    use robowire_agent::checkpoint::Checkpoint;
+    let Ok(cp) = Checkpoint::decode(input) else {
+        return false;
+    };
+    let s = session_scenario(1);
+    let mut a = Agent::new(AgentConfig::from_scenario(&s, cp.agent));
+    a.restore(&cp, cp.scenario).is_ok()
 }
 
 fn scenario(text: &str) -> bool {
@@ -328,6 +344,18 @@ pub fn seeds(target: Target) -> Vec<Vec<u8>> {
             b"type octile\nheight 2\nwidth 3\nmap\n..@\n...\n".to_vec(),
         ],
         Target::Key => vec![format!("{}\n", "0123456789abcdef".repeat(4)).into_bytes()],
+        Target::Checkpoint => {
+            let mut s = Session::new(1);
+            (1..=120).for_each(|_| {
+                s.tick_tapped(None, &mut |_| {});
+            });
+            let digest =
+                robowire_agent::checkpoint::scenario_digest(&session_scenario(1).to_toml());
+            s.agents
+                .iter()
+                .map(|a| a.checkpoint(s.world.tick(), digest).encode())
+                .collect()
+        }
         Target::Envelope | Target::Frame | Target::Hearing => run_seeds(target),
     }
 }

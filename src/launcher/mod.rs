@@ -47,6 +47,9 @@ pub struct Launch<'a> {
     /// Each process records its part of `run.mcap` ([`part_file`]), grids every this many
     /// ticks; `None`: no recording.
     pub record_every: Option<u64>,
+    /// `--restart on-failure:N`: an agent or the broker that dies during the run is started
+    /// again, at most N times each, after a backoff; agents resume from their checkpoints.
+    pub restart: Option<u32>,
 }
 
 /// The part of `run.mcap` process `name` (`world`, `broker`, `agent-<i>`) records.
@@ -58,6 +61,12 @@ struct Proc {
     name: String,
     child: Child,
     status: Option<ExitStatus>,
+    /// How it was started, to start it again.
+    args: Vec<String>,
+    stderr: PathBuf,
+    /// Times it was started again, and when the next start is due.
+    restarts: u32,
+    due: Option<Instant>,
 }
 
 /// One child process as `processes.json` records it.
@@ -76,6 +85,9 @@ pub struct ProcessRecord {
     /// Peak resident set size (`VmHWM`), KiB, as the process logged it on its way out
     /// (`process_done`); null when it did not (killed, crashed).
     pub peak_rss_kib: Option<u64>,
+    /// Times it was restarted (`run --restart`); the pid and status are the last process's.
+    #[serde(default)]
+    pub restarts: u32,
 }
 
 impl Proc {
@@ -96,6 +108,7 @@ impl Proc {
             signal: self.status.and_then(|s| s.signal()),
             signal_name: self.status.and_then(|s| s.signal()).map(signal_name),
             peak_rss_kib: logged_peak_rss(&run_dir.join(format!("{}.jsonl", self.name))),
+            restarts: self.restarts,
         }
     }
 
@@ -118,6 +131,90 @@ fn spawn(
 ) -> Result<Proc> {
     let stderr = robowire_proto::files::create_nofollow(stderr_file)
         .with_context(|| format!("cannot create {}", stderr_file.display()))?;
+    let child = start(exe, name, args, stdout, stderr)?;
+    Ok(Proc {
+        name: name.to_string(),
+        child,
+        status: None,
+        args: args.to_vec(),
+        stderr: stderr_file.to_path_buf(),
+        restarts: 0,
+        due: None,
+    })
+}
+
+/// Starts the process again (its stderr appended to), as it was started first but without
+/// its injected faults: they were the first process's.
+fn respawn(exe: &Path, p: &mut Proc) -> Result<()> {
+    let stderr = robowire_proto::files::append_nofollow(&p.stderr)
+        .with_context(|| format!("cannot open {}", p.stderr.display()))?;
+    p.args = without_faults(&p.args);
+    p.child = start(exe, &p.name, &p.args, Stdio::null(), stderr)?;
+    p.status = None;
+    p.restarts += 1;
+    p.due = None;
+    Ok(())
+}
+
+/// `args` without the fault-injection flags and their values.
+fn without_faults(args: &[String]) -> Vec<String> {
+    let faults = ["--sigkill-at-tick", "--crash-at-tick", "--pause-at-tick"];
+    let mut out = Vec::with_capacity(args.len());
+    let mut skip = false;
+    for a in args {
+        if std::mem::take(&mut skip) {
+            continue;
+        }
+        if faults.contains(&a.as_str()) {
+            skip = true;
+            continue;
+        }
+        out.push(a.clone());
+    }
+    out
+}
+
+/// With `--restart on-failure:N`: an agent or the broker found dead during the run (the world
+/// still runs) is started again after a backoff of 100 ms · 2^k (k its restarts so far, at most
+/// 3.2 s), at most N times.
+fn restart_dead(l: &Launch<'_>, exe: &Path, procs: &mut [Proc]) -> Result<()> {
+    let Some(max) = l.restart else {
+        return Ok(());
+    };
+    for p in procs[1..].iter_mut() {
+        match (p.poll(), p.due) {
+            (Some(status), None) if !status.success() && p.restarts < max => {
+                let backoff = Duration::from_millis(100 << p.restarts.min(5));
+                p.due = Some(Instant::now() + backoff);
+                tracing::warn!(
+                    process = %p.name,
+                    status = %status,
+                    backoff_ms = backoff.as_millis() as u64,
+                    "process_died_restarting"
+                );
+            }
+            (Some(_), Some(due)) if Instant::now() >= due => {
+                respawn(exe, p)?;
+                tracing::info!(
+                    process = %p.name,
+                    pid = p.child.id(),
+                    restarts = p.restarts,
+                    "process_restarted"
+                );
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+fn start(
+    exe: &Path,
+    name: &str,
+    args: &[String],
+    stdout: Stdio,
+    stderr: std::fs::File,
+) -> Result<Child> {
     let mut cmd = Command::new(exe);
     cmd.args(args)
         .stdin(Stdio::null())
@@ -131,14 +228,8 @@ fn spawn(
             Ok(())
         });
     }
-    let child = cmd
-        .spawn()
-        .with_context(|| format!("cannot start the {name} process ({})", exe.display()))?;
-    Ok(Proc {
-        name: name.to_string(),
-        child,
-        status: None,
-    })
+    cmd.spawn()
+        .with_context(|| format!("cannot start the {name} process ({})", exe.display()))
 }
 
 /// The outcome of the processes.
@@ -185,7 +276,7 @@ pub fn launch(l: &Launch<'_>, on_progress: impl FnMut(Progress)) -> Result<Finis
     crate::fl::write_key(&key_file, &crate::fl::fresh_key())?;
     let mut procs: Vec<Proc> = Vec::new();
     let result = spawn_all(l, &exe, &key_file, &mut procs)
-        .and_then(|stdout| supervise(l, &mut procs, stdout, on_progress));
+        .and_then(|stdout| supervise(l, &exe, &mut procs, stdout, on_progress));
     // Whatever happened: no child outlives the launcher, and the domain leaves nothing behind.
     let removed = reap(l, &mut procs);
     let mut finished = result?;
@@ -289,6 +380,10 @@ fn spawn_all(
         args.extend(key_args.clone());
         let samples = l.run_dir.join(format!("samples-agent-{i}.json"));
         args.extend(["--samples-out".into(), samples.display().to_string()]);
+        if l.restart.is_some() {
+            let cp = l.run_dir.join(format!("checkpoint-{name}.bin"));
+            args.extend(["--checkpoint".into(), cp.display().to_string()]);
+        }
         procs.push(spawn(exe, &name, &args, Stdio::null(), &stderr(&name))?);
     }
     tracing::info!(
@@ -332,6 +427,7 @@ fn progress_lines(
 /// (`--sigkill-at-tick`), at exactly their tick.
 fn supervise(
     l: &Launch<'_>,
+    exe: &Path,
     procs: &mut [Proc],
     stdout: std::process::ChildStdout,
     mut on_progress: impl FnMut(Progress),
@@ -362,6 +458,9 @@ fn supervise(
         }
         if procs[0].poll().is_some() {
             break;
+        }
+        if started && !interrupted {
+            restart_dead(l, exe, procs)?;
         }
     }
     let _ = reader.join();

@@ -16,6 +16,9 @@ pub struct WorldResult {
     pub medium: MediumTotals,
     /// Ticks played without a broker.
     pub brokerless_ticks: u64,
+    /// Times a broker said hello again after the last one died (a restarted broker).
+    #[serde(default)]
+    pub broker_rejoins: u64,
     /// Samples that could not be delivered because a queue was full (should be 0).
     pub undeliverable: u64,
     /// Messages that did not decode.
@@ -143,6 +146,9 @@ pub struct WorldOutcome {
     pub late_steps: u64,
     /// Agents that died during the run.
     pub dead_agents: u64,
+    /// Agents taken back in after they died (a restarted process).
+    #[serde(default)]
+    pub rejoined_agents: u64,
     /// Why the run ended (`None` while it goes on).
     pub end: Option<EndReason>,
     /// With typed dirt: ticks a robot stood on a dirty cell with the wrong cleaning mode.

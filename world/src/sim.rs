@@ -85,6 +85,8 @@ struct Robot {
     pos: Pos,
     alive: bool,
     last: Option<Outcome>,
+    /// Rejoined and not yet stepped: its observations tell it its pose in its own frame.
+    relocalise: bool,
 }
 
 /// What the robots cleaned in one tick.
@@ -100,7 +102,8 @@ struct Cleaning {
 /// The ground truth of a run.
 pub struct World {
     grid: Grid,
-    /// Each agent's frame origin (its start cell, or where it rejoined).
+    /// Each agent's frame origin: its start cell, for the whole run (a rejoining robot is told
+    /// its pose in that frame).
     origins: Vec<Pos>,
     oracle: bool,
     dirty: Vec<bool>,
@@ -117,6 +120,7 @@ pub struct World {
     ticks_to_100: Option<u64>,
     late_steps: u64,
     dead_agents: u64,
+    rejoined_agents: u64,
     end: Option<EndReason>,
     digest: Sha256,
     dirt: Option<crate::dirt::Dirt>,
@@ -250,6 +254,7 @@ impl World {
                     pos,
                     alive: true,
                     last: None,
+                    relocalise: false,
                 })
                 .collect(),
             tick: Tick(1),
@@ -260,6 +265,7 @@ impl World {
             ticks_to_100: None,
             late_steps: 0,
             dead_agents: 0,
+            rejoined_agents: 0,
             end: None,
             digest: Sha256::new(),
         })
@@ -280,7 +286,7 @@ impl World {
         self.robots.len()
     }
 
-    /// Each agent's frame origin in the world (its start cell, or where it rejoined): the
+    /// Each agent's frame origin in the world (its start cell, also after it rejoined): the
     /// ground truth that offsets between private references are checked against.
     pub fn origins(&self) -> &[Pos] {
         &self.origins
@@ -315,7 +321,9 @@ impl World {
     }
 
     /// Takes a restarted `agent` back in: its robot is put back on the cell it left, or, when a
-    /// live robot stands there now, on the nearest free cell without one.
+    /// live robot stands there now, on the nearest free cell without one. Its frame stays the
+    /// one it started in (peers' offsets to it stay right): until one of its steps arrives,
+    /// its observations give its pose in that frame.
     pub fn rejoin(&mut self, agent: AgentId) {
         let from = self.robots[agent.index()].pos;
         let mut place = from;
@@ -334,7 +342,8 @@ impl World {
         r.pos = place;
         r.alive = true;
         r.last = None;
-        self.origins[agent.index()] = place;
+        r.relocalise = true;
+        self.rejoined_agents += 1;
     }
 
     /// Whether the cell is dirty (truth).
@@ -398,6 +407,9 @@ impl World {
             oracle,
             broker_alive,
             features,
+            pose: r
+                .relocalise
+                .then(|| r.pos.minus(self.origins[agent.index()])),
         }
     }
 
@@ -420,9 +432,13 @@ impl World {
         let mut want: Vec<Option<Action>> = vec![None; n];
         let mut late = vec![false; n];
         for (a, act) in actions {
-            if self.robots[a.index()].alive {
+            let r = &mut self.robots[a.index()];
+            if r.alive {
                 match act {
-                    Some(x) => want[a.index()] = Some(*x),
+                    Some(x) => {
+                        want[a.index()] = Some(*x);
+                        r.relocalise = false;
+                    }
                     None => late[a.index()] = true,
                 }
             }
@@ -568,6 +584,7 @@ impl World {
             coverage: self.coverage(),
             late_steps: self.late_steps,
             dead_agents: self.dead_agents,
+            rejoined_agents: self.rejoined_agents,
             end: self.end,
             wrong_mode_ticks: self.wrong_mode_ticks,
             right_modes: self.right_modes,

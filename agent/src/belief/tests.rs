@@ -23,6 +23,7 @@ fn obs(dirty: [bool; 4], blocked: [bool; 4]) -> Observation {
         oracle: Vec::new(),
         broker_alive: true,
         features: None,
+        pose: None,
     }
 }
 
@@ -153,6 +154,7 @@ fn the_last_dirty_reading_is_remembered_with_its_tick() {
         oracle: vec![],
         broker_alive: true,
         features: None,
+        pose: None,
     };
     sut.observe(Pos::new(0, 0), &obs(3, true));
     sut.observe(Pos::new(0, 0), &obs(7, false));

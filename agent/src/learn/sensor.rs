@@ -85,6 +85,34 @@ impl SensorLearner {
         }
     }
 
+    /// Resumes from a checkpoint: the model and samples of `file` (weights of another shape
+    /// are refused) and the newest global round it had adopted.
+    pub fn restore(&mut self, file: &ModelFile, adopted: Option<u32>) -> Result<(), String> {
+        let model = Softmax::from_weights(KINDS, FEATURES, &file.weights).ok_or_else(|| {
+            format!(
+                "the checkpoint's model has {} weights, not {}",
+                file.weights.len(),
+                KINDS * (FEATURES + 1)
+            )
+        })?;
+        if let Some(bad) = file
+            .samples
+            .iter()
+            .position(|s| s.x.len() != FEATURES || s.y as usize >= KINDS)
+        {
+            return Err(format!("the checkpoint's sample {bad} is not a reading of {FEATURES} features and a kind below {KINDS}"));
+        }
+        self.model = model;
+        self.samples = file.samples.clone();
+        self.adopted = adopted;
+        Ok(())
+    }
+
+    /// The newest global round it adopted.
+    pub fn adopted(&self) -> Option<u32> {
+        self.adopted
+    }
+
     /// Takes in last tick's outcome on `cell`: a right mode or the true kind of a wrong one
     /// makes a labelled sample.
     pub fn outcome(&mut self, cell: Pos, o: &Outcome) {

@@ -182,5 +182,6 @@ pub(crate) fn test_observation() -> Observation {
         oracle: Vec::new(),
         broker_alive: false,
         features: None,
+        pose: None,
     }
 }

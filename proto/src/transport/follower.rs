@@ -21,6 +21,9 @@ pub enum FollowerError {
     /// SIGINT or SIGTERM.
     #[error("stopped by a termination signal")]
     Terminated,
+    /// A checkpoint to resume from could not be used.
+    #[error("checkpoint {0}")]
+    Checkpoint(String),
     /// No world took it into a run within its start-up timeout.
     #[error(
         "no world took this process into a run within {0:?}: is `robowire world` running with \

@@ -125,6 +125,11 @@ struct Run<'a> {
     broker_alive: bool,
     medium: MediumTotals,
     brokerless_ticks: u64,
+    /// Past start-up: a broker's hello now is a restarted broker's.
+    running: bool,
+    /// A restarted broker said hello during a tick: it takes part from the next one.
+    broker_back: bool,
+    broker_rejoins: u64,
     malformed: u64,
     joins: BTreeSet<AgentId>,
     /// The pid each agent said hello with, to recognise a restarted process.
@@ -188,6 +193,9 @@ pub fn serve<'a>(
         broker_alive: false,
         medium: MediumTotals::default(),
         brokerless_ticks: 0,
+        running: false,
+        broker_back: false,
+        broker_rejoins: 0,
         malformed: 0,
         joins: BTreeSet::new(),
         pids: BTreeMap::new(),
@@ -214,6 +222,7 @@ pub fn serve<'a>(
         outcome: run.world.outcome(),
         medium: run.medium,
         brokerless_ticks: run.brokerless_ticks,
+        broker_rejoins: run.broker_rejoins,
         undeliverable: run.ep.undeliverable(),
         malformed_messages: run.malformed,
         wall_seconds,
@@ -245,6 +254,7 @@ impl Run<'_> {
 
     fn main(&mut self, sleeper: &Sleeper<'_>, wall: &mut f64) -> Result<(), WorldNodeError> {
         self.startup(sleeper)?;
+        self.running = true;
         if self.cfg.progress_every.is_some() {
             // Tick 0: everyone joined (the launcher watches start-up until this line).
             self.progress_line(0, 0.0);
@@ -430,6 +440,9 @@ impl Run<'_> {
                 self.world.rejoin(a);
             }
         }
+        if std::mem::take(&mut self.broker_back) {
+            self.broker_alive = true;
+        }
         let mut live: BTreeSet<AgentId> = self.world.live().into_iter().collect();
         let with_broker = self.broker_alive;
         self.ports.countdown.arm(t.0, live.len() as u32);
@@ -502,7 +515,9 @@ impl Run<'_> {
             if self.broker_alive && with_broker {
                 let mut done = None;
                 self.drain_broker(t, &mut done);
-                self.drain_steps(Tick(u64::MAX), &mut BTreeMap::new(), live);
+                // Kept, not used while the broker closes the tick: should it die now, the
+                // tick closes on these without waiting out the deadline.
+                self.drain_steps(t, &mut actions, live);
                 if let Some(taken) = done {
                     return Ok(taken
                         .into_iter()
@@ -516,6 +531,10 @@ impl Run<'_> {
             }
             if !(self.broker_alive && with_broker) {
                 self.drain_steps(t, &mut actions, live);
+            }
+            if !self.broker_alive && !self.broker_back {
+                // A restarted broker's hello (no tick 0 is ever closed).
+                self.drain_broker(Tick(0), &mut None);
             }
             self.drop_replaced(t, with_broker, live, &mut actions);
             if !(self.broker_alive && with_broker)

@@ -57,6 +57,18 @@ impl Run<'_> {
             }
             return;
         }
+        if self.running && !self.broker_alive {
+            // A restarted broker, heard during a tick: it takes part from the next one.
+            if !self.broker_back {
+                info!(pid = pid, "broker_rejoined");
+                self.broker_rejoins += 1;
+                self.broker_back = true;
+            }
+            if self.broker_mark.is_none_or(|m| m.pid() != pid) {
+                self.broker_mark = ProcessMark::of(pid);
+            }
+            return;
+        }
         if !self.broker_alive {
             info!(pid = pid, "broker_hello");
         }

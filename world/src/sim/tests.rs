@@ -154,6 +154,21 @@ fn a_dead_robot_leaves_the_floor_and_a_rejoining_one_finds_a_free_cell() {
     assert_ne!(sut.pose(A1), Pos::new(2, 1));
     assert_eq!(sut.pose(A1).manhattan(Pos::new(2, 1)), 1);
     assert_eq!(sut.outcome().dead_agents, 1);
+    assert_eq!(sut.outcome().rejoined_agents, 1);
+    // Its frame is still the one it started in (origin (2, 1)): it is told its pose there
+    // until one of its steps arrives, then no more.
+    assert_eq!(sut.origins()[1], Pos::new(2, 1));
+    let told = sut.pose(A1).minus(Pos::new(2, 1));
+    assert_eq!(sut.observe(A1, true).pose, Some(told));
+    assert_eq!(sut.observe(A0, true).pose, None, "A0 never left");
+    sut.step(&[(A0, Some(Action::Stay)), (A1, None)]);
+    assert_eq!(
+        sut.observe(A1, true).pose,
+        Some(told),
+        "a late step is not a step"
+    );
+    sut.step(&[(A0, Some(Action::Stay)), (A1, Some(Action::Stay))]);
+    assert_eq!(sut.observe(A1, true).pose, None);
 }
 
 #[test]
