@@ -67,6 +67,9 @@ enum Command {
     /// Fuzz every decoder of foreign input (messages, frames, a robot hearing frames, scenario,
     /// map and key files) from a seed corpus; prints a table, saves findings
     Fuzz(fuzz::FuzzCmd),
+    /// Run the default floor as processes again and again under seeded random faults (kills,
+    /// pauses, stops, the launcher killed, restarts); count wrong results, hangs, leftovers
+    Chaos(cmd::chaos::ChaosCmd),
     /// One side of a benchmark (started by `robowire bench`)
     #[command(hide = true)]
     BenchNode(bench::BenchNodeCmd),
@@ -91,6 +94,7 @@ fn main() -> ExitCode {
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),
         Command::Fuzz(c) => c.execute(),
+        Command::Chaos(c) => c.execute(),
         Command::BenchNode(c) => c.execute(),
     };
     match result {

@@ -390,3 +390,19 @@ fn a_bad_restart_policy_is_refused_naming_it() {
         assert!(text(&o).contains(want), "{}", text(&o));
     }
 }
+
+#[test]
+fn chaos_runs_seeded_fault_scripts_and_judges_every_trial() {
+    let dir = TempDir::new("chaos");
+    let out = dir.join("c").display().to_string();
+    let o = robowire(&["chaos", "--trials", "3", "--seed", "5", "--out", &out]);
+    let csv = std::fs::read_to_string(dir.join("c").join("chaos.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+    assert!(
+        csv.lines().skip(1).all(|l| l.contains("Sane(")),
+        "{}\n{csv}",
+        text(&o)
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("| 3 | 3 |"), "{}", text(&o));
+}

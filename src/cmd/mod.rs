@@ -1,5 +1,6 @@
 //! One module per subcommand; each parses its flags and calls a library's `run`.
 
+pub mod chaos;
 pub mod clean;
 pub mod collect;
 pub mod experiment;

@@ -135,6 +135,7 @@ impl WorldCmd {
     /// Runs the world process.
     pub fn execute(self) -> Result<ExitCode> {
         let (scenario, grid, domain) = self.common.setup("world")?;
+        let parent = parent_pid();
         if let Some(dir) = &self.common.run_dir {
             let path = dir.join("scenario.toml");
             robowire_proto::files::write_atomic(&path, scenario.to_toml())
@@ -159,6 +160,7 @@ impl WorldCmd {
         };
         let result = world_node::serve(&cfg, on.then_some(&mut watch as &mut world_node::Watch));
         close_recording(sink);
+        clean_if_orphaned(&cfg.domain, parent);
         crate::logging::log_done();
         let result = result?;
         if let Some(path) = &self.common.file(&self.timeseries, "timeseries.csv") {
@@ -176,6 +178,35 @@ impl WorldCmd {
             None => println!("{json}"),
         }
         Ok(ExitCode::SUCCESS)
+    }
+}
+
+/// This process's parent now.
+fn parent_pid() -> i32 {
+    // SAFETY: getppid(2) cannot fail.
+    unsafe { libc::getppid() }
+}
+
+/// A process whose launcher died (its parent is no longer `parent`: the kernel's
+/// `PR_SET_PDEATHSIG` stopped it) cleans the domain once the last process of it is gone, as
+/// the launcher would have: the first to take the domain's lock waits (at most 3 s) for the
+/// others' nodes to go, then removes the leftovers. The others find the lock held and leave.
+fn clean_if_orphaned(domain: &Domain, parent: i32) {
+    if parent_pid() == parent {
+        return;
+    }
+    let Ok(_lock) = domain.lock() else {
+        return;
+    };
+    let until = std::time::Instant::now() + Duration::from_secs(3);
+    while !domain.live_nodes().is_empty() && std::time::Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if domain.live_nodes().is_empty() {
+        match domain.remove_leftovers() {
+            Ok(r) => tracing::info!(removed = %r, "orphan_cleaned_domain"),
+            Err(e) => tracing::warn!(error = %e, "orphan_could_not_clean_domain"),
+        }
     }
 }
 
@@ -214,6 +245,7 @@ impl BrokerCmd {
     /// Runs the broker process.
     pub fn execute(self) -> Result<ExitCode> {
         let (scenario, grid, domain) = self.common.setup("broker")?;
+        let (parent, domain_c) = (parent_pid(), domain.clone());
         let key = self.common.key(&scenario)?;
         let wake_peers = wake_peers(scenario.agents as usize);
         let test = robowire_world::dirt::test_samples(&grid, scenario.seed);
@@ -243,6 +275,7 @@ impl BrokerCmd {
             watch,
         );
         close_recording(sink);
+        clean_if_orphaned(&domain_c, parent);
         crate::logging::log_done();
         let links = done?;
         if let Some(path) = &self.common.file(&self.links, "links.csv") {
@@ -292,6 +325,7 @@ impl AgentCmd {
     pub fn execute(self) -> Result<ExitCode> {
         let name = format!("agent-{}", self.id);
         let (scenario, _, domain) = self.common.setup(&name)?;
+        let (parent, domain_c) = (parent_pid(), domain.clone());
         if self.id >= scenario.agents {
             anyhow::bail!(
                 "--id {}: must be below --agents {}",
@@ -329,6 +363,7 @@ impl AgentCmd {
             watch,
         );
         close_recording(sink);
+        clean_if_orphaned(&domain_c, parent);
         crate::logging::log_done();
         done?;
         Ok(ExitCode::SUCCESS)
