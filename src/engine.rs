@@ -471,4 +471,31 @@ mod tests {
             );
         }
     }
+
+    #[test]
+    fn a_robot_that_skips_the_observation_of_its_move_is_told_its_pose_and_stays_right() {
+        // A process stopped right after a step it made in time misses the next observation
+        // (the one whose outcome says it moved) when it catches up on the newest: the world,
+        // having counted it late, tells it its pose, so its frame does not drift.
+        let s = scenario(1, "frontier");
+        let grid = Grid::default_floor();
+        let mut world = World::new(grid, &WorldConfig::from_scenario(&s)).unwrap();
+        let mut agent = Agent::new(AgentConfig::from_scenario(&s, AgentId(0)));
+        let origin = world.origins()[0];
+        let a = AgentId(0);
+        let mut moved = false;
+        while !moved {
+            let step = agent.step(&world.observe(a, false), &Inbox::default());
+            let before = world.pose(a);
+            world.step(&[(a, Some(step.action))]);
+            moved = world.pose(a) != before;
+        }
+        // Its next observation is never read; the world closes that tick without its step.
+        let _missed = world.observe(a, false);
+        world.step(&[(a, None)]);
+        let obs = world.observe(a, false);
+        assert!(obs.pose.is_some(), "a late robot is told its pose");
+        agent.step(&obs, &Inbox::default());
+        assert_eq!(agent.pos(), world.pose(a).minus(origin));
+    }
 }

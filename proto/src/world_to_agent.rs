@@ -62,8 +62,10 @@ pub struct Observation {
     pub broker_alive: bool,
     /// With typed dirt, when the robot's cell is dirty: the dirt sensor's feature vector.
     pub features: Option<Vec<f32>>,
-    /// After the robot rejoined (its process restarted): where it stands in its own private
-    /// frame, so it carries on in the frame its peers' offsets refer to (a restarted robot
-    /// relocalises; here the world does it exactly). Given until one of its steps arrives.
+    /// After the robot rejoined (its process restarted) or missed a deadline: where it stands
+    /// in its own private frame, so it carries on in the frame its peers' offsets refer to (a
+    /// restarted robot relocalises; here the world does it exactly), and a robot that caught
+    /// up by skipping observations has not lost a move with them. Given until one of its steps
+    /// arrives in time.
     pub pose: Option<crate::geom::Pos>,
 }

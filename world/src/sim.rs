@@ -85,7 +85,8 @@ struct Robot {
     pos: Pos,
     alive: bool,
     last: Option<Outcome>,
-    /// Rejoined and not yet stepped: its observations tell it its pose in its own frame.
+    /// Rejoined, or late, and not stepped in time since: its observations tell it its pose in
+    /// its own frame.
     relocalise: bool,
 }
 
@@ -439,7 +440,13 @@ impl World {
                         want[a.index()] = Some(*x);
                         r.relocalise = false;
                     }
-                    None => late[a.index()] = true,
+                    None => {
+                        late[a.index()] = true;
+                        // A robot that fell behind may skip observations when it catches up,
+                        // and with them the outcome of a move: until its next step is in
+                        // time, it is told its pose.
+                        r.relocalise = true;
+                    }
                 }
             }
         }

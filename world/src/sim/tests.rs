@@ -167,8 +167,15 @@ fn a_dead_robot_leaves_the_floor_and_a_rejoining_one_finds_a_free_cell() {
         Some(told),
         "a late step is not a step"
     );
-    sut.step(&[(A0, Some(Action::Stay)), (A1, Some(Action::Stay))]);
+    sut.step(&[(A0, None), (A1, Some(Action::Stay))]);
     assert_eq!(sut.observe(A1, true).pose, None);
+    assert_eq!(
+        sut.observe(A0, true).pose,
+        Some(sut.pose(A0).minus(Pos::new(1, 1))),
+        "a robot that missed a deadline is told its pose too"
+    );
+    sut.step(&[(A0, Some(Action::Stay)), (A1, Some(Action::Stay))]);
+    assert_eq!(sut.observe(A0, true).pose, None);
 }
 
 #[test]
