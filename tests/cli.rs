@@ -26,6 +26,28 @@ fn bad_flags_exit_non_zero_naming_the_value() {
         &["--agents", "0"],
     );
     fails_naming(&["run", "--in-process", "--pe", "1.5"], &["--pe", "1.5"]);
+    fails_naming(
+        &["run", "--startup-timeout-s", "0"],
+        &["--startup-timeout-s", "0", "1..=3600"],
+    );
+    fails_naming(
+        &[
+            "agent",
+            "--id",
+            "0",
+            "--domain",
+            "x",
+            "--startup-timeout-s",
+            "0",
+        ],
+        &["--startup-timeout-s", "0"],
+    );
+    // 2 for a value that can never be valid, 1 for one that does not fit the scenario.
+    let o = robowire(&["run", "--kill", "world@10"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let o = robowire(&["run", "--agents", "2", "--kill", "agent-9@10"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("there is no agent 9 among 2 agents"));
     fails_naming(&["run", "--in-process", "--pe", "-0.1"], &["--pe", "-0.1"]);
     fails_naming(
         &["run", "--in-process", "--target-coverage", "2"],

@@ -399,10 +399,56 @@ fn chaos_runs_seeded_fault_scripts_and_judges_every_trial() {
     let csv = std::fs::read_to_string(dir.join("c").join("chaos.csv")).unwrap();
     assert_eq!(csv.lines().count(), 4, "{csv}");
     assert!(
-        csv.lines().skip(1).all(|l| l.contains("Sane(")),
+        csv.lines().skip(1).all(|l| l.contains("\"sane: ")),
         "{}\n{csv}",
         text(&o)
     );
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("| 3 | 3 |"), "{}", text(&o));
+}
+
+#[test]
+fn a_launcher_killed_by_sigkill_leaves_no_process_and_no_shared_memory() {
+    let dir = TempDir::new("lkill");
+    let d = TestDomain::new("lkill");
+    let out = dir.join("r").display().to_string();
+    let mut launcher = ChildGuard::spawn(&[
+        "run",
+        "-q",
+        "--agents",
+        "3",
+        "--no-record",
+        "--domain",
+        &d.name,
+        "--out",
+        &out,
+    ]);
+    // Until the run is under way: every process has claimed its place.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !d.domain().claim_path("agent-2").exists() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    launcher.0.as_mut().unwrap().kill().unwrap();
+    launcher.0.as_mut().unwrap().wait().unwrap();
+    let gone = Instant::now() + Duration::from_secs(10);
+    let alive = || {
+        std::fs::read_dir("/proc")
+            .unwrap()
+            .flatten()
+            .filter_map(|e| std::fs::read(e.path().join("cmdline")).ok())
+            .filter(|c| {
+                let words: Vec<&[u8]> = c.split(|b| *b == 0).collect();
+                words
+                    .windows(2)
+                    .any(|w| w[0] == b"--domain" && w[1] == d.name.as_bytes())
+            })
+            .count()
+    };
+    while (alive() > 0 || !d.leftovers().is_empty()) && Instant::now() < gone {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(alive(), 0, "every child exited with its launcher");
+    assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+    assert!(d.domain().stale_locks().is_empty(), "no lock file left");
 }

@@ -63,9 +63,9 @@ impl ChaosCmd {
             let script = Script::draw(&mut rng, self.agents, 2_000);
             let row = self.trial(&exe, i, script)?;
             println!(
-                "trial {:>3}  {:<34} {:>5.1} s  {:?}{}",
+                "trial {:>3}  {:<30} {:>5.1} s  {}{}",
                 row.trial,
-                format!("{:?}", row.verdict),
+                row.verdict.label(),
                 row.seconds,
                 row.script.label(),
                 if row.leftovers + row.orphans > 0 {
@@ -301,7 +301,7 @@ fn to_csv(rows: &[Row]) -> String {
     for r in rows {
         let o = &r.observed;
         s.push_str(&format!(
-            "{},\"{}\",{},{},{},{},{:.4},{},\"{:?}\",{},{},{:.1}\n",
+            "{},\"{}\",{},{},{},{},{:.4},{},\"{}\",{},{},{:.1}\n",
             r.trial,
             r.script.label(),
             r.script.restart,
@@ -310,7 +310,7 @@ fn to_csv(rows: &[Row]) -> String {
             o.end.clone().unwrap_or_default(),
             o.coverage,
             o.offsets_wrong,
-            r.verdict,
+            r.verdict.label(),
             r.leftovers,
             r.orphans,
             r.seconds

@@ -175,6 +175,18 @@ pub enum Verdict {
     Wrong(String),
 }
 
+impl Verdict {
+    /// How it reads in the table and `chaos.csv`: `sane: covered`, `wrong: 6 wrong offsets`.
+    pub fn label(&self) -> String {
+        match self {
+            Verdict::Sane(why) => format!("sane: {why}"),
+            Verdict::Hang => "hang".into(),
+            Verdict::Insane(why) => format!("insane: {why}"),
+            Verdict::Wrong(why) => format!("wrong: {why}"),
+        }
+    }
+}
+
 /// Judges a trial.
 pub fn judge(script: &Script, o: &Observed) -> Verdict {
     if o.hung {
