@@ -257,17 +257,7 @@ pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
                 }
             }
             if current > 0 && got == agents {
-                for (a, o) in inboxes.iter_mut().enumerate() {
-                    let inbox = Inbox {
-                        tick: Tick(current + 1),
-                        frames: Vec::new(),
-                    };
-                    o.send(&env(Origin::Broker, current, Message::Inbox(inbox)))?;
-                    let _ = a;
-                }
-                let done = empty_done(current);
-                to_world.send(&env(Origin::Broker, current, Message::MediumDone(done)))?;
-                world_wake.ring()?;
+                close(current, &mut inboxes, &mut to_world, &world_wake)?;
                 got = 0;
                 continue;
             }
@@ -276,6 +266,21 @@ pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
             }
         }
     })?
+}
+
+/// Closes tick `t` as the broker does: an empty inbox to every agent, `MediumDone` to the world.
+fn close(t: u64, inboxes: &mut [Outlet], to_world: &mut Outlet, world_wake: &Ringer) -> Result<()> {
+    for o in inboxes.iter_mut() {
+        let inbox = Inbox {
+            tick: Tick(t + 1),
+            frames: Vec::new(),
+        };
+        o.send(&env(Origin::Broker, t, Message::Inbox(inbox)))?;
+    }
+    let done = empty_done(t);
+    to_world.send(&env(Origin::Broker, t, Message::MediumDone(done)))?;
+    world_wake.ring()?;
+    Ok(())
 }
 
 /// One agent side.

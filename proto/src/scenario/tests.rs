@@ -70,43 +70,6 @@ fn out_of_range_values_name_field_and_value() {
     let mut sut = Scenario::default();
     sut.medium.range = -1.0;
     assert_eq!(sut.validate().unwrap_err().field, "medium.range");
-    // Every whole-number key at both ends of its range and one past each.
-    for (key, lo, hi) in INT_RANGES {
-        for (v, ok) in [(*lo, true), (*hi, true), (hi + 1, false)]
-            .into_iter()
-            .chain((*lo > 0).then_some((lo - 1, false)))
-        {
-            // The keys whose bounds depend on these, at their widest.
-            let base = Scenario {
-                cep_b: 100_000,
-                fl: FlConfig {
-                    deadline: 1,
-                    ..FlConfig::default()
-                },
-                ..Scenario::default()
-            };
-            let mut t = toml::Table::try_from(base).unwrap();
-            let (table, leaf) = match key.split_once('.') {
-                Some((t, l)) => (Some(t), l),
-                None => (None, *key),
-            };
-            let at = match table {
-                Some(name) => t.get_mut(name).unwrap().as_table_mut().unwrap(),
-                None => &mut t,
-            };
-            at.insert(leaf.into(), toml::Value::Integer(v as i64));
-            let text = toml::to_string(&t).unwrap();
-            let s = Scenario::from_toml(&text, "t.toml");
-            let checked = s.map(|s| s.validate().map_err(|e| e.field.to_string()));
-            match (ok, checked) {
-                (true, Ok(Ok(()))) => {}
-                (false, Ok(Err(field))) => assert_eq!(field, *key),
-                // Past the field's type (u32): refused when read, which names the key too.
-                (false, Err(e)) => assert!(e.to_string().contains(leaf), "{e}"),
-                (ok, other) => panic!("{key} = {v}: expected ok={ok}, got {other:?}"),
-            }
-        }
-    }
     for (f, want) in [
         (
             (|s: &mut Scenario| s.fl.round = 1) as fn(&mut Scenario),
@@ -230,5 +193,45 @@ fn the_scenario_reference_lists_every_key_of_the_default() {
             doc.contains(&format!("| `{k}` |")),
             "docs/scenario.md lacks `{k}`"
         );
+    }
+}
+
+#[test]
+fn every_whole_number_key_is_checked_at_both_ends_of_its_range() {
+    for (key, lo, hi) in INT_RANGES {
+        for (v, ok) in [(*lo, true), (*hi, true), (hi + 1, false)]
+            .into_iter()
+            .chain((*lo > 0).then_some((lo - 1, false)))
+        {
+            // The keys whose bounds depend on these, at their widest.
+            let base = Scenario {
+                cep_b: 100_000,
+                fl: FlConfig {
+                    deadline: 1,
+                    ..FlConfig::default()
+                },
+                ..Scenario::default()
+            };
+            let mut t = toml::Table::try_from(base).unwrap();
+            let (table, leaf) = match key.split_once('.') {
+                Some((t, l)) => (Some(t), l),
+                None => (None, *key),
+            };
+            let at = match table {
+                Some(name) => t.get_mut(name).unwrap().as_table_mut().unwrap(),
+                None => &mut t,
+            };
+            at.insert(leaf.into(), toml::Value::Integer(v as i64));
+            let text = toml::to_string(&t).unwrap();
+            let s = Scenario::from_toml(&text, "t.toml");
+            let checked = s.map(|s| s.validate().map_err(|e| e.field.to_string()));
+            match (ok, checked) {
+                (true, Ok(Ok(()))) => {}
+                (false, Ok(Err(field))) => assert_eq!(field, *key),
+                // Past the field's type (u32): refused when read, which names the key too.
+                (false, Err(e)) => assert!(e.to_string().contains(leaf), "{e}"),
+                (ok, other) => panic!("{key} = {v}: expected ok={ok}, got {other:?}"),
+            }
+        }
     }
 }

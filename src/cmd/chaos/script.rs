@@ -294,6 +294,21 @@ mod tests {
             ..ok.clone()
         };
         assert!(matches!(judge(&plain, &stalled), Verdict::Wrong(_)));
+    }
+
+    #[test]
+    fn a_trial_that_ends_short_hangs_or_dies_is_judged_by_what_explains_it() {
+        let plain = Script {
+            faults: vec![Fault::Kill(Who::Agent(0), 10)],
+            restart: false,
+        };
+        let ok = Observed {
+            exit: Some(0),
+            coverage: 1.0,
+            target: 1.0,
+            end: Some("covered".into()),
+            ..Observed::default()
+        };
         let no_agents = Observed {
             exit: Some(3),
             end: Some("no-agents".into()),
