@@ -169,9 +169,22 @@ impl Agent {
         (self.seq, self.map_seq)
     }
 
-    /// Takes over a checkpoint's map, model and counters (checked by `Agent::restore`).
+    /// Its policy's learned state (the Q-table of the Q-learning policies).
+    pub(crate) fn policy_learned(&self) -> Vec<(Pos, robowire_proto::geom::Action, f64)> {
+        self.policy.learned()
+    }
+
+    /// Takes over a checkpoint's map, model, Q-table and counters (checked by
+    /// `Agent::restore`).
     pub(crate) fn resume(&mut self, cp: &crate::checkpoint::Checkpoint) -> Result<(), String> {
+        if let Some(bad) = cp.q_table.iter().find(|(_, _, q)| !q.is_finite()) {
+            return Err(format!(
+                "the checkpoint's Q-table holds {} at {:?}",
+                bad.2, bad.0
+            ));
+        }
         self.learner.restore(&cp.model, cp.adopted)?;
+        self.policy.relearn(&cp.q_table);
         self.belief = cp.belief.clone();
         self.seq = cp.seq;
         self.map_seq = cp.map_seq;

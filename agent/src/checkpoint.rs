@@ -1,11 +1,10 @@
 //! Checkpoints: what a robot keeps across a restart of its process — its private map (the
 //! belief, in its own frame), its dirt-sensor model and samples, the newest global round it
-//! adopted, and its frame counters — written atomically by the process shell every K ticks
+//! adopted, the Q-table of a Q-learning policy, and its frame counters — written atomically by the process shell every K ticks
 //! and read back by a restarted process. Its pose is not kept: the world tells a rejoining
 //! robot where it stands in its own frame, so the map, and the offsets peers know to that
 //! frame, stay right. Not kept either, and rebuilt after a restart: offsets to peers (found
-//! again, by relay at the first beacon that names them), peers' maps, a policy's plan and
-//! Q-table.
+//! again, by relay at the first beacon that names them), peers' maps, a policy's plan.
 //!
 //! On disk: `RWCK`, the wire version, then the body (bincode), checked like a message: a
 //! truncated, foreign or corrupt file gives an error, never a panic.
@@ -35,6 +34,8 @@ pub struct Checkpoint {
     pub model: ModelFile,
     /// The newest global round adopted.
     pub adopted: Option<u32>,
+    /// The policy's learned state: the Q-table of `q`, `q-fdp` and `q-cep` (empty otherwise).
+    pub q_table: Vec<(robowire_proto::geom::Pos, robowire_proto::geom::Action, f64)>,
     /// The next frame sequence numbers.
     pub seq: u32,
     /// The next map-frame sequence number.
@@ -71,6 +72,7 @@ impl Agent {
             belief: self.belief().clone(),
             model: self.learner().model_file(),
             adopted: self.learner().adopted(),
+            q_table: self.policy_learned(),
             seq,
             map_seq,
         }
@@ -157,6 +159,29 @@ mod tests {
             Checkpoint::decode(b"RWIR\x0c\x00").is_err(),
             "a message is not a checkpoint"
         );
+    }
+
+    #[test]
+    fn a_q_learning_robots_table_survives_a_restart() {
+        let s = Scenario {
+            policy: "q".parse().unwrap(),
+            ..Scenario::default()
+        };
+        let mut a = Agent::new(AgentConfig::from_scenario(&s, AgentId(0)));
+        for t in 1..=30 {
+            let mut obs = crate::policy::test_observation();
+            obs.tick = Tick(t);
+            a.step(&obs, &Inbox::default());
+        }
+        let cp = a.checkpoint(Tick(30), 1);
+        assert!(!cp.q_table.is_empty(), "the Q-learning policy learned");
+        let back = Checkpoint::decode(&cp.encode()).unwrap();
+        let mut b = Agent::new(AgentConfig::from_scenario(&s, AgentId(0)));
+        b.restore(&back, 1).unwrap();
+        assert_eq!(b.policy_learned(), a.policy_learned());
+        let mut nan = back.clone();
+        nan.q_table[0].2 = f64::NAN;
+        assert!(b.restore(&nan, 1).unwrap_err().contains("Q-table"));
     }
 
     #[test]

@@ -17,6 +17,8 @@ const EXACT: &[(&str, &str)] = &[
     ("end", "why the run ended: `covered` (all clean), `max-ticks` (time ran out), `no-agents` (every robot died)"),
     ("late_steps", "robot steps that missed their tick's deadline (the robot stood still)"),
     ("dead_agents", "robots whose process died during the run"),
+    ("agents_rejoined", "robots taken back in after their process died and was restarted (`--restart`); each carries on in the frame it started in"),
+    ("broker_rejoined", "times a restarted radio process came back; the ticks without it are counted in brokerless_ticks"),
     ("wall_seconds", "wall-clock seconds from the first tick to the last (start-up excluded); the only figure that depends on the machine"),
     ("engine", "`process` (one process per robot) or `in-process` (the same cores in one process)"),
     ("trace_digest", "a hash of every robot's cell and action in every tick: equal digests mean identical runs"),

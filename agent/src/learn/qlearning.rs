@@ -39,6 +39,19 @@ impl QTable {
         }
     }
 
+    /// Every learned pair, ordered by cell and action.
+    pub fn entries(&self) -> Vec<(Pos, Action, f64)> {
+        let mut v: Vec<_> = self.q.iter().map(|((p, a), q)| (*p, *a, *q)).collect();
+        v.sort_by_key(|x| (x.0, x.1));
+        v
+    }
+
+    /// Takes learned pairs back (a checkpoint's), over what it holds.
+    pub fn set_entries(&mut self, entries: &[(Pos, Action, f64)]) {
+        self.q
+            .extend(entries.iter().map(|(p, a, q)| ((*p, *a), *q)));
+    }
+
     /// `Q(b, a)`.
     pub fn get(&self, b: Pos, a: Action) -> f64 {
         self.q.get(&(b, a)).copied().unwrap_or(self.q0)

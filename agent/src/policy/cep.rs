@@ -178,6 +178,14 @@ impl ConditionalExhaustive {
 }
 
 impl Policy for ConditionalExhaustive {
+    fn learned(&self) -> Vec<(Pos, Action, f64)> {
+        self.learner.table.entries()
+    }
+
+    fn relearn(&mut self, table: &[(Pos, Action, f64)]) {
+        self.learner.table.set_entries(table);
+    }
+
     fn name(&self) -> &'static str {
         "q-cep"
     }

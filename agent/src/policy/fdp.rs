@@ -57,6 +57,14 @@ impl FixedDepth {
 }
 
 impl Policy for FixedDepth {
+    fn learned(&self) -> Vec<(Pos, Action, f64)> {
+        self.learner.table.entries()
+    }
+
+    fn relearn(&mut self, table: &[(Pos, Action, f64)]) {
+        self.learner.table.set_entries(table);
+    }
+
     fn name(&self) -> &'static str {
         "q-fdp"
     }

@@ -120,6 +120,13 @@ pub trait Policy: Send {
     fn name(&self) -> &'static str;
     /// Chooses this tick's action.
     fn decide(&mut self, view: &View<'_>, rng: &mut ChaCha8Rng) -> Decision;
+    /// What it has learned, for a checkpoint: the Q-table of the Q-learning policies (pairs in
+    /// a fixed order), nothing for the others.
+    fn learned(&self) -> Vec<(Pos, Action, f64)> {
+        Vec::new()
+    }
+    /// Takes a checkpoint's learned state back ([`Policy::learned`]).
+    fn relearn(&mut self, _table: &[(Pos, Action, f64)]) {}
 }
 
 /// The parameters policies take from the scenario.

@@ -143,6 +143,14 @@ impl QPolicy {
 }
 
 impl super::Policy for QPolicy {
+    fn learned(&self) -> Vec<(Pos, Action, f64)> {
+        self.learner.table.entries()
+    }
+
+    fn relearn(&mut self, table: &[(Pos, Action, f64)]) {
+        self.learner.table.set_entries(table);
+    }
+
     fn name(&self) -> &'static str {
         "q"
     }
