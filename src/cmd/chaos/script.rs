@@ -263,19 +263,28 @@ mod tests {
         );
     }
 
-    #[test]
-    fn a_trial_is_wrong_hung_insane_or_sane_by_what_it_did() {
-        let plain = Script {
+    /// A script with one exact kill, which explains no failed run.
+    fn plain() -> Script {
+        Script {
             faults: vec![Fault::Kill(Who::Agent(0), 10)],
             restart: false,
-        };
-        let ok = Observed {
+        }
+    }
+
+    /// A run that covered the floor.
+    fn covered() -> Observed {
+        Observed {
             exit: Some(0),
             coverage: 1.0,
             target: 1.0,
             end: Some("covered".into()),
             ..Observed::default()
-        };
+        }
+    }
+
+    #[test]
+    fn a_trial_is_wrong_hung_insane_or_sane_by_what_it_did() {
+        let (plain, ok) = (plain(), covered());
         assert_eq!(judge(&plain, &ok), Verdict::Sane("covered"));
         let wrong = Observed {
             offsets_wrong: 2,
@@ -298,17 +307,7 @@ mod tests {
 
     #[test]
     fn a_trial_that_ends_short_hangs_or_dies_is_judged_by_what_explains_it() {
-        let plain = Script {
-            faults: vec![Fault::Kill(Who::Agent(0), 10)],
-            restart: false,
-        };
-        let ok = Observed {
-            exit: Some(0),
-            coverage: 1.0,
-            target: 1.0,
-            end: Some("covered".into()),
-            ..Observed::default()
-        };
+        let (plain, ok) = (plain(), covered());
         let no_agents = Observed {
             exit: Some(3),
             end: Some("no-agents".into()),
