@@ -174,20 +174,6 @@ impl Domain {
 }
 
 impl Domain {
-    /// Whether any process holds a lock of the domain (its launcher's, or the claim of one of
-    /// its nodes): then it is in use, whatever its nodes' records say.
-    pub fn held(&self) -> bool {
-        let name = self.name();
-        let stale = self.stale_locks();
-        std::fs::read_dir(super::lock_dir())
-            .into_iter()
-            .flatten()
-            .flatten()
-            .map(|e| (e.file_name().to_string_lossy().to_string(), e.path()))
-            .filter(|(n, _)| n.starts_with(&format!("{name}.")) && n.ends_with(".lock"))
-            .any(|(_, p)| !stale.contains(&p))
-    }
-
     /// Every domain on this machine that was left behind: a root folder under [`ROOT_BASE`]
     /// untouched for `min_age`, no lock of it held, no live node. What a launcher killed by
     /// SIGKILL (which no handler sees) leaves; the next `robowire run` and `robowire clean`

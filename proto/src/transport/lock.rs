@@ -70,18 +70,32 @@ impl Domain {
     /// The domain's lock files that no process holds (a killed holder leaves its file; the
     /// next holder takes it over, `robowire clean` removes it).
     pub fn stale_locks(&self) -> Vec<PathBuf> {
-        let lock = format!("{}.lock", self.name());
-        let claim = format!("{}.", self.name());
+        self.lock_files()
+            .into_iter()
+            .filter(|p| matches!(try_lock(p), Ok(Some(_))))
+            .collect()
+    }
+
+    /// Whether any process holds a lock of the domain (its launcher's, or the claim of one of
+    /// its nodes): then it is in use, whatever its nodes' records say.
+    pub fn held(&self) -> bool {
+        self.lock_files()
+            .iter()
+            .any(|p| !matches!(try_lock(p), Ok(Some(_))))
+    }
+
+    /// Every lock file of the domain, held or not (`<name>.lock`, `<name>.<node>.lock`), sorted.
+    pub fn lock_files(&self) -> Vec<PathBuf> {
+        let prefix = format!("{}.", self.name());
         let mut found: Vec<PathBuf> = std::fs::read_dir(lock_dir())
             .into_iter()
             .flatten()
             .flatten()
             .filter(|e| {
                 let n = e.file_name().to_string_lossy().to_string();
-                n == lock || (n.starts_with(&claim) && n.ends_with(".lock"))
+                n.starts_with(&prefix) && n.ends_with(".lock")
             })
             .map(|e| e.path())
-            .filter(|p| matches!(try_lock(p), Ok(Some(_))))
             .collect();
         found.sort();
         found

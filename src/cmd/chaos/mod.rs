@@ -215,16 +215,7 @@ fn settle(domain: &Domain) -> (usize, usize) {
         // SAFETY: as above.
         unsafe { libc::kill(*p, libc::SIGKILL) };
     }
-    let locks = std::fs::read_dir(robowire_proto::transport::lock_dir())
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter(|e| {
-            let n = e.file_name().to_string_lossy().to_string();
-            n.starts_with(&format!("{}.", domain.name()))
-        })
-        .count();
-    let left = domain.leftovers().len() + locks;
+    let left = domain.leftovers().len() + domain.lock_files().len();
     if !orphans.is_empty() {
         std::thread::sleep(Duration::from_millis(200));
     }
