@@ -96,7 +96,28 @@ pub struct ScenarioArgs {
     /// Agents 0..K send poisoned (scaled, sign-flipped) updates [scenario default: 0]
     #[arg(long, allow_negative_numbers = true)]
     pub byzantine: Option<i64>,
+    /// When the fusion center aggregates: sync (rounds with a deadline) or async (buffered,
+    /// staleness-weighted) [scenario default: async]
+    #[arg(long)]
+    pub fl_schedule: Option<robowire_proto::scenario::Schedule>,
+    /// async: updates folded into the global model at a time, ≥ 1 [scenario default: 2]
+    #[arg(long, allow_negative_numbers = true)]
+    pub fl_buffer: Option<i64>,
+    /// async: the most global versions an update may lag behind [scenario default: 4]
+    #[arg(long, allow_negative_numbers = true)]
+    pub fl_staleness: Option<i64>,
+    /// A robot resends its unacknowledged update every this many ticks, 0 = never
+    /// [scenario default: 5]
+    #[arg(long, allow_negative_numbers = true)]
+    pub fl_retry: Option<i64>,
+    /// The dirt sensor: iid (robots read alike) or non-iid (per-robot calibration, materials
+    /// that differ more) [scenario default: iid]
+    #[arg(long)]
+    pub fl_sensor: Option<robowire_proto::scenario::SensorModel>,
 }
+
+/// The flags whose scenario key is `fl.X` and whose name is `--fl-X`.
+const FL_PREFIXED: [&str; 5] = ["round", "quant", "buffer", "staleness", "retry"];
 
 fn int_flag<T: TryFrom<i64>>(flag: &str, v: i64, range: &str) -> Result<T> {
     T::try_from(v).map_err(|_| anyhow::anyhow!("--{flag} {v}: must be within {range}"))
@@ -115,13 +136,14 @@ impl ScenarioArgs {
         self.apply_radio_and_learning_flags(&mut s, &mut from_flag)?;
         if let Err(e) = s.validate() {
             if from_flag.contains(&e.field) {
-                let flag = match e.field {
-                    "fl.round" => "fl-round",
-                    "fl.quant" => "fl-quant",
-                    f => f
-                        .strip_prefix("fl.")
-                        .or(f.strip_prefix("medium."))
-                        .unwrap_or(f),
+                let flag = match e.field.strip_prefix("fl.") {
+                    Some(f) if FL_PREFIXED.contains(&f) => format!("fl-{f}"),
+                    Some(f) => f.to_string(),
+                    None => e
+                        .field
+                        .strip_prefix("medium.")
+                        .unwrap_or(e.field)
+                        .to_string(),
                 };
                 bail!("--{} {}: {}", flag.replace('_', "-"), e.value, e.reason);
             }
@@ -227,8 +249,31 @@ impl ScenarioArgs {
             s.cep_b = int_flag("cep-b", v, "1..=4294967295")?;
             from_flag.push("cep_b");
         }
+        self.apply_fl_flags(s, from_flag)
+    }
+
+    /// The learning flags.
+    fn apply_fl_flags(&self, s: &mut Scenario, from_flag: &mut Vec<&'static str>) -> Result<()> {
         if let Some(v) = self.fl {
             s.fl.mode = v;
+        }
+        if let Some(v) = self.fl_schedule {
+            s.fl.schedule = v;
+        }
+        if let Some(v) = self.fl_sensor {
+            s.fl.sensor = v;
+        }
+        if let Some(v) = self.fl_buffer {
+            s.fl.buffer = int_flag("fl-buffer", v, "1..=1024")?;
+            from_flag.push("fl.buffer");
+        }
+        if let Some(v) = self.fl_staleness {
+            s.fl.staleness = int_flag("fl-staleness", v, "0..=1000000")?;
+            from_flag.push("fl.staleness");
+        }
+        if let Some(v) = self.fl_retry {
+            s.fl.retry = int_flag("fl-retry", v, "0..=1000000")?;
+            from_flag.push("fl.retry");
         }
         if let Some(v) = self.fl_round {
             s.fl.round = int_flag("fl-round", v, "2..=4294967295")?;
@@ -294,5 +339,7 @@ fn load_grid(s: &Scenario, origin: &str) -> Result<Grid> {
         &robowire_world::sim::WorldConfig::from_scenario(s),
     )
     .with_context(|| format!("{origin}: the scenario does not fit the map {}", s.map))?;
+    robowire_broker::relay::access_points(&grid, &s.fl)
+        .map_err(|e| anyhow::anyhow!("{origin}: {e} {}", s.map))?;
     Ok(grid)
 }

@@ -183,9 +183,19 @@ pub struct FlSummary {
     pub delta: f64,
     /// Labelled samples collected (kept in the robots).
     pub samples: u64,
-    /// Updates sent by the robots.
+    /// When the center aggregated: `sync` or `async`.
+    pub schedule: String,
+    /// Update frames the robots aired, resends included.
     pub updates_sent: u64,
-    /// Updates that reached the center.
+    /// Distinct updates the robots made (one per robot and round).
+    pub updates_made: u64,
+    /// Distinct updates the honest robots made (all but agents 0..`fl.byzantine`).
+    pub honest_made: u64,
+    /// Of those, how many the center aggregated.
+    pub honest_aggregated: u64,
+    /// `honest_aggregated / honest_made` (0 when none were made).
+    pub honest_delivery: f64,
+    /// Update frames that reached the center (resends included).
     pub updates_received: u64,
     /// Updates aggregated.
     pub updates_aggregated: u64,
@@ -233,7 +243,24 @@ impl FlSummary {
                 )
             })
             .collect();
+        let honest = |a: &robowire_proto::ids::AgentId| a.0 >= s.fl.byzantine;
+        let sum = |m: &BTreeMap<robowire_proto::ids::AgentId, u64>, only_honest: bool| -> u64 {
+            m.iter()
+                .filter(|(a, _)| !only_honest || honest(a))
+                .map(|(_, n)| *n)
+                .sum()
+        };
+        let (honest_made, honest_aggregated) = (sum(&f.made_by, true), sum(&f.aggregated_by, true));
         FlSummary {
+            schedule: s.fl.schedule.name().to_string(),
+            updates_made: sum(&f.made_by, false),
+            honest_made,
+            honest_aggregated,
+            honest_delivery: if honest_made > 0 {
+                honest_aggregated as f64 / honest_made as f64
+            } else {
+                0.0
+            },
             mode: s.fl.mode.name().to_string(),
             privacy_preserving: s.fl.mode != robowire_proto::scenario::FlMode::Central,
             aggregator: format!("{:?}", s.fl.aggregator).to_lowercase(),
@@ -446,7 +473,7 @@ impl Summary {
             return String::new();
         };
         format!(
-            "learning    {} ({}): mode accuracy {:.3}, {} wrong-mode ticks, test accuracy {:.3}, loss {:.3}; pooled model M_SUM loss {:.3}, delta |L - L_SUM| {:.3}; {} rounds, {} of {} updates aggregated\n",
+            "learning    {} ({}): mode accuracy {:.3}, {} wrong-mode ticks, test accuracy {:.3}, loss {:.3}; pooled model M_SUM loss {:.3}, delta |L - L_SUM| {:.3}; {} {} rounds, {} of {} updates aggregated ({:.0} % of the honest ones), {} update frames aired\n",
             f.mode,
             if f.privacy_preserving { "private" } else { "pooled baseline, NOT private" },
             m,
@@ -456,7 +483,10 @@ impl Summary {
             f.central_loss,
             f.delta,
             f.rounds,
+            f.schedule,
             f.updates_aggregated,
+            f.updates_made,
+            100.0 * f.honest_delivery,
             f.updates_sent,
         )
     }

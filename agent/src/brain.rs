@@ -349,7 +349,7 @@ impl Agent {
     /// beacon every `beacon_period` ticks.
     fn speak(&mut self, now: Tick) -> Vec<Vec<u8>> {
         let mut frames = Vec::new();
-        if let Some(update) = self.learner.round(now) {
+        if let Some(update) = self.learner.round(now).or_else(|| self.learner.resend(now)) {
             frames.push(self.frame(now, FrameBody::Update(update)));
             self.stats.updates_sent += 1;
         }

@@ -10,7 +10,7 @@ use robowire_proto::broker_to_world::{
     DropReason, FlTick, FrameKind, KindCount, MediumDone, MediumTotals, Taken,
 };
 use robowire_proto::codec;
-use robowire_proto::frame::{FrameBody, FrameHeader, RadioFrame};
+use robowire_proto::frame::{FrameBody, RadioFrame};
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::{AgentId, Tick, CENTER};
 use robowire_proto::world_to_broker::TickStart;
@@ -70,10 +70,12 @@ pub struct Broker {
     /// Frames in flight: the tick they are read at → (receiver → frames).
     pending: BTreeMap<Tick, BTreeMap<AgentId, Vec<Delivered>>>,
     totals: MediumTotals,
-    /// The fusion center (`--fl fedavg`) and the access point's cell.
-    fusion: Option<(crate::fusion::Fusion, Pos)>,
+    /// The fusion center (`--fl fedavg`) and the access points' cells.
+    fusion: Option<(crate::fusion::Fusion, Vec<Pos>)>,
     /// Updates in flight to the center: the tick they arrive → (sender, update).
     to_center: BTreeMap<Tick, Vec<(AgentId, robowire_proto::learning::ModelUpdate)>>,
+    /// The newest update round aired by each agent (to tell new updates from resends).
+    aired_rounds: BTreeMap<AgentId, u32>,
     /// Every frame's fate per sender and receiver (`links.csv`).
     links: Links,
 }
@@ -101,9 +103,9 @@ impl Broker {
     }
 
     /// [`Broker::from_scenario`] with the fusion center when the scenario asks for `fedavg`:
-    /// at the access point's cell (the free cell nearest the floor's centre), evaluating global
-    /// models on `test` (the world's held-out test set, which the caller brings), checking MACs
-    /// under `key`.
+    /// behind the access points of [`access_points`] (checked by the caller), evaluating
+    /// global models on `test` (the world's held-out test set, which the caller brings),
+    /// checking MACs under `key`.
     pub fn with_fusion(
         s: &robowire_proto::scenario::Scenario,
         grid: &robowire_proto::map::Grid,
@@ -113,8 +115,10 @@ impl Broker {
         let mut b = Broker::from_scenario(s, grid);
         if s.fl.mode == robowire_proto::scenario::FlMode::Fedavg {
             use robowire_proto::learning::{FEATURES, KINDS};
-            let fusion = crate::fusion::Fusion::new(&s.fl, key, KINDS, FEATURES, test);
-            b.fusion = Some((fusion, access_point(grid)));
+            let shape = (KINDS, FEATURES);
+            let fusion = crate::fusion::Fusion::new(&s.fl, key, shape, s.agents as usize, test);
+            let aps = access_points(grid, &s.fl).expect("access points checked with the map");
+            b.fusion = Some((fusion, aps));
         }
         b
     }
@@ -139,6 +143,7 @@ impl Broker {
             totals: MediumTotals::default(),
             fusion: None,
             to_center: BTreeMap::new(),
+            aired_rounds: BTreeMap::new(),
             links: Links::default(),
         }
     }
@@ -249,28 +254,16 @@ impl Broker {
             ..
         }) = decoded
         {
-            tally.fl.updates_sent += 1;
-            tally.fl.bytes += frame.len() as u64;
-            if let Some((_, ap)) = &self.fusion {
-                let link = Link {
-                    from,
-                    from_pos,
-                    to: CENTER,
-                    to_pos: *ap,
-                    bytes: frame.len(),
-                    tick: start.tick.0,
-                    nonce,
-                };
-                let verdict = self.medium.judge(&link);
-                self.links.count(from, CENTER, verdict);
-                match verdict {
-                    Ok(()) => {
-                        tally.delivered += 1;
-                        self.to_center.entry(due).or_default().push((from, u));
-                    }
-                    Err(reason) => *tally.dropped.entry(reason).or_default() += 1,
-                }
-            }
+            let link = Link {
+                from,
+                from_pos,
+                to: CENTER,
+                to_pos: from_pos,
+                bytes: frame.len(),
+                tick: start.tick.0,
+                nonce,
+            };
+            self.air_update(link, u, due, tally);
             return;
         }
         let sender = Sender {
@@ -288,60 +281,6 @@ impl Broker {
             }
             verdict
         });
-    }
-
-    /// The fusion center takes in the updates that reach it now, and closes a round at its
-    /// deadline: the global model goes out from the access point to every live agent.
-    fn fuse(&mut self, start: &TickStart, due: Tick, tally: &mut Tally) {
-        let t = start.tick;
-        let Some((fusion, ap)) = &mut self.fusion else {
-            return;
-        };
-        while let Some(entry) = self.to_center.first_entry() {
-            if *entry.key() > t {
-                break;
-            }
-            for (from, u) in entry.remove() {
-                tally.fl.updates_received += 1;
-                if let Err(r) = fusion.receive(t.0, from, &u) {
-                    match tally.fl.rejected.iter_mut().find(|(k, _)| *k == r) {
-                        Some((_, n)) => *n += 1,
-                        None => tally.fl.rejected.push((r, 1)),
-                    }
-                }
-            }
-        }
-        let Some(g) = fusion.tick(t.0) else {
-            return;
-        };
-        tally.fl.round = Some(*fusion.history.last().expect("a round just closed"));
-        let global = codec::encode_frame(&RadioFrame {
-            header: FrameHeader {
-                sender: CENTER,
-                tick: t,
-                seq: g.round,
-            },
-            body: FrameBody::Global(g),
-        });
-        tally.sent += 1;
-        tally.fl.bytes += global.len() as u64;
-        count_kind(&mut tally.fl.kinds, FrameKind::Global, global.len());
-        let sender = Sender {
-            id: CENTER,
-            pos: *ap,
-            nonce: 0,
-        };
-        let medium = &mut self.medium;
-        let pending = &mut self.pending;
-        let links = &mut self.links;
-        broadcast(start, sender, &global, true, (tally, links), |link| {
-            let verdict = medium.judge(link);
-            if verdict.is_ok() {
-                queue_delivery(pending, due, link.to, CENTER, &global);
-            }
-            verdict
-        });
-        tally.bytes += global.len() as u64;
     }
 
     /// Frames due at or before t + 1 are handed out now (later ticks wait); frames for a
@@ -522,8 +461,34 @@ fn count_kind(kinds: &mut Vec<(FrameKind, KindCount)>, kind: FrameKind, bytes: u
     }
 }
 
-/// The access point's cell: the free cell nearest the floor's centre (ties: the first in row
-/// order).
+/// The access points' cells: the scenario's `fl.access_points`, each checked to be a free
+/// cell of the floor (the error names the entry), or when it lists none the one of
+/// [`access_point`].
+pub fn access_points(
+    grid: &robowire_proto::map::Grid,
+    fl: &robowire_proto::scenario::FlConfig,
+) -> Result<Vec<Pos>, String> {
+    if fl.access_points.is_empty() {
+        return Ok(vec![access_point(grid)]);
+    }
+    fl.access_points
+        .iter()
+        .enumerate()
+        .map(|(i, [x, y])| {
+            let p = Pos::new(*x, *y);
+            if grid.is_free(p) {
+                Ok(p)
+            } else {
+                Err(format!(
+                    "fl.access_points[{i}] = [{x}, {y}] is not a free cell of the map"
+                ))
+            }
+        })
+        .collect()
+}
+
+/// The default access point's cell: the free cell nearest the floor's centre (ties: the first
+/// in row order).
 pub fn access_point(grid: &robowire_proto::map::Grid) -> Pos {
     let c = Pos::new(grid.width() as i32 / 2, grid.height() as i32 / 2);
     (0..grid.len())
@@ -533,5 +498,6 @@ pub fn access_point(grid: &robowire_proto::map::Grid) -> Pos {
         .expect("a floor has a free cell")
 }
 
+mod fl;
 #[cfg(test)]
 mod tests;

@@ -67,8 +67,12 @@ pub struct MediumDone {
 /// What the fusion center did in one tick.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct FlTick {
-    /// Updates sent by agents (aired).
+    /// Updates sent by agents (aired), resends included.
     pub updates_sent: u32,
+    /// The agents whose new update first aired this tick (resends not counted).
+    pub made_by: Vec<AgentId>,
+    /// When a round closed this tick: the agents whose updates it aggregated.
+    pub aggregated_from: Vec<AgentId>,
     /// Updates the center received (delivered by the medium).
     pub updates_received: u32,
     /// Updates rejected, by reason.
@@ -158,19 +162,24 @@ pub enum Rejection {
     NonFinite,
     /// Its L2 norm exceeds the bound.
     Norm,
-    /// A second update from the same sender in one round.
+    /// An update of a round the center already took from the sender, or an older one: a
+    /// resend whose acknowledgement did not reach the robot, or a replay.
     Duplicate,
+    /// `async`: trained from a global version more than `fl.staleness` versions old, or
+    /// from one the center never made.
+    Stale,
 }
 
 impl Rejection {
     /// Every reason, in the summary's order.
-    pub const ALL: [Rejection; 6] = [
+    pub const ALL: [Rejection; 7] = [
         Rejection::BadMac,
         Rejection::WrongRound,
         Rejection::WrongDimension,
         Rejection::NonFinite,
         Rejection::Norm,
         Rejection::Duplicate,
+        Rejection::Stale,
     ];
 
     /// The name in logs and the summary.
@@ -182,6 +191,7 @@ impl Rejection {
             Rejection::NonFinite => "non_finite",
             Rejection::Norm => "norm",
             Rejection::Duplicate => "duplicate",
+            Rejection::Stale => "stale",
         }
     }
 }
@@ -189,8 +199,12 @@ impl Rejection {
 /// Federated-learning counts summed over a run.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct FlTotals {
-    /// Updates sent.
+    /// Updates sent, resends included.
     pub updates_sent: u64,
+    /// Distinct updates made (first airings), per agent.
+    pub made_by: BTreeMap<AgentId, u64>,
+    /// Updates aggregated, per agent.
+    pub aggregated_by: BTreeMap<AgentId, u64>,
     /// Updates received by the center.
     pub updates_received: u64,
     /// Updates aggregated.
@@ -229,6 +243,12 @@ impl MediumTotals {
         let f = &done.fl;
         self.fl.updates_sent += f.updates_sent as u64;
         self.fl.updates_received += f.updates_received as u64;
+        for a in &f.made_by {
+            *self.fl.made_by.entry(*a).or_default() += 1;
+        }
+        for a in &f.aggregated_from {
+            *self.fl.aggregated_by.entry(*a).or_default() += 1;
+        }
         self.fl.bytes += f.bytes;
         for (r, n) in &f.rejected {
             *self.fl.rejected.entry(*r).or_default() += *n as u64;

@@ -103,7 +103,8 @@ impl RadioFrame {
                 m.keyframe.is_none_or(|(part, of)| part < of)
                     && m.cells.iter().all(|(p, _)| cell(p))
             }
-            FrameBody::Update(_) | FrameBody::Global(_) => true,
+            FrameBody::Update(_) => true,
+            FrameBody::Global(g) => g.acked.len() <= crate::learning::MAX_ACKED,
         }
     }
 }

@@ -95,57 +95,83 @@ impl Weights {
 /// A robot's update for round `round`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModelUpdate {
-    /// The round it answers.
+    /// The robot's round it was trained in (`tick / fl.round`): with the sender, it names the
+    /// update, so a replay or a resend of an update already taken is known.
     pub round: u32,
+    /// The version of the global model it was trained from (0: the untrained prior): the
+    /// center measures its staleness against this.
+    pub base: u32,
     /// How many samples it was trained on (FedAvg's weight).
     pub samples: u32,
     /// The locally trained weights.
     pub weights: Weights,
-    /// HMAC-SHA256 of (sender, round, samples, weights) under the run's key.
+    /// HMAC-SHA256 of (sender, round, base, samples, weights) under the run's key.
     pub mac: [u8; 32],
 }
 
-/// The fusion center's model after round `round`.
+/// The fusion center's model: version `round`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GlobalModel {
-    /// The round it closes.
+    /// Its version: the round it closes (`sync`), or how many aggregations made it (`async`).
     pub round: u32,
     /// The aggregated weights.
     pub weights: Weights,
+    /// The acknowledgements: for each robot the center has taken an update from, the newest
+    /// round it took, ascending by robot. A robot stops resending an update once acknowledged.
+    pub acked: Vec<(AgentId, u32)>,
 }
 
-/// The HMAC state over (sender, round, samples, weights), before finalising or verifying.
-fn mac_state(
-    key: &[u8; KEY_LEN],
+/// The most acknowledgements a global model may carry (one per robot).
+pub const MAX_ACKED: usize = 1024;
+
+/// What an update's MAC covers besides the weights.
+#[derive(Clone, Copy, Debug)]
+struct Tag {
     sender: AgentId,
     round: u32,
+    base: u32,
     samples: u32,
-    w: &Weights,
-) -> Hmac<Sha256> {
+}
+
+/// The HMAC state over (sender, round, base, samples, weights), before finalising or
+/// verifying.
+fn mac_state(key: &[u8; KEY_LEN], tag: Tag, w: &Weights) -> Hmac<Sha256> {
+    let Tag {
+        sender,
+        round,
+        base,
+        samples,
+    } = tag;
     let mut m = <Hmac<Sha256> as Mac>::new_from_slice(key).expect("HMAC takes any key length");
-    m.update(b"robowire-update-v1");
+    m.update(b"robowire-update-v2");
     m.update(&sender.0.to_le_bytes());
     m.update(&round.to_le_bytes());
+    m.update(&base.to_le_bytes());
     m.update(&samples.to_le_bytes());
     m.update(&w.bytes());
     m
 }
 
 impl ModelUpdate {
-    /// An update signed with `key`.
+    /// An update of `sender`'s round `round`, trained from global version `base`, signed
+    /// with `key`.
     pub fn signed(
         key: &[u8; KEY_LEN],
         sender: AgentId,
-        round: u32,
+        (round, base): (u32, u32),
         samples: u32,
         weights: Weights,
     ) -> ModelUpdate {
-        let mac = mac_state(key, sender, round, samples, &weights)
-            .finalize()
-            .into_bytes()
-            .into();
+        let tag = Tag {
+            sender,
+            round,
+            base,
+            samples,
+        };
+        let mac = mac_state(key, tag, &weights).finalize().into_bytes().into();
         ModelUpdate {
             round,
+            base,
             samples,
             weights,
             mac,
@@ -154,7 +180,13 @@ impl ModelUpdate {
 
     /// The MAC is right for `sender` under `key` (compared in constant time).
     pub fn verify(&self, key: &[u8; KEY_LEN], sender: AgentId) -> bool {
-        mac_state(key, sender, self.round, self.samples, &self.weights)
+        let tag = Tag {
+            sender,
+            round: self.round,
+            base: self.base,
+            samples: self.samples,
+        };
+        mac_state(key, tag, &self.weights)
             .verify_slice(&self.mac)
             .is_ok()
     }
@@ -197,7 +229,7 @@ mod tests {
 
     #[test]
     fn a_signed_update_verifies_and_any_change_breaks_it() {
-        let u = ModelUpdate::signed(&KEY, AgentId(3), 5, 40, Weights::F32(vec![0.5, -1.0]));
+        let u = ModelUpdate::signed(&KEY, AgentId(3), (5, 2), 40, Weights::F32(vec![0.5, -1.0]));
         assert!(u.verify(&KEY, AgentId(3)));
         assert!(!u.verify(&KEY, AgentId(4)), "another sender");
         assert!(!u.verify(&[8; KEY_LEN], AgentId(3)), "another key");
@@ -207,9 +239,12 @@ mod tests {
         let mut t = u.clone();
         t.weights = Weights::F32(vec![0.5, -1.5]);
         assert!(!t.verify(&KEY, AgentId(3)), "changed weights");
-        let mut t = u;
+        let mut t = u.clone();
         t.round = 6;
         assert!(!t.verify(&KEY, AgentId(3)), "a replay into another round");
+        let mut t = u;
+        t.base = 3;
+        assert!(!t.verify(&KEY, AgentId(3)), "a claim of a fresher base");
     }
 
     #[test]

@@ -1,7 +1,11 @@
 //! The robot's side of the dirt-sensing mission: pick the cleaning mode its model predicts,
 //! keep every cleaned cell as a labelled sample (the samples never leave the robot), train
 //! locally each round and, with `fedavg`, send the weights (signed, never samples) to the fusion
-//! center and adopt the global model it broadcasts. Pure: no I/O.
+//! center and adopt the global model it broadcasts. Store-and-forward: the update stays in the
+//! robot's outbox and goes out again every `fl.retry` ticks until a global model acknowledges
+//! it, a newer update replaces it, or the center would no longer take it (past the round's
+//! deadline with `sync`; trained from a version more than `fl.staleness` behind the newest the
+//! robot heard of with `async`). Pure: no I/O.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -11,7 +15,7 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::learning::{
     GlobalModel, ModelUpdate, Sample, Weights, FEATURES, KEY_LEN, KINDS,
 };
-use robowire_proto::scenario::{FlConfig, FlMode};
+use robowire_proto::scenario::{FlConfig, FlMode, Schedule};
 use robowire_proto::world_to_agent::Outcome;
 use std::collections::HashMap;
 
@@ -43,6 +47,14 @@ pub struct SensorLearner {
     rng: ChaCha8Rng,
     /// The newest global round adopted.
     adopted: Option<u32>,
+    /// The update not yet acknowledged, and the tick it was made.
+    outbox: Option<(ModelUpdate, u64)>,
+    /// Updates resent.
+    pub resent: u64,
+    /// Updates acknowledged by the center.
+    pub acked: u64,
+    /// Updates given up: replaced unacknowledged, or too old for the center to take.
+    pub abandoned: u64,
     /// Modes chosen, and how many were right.
     pub modes_chosen: u64,
     /// Modes that were wrong.
@@ -62,6 +74,10 @@ impl SensorLearner {
             known: HashMap::new(),
             rng: ChaCha8Rng::seed_from_u64(0x1ea7 ^ id.0 as u64),
             adopted: None,
+            outbox: None,
+            resent: 0,
+            acked: 0,
+            abandoned: 0,
             modes_chosen: 0,
             modes_wrong: 0,
         }
@@ -178,18 +194,73 @@ impl SensorLearner {
         } else {
             Weights::F32(w)
         };
-        Some(ModelUpdate::signed(
+        let base = self.adopted.unwrap_or(0);
+        let u = ModelUpdate::signed(
             &self.key,
             self.id,
-            round,
+            (round, base),
             self.samples.len() as u32,
             weights,
-        ))
+        );
+        if self.outbox.replace((u.clone(), now.0)).is_some() {
+            self.abandoned += 1;
+        }
+        Some(u)
     }
 
-    /// Adopts a global model newer than the last one; false if stale or malformed.
+    /// The unacknowledged update, when it is due again (every `fl.retry` ticks after it was
+    /// made) and the center could still take it; one it could not is given up.
+    pub fn resend(&mut self, now: Tick) -> Option<ModelUpdate> {
+        let retry = self.cfg.retry as u64;
+        let (u, made) = self.outbox.as_ref()?;
+        let age = now.0.saturating_sub(*made);
+        let expired = match self.cfg.schedule {
+            Schedule::Sync => age >= self.cfg.deadline as u64,
+            Schedule::Async => {
+                self.adopted.unwrap_or(0).saturating_sub(u.base) > self.cfg.staleness
+            }
+        };
+        if expired || retry == 0 {
+            if expired {
+                self.outbox = None;
+                self.abandoned += 1;
+            }
+            return None;
+        }
+        if age == 0 || !age.is_multiple_of(retry) {
+            return None;
+        }
+        self.resent += 1;
+        Some(u.clone())
+    }
+
+    /// Whether an update is waiting for its acknowledgement.
+    pub fn pending_update(&self) -> bool {
+        self.outbox.is_some()
+    }
+
+    /// Takes a global model's acknowledgements: the outbox is done once the center took its
+    /// round or a newer one.
+    fn take_acks(&mut self, g: &GlobalModel) {
+        let Some((u, _)) = &self.outbox else {
+            return;
+        };
+        if g.acked.iter().any(|(a, r)| *a == self.id && *r >= u.round) {
+            self.outbox = None;
+            self.acked += 1;
+        }
+    }
+
+    /// Takes a global model's acknowledgements, and adopts it if newer than the last one;
+    /// false if stale or malformed.
     pub fn adopt(&mut self, g: &GlobalModel) -> bool {
-        if self.cfg.mode != FlMode::Fedavg || self.adopted.is_some_and(|a| g.round <= a) {
+        if self.cfg.mode != FlMode::Fedavg {
+            return false;
+        }
+        self.take_acks(g);
+        // Version 0 is the untrained prior (an `async` center repeats it until its first
+        // aggregation): never worth replacing what the robot learned.
+        if g.round <= self.adopted.unwrap_or(0) {
             return false;
         }
         match Softmax::from_weights(KINDS, FEATURES, &g.weights.values()) {
@@ -276,5 +347,68 @@ mod tests {
         for (h, p) in honest.iter().zip(&poisoned) {
             assert!((p - POISON * h).abs() < 1e-6);
         }
+    }
+
+    fn global(round: u32, acked: Vec<(AgentId, u32)>) -> GlobalModel {
+        GlobalModel {
+            round,
+            weights: Weights::F32(vec![0.0; KINDS * (FEATURES + 1)]),
+            acked,
+        }
+    }
+
+    #[test]
+    fn an_update_is_resent_every_retry_ticks_until_acknowledged() {
+        let mut c = cfg(FlMode::Fedavg);
+        c.schedule = Schedule::Async;
+        c.retry = 5;
+        let mut sut = SensorLearner::new(&c, AgentId(2), [0; KEY_LEN]);
+        let u = sut.round(Tick(10)).expect("round 1");
+        assert_eq!((u.round, u.base), (1, 0));
+        assert!(sut.resend(Tick(10)).is_none(), "just sent");
+        assert!(sut.resend(Tick(14)).is_none());
+        assert_eq!(sut.resend(Tick(15)), Some(u.clone()));
+        assert_eq!(sut.resend(Tick(20)), Some(u));
+        // Another robot's acknowledgement, or an older round of its own, is not its own.
+        sut.adopt(&global(0, vec![(AgentId(1), 1), (AgentId(2), 0)]));
+        assert!(sut.pending_update());
+        // Acknowledged in a repeat of version 0, which is not adopted (the untrained prior).
+        assert!(!sut.adopt(&global(0, vec![(AgentId(2), 1)])));
+        assert!(!sut.pending_update());
+        assert!(sut.resend(Tick(25)).is_none());
+        assert_eq!((sut.resent, sut.acked, sut.abandoned), (2, 1, 0));
+        // The next update is trained from the newest version adopted.
+        assert!(sut.adopt(&global(3, vec![])));
+        assert_eq!(sut.round(Tick(20)).unwrap().base, 3);
+    }
+
+    #[test]
+    fn an_update_the_center_would_refuse_is_given_up() {
+        // sync: past the deadline (5 ticks after the round's start).
+        let mut c = cfg(FlMode::Fedavg);
+        c.retry = 2;
+        c.deadline = 5;
+        let mut sut = SensorLearner::new(&c, AgentId(0), [0; KEY_LEN]);
+        sut.round(Tick(10)).unwrap();
+        assert!(sut.resend(Tick(14)).is_some());
+        assert!(sut.resend(Tick(15)).is_none(), "the deadline");
+        assert_eq!((sut.abandoned, sut.pending_update()), (1, false));
+        // async: trained from version 0, and version 5 heard with staleness 4.
+        c.schedule = Schedule::Async;
+        c.staleness = 4;
+        let mut sut = SensorLearner::new(&c, AgentId(0), [0; KEY_LEN]);
+        sut.round(Tick(10)).unwrap();
+        sut.adopt(&global(4, vec![]));
+        assert!(
+            sut.resend(Tick(12)).is_some(),
+            "4 versions behind is still taken"
+        );
+        sut.adopt(&global(5, vec![]));
+        assert!(sut.resend(Tick(14)).is_none());
+        assert_eq!(sut.abandoned, 1);
+        // A newer round replaces an unacknowledged update.
+        sut.round(Tick(20)).unwrap();
+        sut.round(Tick(30)).unwrap();
+        assert_eq!(sut.abandoned, 2);
     }
 }

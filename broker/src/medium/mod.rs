@@ -34,6 +34,11 @@ pub trait Medium: Send {
     fn name(&self) -> &'static str;
     /// `Ok(())` to deliver the frame on this link, or why it is dropped.
     fn judge(&mut self, link: &Link) -> Result<(), DropReason>;
+    /// The probability that a frame on this link is lost, without the frame's own draws
+    /// (shadowing, the loss draw): what picks the best of several links. `ideal`: 0.
+    fn expected_loss(&mut self, _link: &Link) -> f64 {
+        0.0
+    }
 }
 
 /// `ideal`: every frame reaches every other agent.

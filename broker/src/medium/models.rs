@@ -34,6 +34,10 @@ impl Medium for Fixed {
         "fixed"
     }
 
+    fn expected_loss(&mut self, _link: &Link) -> f64 {
+        self.per
+    }
+
     fn judge(&mut self, link: &Link) -> Result<(), DropReason> {
         if draw(self.seed, link, 0xf1) < self.per {
             Err(DropReason::Loss)
@@ -58,6 +62,14 @@ pub fn distance(a: Pos, b: Pos) -> f64 {
 impl Medium for Disk {
     fn name(&self) -> &'static str {
         "disk"
+    }
+
+    fn expected_loss(&mut self, link: &Link) -> f64 {
+        if self.judge(link).is_ok() {
+            0.0
+        } else {
+            1.0
+        }
     }
 
     fn judge(&mut self, link: &Link) -> Result<(), DropReason> {
@@ -155,12 +167,9 @@ impl MultiWall {
     }
 }
 
-impl Medium for MultiWall {
-    fn name(&self) -> &'static str {
-        "multiwall"
-    }
-
-    fn judge(&mut self, link: &Link) -> Result<(), DropReason> {
+impl MultiWall {
+    /// The link's path loss without shadowing, walls counted once per pair of cells.
+    fn mean_path_loss_db(&mut self, link: &Link) -> f64 {
         if self.walls.len() >= Self::CACHE {
             self.walls.clear();
         }
@@ -169,12 +178,27 @@ impl Medium for MultiWall {
             .walls
             .entry((link.from_pos, link.to_pos))
             .or_insert_with(|| super::walls::count(link.from_pos, link.to_pos, blocked));
-        let p = &self.params;
-        let mut pl = path_loss_db(p, distance(link.from_pos, link.to_pos), walls);
+        path_loss_db(&self.params, distance(link.from_pos, link.to_pos), walls)
+    }
+}
+
+impl Medium for MultiWall {
+    fn name(&self) -> &'static str {
+        "multiwall"
+    }
+
+    fn expected_loss(&mut self, link: &Link) -> f64 {
+        let pl = self.mean_path_loss_db(link);
+        per(snr_db(&self.params, pl), link.bytes)
+    }
+
+    fn judge(&mut self, link: &Link) -> Result<(), DropReason> {
+        let p = self.params;
+        let mut pl = self.mean_path_loss_db(link);
         if p.shadowing_db > 0.0 {
             pl += p.shadowing_db * normal(self.seed, link);
         }
-        let loss = per(snr_db(p, pl), link.bytes);
+        let loss = per(snr_db(&p, pl), link.bytes);
         if draw(self.seed, link, 0x3a11) < loss {
             Err(DropReason::Loss)
         } else {

@@ -1,6 +1,6 @@
 use super::*;
 use crate::medium::Ideal;
-use robowire_proto::frame::Beacon;
+use robowire_proto::frame::{Beacon, FrameHeader};
 use robowire_proto::geom::Action;
 
 const A0: AgentId = AgentId(0);
@@ -199,7 +199,7 @@ fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reach
     let update = frame(
         A0,
         10,
-        FrameBody::Update(ModelUpdate::signed(&key, A0, 1, 7, w.clone())),
+        FrameBody::Update(ModelUpdate::signed(&key, A0, (1, 0), 7, w.clone())),
     );
     let forged = frame(
         A1,
@@ -207,6 +207,7 @@ fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reach
         FrameBody::Global(GlobalModel {
             round: 1,
             weights: w,
+            acked: vec![],
         }),
     );
     let live = [A0, A1, A2];

@@ -1,7 +1,7 @@
 //! The scenario's sub-tables (`[learning]`, `[fl]`, `[medium]`, `[medium.multiwall]`) and their
 //! defaults.
 
-use super::{Aggregator, FlMode, MediumKind};
+use super::{Aggregator, FlMode, MediumKind, Schedule, SensorModel};
 use serde::{Deserialize, Serialize};
 
 /// The `[learning]` table: Q-learning's parameters (defaults as the book's Fig. 8.11).
@@ -47,6 +47,24 @@ pub struct FlConfig {
     pub deadline: u32,
     /// `--aggregator`.
     pub aggregator: Aggregator,
+    /// When the center aggregates (`--fl-schedule`).
+    pub schedule: Schedule,
+    /// `async`: updates folded into the global model at a time, ≥ 1 (`--fl-buffer`).
+    pub buffer: u32,
+    /// `async`: the oldest global version an update may have been trained from, counted back
+    /// from the center's current one (`--fl-staleness`).
+    pub staleness: u32,
+    /// Store-and-forward: a robot sends its unacknowledged update again every this many ticks
+    /// until the center's acknowledgement reaches it, a newer update replaces it or it is too
+    /// old to be taken (`--fl-retry`; 0: sent once).
+    pub retry: u32,
+    /// `async`: the server learning rate η of the FedBuff step, in (0, 1].
+    pub server_lr: f64,
+    /// The access points' cells, all wired to the one fusion center; empty: one at the free
+    /// cell nearest the floor's centre.
+    pub access_points: Vec<[i32; 2]>,
+    /// The robots' dirt sensor (`--fl-sensor`).
+    pub sensor: SensorModel,
     /// Fraction trimmed at each end by `trimmed` (`--trim`), in [0, 0.5).
     pub trim: f64,
     /// 0 for f32 weights, 8 for 8-bit quantised updates (`--fl-quant`).
@@ -72,6 +90,13 @@ impl Default for FlConfig {
             round: 100,
             deadline: 5,
             aggregator: Aggregator::Mean,
+            schedule: Schedule::Sync,
+            buffer: 4,
+            staleness: 4,
+            retry: 0,
+            server_lr: 1.0,
+            access_points: Vec::new(),
+            sensor: SensorModel::Iid,
             trim: 0.2,
             quant: 0,
             byzantine: 0,

@@ -212,6 +212,76 @@ impl std::str::FromStr for Aggregator {
     }
 }
 
+/// When the fusion center aggregates (`--fl-schedule`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Schedule {
+    /// Synchronous FedAvg: a round every `fl.round` ticks; the updates that reach the center
+    /// within `fl.deadline` ticks of the round's start are averaged, later ones refused.
+    Sync,
+    /// Buffered asynchronous aggregation (FedBuff): the center takes updates whenever they
+    /// arrive and folds every `fl.buffer` of them into the global model, each weighted down by
+    /// its staleness; updates more than `fl.staleness` versions old are refused.
+    Async,
+}
+
+impl Schedule {
+    /// Its name, as the flag and the summary spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Schedule::Sync => "sync",
+            Schedule::Async => "async",
+        }
+    }
+}
+
+impl std::str::FromStr for Schedule {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "sync" => Ok(Schedule::Sync),
+            "async" => Ok(Schedule::Async),
+            _ => Err(format!("unknown schedule `{s}`; expected sync or async")),
+        }
+    }
+}
+
+/// The robots' dirt sensor (`--fl-sensor`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SensorModel {
+    /// Every robot's sensor reads alike: a kind's mean plus its room material's shift plus
+    /// noise. Robots' samples are close to identically distributed.
+    Iid,
+    /// Robots differ: each robot's sensor has its own calibration offset, and materials shift
+    /// readings more, so a robot's own samples mislead it in rooms it has not seen and on
+    /// other robots' offsets; the held-out test set is read by a calibrated sensor.
+    NonIid,
+}
+
+impl SensorModel {
+    /// Its name, as the flag and the summary spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            SensorModel::Iid => "iid",
+            SensorModel::NonIid => "non-iid",
+        }
+    }
+}
+
+impl std::str::FromStr for SensorModel {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "iid" => Ok(SensorModel::Iid),
+            "non-iid" => Ok(SensorModel::NonIid),
+            _ => Err(format!(
+                "unknown sensor model `{s}`; expected iid or non-iid"
+            )),
+        }
+    }
+}
+
 /// The wireless medium model (`--medium`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -10,7 +10,9 @@ mod validate;
 pub use validate::INT_RANGES;
 
 pub use config::{FlConfig, LearningConfig, MediumConfig, MultiWallConfig};
-pub use kinds::{Aggregator, AlignMode, CommMode, FlMode, MediumKind, PolicyKind};
+pub use kinds::{
+    Aggregator, AlignMode, CommMode, FlMode, MediumKind, PolicyKind, Schedule, SensorModel,
+};
 
 use crate::geom::Pos;
 use serde::{Deserialize, Serialize};

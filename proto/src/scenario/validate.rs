@@ -23,6 +23,9 @@ pub const INT_RANGES: &[(&str, u64, u64)] = &[
     ("keyframe_period", 1, 100_000),
     ("cep_a", 1, 100_000),
     ("fl.round", 2, 1_000_000),
+    ("fl.buffer", 1, 1024),
+    ("fl.staleness", 0, 1_000_000),
+    ("fl.retry", 0, 1_000_000),
     ("medium.latency", 1, 1_000),
     ("medium.queue", 1, 65_536),
     ("medium.airtime", 0, 1_000_000_000),
@@ -30,7 +33,7 @@ pub const INT_RANGES: &[(&str, u64, u64)] = &[
 
 impl Scenario {
     /// Every key of [`INT_RANGES`] with its value here.
-    fn int_values(&self) -> [(&'static str, u64); 9] {
+    fn int_values(&self) -> [(&'static str, u64); 12] {
         [
             ("max_ticks", self.max_ticks),
             ("tick_deadline_ms", self.tick_deadline_ms as u64),
@@ -38,6 +41,9 @@ impl Scenario {
             ("keyframe_period", self.keyframe_period as u64),
             ("cep_a", self.cep_a as u64),
             ("fl.round", self.fl.round as u64),
+            ("fl.buffer", self.fl.buffer as u64),
+            ("fl.staleness", self.fl.staleness as u64),
+            ("fl.retry", self.fl.retry as u64),
             ("medium.latency", self.medium.latency as u64),
             ("medium.queue", self.medium.queue as u64),
             ("medium.airtime", self.medium.airtime as u64),
@@ -126,6 +132,16 @@ impl Scenario {
         }
         if !(f.l2 >= 0.0 && f.l2.is_finite()) {
             return Err(bad("fl.l2", f.l2, "must be ≥ 0"));
+        }
+        if !(f.server_lr > 0.0 && f.server_lr <= 1.0) {
+            return Err(bad("fl.server_lr", f.server_lr, "must be within (0, 1]"));
+        }
+        if f.access_points.len() > 64 {
+            return Err(bad(
+                "fl.access_points",
+                format!("{} cells", f.access_points.len()),
+                "must list at most 64 cells",
+            ));
         }
         if !(f.norm_bound > 0.0 && f.norm_bound.is_finite()) {
             return Err(bad(

@@ -1,0 +1,305 @@
+//! The fusion center of federated learning (Sec. 9.4), behind the access points. Pure: it
+//! takes the updates the medium delivered to it, checks each one, aggregates the accepted
+//! ones, evaluates the global model on the held-out test set, and hands back the global model
+//! to broadcast, with the acknowledgements of every update it took.
+//!
+//! Two schedules ([`Schedule`]):
+//! - `sync` (FedAvg): round `r` opens at tick `r · fl.round`; the updates of round `r` that
+//!   arrive within `fl.deadline` ticks are aggregated at the deadline with
+//!   [`aggregate::aggregate`], later ones refused as of the wrong round.
+//! - `async` (FedBuff): updates are taken whenever they arrive, if trained from a global
+//!   version at most `fl.staleness` versions old; every `fl.buffer` of them (at most one per
+//!   robot: a newer one replaces an older) make the next version by [`aggregate::fedbuff_step`].
+//!   When an update arrives and no global model went out for `fl.retry` ticks, the current one
+//!   goes out again, so a robot in reach hears its acknowledgement and the newest model.
+
+pub mod aggregate;
+
+use aggregate::Buffered;
+use robowire_learn::softmax::Softmax;
+use robowire_proto::broker_to_world::{Rejection, RoundReport};
+use robowire_proto::ids::AgentId;
+use robowire_proto::learning::{GlobalModel, ModelUpdate, Sample, Weights, KEY_LEN};
+use robowire_proto::scenario::{FlConfig, Schedule};
+use std::collections::BTreeMap;
+
+pub use aggregate::aggregate;
+
+/// An update taken and not yet aggregated.
+#[derive(Clone, Debug)]
+struct Held {
+    weights: Vec<f32>,
+    samples: u32,
+    base: u32,
+}
+
+/// What a closed round or an aggregation gives the broker.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outgoing {
+    /// The model to broadcast.
+    pub global: GlobalModel,
+    /// The agents whose updates made it (empty for a repeat of the current model).
+    pub aggregated_from: Vec<AgentId>,
+}
+
+/// The fusion center's state.
+pub struct Fusion {
+    cfg: FlConfig,
+    key: [u8; KEY_LEN],
+    classes: usize,
+    features: usize,
+    /// Updates per aggregation (`async`): `fl.buffer`, at most the number of robots.
+    buffer_size: usize,
+    test: Vec<Sample>,
+    global: Softmax,
+    /// `sync`: the last round closed; `async`: the versions made.
+    version: u32,
+    /// `async`: the global weights of the versions an update may still be trained from.
+    past: BTreeMap<u32, Vec<f32>>,
+    held: BTreeMap<AgentId, Held>,
+    /// The newest round taken from each robot (the acknowledgements).
+    taken: BTreeMap<AgentId, u32>,
+    /// Whether an update arrived this tick, and when a global model last went out.
+    heard: bool,
+    last_out: Option<u64>,
+    /// Updates delivered to the center.
+    pub received: u64,
+    /// Updates rejected, by reason.
+    pub rejected: BTreeMap<Rejection, u64>,
+    /// Updates aggregated over the run.
+    pub aggregated: u64,
+    /// Updates taken and then replaced by a newer one of the same robot before aggregation.
+    pub superseded: u64,
+    /// Every closed round (`sync`) or aggregation (`async`).
+    pub history: Vec<RoundReport>,
+}
+
+/// Without the key.
+impl std::fmt::Debug for Fusion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Fusion")
+            .field("version", &self.version)
+            .field("received", &self.received)
+            .field("aggregated", &self.aggregated)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Fusion {
+    /// A center for `classes` × `features` softmax models of `agents` robots, evaluating on
+    /// `test`.
+    pub fn new(
+        cfg: &FlConfig,
+        key: [u8; KEY_LEN],
+        (classes, features): (usize, usize),
+        agents: usize,
+        test: Vec<Sample>,
+    ) -> Fusion {
+        let global = Softmax::zeros(classes, features);
+        Fusion {
+            cfg: cfg.clone(),
+            key,
+            classes,
+            features,
+            buffer_size: (cfg.buffer as usize).clamp(1, agents.max(1)),
+            test,
+            past: BTreeMap::from([(0, global.weights())]),
+            global,
+            version: 0,
+            held: BTreeMap::new(),
+            taken: BTreeMap::new(),
+            heard: false,
+            last_out: None,
+            received: 0,
+            rejected: BTreeMap::new(),
+            aggregated: 0,
+            superseded: 0,
+            history: Vec::new(),
+        }
+    }
+
+    /// The round open at `tick` (updates of round r are sent from tick r · round).
+    fn round_of(&self, tick: u64) -> u32 {
+        (tick / self.cfg.round as u64) as u32
+    }
+
+    /// Checks one delivered update from `from`; takes it or says why not.
+    pub fn receive(&mut self, tick: u64, from: AgentId, u: &ModelUpdate) -> Result<(), Rejection> {
+        self.received += 1;
+        self.heard = true;
+        match self.check(tick, from, u) {
+            Ok(weights) => {
+                let held = Held {
+                    weights,
+                    samples: u.samples,
+                    base: u.base,
+                };
+                if self.held.insert(from, held).is_some() {
+                    self.superseded += 1;
+                }
+                self.taken.insert(from, u.round);
+                Ok(())
+            }
+            Err(r) => {
+                *self.rejected.entry(r).or_default() += 1;
+                tracing::debug!(
+                    tick,
+                    from = from.0,
+                    round = u.round,
+                    reason = r.name(),
+                    "fl_update_rejected"
+                );
+                Err(r)
+            }
+        }
+    }
+
+    fn check(&self, tick: u64, from: AgentId, u: &ModelUpdate) -> Result<Vec<f32>, Rejection> {
+        if !u.verify(&self.key, from) {
+            return Err(Rejection::BadMac);
+        }
+        match self.cfg.schedule {
+            Schedule::Sync if u.round != self.round_of(tick) || u.round <= self.version => {
+                return Err(Rejection::WrongRound)
+            }
+            Schedule::Async
+                if u.base > self.version || self.version - u.base > self.cfg.staleness =>
+            {
+                return Err(Rejection::Stale)
+            }
+            _ => {}
+        }
+        if u.weights.len() != self.classes * (self.features + 1) {
+            return Err(Rejection::WrongDimension);
+        }
+        let w = u.weights.values();
+        if !w.iter().all(|v| v.is_finite()) {
+            return Err(Rejection::NonFinite);
+        }
+        let norm = w.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
+        if norm > self.cfg.norm_bound {
+            return Err(Rejection::Norm);
+        }
+        if self.taken.get(&from).is_some_and(|r| u.round <= *r) {
+            return Err(Rejection::Duplicate);
+        }
+        Ok(w)
+    }
+
+    /// At each tick, after this tick's arrivals: `sync` closes a round at its deadline;
+    /// `async` aggregates a full buffer, or repeats the current model to robots in reach.
+    pub fn tick(&mut self, tick: u64) -> Option<Outgoing> {
+        let heard = std::mem::take(&mut self.heard);
+        let out = match self.cfg.schedule {
+            Schedule::Sync => self.close_round(tick),
+            Schedule::Async if self.held.len() >= self.buffer_size => Some(self.fold()),
+            Schedule::Async => {
+                let quiet = self
+                    .last_out
+                    .is_none_or(|t| tick >= t + self.cfg.retry.max(1) as u64);
+                (heard && quiet).then(|| Outgoing {
+                    global: self.global_model(),
+                    aggregated_from: Vec::new(),
+                })
+            }
+        };
+        if out.is_some() {
+            self.last_out = Some(tick);
+        }
+        out
+    }
+
+    /// `sync`: at the open round's deadline, aggregates what arrived.
+    fn close_round(&mut self, tick: u64) -> Option<Outgoing> {
+        let r = self.cfg.round as u64;
+        if tick < r || tick % r != self.cfg.deadline as u64 {
+            return None;
+        }
+        self.version = self.round_of(tick);
+        let held = std::mem::take(&mut self.held);
+        let from: Vec<AgentId> = held.keys().copied().collect();
+        let updates: Vec<(Vec<f32>, u32)> =
+            held.into_values().map(|h| (h.weights, h.samples)).collect();
+        if let Some(w) = aggregate(&updates, self.cfg.aggregator, self.cfg.trim) {
+            self.set_global(&w);
+        }
+        Some(self.report(from))
+    }
+
+    /// `async`: the FedBuff step over the held updates makes the next version.
+    fn fold(&mut self) -> Outgoing {
+        let held = std::mem::take(&mut self.held);
+        let from: Vec<AgentId> = held.keys().copied().collect();
+        let buffer: Vec<Buffered> = held
+            .into_values()
+            .map(|h| Buffered {
+                base: self.past[&h.base].clone(),
+                tau: self.version - h.base,
+                weights: h.weights,
+                samples: h.samples,
+            })
+            .collect();
+        let g = self.global.weights();
+        let c = &self.cfg;
+        let w = aggregate::fedbuff_step(&g, &buffer, c.aggregator, c.trim, c.server_lr)
+            .expect("a full buffer");
+        self.set_global(&w);
+        self.version += 1;
+        self.past.insert(self.version, self.global.weights());
+        let oldest = self.version.saturating_sub(self.cfg.staleness);
+        self.past.retain(|v, _| *v >= oldest);
+        self.report(from)
+    }
+
+    fn set_global(&mut self, w: &[f32]) {
+        self.global =
+            Softmax::from_weights(self.classes, self.features, w).expect("checked dimension");
+    }
+
+    /// Evaluates the new global model, notes the round and hands it out.
+    fn report(&mut self, from: Vec<AgentId>) -> Outgoing {
+        let n = from.len() as u32;
+        self.aggregated += n as u64;
+        let report = RoundReport {
+            round: self.version,
+            aggregated: n,
+            accuracy: self.global.accuracy(&self.test),
+            loss: self.global.loss(&self.test, 0.0),
+        };
+        tracing::info!(
+            round = report.round,
+            aggregated = n,
+            accuracy = report.accuracy,
+            loss = report.loss,
+            "fl_round"
+        );
+        self.history.push(report);
+        Outgoing {
+            global: self.global_model(),
+            aggregated_from: from,
+        }
+    }
+
+    /// The current global model with every acknowledgement, as it goes on the air.
+    fn global_model(&self) -> GlobalModel {
+        let w = self.global.weights();
+        let weights = if self.cfg.quant == 8 {
+            Weights::quantise(&w)
+        } else {
+            Weights::F32(w)
+        };
+        GlobalModel {
+            round: self.version,
+            weights,
+            acked: self.taken.iter().map(|(a, r)| (*a, *r)).collect(),
+        }
+    }
+
+    /// The current global model.
+    pub fn global(&self) -> &Softmax {
+        &self.global
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,137 @@
+//! The learning traffic of the medium: an update goes up to the fusion center over the sender's
+//! best link to an access point, and the center's global model comes down to each robot over
+//! that robot's best link. All access points are wired to the one center.
+
+use super::{count_kind, queue_delivery, Broker, Tally};
+use crate::medium::Link;
+use robowire_proto::broker_to_world::FrameKind;
+use robowire_proto::codec;
+use robowire_proto::frame::{FrameBody, FrameHeader, RadioFrame};
+use robowire_proto::geom::Pos;
+use robowire_proto::ids::{Tick, CENTER};
+use robowire_proto::learning::ModelUpdate;
+use robowire_proto::world_to_broker::TickStart;
+
+/// The access point of `aps` whose link with `link`'s robot end loses the fewest frames by
+/// `loss` (ties: the first listed); `uplink` tells which end of the link is the robot's.
+fn best_ap(aps: &[Pos], link: &Link, uplink: bool, mut loss: impl FnMut(&Link) -> f64) -> Pos {
+    if aps.len() == 1 {
+        return aps[0];
+    }
+    let mut best = (f64::INFINITY, aps[0]);
+    for ap in aps {
+        let mut l = *link;
+        if uplink {
+            l.to_pos = *ap;
+        } else {
+            l.from_pos = *ap;
+        }
+        let p = loss(&l);
+        if p < best.0 {
+            best = (p, *ap);
+        }
+    }
+    best.1
+}
+
+impl Broker {
+    /// One aired update: counted (new, or a resend of the sender's newest round), and judged on
+    /// the sender's best link to an access point; delivered, it reaches the center at `due`.
+    pub(super) fn air_update(&mut self, link: Link, u: ModelUpdate, due: Tick, tally: &mut Tally) {
+        tally.fl.updates_sent += 1;
+        tally.fl.bytes += link.bytes as u64;
+        let newest = self.aired_rounds.entry(link.from).or_insert(0);
+        if u.round > *newest {
+            *newest = u.round;
+            tally.fl.made_by.push(link.from);
+        }
+        let Some((_, aps)) = &self.fusion else {
+            return;
+        };
+        let medium = &mut self.medium;
+        let mut link = link;
+        link.to_pos = best_ap(aps, &link, true, |l| medium.expected_loss(l));
+        let verdict = medium.judge(&link);
+        self.links.count(link.from, CENTER, verdict);
+        match verdict {
+            Ok(()) => {
+                tally.delivered += 1;
+                self.to_center.entry(due).or_default().push((link.from, u));
+            }
+            Err(reason) => *tally.dropped.entry(reason).or_default() += 1,
+        }
+    }
+
+    /// The fusion center takes in the updates that reach it now and, when its schedule says
+    /// so, sends a global model to every live agent, each over its best access point.
+    pub(super) fn fuse(&mut self, start: &TickStart, due: Tick, tally: &mut Tally) {
+        let t = start.tick;
+        let Some((fusion, _)) = &mut self.fusion else {
+            return;
+        };
+        while let Some(entry) = self.to_center.first_entry() {
+            if *entry.key() > t {
+                break;
+            }
+            for (from, u) in entry.remove() {
+                tally.fl.updates_received += 1;
+                if let Err(r) = fusion.receive(t.0, from, &u) {
+                    match tally.fl.rejected.iter_mut().find(|(k, _)| *k == r) {
+                        Some((_, n)) => *n += 1,
+                        None => tally.fl.rejected.push((r, 1)),
+                    }
+                }
+            }
+        }
+        let rounds = fusion.history.len();
+        let Some(out) = fusion.tick(t.0) else {
+            return;
+        };
+        if fusion.history.len() > rounds {
+            tally.fl.round = fusion.history.last().copied();
+        }
+        tally.fl.aggregated_from = out.aggregated_from;
+        let global = codec::encode_frame(&RadioFrame {
+            header: FrameHeader {
+                sender: CENTER,
+                tick: t,
+                seq: out.global.round,
+            },
+            body: FrameBody::Global(out.global),
+        });
+        tally.sent += 1;
+        tally.bytes += global.len() as u64;
+        tally.fl.bytes += global.len() as u64;
+        count_kind(&mut tally.fl.kinds, FrameKind::Global, global.len());
+        self.send_global(start, &global, due, tally);
+    }
+
+    /// The global model to each live agent over its best access point.
+    fn send_global(&mut self, start: &TickStart, global: &[u8], due: Tick, tally: &mut Tally) {
+        let Some((_, aps)) = &self.fusion else {
+            return;
+        };
+        for (k, to) in start.live.iter().enumerate() {
+            let mut link = Link {
+                from: CENTER,
+                from_pos: aps[0],
+                to: *to,
+                to_pos: start.poses[k],
+                bytes: global.len(),
+                tick: start.tick.0,
+                nonce: 0,
+            };
+            let medium = &mut self.medium;
+            link.from_pos = best_ap(aps, &link, false, |l| medium.expected_loss(l));
+            let verdict = medium.judge(&link);
+            self.links.count(CENTER, *to, verdict);
+            match verdict {
+                Ok(()) => {
+                    tally.delivered += 1;
+                    queue_delivery(&mut self.pending, due, *to, CENTER, global);
+                }
+                Err(reason) => *tally.dropped.entry(reason).or_default() += 1,
+            }
+        }
+    }
+}
