@@ -59,11 +59,15 @@ fn local_training(c: &mut Criterion) {
     use rand::SeedableRng;
     use robowire_learn::softmax::{Softmax, TrainParams};
     use robowire_proto::learning::Sample;
-    let samples: Vec<Sample> = robowire_world::dirt::test_samples(&Grid::default_floor(), 1)
-        .into_iter()
-        .cycle()
-        .take(845)
-        .collect();
+    let samples: Vec<Sample> = robowire_world::dirt::test_samples(
+        &Grid::default_floor(),
+        1,
+        robowire_proto::scenario::SensorModel::Iid,
+    )
+    .into_iter()
+    .cycle()
+    .take(845)
+    .collect();
     let p = TrainParams::default();
     c.bench_function("local_training_845_samples_5_epochs", |b| {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);

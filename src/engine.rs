@@ -270,7 +270,7 @@ impl Engine {
     fn new(s: &Scenario, grid: &Grid) -> Result<Engine, WorldConfigError> {
         let world = World::new(grid.clone(), &WorldConfig::from_scenario(s))?;
         let key = crate::fl::fresh_key();
-        let test = robowire_world::dirt::test_samples(grid, s.seed);
+        let test = robowire_world::dirt::test_samples(grid, s.seed, s.fl.sensor);
         let broker = Broker::with_fusion(s, grid, key, test);
         let agents = (0..s.agents)
             .map(|i| {

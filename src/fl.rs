@@ -71,7 +71,7 @@ pub fn evaluate(s: &Scenario, grid: &Grid, agents: &[AgentModel], ticks: u64) ->
     if !s.fl.mode.typed() {
         return None;
     }
-    let test = robowire_world::dirt::test_samples(grid, s.seed);
+    let test = robowire_world::dirt::test_samples(grid, s.seed, s.fl.sensor);
     let models: Vec<Softmax> = agents
         .iter()
         .filter_map(|a| Softmax::from_weights(KINDS, FEATURES, &a.weights))

@@ -472,8 +472,21 @@ impl Summary {
         let (Some(f), Some(m)) = (&self.fl, self.mode_accuracy) else {
             return String::new();
         };
+        let rounds = if f.mode == "fedavg" {
+            format!(
+                "; {} {} rounds, {} of {} updates aggregated ({:.0} % of the honest ones), {} update frames aired",
+                f.rounds,
+                f.schedule,
+                f.updates_aggregated,
+                f.updates_made,
+                100.0 * f.honest_delivery,
+                f.updates_sent,
+            )
+        } else {
+            String::new()
+        };
         format!(
-            "learning    {} ({}): mode accuracy {:.3}, {} wrong-mode ticks, test accuracy {:.3}, loss {:.3}; pooled model M_SUM loss {:.3}, delta |L - L_SUM| {:.3}; {} {} rounds, {} of {} updates aggregated ({:.0} % of the honest ones), {} update frames aired\n",
+            "learning    {} ({}): mode accuracy {:.3}, {} wrong-mode ticks, test accuracy {:.3}, loss {:.3}; pooled model M_SUM loss {:.3}, delta |L - L_SUM| {:.3}{rounds}\n",
             f.mode,
             if f.privacy_preserving { "private" } else { "pooled baseline, NOT private" },
             m,
@@ -482,12 +495,6 @@ impl Summary {
             f.loss,
             f.central_loss,
             f.delta,
-            f.rounds,
-            f.schedule,
-            f.updates_aggregated,
-            f.updates_made,
-            100.0 * f.honest_delivery,
-            f.updates_sent,
         )
     }
 }

@@ -306,7 +306,7 @@ fn run_one(
     grid: &Grid,
     (record, out, i): (&experiment::RecordArgs, &std::path::Path, usize),
 ) -> Result<Run> {
-    let test = robowire_world::dirt::test_samples(grid, s.seed);
+    let test = robowire_world::dirt::test_samples(grid, s.seed, s.fl.sensor);
     let mut central = Pooled::new(TrainParams::from_config(&s.fl));
     let mut curve = Vec::new();
     let round = s.fl.round as u64;

@@ -14,6 +14,12 @@
 //!   from a counter-based hash of (seed, tick, agent), so it does not depend on scheduling.
 //! - A held-out **test set** of [`TEST_SAMPLES`] samples drawn with a fixed seed from the same
 //!   sensor model over the floor's cells, for evaluating models.
+//! - Two sensor models ([`SensorModel`]): `iid`, where every robot reads as above, and
+//!   `non-iid`, where materials shift readings [`MATERIAL_GAIN`] times as much and each
+//!   robot's sensor adds its own **calibration offset**, a fixed vector drawn per robot with
+//!   s.d. [`CALIBRATION_SD`] per feature. The test set is read by a calibrated sensor (no
+//!   offset): a robot's own samples mislead it by its offset and in rooms of materials it has
+//!   not cleaned, while the offsets of many robots average out.
 
 use crate::noise::{mix, unit};
 use robowire_proto::flood;
@@ -21,6 +27,7 @@ use robowire_proto::geom::{Action, Pos};
 use robowire_proto::hash::normal_pair;
 use robowire_proto::learning::{Sample, FEATURES, KINDS};
 use robowire_proto::map::Grid;
+use robowire_proto::scenario::SensorModel;
 
 /// The kinds' names, by index.
 pub const KIND_NAMES: [&str; KINDS] = ["dust", "liquid", "debris"];
@@ -36,6 +43,51 @@ pub const NOISE_SD: f64 = 0.3;
 pub const TEST_SAMPLES: usize = 900;
 /// The test set's fixed seed.
 pub const TEST_SEED: u64 = 0x07e5_75e7;
+/// `non-iid`: standard deviation of each robot's calibration offset, per feature: as large as
+/// the reading noise, a third to a half of the distance between two kinds' means.
+pub const CALIBRATION_SD: f64 = 0.3;
+/// `non-iid`: how many times the `iid` material shift a material adds.
+pub const MATERIAL_GAIN: f64 = 2.0;
+
+/// How a sensor turns a kind on a material into a reading: the material shift's gain and the
+/// calibration offset.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sensor {
+    /// Times the material shift.
+    pub material_gain: f64,
+    /// Added to every reading.
+    pub offset: [f64; FEATURES],
+}
+
+impl Sensor {
+    /// A calibrated sensor of `model` (what reads the test set).
+    pub fn calibrated(model: SensorModel) -> Sensor {
+        Sensor {
+            material_gain: match model {
+                SensorModel::Iid => 1.0,
+                SensorModel::NonIid => MATERIAL_GAIN,
+            },
+            offset: [0.0; FEATURES],
+        }
+    }
+
+    /// Robot `agent`'s sensor of `model` in a run seeded `seed`: with `non-iid`, its offset is
+    /// drawn from (seed, agent) once.
+    pub fn of_robot(model: SensorModel, seed: u64, agent: u16) -> Sensor {
+        let mut s = Sensor::calibrated(model);
+        if model == SensorModel::NonIid {
+            for k in (0..FEATURES).step_by(2) {
+                let (n1, n2) = normal_pair(
+                    unit(seed, 0xca1, agent as u64, k as u64),
+                    unit(seed, 0xca1, agent as u64, k as u64 + 1),
+                );
+                s.offset[k] = CALIBRATION_SD * n1;
+                s.offset[k + 1] = CALIBRATION_SD * n2;
+            }
+        }
+        s
+    }
+}
 
 /// Mean feature vector of each kind.
 const KIND_MEAN: [[f64; FEATURES]; KINDS] = [
@@ -60,10 +112,28 @@ pub struct Dirt {
     material: Vec<u8>,
     /// Dirt kind of each cell (meaningless for obstacles).
     kind: Vec<u8>,
+    /// The sensor model.
+    sensor: SensorModel,
 }
 
-/// A reading of `kind` on `material` with noise from `(seed, a, b)`.
+/// An `iid` reading of `kind` on `material` with noise from `(seed, a, b)`.
 pub fn features(kind: u8, material: u8, seed: u64, a: u64, b: u64) -> [f32; FEATURES] {
+    read_with(
+        &Sensor::calibrated(SensorModel::Iid),
+        kind,
+        material,
+        (seed, a, b),
+    )
+}
+
+/// What `sensor` reads of `kind` on `material`, with noise from `(seed, a, b)`: the kind's mean
+/// plus `material_gain` times the material's shift plus the offset plus noise.
+pub fn read_with(
+    sensor: &Sensor,
+    kind: u8,
+    material: u8,
+    (seed, a, b): (u64, u64, u64),
+) -> [f32; FEATURES] {
     let mut x = [0f32; FEATURES];
     for k in (0..FEATURES).step_by(2) {
         let (n1, n2) = normal_pair(
@@ -71,7 +141,9 @@ pub fn features(kind: u8, material: u8, seed: u64, a: u64, b: u64) -> [f32; FEAT
             unit(seed, a, b, 101 + k as u64),
         );
         for (j, n) in [(k, n1), (k + 1, n2)] {
-            let mean = KIND_MEAN[kind as usize][j] + MATERIAL_SHIFT[material as usize][j];
+            let mean = KIND_MEAN[kind as usize][j]
+                + sensor.material_gain * MATERIAL_SHIFT[material as usize][j]
+                + sensor.offset[j];
             x[j] = (mean + NOISE_SD * n) as f32;
         }
     }
@@ -212,8 +284,8 @@ fn renumber(label: &mut [u32], parent: &[u32]) -> usize {
 }
 
 impl Dirt {
-    /// The typed dirt of `grid` for a run seeded `seed`.
-    pub fn new(grid: &Grid, seed: u64) -> Dirt {
+    /// The typed dirt of `grid` for a run seeded `seed`, read by robots' sensors of `sensor`.
+    pub fn new(grid: &Grid, seed: u64, sensor: SensorModel) -> Dirt {
         let (room, count) = rooms(grid);
         let s = mix(seed ^ 0xd1e7);
         let material = (0..count as u64)
@@ -245,6 +317,7 @@ impl Dirt {
             room,
             material,
             kind,
+            sensor,
         }
     }
 
@@ -270,13 +343,9 @@ impl Dirt {
 
     /// What `agent` reads standing on cell index `i` at `tick`.
     pub fn read(&self, i: usize, tick: u64, agent: u16) -> [f32; FEATURES] {
-        features(
-            self.kind(i),
-            self.material(i),
-            self.seed ^ 0xfea7,
-            tick,
-            ((agent as u64) << 32) | i as u64,
-        )
+        let sensor = Sensor::of_robot(self.sensor, self.seed, agent);
+        let noise = (self.seed ^ 0xfea7, tick, ((agent as u64) << 32) | i as u64);
+        read_with(&sensor, self.kind(i), self.material(i), noise)
     }
 
     /// The held-out test set: [`TEST_SAMPLES`] readings of random free cells, with a fixed
@@ -285,11 +354,14 @@ impl Dirt {
         let free: Vec<usize> = (0..self.room.len())
             .filter(|i| self.room[*i] != u32::MAX)
             .collect();
+        let sensor = Sensor::calibrated(self.sensor);
         (0..TEST_SAMPLES as u64)
             .map(|k| {
                 let i = free[(mix(TEST_SEED ^ k) % free.len() as u64) as usize];
+                let noise = (TEST_SEED, k, i as u64);
+                let x = read_with(&sensor, self.kind(i), self.material(i), noise);
                 Sample {
-                    x: features(self.kind(i), self.material(i), TEST_SEED, k, i as u64).to_vec(),
+                    x: x.to_vec(),
                     y: self.kind(i),
                 }
             })
@@ -297,11 +369,11 @@ impl Dirt {
     }
 }
 
-/// The held-out test set of a run on `grid` seeded `seed` ([`Dirt::test_set`]): what the fusion
-/// center and the launcher evaluate models on. It is the world's truth, so only the world and
-/// the launcher or engine build it and hand it on.
-pub fn test_samples(grid: &Grid, seed: u64) -> Vec<Sample> {
-    Dirt::new(grid, seed).test_set()
+/// The held-out test set of a run on `grid` seeded `seed` with robots' sensors of `sensor`
+/// ([`Dirt::test_set`]): what the fusion center and the launcher evaluate models on. It is the
+/// world's truth, so only the world and the launcher or engine build it and hand it on.
+pub fn test_samples(grid: &Grid, seed: u64, sensor: SensorModel) -> Vec<Sample> {
+    Dirt::new(grid, seed, sensor).test_set()
 }
 
 #[cfg(test)]
@@ -371,7 +443,7 @@ mod tests {
     #[test]
     fn each_room_has_one_dominant_kind() {
         let g = Grid::default_floor();
-        let d = Dirt::new(&g, 4);
+        let d = Dirt::new(&g, 4, SensorModel::Iid);
         for r in 0..d.rooms() as u32 {
             let mut counts = [0usize; KINDS];
             for i in 0..g.len() {
@@ -384,6 +456,51 @@ mod tests {
             assert!(top as f64 > 0.5 * total as f64, "room {r}: {counts:?}");
         }
         assert_eq!(d.test_set().len(), TEST_SAMPLES);
-        assert_eq!(d.test_set(), Dirt::new(&g, 4).test_set());
+        assert_eq!(d.test_set(), Dirt::new(&g, 4, SensorModel::Iid).test_set());
+    }
+
+    #[test]
+    fn a_non_iid_sensor_adds_its_offset_and_twice_the_material_shift() {
+        let noise = (9, 5, 3);
+        let iid = read_with(&Sensor::calibrated(SensorModel::Iid), 1, 1, noise);
+        let cal = read_with(&Sensor::calibrated(SensorModel::NonIid), 1, 1, noise);
+        let robot = Sensor::of_robot(SensorModel::NonIid, 7, 2);
+        let off = read_with(&robot, 1, 1, noise);
+        for j in 0..FEATURES {
+            // Same noise draws: the calibrated non-iid reading is the iid one plus one more
+            // carpet shift (gain 2); the robot's adds its offset on top.
+            let shift = MATERIAL_SHIFT[1][j];
+            assert!(
+                (cal[j] as f64 - iid[j] as f64 - shift).abs() < 1e-6,
+                "feature {j}"
+            );
+            assert!((off[j] as f64 - cal[j] as f64 - robot.offset[j]).abs() < 1e-6);
+        }
+        assert_eq!(
+            Sensor::of_robot(SensorModel::Iid, 7, 2).offset,
+            [0.0; FEATURES]
+        );
+        assert_eq!(
+            robot,
+            Sensor::of_robot(SensorModel::NonIid, 7, 2),
+            "fixed per robot"
+        );
+        assert_ne!(
+            robot.offset,
+            Sensor::of_robot(SensorModel::NonIid, 7, 3).offset
+        );
+    }
+
+    #[test]
+    fn calibration_offsets_have_the_stated_spread() {
+        // 500 robots × 6 features: the sample s.d. is within 10 % of CALIBRATION_SD and the
+        // mean within 3 standard errors (3 · 0.3 / √3000 = 0.016) of 0.
+        let v: Vec<f64> = (0..500u16)
+            .flat_map(|a| Sensor::of_robot(SensorModel::NonIid, 1, a).offset)
+            .collect();
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+        assert!(mean.abs() < 0.016, "{mean}");
+        assert!((sd / CALIBRATION_SD - 1.0).abs() < 0.1, "{sd}");
     }
 }

@@ -14,7 +14,7 @@
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let grid = Grid::from_rows(&["..."])?;
 //! let cfg = WorldConfig { agents: 1, seed: 1, pe: 0.0, starts: vec![Pos::new(0, 0)],
-//!                         target_coverage: 1.0, max_ticks: 10, oracle: false, typed: false };
+//!                         target_coverage: 1.0, max_ticks: 10, oracle: false, typed: None };
 //! let mut world = World::new(grid, &cfg)?;
 //! let obs = world.observe(AgentId(0), false);
 //! assert!(obs.here_dirty);

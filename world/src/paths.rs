@@ -60,7 +60,7 @@ mod tests {
             target_coverage: 1.0,
             max_ticks: 10,
             oracle: false,
-            typed: false,
+            typed: None,
         };
         let mut world = World::new(grid, &cfg).unwrap();
         let mut paths = Paths::default();

@@ -36,9 +36,10 @@ pub struct WorldConfig {
     pub max_ticks: u64,
     /// Tell each agent the true offsets of the others' frames (upper-bound experiments).
     pub oracle: bool,
-    /// Typed dirt: a cell is cleaned only with the cleaning mode of its kind, and robots read
-    /// the dirt sensor's features ([`crate::dirt`]).
-    pub typed: bool,
+    /// Typed dirt, with the robots' sensor model: a cell is cleaned only with the cleaning
+    /// mode of its kind, and robots read the dirt sensor's features ([`crate::dirt`]). `None`:
+    /// untyped dirt.
+    pub typed: Option<robowire_proto::scenario::SensorModel>,
 }
 
 /// Why a world cannot be set up.
@@ -216,7 +217,7 @@ impl WorldConfig {
             target_coverage: s.target_coverage,
             max_ticks: s.max_ticks,
             oracle: s.align == robowire_proto::scenario::AlignMode::Oracle,
-            typed: s.fl.mode.typed(),
+            typed: s.fl.mode.typed().then_some(s.fl.sensor),
         }
     }
 }
@@ -235,7 +236,9 @@ impl World {
         let reachable = reachable_from(&grid, &starts);
         let reachable_count = reachable.iter().filter(|r| **r).count();
         let dirty = (0..grid.len()).map(|i| grid.is_free(grid.pos(i))).collect();
-        let dirt = cfg.typed.then(|| crate::dirt::Dirt::new(&grid, cfg.seed));
+        let dirt = cfg
+            .typed
+            .map(|sensor| crate::dirt::Dirt::new(&grid, cfg.seed, sensor));
         Ok(World {
             dirt,
             wrong_mode_ticks: 0,

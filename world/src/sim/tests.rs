@@ -16,7 +16,7 @@ fn cfg(starts: Vec<Pos>) -> WorldConfig {
         target_coverage: 1.0,
         max_ticks: 100,
         oracle: false,
-        typed: false,
+        typed: None,
     }
 }
 
@@ -24,7 +24,7 @@ fn cfg(starts: Vec<Pos>) -> WorldConfig {
 fn with_typed_dirt_only_the_right_mode_cleans_and_a_wrong_one_reveals_the_kind() {
     let g = corridor();
     let mut c = cfg(vec![Pos::new(1, 1)]);
-    c.typed = true;
+    c.typed = Some(robowire_proto::scenario::SensorModel::Iid);
     let mut sut = World::new(g, &c).unwrap();
     let obs = sut.observe(A0, true);
     let x = obs.features.expect("a dirty cell gives a reading");
