@@ -275,7 +275,7 @@ impl Engine {
         let agents = (0..s.agents)
             .map(|i| {
                 let mut c = AgentConfig::from_scenario(s, AgentId(i));
-                c.key = key;
+                c.keys = robowire_proto::trust::RobotKeys::of(&key, AgentId(i));
                 Agent::new(c)
             })
             .collect();

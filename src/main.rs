@@ -60,6 +60,9 @@ enum Command {
     Collect(cmd::collect::CollectCmd),
     /// Remove what a domain's processes left behind (for processes started by hand)
     Clean(cmd::clean::CleanCmd),
+    /// Write each agent's key file from the run's master key and print the fusion center's
+    /// public key (for processes started by hand with --fl fedavg)
+    Keys(cmd::keys::KeysCmd),
     /// Inspect floors (MovingAI .map files)
     Map(cmd::map::MapCmd),
     /// Measure the runtime on this machine
@@ -91,6 +94,7 @@ fn main() -> ExitCode {
         Command::Report(c) => c.execute(),
         Command::Collect(c) => c.execute(),
         Command::Clean(c) => c.execute(),
+        Command::Keys(c) => c.execute(),
         Command::Map(c) => c.execute(),
         Command::Bench(c) => c.execute(),
         Command::Fuzz(c) => c.execute(),

@@ -114,10 +114,21 @@ pub struct ScenarioArgs {
     /// that differ more) [scenario default: iid]
     #[arg(long)]
     pub fl_sensor: Option<robowire_proto::scenario::SensorModel>,
+    /// Robots relay each other's updates and the global model, at most this many hops, 0 = no
+    /// relaying [scenario default: 3]
+    #[arg(long, allow_negative_numbers = true)]
+    pub fl_relay_hops: Option<i64>,
 }
 
 /// The flags whose scenario key is `fl.X` and whose name is `--fl-X`.
-const FL_PREFIXED: [&str; 5] = ["round", "quant", "buffer", "staleness", "retry"];
+const FL_PREFIXED: [&str; 6] = [
+    "round",
+    "quant",
+    "buffer",
+    "staleness",
+    "retry",
+    "relay_hops",
+];
 
 fn int_flag<T: TryFrom<i64>>(flag: &str, v: i64, range: &str) -> Result<T> {
     T::try_from(v).map_err(|_| anyhow::anyhow!("--{flag} {v}: must be within {range}"))
@@ -270,6 +281,10 @@ impl ScenarioArgs {
         if let Some(v) = self.fl_staleness {
             s.fl.staleness = int_flag("fl-staleness", v, "0..=1000000")?;
             from_flag.push("fl.staleness");
+        }
+        if let Some(v) = self.fl_relay_hops {
+            s.fl.relay_hops = int_flag("fl-relay-hops", v, "0..=16")?;
+            from_flag.push("fl.relay_hops");
         }
         if let Some(v) = self.fl_retry {
             s.fl.retry = int_flag("fl-retry", v, "0..=1000000")?;

@@ -193,7 +193,10 @@ pub struct FlSummary {
     pub honest_made: u64,
     /// Of those, how many the center aggregated.
     pub honest_aggregated: u64,
-    /// `honest_aggregated / honest_made` (0 when none were made).
+    /// Of those, still on their way (made, not yet aggregated nor given up) when the run ended.
+    pub honest_outstanding: u64,
+    /// `honest_aggregated / (honest_made − honest_outstanding)`: the share of the honest
+    /// updates whose fate was decided that were aggregated (0 when none was decided).
     pub honest_delivery: f64,
     /// Update frames that reached the center (resends included).
     pub updates_received: u64,
@@ -251,13 +254,15 @@ impl FlSummary {
                 .sum()
         };
         let (honest_made, honest_aggregated) = (sum(&f.made_by, true), sum(&f.aggregated_by, true));
+        let decided = honest_made.saturating_sub(f.outstanding_at_end);
         FlSummary {
             schedule: s.fl.schedule.name().to_string(),
             updates_made: sum(&f.made_by, false),
             honest_made,
             honest_aggregated,
-            honest_delivery: if honest_made > 0 {
-                honest_aggregated as f64 / honest_made as f64
+            honest_outstanding: f.outstanding_at_end,
+            honest_delivery: if decided > 0 {
+                honest_aggregated as f64 / decided as f64
             } else {
                 0.0
             },
@@ -474,11 +479,12 @@ impl Summary {
         };
         let rounds = if f.mode == "fedavg" {
             format!(
-                "; {} {} rounds, {} of {} updates aggregated ({:.0} % of the honest ones), {} update frames aired",
+                "; {} {} rounds, {} of {} updates aggregated, {} on their way at the end ({:.0} % of the honest ones decided), {} update frames aired",
                 f.rounds,
                 f.schedule,
                 f.updates_aggregated,
                 f.updates_made,
+                f.honest_outstanding,
                 100.0 * f.honest_delivery,
                 f.updates_sent,
             )

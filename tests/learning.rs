@@ -30,17 +30,23 @@ fn fedavg_processes_over_a_lossy_medium_match_the_in_process_twin_and_carry_no_s
         "PER 0.3 loses some: {aggregated} of {sent}"
     );
     assert!(fl["delta"].as_f64().unwrap() <= 0.1, "{}", fl["delta"]);
-    // What the broker received: beacons, map frames, updates and global models, nothing else;
-    // an update is one model (21 weights) — the robot's thousand samples would be ~30 kB.
+    // What the broker received: beacons, map frames, updates, global models and relays of
+    // either, nothing else; an update is one model (21 weights) — the robot's thousand samples
+    // would be ~30 kB — and a relayed one or a signed global model little more.
     let kinds = fl["frames_by_kind"].as_object().unwrap();
     for k in kinds.keys() {
         assert!(
-            ["beacon", "map", "update", "global"].contains(&k.as_str()),
+            ["beacon", "map", "update", "global", "relay"].contains(&k.as_str()),
             "{k}"
         );
     }
     let largest_update = kinds["update"]["largest"].as_u64().unwrap();
     assert!(largest_update < 200, "an update of {largest_update} bytes");
+    let largest_relay = kinds["relay"]["largest"].as_u64().unwrap();
+    assert!(
+        largest_relay < 300,
+        "a relayed frame of {largest_relay} bytes"
+    );
     assert!(fl["samples"].as_u64().unwrap() > 1000);
     // The key file is the owner's only.
     use std::os::unix::fs::PermissionsExt;
@@ -49,6 +55,12 @@ fn fedavg_processes_over_a_lossy_medium_match_the_in_process_twin_and_carry_no_s
         .permissions()
         .mode();
     assert_eq!(mode & 0o777, 0o600);
+    // Each agent has a key file of its own, its own only.
+    for i in 0..8 {
+        let f = dir.join("p").join(format!("fl-agent-{i}.key"));
+        let mode = std::fs::metadata(&f).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600, "{}", f.display());
+    }
 }
 
 #[test]

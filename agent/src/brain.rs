@@ -43,8 +43,8 @@ pub struct AgentConfig {
     pub params: policy::PolicyParams,
     /// The dirt-sensing mission and its learning.
     pub fl: robowire_proto::scenario::FlConfig,
-    /// The run's key for signing model updates.
-    pub key: [u8; robowire_proto::learning::KEY_LEN],
+    /// Its MAC key for signing model updates and the center's public key.
+    pub keys: robowire_proto::trust::RobotKeys,
 }
 
 impl AgentConfig {
@@ -61,7 +61,10 @@ impl AgentConfig {
             align: s.align,
             params: policy::PolicyParams::from_scenario(s),
             fl: s.fl.clone(),
-            key: [0; robowire_proto::learning::KEY_LEN],
+            keys: robowire_proto::trust::RobotKeys {
+                mac: [0; robowire_proto::learning::KEY_LEN],
+                center: [0; 32],
+            },
         }
     }
 }
@@ -159,7 +162,7 @@ impl Agent {
             stats: AgentStats::default(),
             team: Team::new(cfg.id),
             map_seq: 0,
-            learner: crate::learn::sensor::SensorLearner::new(&cfg.fl, cfg.id, cfg.key),
+            learner: crate::learn::sensor::SensorLearner::new(&cfg.fl, cfg.id, cfg.keys),
             cfg,
         }
     }
@@ -315,15 +318,33 @@ impl Agent {
                 FrameBody::Map(m) if share => {
                     self.stats.map_frames_missed += self.team.hear_map(d.from, &m, sent);
                 }
-                FrameBody::Map(_) | FrameBody::Update(_) => {}
+                FrameBody::Map(_) => {}
+                FrameBody::Update(u) => {
+                    self.learner.relay.hear_update(now.0, d.from, 0, &u);
+                }
                 FrameBody::Global(g) => {
-                    if self.learner.adopt(&g) {
+                    if self.learner.adopt(now, 0, &g) {
                         self.stats.globals_adopted += 1;
                     }
                 }
+                FrameBody::Relay(r) => self.hear_relayed(now, r),
                 FrameBody::Beacon(b) => {
                     let stats = &mut self.stats;
                     self.team.hear_beacon(d.from, sent, b, now, share, stats);
+                }
+            }
+        }
+    }
+
+    /// A frame a peer relayed: an update to carry on, or a global model to take and carry on.
+    fn hear_relayed(&mut self, now: Tick, r: robowire_proto::frame::Relayed) {
+        match r.item {
+            robowire_proto::frame::RelayItem::Update(u) => {
+                self.learner.relay.hear_update(now.0, r.origin, r.hops, &u);
+            }
+            robowire_proto::frame::RelayItem::Global(g) => {
+                if self.learner.adopt(now, r.hops, &g) {
+                    self.stats.globals_adopted += 1;
                 }
             }
         }
@@ -349,7 +370,8 @@ impl Agent {
     /// beacon every `beacon_period` ticks.
     fn speak(&mut self, now: Tick) -> Vec<Vec<u8>> {
         let mut frames = Vec::new();
-        if let Some(update) = self.learner.round(now).or_else(|| self.learner.resend(now)) {
+        let fresh = self.learner.round(now);
+        if let Some(update) = fresh.clone() {
             frames.push(self.frame(now, FrameBody::Update(update)));
             self.stats.updates_sent += 1;
         }
@@ -378,6 +400,14 @@ impl Agent {
                 };
                 frames.push(self.frame(now, FrameBody::Beacon(beacon)));
             }
+        }
+        // Resends and relays last, so that they do not shift the other frames' draws.
+        if let Some(update) = fresh.is_none().then(|| self.learner.resend(now)).flatten() {
+            frames.push(self.frame(now, FrameBody::Update(update)));
+            self.stats.updates_sent += 1;
+        }
+        for r in self.learner.relay_due(now) {
+            frames.push(self.frame(now, FrameBody::Relay(r)));
         }
         frames
     }

@@ -38,8 +38,8 @@ pub struct AgentNodeConfig {
     /// Fault injection: `(tick, ms)`: on reaching the tick the process stands still for that
     /// long before stepping it, as if stopped (SIGSTOP) and resumed.
     pub pause: Option<(u64, u64)>,
-    /// The run's key for signing model updates.
-    pub key: [u8; robowire_proto::learning::KEY_LEN],
+    /// Its MAC key for signing model updates and the center's public key.
+    pub keys: robowire_proto::trust::RobotKeys,
     /// With typed dirt: write the final model and samples here when the run ends.
     pub samples_out: Option<std::path::PathBuf>,
     /// Resume from this checkpoint file if it exists, and write it (atomically) after every
@@ -65,7 +65,7 @@ pub fn serve(
     let _agent_span = info_span!("agent", agent_id = id.0).entered();
     let ep = Endpoint::create(&cfg.domain, &services::agent_node(id))?;
     let mut agent_cfg = AgentConfig::from_scenario(s, id);
-    agent_cfg.key = cfg.key;
+    agent_cfg.keys = cfg.keys;
     let mut shell = Shell {
         observations: ep.inlet(&services::observations(id), Shape::one_to_one())?,
         inbox: ep.inlet(&services::inbox(id), Shape::one_to_one())?,

@@ -10,7 +10,7 @@ use robowire_proto::broker_to_world::{
     DropReason, FlTick, FrameKind, KindCount, MediumDone, MediumTotals, Taken,
 };
 use robowire_proto::codec;
-use robowire_proto::frame::{FrameBody, RadioFrame};
+use robowire_proto::frame::{FrameBody, RelayItem, Relayed};
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::{AgentId, Tick, CENTER};
 use robowire_proto::world_to_broker::TickStart;
@@ -76,6 +76,12 @@ pub struct Broker {
     to_center: BTreeMap<Tick, Vec<(AgentId, robowire_proto::learning::ModelUpdate)>>,
     /// The newest update round aired by each agent (to tell new updates from resends).
     aired_rounds: BTreeMap<AgentId, u32>,
+    /// Relaying is on (`fl.relay_hops` > 0): robots hear each other's updates.
+    relay: bool,
+    /// Agents 0..K are Byzantine (for counting honest updates only).
+    byzantine: u16,
+    /// The last count of honest updates made and not yet aggregated.
+    outstanding: u32,
     /// Every frame's fate per sender and receiver (`links.csv`).
     links: Links,
 }
@@ -119,6 +125,8 @@ impl Broker {
             let fusion = crate::fusion::Fusion::new(&s.fl, key, shape, s.agents as usize, test);
             let aps = access_points(grid, &s.fl).expect("access points checked with the map");
             b.fusion = Some((fusion, aps));
+            b.relay = s.fl.relay_hops > 0;
+            b.byzantine = s.fl.byzantine;
         }
         b
     }
@@ -144,6 +152,9 @@ impl Broker {
             fusion: None,
             to_center: BTreeMap::new(),
             aired_rounds: BTreeMap::new(),
+            relay: false,
+            byzantine: 0,
+            outstanding: 0,
             links: Links::default(),
         }
     }
@@ -246,14 +257,25 @@ impl Broker {
             Some(FrameBody::Beacon(_)) => FrameKind::Beacon,
             Some(FrameBody::Map(_)) => FrameKind::Map,
             Some(FrameBody::Update(_)) => FrameKind::Update,
+            Some(FrameBody::Relay(_)) => FrameKind::Relay,
             _ => FrameKind::Malformed,
         };
         count_kind(&mut tally.fl.kinds, kind, frame.len());
-        if let Some(RadioFrame {
-            body: FrameBody::Update(u),
-            ..
-        }) = decoded
-        {
+        if kind == FrameKind::Relay {
+            tally.fl.bytes += frame.len() as u64;
+        }
+        // An update goes to the center, its origin's own or relayed; with relaying on, the
+        // robots around hear it too.
+        let up = match decoded.map(|f| f.body) {
+            Some(FrameBody::Update(u)) => Some((from, u)),
+            Some(FrameBody::Relay(Relayed {
+                origin,
+                item: RelayItem::Update(u),
+                ..
+            })) => Some((origin, u)),
+            _ => None,
+        };
+        if let Some((origin, u)) = up {
             let link = Link {
                 from,
                 from_pos,
@@ -263,8 +285,10 @@ impl Broker {
                 tick: start.tick.0,
                 nonce,
             };
-            self.air_update(link, u, due, tally);
-            return;
+            self.air_update(link, origin, u, due, tally);
+            if !self.relay {
+                return;
+            }
         }
         let sender = Sender {
             id: from,

@@ -73,6 +73,9 @@ pub struct FlTick {
     pub made_by: Vec<AgentId>,
     /// When a round closed this tick: the agents whose updates it aggregated.
     pub aggregated_from: Vec<AgentId>,
+    /// When it changed this tick: how many honest robots' newest updates are made but not yet
+    /// aggregated (in their outbox, carried by relays, or held by the center).
+    pub outstanding: Option<u32>,
     /// Updates the center received (delivered by the medium).
     pub updates_received: u32,
     /// Updates rejected, by reason.
@@ -111,6 +114,8 @@ pub enum FrameKind {
     Update,
     /// The fusion center's global model.
     Global,
+    /// An update or a global model a robot relays for another.
+    Relay,
     /// A frame that did not decode, claimed another sender, or was a global model from a robot.
     Malformed,
 }
@@ -123,6 +128,7 @@ impl FrameKind {
             FrameKind::Map => "map",
             FrameKind::Update => "update",
             FrameKind::Global => "global",
+            FrameKind::Relay => "relay",
             FrameKind::Malformed => "malformed",
         }
     }
@@ -205,6 +211,9 @@ pub struct FlTotals {
     pub made_by: BTreeMap<AgentId, u64>,
     /// Updates aggregated, per agent.
     pub aggregated_by: BTreeMap<AgentId, u64>,
+    /// Honest robots' updates made but not yet aggregated when the run ended: undecided,
+    /// neither taken nor past the staleness bound.
+    pub outstanding_at_end: u64,
     /// Updates received by the center.
     pub updates_received: u64,
     /// Updates aggregated.
@@ -245,6 +254,9 @@ impl MediumTotals {
         self.fl.updates_received += f.updates_received as u64;
         for a in &f.made_by {
             *self.fl.made_by.entry(*a).or_default() += 1;
+        }
+        if let Some(n) = f.outstanding {
+            self.fl.outstanding_at_end = n as u64;
         }
         for a in &f.aggregated_from {
             *self.fl.aggregated_by.entry(*a).or_default() += 1;

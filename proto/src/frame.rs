@@ -72,6 +72,32 @@ pub enum FrameBody {
     Update(crate::learning::ModelUpdate),
     /// The fusion center's global model (sent by the broker, as [`crate::ids::CENTER`]).
     Global(crate::learning::GlobalModel),
+    /// A learning frame a robot carries for another.
+    Relay(Relayed),
+}
+
+/// The most hops a relayed frame may have made.
+pub const MAX_HOPS: u8 = 16;
+
+/// An update on its way to the center, or a global model on its way out, carried by a robot
+/// that is neither its origin nor the center.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Relayed {
+    /// Who made it: the update's robot, or [`crate::ids::CENTER`] for a global model.
+    pub origin: AgentId,
+    /// Relays it has passed through, this one included (1 for the first relay's airing).
+    pub hops: u8,
+    /// What it carries.
+    pub item: RelayItem,
+}
+
+/// What a relayed frame carries.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum RelayItem {
+    /// A robot's update, MAC under its origin's key.
+    Update(crate::learning::ModelUpdate),
+    /// The center's global model, signed by the center.
+    Global(crate::learning::GlobalModel),
 }
 
 /// A radio frame.
@@ -104,9 +130,21 @@ impl RadioFrame {
                     && m.cells.iter().all(|(p, _)| cell(p))
             }
             FrameBody::Update(_) => true,
-            FrameBody::Global(g) => g.acked.len() <= crate::learning::MAX_ACKED,
+            FrameBody::Global(g) => global_ok(g),
+            FrameBody::Relay(r) => {
+                (1..=MAX_HOPS).contains(&r.hops)
+                    && match &r.item {
+                        RelayItem::Update(_) => r.origin != crate::ids::CENTER,
+                        RelayItem::Global(g) => r.origin == crate::ids::CENTER && global_ok(g),
+                    }
+            }
         }
     }
+}
+
+/// A global model's acknowledgements and signature are of possible lengths.
+fn global_ok(g: &crate::learning::GlobalModel) -> bool {
+    g.acked.len() <= crate::learning::MAX_ACKED && g.sig.len() <= crate::trust::SIG_LEN
 }
 
 #[cfg(test)]

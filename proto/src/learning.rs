@@ -79,7 +79,8 @@ impl Weights {
         self.len() == 0
     }
 
-    fn bytes(&self) -> Vec<u8> {
+    /// The values' bytes as a MAC or signature covers them.
+    pub fn bytes(&self) -> Vec<u8> {
         match self {
             Weights::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
             Weights::Q8 { min, scale, q } => min
@@ -105,7 +106,8 @@ pub struct ModelUpdate {
     pub samples: u32,
     /// The locally trained weights.
     pub weights: Weights,
-    /// HMAC-SHA256 of (sender, round, base, samples, weights) under the run's key.
+    /// HMAC-SHA256 of (sender, round, base, samples, weights) under the sender's robot key
+    /// ([`crate::trust::robot_key`]): a relay can carry it but not change it.
     pub mac: [u8; 32],
 }
 
@@ -119,6 +121,9 @@ pub struct GlobalModel {
     /// The acknowledgements: for each robot the center has taken an update from, the newest
     /// round it took, ascending by robot. A robot stops resending an update once acknowledged.
     pub acked: Vec<(AgentId, u32)>,
+    /// The center's Ed25519 signature over the rest ([`crate::trust`]), so that a robot can
+    /// take a model a peer relayed: 64 bytes.
+    pub sig: Vec<u8>,
 }
 
 /// The most acknowledgements a global model may carry (one per robot).

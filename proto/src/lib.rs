@@ -35,5 +35,6 @@ pub mod map;
 pub mod scenario;
 pub mod services;
 pub mod transport;
+pub mod trust;
 pub mod world_to_agent;
 pub mod world_to_broker;

@@ -24,8 +24,9 @@ pub struct ProcessArgs {
     /// Write the JSON-lines tracing log here [default: readable lines on stderr]
     #[arg(long, value_name = "FILE")]
     pub log: Option<PathBuf>,
-    /// The run's MAC key for model updates (64 hex digits; `robowire run` writes one into the
-    /// run folder); needed by the broker and the agents with `--fl fedavg`
+    /// With `--fl fedavg`, a key file (64 hex digits, mode 0600): the broker's is the run's
+    /// master key (`fl.key` in the run folder), an agent's its own MAC key (`fl-agent-<id>.key`);
+    /// `robowire run` writes both
     #[arg(long, value_name = "FILE")]
     pub fl_key: Option<PathBuf>,
     /// A run folder for processes started by hand: the log, the recording's part and the
@@ -316,11 +317,33 @@ pub struct AgentCmd {
     #[arg(long, value_name = "K", default_value_t = 50,
           value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     checkpoint_every: u64,
+    /// With `--fl fedavg`: the fusion center's public key (64 hex digits, what `robowire run`
+    /// passes), to check the global models it signs
+    #[arg(long, value_name = "HEX")]
+    fl_center_key: Option<String>,
     #[command(flatten)]
     common: ProcessArgs,
 }
 
 impl AgentCmd {
+    /// Its keys: its MAC key from `--fl-key` and the center's public key from
+    /// `--fl-center-key`, both required with `fedavg`.
+    fn keys(
+        &self,
+        s: &robowire_proto::scenario::Scenario,
+    ) -> Result<robowire_proto::trust::RobotKeys> {
+        let mac = self.common.key(s)?;
+        let center = match &self.fl_center_key {
+            Some(hex) => robowire_proto::learning::parse_key(hex)
+                .map_err(|e| anyhow::anyhow!("--fl-center-key: {e}"))?,
+            None if s.fl.mode == robowire_proto::scenario::FlMode::Fedavg => anyhow::bail!(
+                "--fl fedavg needs --fl-center-key HEX, the fusion center's public key"
+            ),
+            None => [0; 32],
+        };
+        Ok(robowire_proto::trust::RobotKeys { mac, center })
+    }
+
     /// Runs one agent process.
     pub fn execute(self) -> Result<ExitCode> {
         let name = format!("agent-{}", self.id);
@@ -333,7 +356,7 @@ impl AgentCmd {
                 scenario.agents
             );
         }
-        let key = self.common.key(&scenario)?;
+        let keys = self.keys(&scenario)?;
         let wake_peers = wake_peers(scenario.agents as usize);
         let mut sink = crate::record::Sink::open(self.common.record_file(&name).as_deref())?;
         let on = sink.is_on();
@@ -353,7 +376,7 @@ impl AgentCmd {
                 fault: fault_at(self.crash_at_tick, Fault::Abort)
                     .or(fault_at(self.sigkill_at_tick, Fault::Kill)),
                 pause: self.pause_at_tick,
-                key,
+                keys,
                 samples_out: self.common.file(
                     &self.samples_out,
                     &format!("samples-agent-{}.json", self.id),

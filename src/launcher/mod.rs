@@ -270,12 +270,18 @@ pub fn launch(l: &Launch<'_>, on_progress: impl FnMut(Progress)) -> Result<Finis
         .with_context(|| format!("cannot clean stale files of domain {}", l.domain.name()))?;
     sweep_abandoned();
     let exe = std::env::current_exe().context("cannot find this executable")?;
-    // The run's MAC key for model updates, readable by its owner only, shared by the broker
-    // (the fusion center) and the agents.
+    // The run's master key, readable by its owner only: the broker (the fusion center) reads
+    // it; each agent gets a file of its own MAC key and the center's public key.
     let key_file = l.run_dir.join("fl.key");
-    crate::fl::write_key(&key_file, &crate::fl::fresh_key())?;
+    let master = crate::fl::fresh_key();
+    crate::fl::write_key(&key_file, &master)?;
+    for i in 0..l.agents {
+        let k = robowire_proto::trust::robot_key(&master, robowire_proto::ids::AgentId(i));
+        crate::fl::write_key(&agent_key_file(l.run_dir, i), &k)?;
+    }
+    let center = robowire_proto::learning::key_hex(&robowire_proto::trust::center_public(&master));
     let mut procs: Vec<Proc> = Vec::new();
-    let result = spawn_all(l, &exe, &key_file, &mut procs)
+    let result = spawn_all(l, &exe, (&key_file, &center), &mut procs)
         .and_then(|stdout| supervise(l, &exe, &mut procs, stdout, on_progress));
     // Whatever happened: no child outlives the launcher, and the domain leaves nothing behind.
     let removed = reap(l, &mut procs);
@@ -327,19 +333,25 @@ fn common_args(l: &Launch<'_>, log: &str) -> Vec<String> {
     v
 }
 
+/// Agent `i`'s key file in the run folder.
+fn agent_key_file(run_dir: &Path, i: u16) -> std::path::PathBuf {
+    run_dir.join(format!("fl-agent-{i}.key"))
+}
+
 fn spawn_all(
     l: &Launch<'_>,
     exe: &Path,
-    key_file: &Path,
+    (key_file, center): (&Path, &str),
     procs: &mut Vec<Proc>,
 ) -> Result<std::process::ChildStdout> {
     let common = |log: &str| common_args(l, log);
     // The agents and the broker wait longer than the world, whose error names who is missing.
+    let wait = (l.startup_timeout_s + 10).to_string();
     let key_args = vec![
         "--fl-key".to_string(),
         key_file.display().to_string(),
         "--startup-timeout-s".into(),
-        (l.startup_timeout_s + 10).to_string(),
+        wait.clone(),
     ];
     let mut world_args = vec!["world".to_string()];
     world_args.extend(common("world.jsonl"));
@@ -377,7 +389,14 @@ fn spawn_all(
         let name = format!("agent-{i}");
         let mut args = vec!["agent".to_string(), "--id".into(), i.to_string()];
         args.extend(common(&format!("{name}.jsonl")));
-        args.extend(key_args.clone());
+        args.extend([
+            "--fl-key".to_string(),
+            agent_key_file(l.run_dir, i).display().to_string(),
+            "--fl-center-key".into(),
+            center.to_string(),
+            "--startup-timeout-s".into(),
+            wait.clone(),
+        ]);
         let samples = l.run_dir.join(format!("samples-agent-{i}.json"));
         args.extend(["--samples-out".into(), samples.display().to_string()]);
         if l.restart.is_some() {

@@ -4,4 +4,5 @@
 
 pub mod blocksize;
 pub mod qlearning;
+pub mod relay;
 pub mod sensor;

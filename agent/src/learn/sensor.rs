@@ -12,10 +12,9 @@ use rand_chacha::ChaCha8Rng;
 use robowire_learn::softmax::{Softmax, TrainParams};
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::{AgentId, Tick};
-use robowire_proto::learning::{
-    GlobalModel, ModelUpdate, Sample, Weights, FEATURES, KEY_LEN, KINDS,
-};
+use robowire_proto::learning::{GlobalModel, ModelUpdate, Sample, Weights, FEATURES, KINDS};
 use robowire_proto::scenario::{FlConfig, FlMode, Schedule};
+use robowire_proto::trust::{verify_global, RobotKeys};
 use robowire_proto::world_to_agent::Outcome;
 use std::collections::HashMap;
 
@@ -37,7 +36,7 @@ pub struct ModelFile {
 pub struct SensorLearner {
     cfg: FlConfig,
     id: AgentId,
-    key: [u8; KEY_LEN],
+    keys: RobotKeys,
     model: Softmax,
     samples: Vec<Sample>,
     /// The reading and mode of the cell it is cleaning this tick.
@@ -55,6 +54,10 @@ pub struct SensorLearner {
     pub acked: u64,
     /// Updates given up: replaced unacknowledged, or too old for the center to take.
     pub abandoned: u64,
+    /// Global models refused: their signature did not verify.
+    pub globals_forged: u64,
+    /// What it carries for others.
+    pub relay: super::relay::RelayStore,
     /// Modes chosen, and how many were right.
     pub modes_chosen: u64,
     /// Modes that were wrong.
@@ -63,11 +66,13 @@ pub struct SensorLearner {
 
 impl SensorLearner {
     /// A robot with the untrained prior (all weights zero).
-    pub fn new(cfg: &FlConfig, id: AgentId, key: [u8; KEY_LEN]) -> SensorLearner {
+    pub fn new(cfg: &FlConfig, id: AgentId, keys: RobotKeys) -> SensorLearner {
         SensorLearner {
             cfg: cfg.clone(),
             id,
-            key,
+            keys,
+            globals_forged: 0,
+            relay: super::relay::RelayStore::new(cfg, id),
             model: Softmax::zeros(KINDS, FEATURES),
             samples: Vec::new(),
             pending: None,
@@ -182,7 +187,7 @@ impl SensorLearner {
         let round = (now.0 / r) as u32;
         let p = TrainParams::from_config(&self.cfg);
         self.model.train(&self.samples, &p, &mut self.rng);
-        if self.cfg.mode != FlMode::Fedavg {
+        if self.cfg.mode != FlMode::Fedavg || self.outstanding(now.0) {
             return None;
         }
         let mut w = self.model.weights();
@@ -196,7 +201,7 @@ impl SensorLearner {
         };
         let base = self.adopted.unwrap_or(0);
         let u = ModelUpdate::signed(
-            &self.key,
+            &self.keys.mac,
             self.id,
             (round, base),
             self.samples.len() as u32,
@@ -206,6 +211,19 @@ impl SensorLearner {
             self.abandoned += 1;
         }
         Some(u)
+    }
+
+    /// `async` with store-and-forward: one update outstanding at a time. While the last one
+    /// waits for its acknowledgement, a round trains but makes no new update (the waiting one
+    /// is still taken, trained from a version the center keeps), unless the waiting one is
+    /// `fl.staleness` rounds old: a robot that hears nothing for that long can no longer judge
+    /// whether the center would take it, and replaces it.
+    fn outstanding(&self, now: u64) -> bool {
+        let Some((_, made)) = &self.outbox else {
+            return false;
+        };
+        let patience = self.cfg.staleness.max(1) as u64 * self.cfg.round as u64;
+        self.cfg.schedule == Schedule::Async && self.cfg.retry > 0 && now - made < patience
     }
 
     /// The unacknowledged update, when it is due again (every `fl.retry` ticks after it was
@@ -234,6 +252,23 @@ impl SensorLearner {
         Some(u.clone())
     }
 
+    /// What it relays for others at `now`. A Byzantine robot alters the weights of the
+    /// updates it relays (it cannot sign them again as their origin, so the center refuses
+    /// them).
+    pub fn relay_due(&mut self, now: Tick) -> Vec<robowire_proto::frame::Relayed> {
+        let newest = self.adopted.unwrap_or(0);
+        let mut out = self.relay.due(now.0, newest);
+        if self.id.0 < self.cfg.byzantine {
+            for r in &mut out {
+                if let robowire_proto::frame::RelayItem::Update(u) = &mut r.item {
+                    let w: Vec<f32> = u.weights.values().iter().map(|v| v * POISON).collect();
+                    u.weights = Weights::F32(w);
+                }
+            }
+        }
+        out
+    }
+
     /// Whether an update is waiting for its acknowledgement.
     pub fn pending_update(&self) -> bool {
         self.outbox.is_some()
@@ -251,13 +286,19 @@ impl SensorLearner {
         }
     }
 
-    /// Takes a global model's acknowledgements, and adopts it if newer than the last one;
-    /// false if stale or malformed.
-    pub fn adopt(&mut self, g: &GlobalModel) -> bool {
+    /// Takes a global model heard at `now` after `hops` relays (0: from an access point): if
+    /// the center signed it, its acknowledgements, the relay store's copy, and adopts it if
+    /// newer than the last one; false if stale, forged or malformed.
+    pub fn adopt(&mut self, now: Tick, hops: u8, g: &GlobalModel) -> bool {
         if self.cfg.mode != FlMode::Fedavg {
             return false;
         }
+        if !verify_global(&self.keys.center, g) {
+            self.globals_forged += 1;
+            return false;
+        }
         self.take_acks(g);
+        self.relay.hear_global(now.0, hops, g);
         // Version 0 is the untrained prior (an `async` center repeats it until its first
         // aggregation): never worth replacing what the robot learned.
         if g.round <= self.adopted.unwrap_or(0) {
@@ -297,9 +338,17 @@ mod tests {
         }
     }
 
+    use robowire_proto::learning::KEY_LEN;
+
+    const MASTER: [u8; KEY_LEN] = [4; KEY_LEN];
+
+    fn keys(id: u16) -> RobotKeys {
+        RobotKeys::of(&MASTER, AgentId(id))
+    }
+
     #[test]
     fn a_wrong_mode_teaches_the_kind_and_the_second_attempt_uses_it() {
-        let mut sut = SensorLearner::new(&cfg(FlMode::Local), AgentId(0), [0; KEY_LEN]);
+        let mut sut = SensorLearner::new(&cfg(FlMode::Local), AgentId(0), keys(0));
         let c = Pos::new(2, 3);
         let x = [0.1f32; FEATURES];
         // The untrained prior predicts kind 0 (all scores equal, lowest index).
@@ -317,14 +366,18 @@ mod tests {
 
     #[test]
     fn only_fedavg_sends_updates_and_they_verify() {
-        let key = [3; KEY_LEN];
+        let key = keys(1);
         let mut local = SensorLearner::new(&cfg(FlMode::Local), AgentId(1), key);
         assert!(local.round(Tick(10)).is_none());
         let mut fed = SensorLearner::new(&cfg(FlMode::Fedavg), AgentId(1), key);
         assert!(fed.round(Tick(9)).is_none(), "not a round's first tick");
         let u = fed.round(Tick(20)).expect("an update");
         assert_eq!((u.round, u.samples), (2, 0));
-        assert!(u.verify(&key, AgentId(1)));
+        assert!(u.verify(&key.mac, AgentId(1)));
+        assert!(
+            !u.verify(&keys(2).mac, AgentId(1)),
+            "its own key, no other robot's"
+        );
         let mut off = SensorLearner::new(&cfg(FlMode::Off), AgentId(1), key);
         assert!(off.round(Tick(10)).is_none());
     }
@@ -333,12 +386,12 @@ mod tests {
     fn a_byzantine_robot_sends_scaled_sign_flipped_weights() {
         let mut c = cfg(FlMode::Fedavg);
         c.byzantine = 1;
-        let mut sut = SensorLearner::new(&c, AgentId(0), [0; KEY_LEN]);
+        let mut sut = SensorLearner::new(&c, AgentId(0), keys(0));
         let x = [1.0f32, 0.0, 0.0, 0.0, 0.0, 0.0];
         sut.choose(Pos::new(0, 0), Some(&x));
         sut.outcome(Pos::new(0, 0), &outcome(true, None));
         let honest = {
-            let mut h = SensorLearner::new(&cfg(FlMode::Fedavg), AgentId(0), [0; KEY_LEN]);
+            let mut h = SensorLearner::new(&cfg(FlMode::Fedavg), AgentId(0), keys(0));
             h.choose(Pos::new(0, 0), Some(&x));
             h.outcome(Pos::new(0, 0), &outcome(true, None));
             h.round(Tick(10)).unwrap().weights.values()
@@ -350,11 +403,17 @@ mod tests {
     }
 
     fn global(round: u32, acked: Vec<(AgentId, u32)>) -> GlobalModel {
-        GlobalModel {
+        let mut g = GlobalModel {
             round,
             weights: Weights::F32(vec![0.0; KINDS * (FEATURES + 1)]),
             acked,
-        }
+            sig: vec![],
+        };
+        robowire_proto::trust::sign_global(
+            &robowire_proto::trust::center_signing_key(&MASTER),
+            &mut g,
+        );
+        g
     }
 
     #[test]
@@ -362,7 +421,7 @@ mod tests {
         let mut c = cfg(FlMode::Fedavg);
         c.schedule = Schedule::Async;
         c.retry = 5;
-        let mut sut = SensorLearner::new(&c, AgentId(2), [0; KEY_LEN]);
+        let mut sut = SensorLearner::new(&c, AgentId(2), keys(2));
         let u = sut.round(Tick(10)).expect("round 1");
         assert_eq!((u.round, u.base), (1, 0));
         assert!(sut.resend(Tick(10)).is_none(), "just sent");
@@ -370,15 +429,19 @@ mod tests {
         assert_eq!(sut.resend(Tick(15)), Some(u.clone()));
         assert_eq!(sut.resend(Tick(20)), Some(u));
         // Another robot's acknowledgement, or an older round of its own, is not its own.
-        sut.adopt(&global(0, vec![(AgentId(1), 1), (AgentId(2), 0)]));
+        sut.adopt(
+            Tick(0),
+            0,
+            &global(0, vec![(AgentId(1), 1), (AgentId(2), 0)]),
+        );
         assert!(sut.pending_update());
         // Acknowledged in a repeat of version 0, which is not adopted (the untrained prior).
-        assert!(!sut.adopt(&global(0, vec![(AgentId(2), 1)])));
+        assert!(!sut.adopt(Tick(0), 0, &global(0, vec![(AgentId(2), 1)])));
         assert!(!sut.pending_update());
         assert!(sut.resend(Tick(25)).is_none());
         assert_eq!((sut.resent, sut.acked, sut.abandoned), (2, 1, 0));
         // The next update is trained from the newest version adopted.
-        assert!(sut.adopt(&global(3, vec![])));
+        assert!(sut.adopt(Tick(0), 0, &global(3, vec![])));
         assert_eq!(sut.round(Tick(20)).unwrap().base, 3);
     }
 
@@ -388,7 +451,7 @@ mod tests {
         let mut c = cfg(FlMode::Fedavg);
         c.retry = 2;
         c.deadline = 5;
-        let mut sut = SensorLearner::new(&c, AgentId(0), [0; KEY_LEN]);
+        let mut sut = SensorLearner::new(&c, AgentId(0), keys(0));
         sut.round(Tick(10)).unwrap();
         assert!(sut.resend(Tick(14)).is_some());
         assert!(sut.resend(Tick(15)).is_none(), "the deadline");
@@ -396,19 +459,67 @@ mod tests {
         // async: trained from version 0, and version 5 heard with staleness 4.
         c.schedule = Schedule::Async;
         c.staleness = 4;
-        let mut sut = SensorLearner::new(&c, AgentId(0), [0; KEY_LEN]);
+        let mut sut = SensorLearner::new(&c, AgentId(0), keys(0));
         sut.round(Tick(10)).unwrap();
-        sut.adopt(&global(4, vec![]));
+        sut.adopt(Tick(0), 0, &global(4, vec![]));
         assert!(
             sut.resend(Tick(12)).is_some(),
             "4 versions behind is still taken"
         );
-        sut.adopt(&global(5, vec![]));
+        sut.adopt(Tick(0), 0, &global(5, vec![]));
         assert!(sut.resend(Tick(14)).is_none());
         assert_eq!(sut.abandoned, 1);
-        // A newer round replaces an unacknowledged update.
+        // One update outstanding at a time: the next round waits while it is younger than
+        // fl.staleness rounds (4 · 10 ticks), then replaces it.
         sut.round(Tick(20)).unwrap();
-        sut.round(Tick(30)).unwrap();
+        assert!(sut.round(Tick(30)).is_none(), "one outstanding");
+        assert!(sut.round(Tick(50)).is_none());
+        sut.round(Tick(60)).unwrap();
         assert_eq!(sut.abandoned, 2);
+    }
+
+    #[test]
+    fn a_global_model_the_center_did_not_sign_is_refused() {
+        let mut sut = SensorLearner::new(&cfg(FlMode::Fedavg), AgentId(1), keys(1));
+        let mut forged = global(2, vec![]);
+        forged.weights = Weights::F32(vec![9.0; KINDS * (FEATURES + 1)]);
+        assert!(!sut.adopt(Tick(1), 1, &forged), "altered after signing");
+        let mut other = forged.clone();
+        robowire_proto::trust::sign_global(
+            &robowire_proto::trust::center_signing_key(&[5; KEY_LEN]),
+            &mut other,
+        );
+        assert!(
+            !sut.adopt(Tick(1), 1, &other),
+            "signed by another run's center"
+        );
+        assert_eq!((sut.globals_forged, sut.adopted()), (2, None));
+        assert!(sut.adopt(Tick(1), 1, &global(2, vec![])));
+    }
+
+    #[test]
+    fn a_byzantine_relay_alters_what_it_carries_and_the_mac_shows_it() {
+        let mut c = cfg(FlMode::Fedavg);
+        c.schedule = Schedule::Async;
+        c.relay_hops = 3;
+        c.retry = 5;
+        c.byzantine = 1;
+        let mut honest = SensorLearner::new(&c, AgentId(3), keys(3));
+        let x = [1.0f32, 0.0, 0.0, 0.0, 0.0, 0.0];
+        honest.choose(Pos::new(0, 0), Some(&x));
+        honest.outcome(Pos::new(0, 0), &outcome(true, None));
+        let u = honest.round(Tick(10)).unwrap();
+        let mut byz = SensorLearner::new(&c, AgentId(0), keys(0));
+        assert!(byz.relay.hear_update(10, AgentId(3), 0, &u));
+        let out = byz.relay_due(Tick(11));
+        let robowire_proto::frame::RelayItem::Update(carried) = &out[0].item else {
+            panic!("an update");
+        };
+        assert_ne!(carried.weights, u.weights, "altered");
+        assert!(u.verify(&keys(3).mac, AgentId(3)));
+        assert!(
+            !carried.verify(&keys(3).mac, AgentId(3)),
+            "the center refuses it"
+        );
     }
 }

@@ -31,6 +31,7 @@ struct Held {
     weights: Vec<f32>,
     samples: u32,
     base: u32,
+    round: u32,
 }
 
 /// What a closed round or an aggregation gives the broker.
@@ -45,7 +46,10 @@ pub struct Outgoing {
 /// The fusion center's state.
 pub struct Fusion {
     cfg: FlConfig,
-    key: [u8; KEY_LEN],
+    /// Each robot's MAC key, by robot (derived from the run's master key).
+    keys: Vec<[u8; KEY_LEN]>,
+    /// The center's signing key for global models.
+    signer: robowire_proto::trust::SigningKey,
     classes: usize,
     features: usize,
     /// Updates per aggregation (`async`): `fl.buffer`, at most the number of robots.
@@ -70,6 +74,8 @@ pub struct Fusion {
     pub aggregated: u64,
     /// Updates taken and then replaced by a newer one of the same robot before aggregation.
     pub superseded: u64,
+    /// The newest round aggregated from each robot.
+    pub aggregated_rounds: BTreeMap<AgentId, u32>,
     /// Every closed round (`sync`) or aggregation (`async`).
     pub history: Vec<RoundReport>,
 }
@@ -87,7 +93,7 @@ impl std::fmt::Debug for Fusion {
 
 impl Fusion {
     /// A center for `classes` × `features` softmax models of `agents` robots, evaluating on
-    /// `test`.
+    /// `test`, holding the run's master key `key`.
     pub fn new(
         cfg: &FlConfig,
         key: [u8; KEY_LEN],
@@ -98,7 +104,10 @@ impl Fusion {
         let global = Softmax::zeros(classes, features);
         Fusion {
             cfg: cfg.clone(),
-            key,
+            keys: (0..agents as u16)
+                .map(|a| robowire_proto::trust::robot_key(&key, AgentId(a)))
+                .collect(),
+            signer: robowire_proto::trust::center_signing_key(&key),
             classes,
             features,
             buffer_size: (cfg.buffer as usize).clamp(1, agents.max(1)),
@@ -114,6 +123,7 @@ impl Fusion {
             rejected: BTreeMap::new(),
             aggregated: 0,
             superseded: 0,
+            aggregated_rounds: BTreeMap::new(),
             history: Vec::new(),
         }
     }
@@ -133,6 +143,7 @@ impl Fusion {
                     weights,
                     samples: u.samples,
                     base: u.base,
+                    round: u.round,
                 };
                 if self.held.insert(from, held).is_some() {
                     self.superseded += 1;
@@ -155,7 +166,8 @@ impl Fusion {
     }
 
     fn check(&self, tick: u64, from: AgentId, u: &ModelUpdate) -> Result<Vec<f32>, Rejection> {
-        if !u.verify(&self.key, from) {
+        let key = self.keys.get(from.0 as usize).ok_or(Rejection::BadMac)?;
+        if !u.verify(key, from) {
             return Err(Rejection::BadMac);
         }
         match self.cfg.schedule {
@@ -217,7 +229,7 @@ impl Fusion {
         }
         self.version = self.round_of(tick);
         let held = std::mem::take(&mut self.held);
-        let from: Vec<AgentId> = held.keys().copied().collect();
+        let from = self.aggregating(&held);
         let updates: Vec<(Vec<f32>, u32)> =
             held.into_values().map(|h| (h.weights, h.samples)).collect();
         if let Some(w) = aggregate(&updates, self.cfg.aggregator, self.cfg.trim) {
@@ -229,7 +241,7 @@ impl Fusion {
     /// `async`: the FedBuff step over the held updates makes the next version.
     fn fold(&mut self) -> Outgoing {
         let held = std::mem::take(&mut self.held);
-        let from: Vec<AgentId> = held.keys().copied().collect();
+        let from = self.aggregating(&held);
         let buffer: Vec<Buffered> = held
             .into_values()
             .map(|h| Buffered {
@@ -254,6 +266,14 @@ impl Fusion {
     fn set_global(&mut self, w: &[f32]) {
         self.global =
             Softmax::from_weights(self.classes, self.features, w).expect("checked dimension");
+    }
+
+    /// Notes the rounds of `held`, which are being aggregated, and who sent them.
+    fn aggregating(&mut self, held: &BTreeMap<AgentId, Held>) -> Vec<AgentId> {
+        for (a, h) in held {
+            self.aggregated_rounds.insert(*a, h.round);
+        }
+        held.keys().copied().collect()
     }
 
     /// Evaluates the new global model, notes the round and hands it out.
@@ -288,11 +308,14 @@ impl Fusion {
         } else {
             Weights::F32(w)
         };
-        GlobalModel {
+        let mut g = GlobalModel {
             round: self.version,
             weights,
             acked: self.taken.iter().map(|(a, r)| (*a, *r)).collect(),
-        }
+            sig: Vec::new(),
+        };
+        robowire_proto::trust::sign_global(&self.signer, &mut g);
+        g
     }
 
     /// The current global model.

@@ -20,7 +20,7 @@ fn center() -> Fusion {
 
 fn update(key: u8, from: u16, round: u32, w: Vec<f32>) -> ModelUpdate {
     ModelUpdate::signed(
-        &[key; KEY_LEN],
+        &robowire_proto::trust::robot_key(&[key; KEY_LEN], AgentId(from)),
         AgentId(from),
         (round, 0),
         4,
@@ -122,7 +122,7 @@ fn async_center() -> Fusion {
 
 fn based(from: u16, round: u32, base: u32, samples: u32, w: [f32; 4]) -> ModelUpdate {
     ModelUpdate::signed(
-        &[9; KEY_LEN],
+        &robowire_proto::trust::robot_key(&[9; KEY_LEN], AgentId(from)),
         AgentId(from),
         (round, base),
         samples,

@@ -8,7 +8,7 @@ use robowire_proto::broker_to_world::FrameKind;
 use robowire_proto::codec;
 use robowire_proto::frame::{FrameBody, FrameHeader, RadioFrame};
 use robowire_proto::geom::Pos;
-use robowire_proto::ids::{Tick, CENTER};
+use robowire_proto::ids::{AgentId, Tick, CENTER};
 use robowire_proto::learning::ModelUpdate;
 use robowire_proto::world_to_broker::TickStart;
 
@@ -35,15 +35,25 @@ fn best_ap(aps: &[Pos], link: &Link, uplink: bool, mut loss: impl FnMut(&Link) -
 }
 
 impl Broker {
-    /// One aired update: counted (new, or a resend of the sender's newest round), and judged on
-    /// the sender's best link to an access point; delivered, it reaches the center at `due`.
-    pub(super) fn air_update(&mut self, link: Link, u: ModelUpdate, due: Tick, tally: &mut Tally) {
-        tally.fl.updates_sent += 1;
-        tally.fl.bytes += link.bytes as u64;
-        let newest = self.aired_rounds.entry(link.from).or_insert(0);
-        if u.round > *newest {
-            *newest = u.round;
-            tally.fl.made_by.push(link.from);
+    /// One aired update of `origin` (the sender's own, or relayed): the sender's own is
+    /// counted (new, or a resend of its newest round); judged on the sender's best link to an
+    /// access point, it reaches the center at `due` if delivered.
+    pub(super) fn air_update(
+        &mut self,
+        link: Link,
+        origin: AgentId,
+        u: ModelUpdate,
+        due: Tick,
+        tally: &mut Tally,
+    ) {
+        if origin == link.from {
+            tally.fl.updates_sent += 1;
+            tally.fl.bytes += link.bytes as u64;
+            let newest = self.aired_rounds.entry(origin).or_insert(0);
+            if u.round > *newest {
+                *newest = u.round;
+                tally.fl.made_by.push(origin);
+            }
         }
         let Some((_, aps)) = &self.fusion else {
             return;
@@ -56,7 +66,7 @@ impl Broker {
         match verdict {
             Ok(()) => {
                 tally.delivered += 1;
-                self.to_center.entry(due).or_default().push((link.from, u));
+                self.to_center.entry(due).or_default().push((origin, u));
             }
             Err(reason) => *tally.dropped.entry(reason).or_default() += 1,
         }
@@ -84,7 +94,19 @@ impl Broker {
             }
         }
         let rounds = fusion.history.len();
-        let Some(out) = fusion.tick(t.0) else {
+        let out = fusion.tick(t.0);
+        let outstanding = self
+            .aired_rounds
+            .iter()
+            .filter(|(a, r)| {
+                a.0 >= self.byzantine && fusion.aggregated_rounds.get(a).is_none_or(|g| g < r)
+            })
+            .count() as u32;
+        if outstanding != self.outstanding {
+            self.outstanding = outstanding;
+            tally.fl.outstanding = Some(outstanding);
+        }
+        let Some(out) = out else {
             return;
         };
         if fusion.history.len() > rounds {

@@ -1,6 +1,6 @@
 use super::*;
 use crate::medium::Ideal;
-use robowire_proto::frame::{Beacon, FrameHeader};
+use robowire_proto::frame::{Beacon, FrameHeader, RadioFrame};
 use robowire_proto::geom::Action;
 
 const A0: AgentId = AgentId(0);
@@ -199,7 +199,13 @@ fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reach
     let update = frame(
         A0,
         10,
-        FrameBody::Update(ModelUpdate::signed(&key, A0, (1, 0), 7, w.clone())),
+        FrameBody::Update(ModelUpdate::signed(
+            &robowire_proto::trust::robot_key(&key, A0),
+            A0,
+            (1, 0),
+            7,
+            w.clone(),
+        )),
     );
     let forged = frame(
         A1,
@@ -208,6 +214,7 @@ fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reach
             round: 1,
             weights: w,
             acked: vec![],
+            sig: vec![],
         }),
     );
     let live = [A0, A1, A2];
@@ -243,4 +250,65 @@ fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reach
             FrameBody::Global(GlobalModel { round: 1, .. })
         ));
     }
+}
+
+#[test]
+fn a_relayed_update_counts_for_its_origin_and_an_altered_one_is_refused() {
+    use robowire_proto::frame::{RelayItem, Relayed};
+    use robowire_proto::learning::{ModelUpdate, Weights};
+    use robowire_proto::scenario::{FlMode, MediumKind, Scenario, Schedule};
+    use robowire_proto::trust::robot_key;
+    let grid = robowire_proto::map::Grid::from_rows(&["@@@@@@", "@....@", "@@@@@@"]).unwrap();
+    let mut s = Scenario::default();
+    s.medium.kind = MediumKind::Ideal;
+    s.fl.mode = FlMode::Fedavg;
+    s.fl.schedule = Schedule::Async;
+    s.fl.buffer = 1;
+    s.fl.relay_hops = 2;
+    let master = [5; robowire_proto::learning::KEY_LEN];
+    let mut sut = Broker::with_fusion(&s, &grid, master, vec![]);
+    let u = ModelUpdate::signed(
+        &robot_key(&master, A0),
+        A0,
+        (1, 0),
+        7,
+        Weights::F32(vec![0.1; 21]),
+    );
+    let relayed = |u: ModelUpdate| {
+        codec::encode_frame(&RadioFrame {
+            header: FrameHeader {
+                sender: A1,
+                tick: Tick(3),
+                seq: 0,
+            },
+            body: FrameBody::Relay(Relayed {
+                origin: A0,
+                hops: 1,
+                item: RelayItem::Update(u),
+            }),
+        })
+    };
+    let mut altered = u.clone();
+    altered.weights = Weights::F32(vec![-1.0; 21]);
+    let live = [A0, A1, A2];
+    let c = sut.step(&start(3, &live), &[(A1, step(3, vec![relayed(u)]))]);
+    assert_eq!(
+        c.done.fl.updates_sent, 0,
+        "a relay's airing is not its origin's"
+    );
+    assert!(c.done.fl.made_by.is_empty());
+    let c = sut.step(&start(4, &live), &[(A1, step(4, vec![relayed(altered)]))]);
+    assert_eq!(
+        c.done.fl.aggregated_from,
+        vec![A0],
+        "taken for robot 0, buffer of one"
+    );
+    let c = sut.step(&start(5, &live), &[]);
+    assert_eq!(
+        c.done.fl.rejected,
+        vec![(robowire_proto::broker_to_world::Rejection::BadMac, 1)]
+    );
+    // With relaying on, the other robots hear a relayed frame too.
+    let heard: usize = c.inboxes.iter().map(|(_, i)| i.frames.len()).sum();
+    assert!(heard >= 2, "{heard}");
 }

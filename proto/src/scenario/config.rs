@@ -65,6 +65,9 @@ pub struct FlConfig {
     pub access_points: Vec<[i32; 2]>,
     /// The robots' dirt sensor (`--fl-sensor`).
     pub sensor: SensorModel,
+    /// Relaying: robots carry each other's updates toward the center and the center's global
+    /// model out, each at most this many hops (`--fl-relay-hops`; 0: no relaying).
+    pub relay_hops: u32,
     /// Fraction trimmed at each end by `trimmed` (`--trim`), in [0, 0.5).
     pub trim: f64,
     /// 0 for f32 weights, 8 for 8-bit quantised updates (`--fl-quant`).
@@ -97,6 +100,7 @@ impl Default for FlConfig {
             server_lr: 1.0,
             access_points: Vec::new(),
             sensor: SensorModel::Iid,
+            relay_hops: 0,
             trim: 0.2,
             quant: 0,
             byzantine: 0,

@@ -26,6 +26,7 @@ pub const INT_RANGES: &[(&str, u64, u64)] = &[
     ("fl.buffer", 1, 1024),
     ("fl.staleness", 0, 1_000_000),
     ("fl.retry", 0, 1_000_000),
+    ("fl.relay_hops", 0, 16),
     ("medium.latency", 1, 1_000),
     ("medium.queue", 1, 65_536),
     ("medium.airtime", 0, 1_000_000_000),
@@ -33,7 +34,7 @@ pub const INT_RANGES: &[(&str, u64, u64)] = &[
 
 impl Scenario {
     /// Every key of [`INT_RANGES`] with its value here.
-    fn int_values(&self) -> [(&'static str, u64); 12] {
+    fn int_values(&self) -> [(&'static str, u64); 13] {
         [
             ("max_ticks", self.max_ticks),
             ("tick_deadline_ms", self.tick_deadline_ms as u64),
@@ -44,6 +45,7 @@ impl Scenario {
             ("fl.buffer", self.fl.buffer as u64),
             ("fl.staleness", self.fl.staleness as u64),
             ("fl.retry", self.fl.retry as u64),
+            ("fl.relay_hops", self.fl.relay_hops as u64),
             ("medium.latency", self.medium.latency as u64),
             ("medium.queue", self.medium.queue as u64),
             ("medium.airtime", self.medium.airtime as u64),
