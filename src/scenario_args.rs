@@ -76,8 +76,9 @@ pub struct ScenarioArgs {
     /// Largest block size B of conditional exhaustive planning (q-cep) [scenario default: 40]
     #[arg(long, allow_negative_numbers = true)]
     pub cep_b: Option<i64>,
-    /// Dirt sensing and learning: none (untyped dirt), off (fixed prior), local, fedavg, or
-    /// central (pooled baseline, not private) [scenario default: fedavg]
+    /// Dirt sensing and learning: none (untyped dirt), off (fixed prior), local, fedavg,
+    /// gossip (no center: neighbours average), or central (pooled baseline, not private)
+    /// [scenario default: fedavg]
     #[arg(long)]
     pub fl: Option<robowire_proto::scenario::FlMode>,
     /// A federated round every this many ticks, ≥ 2 [scenario default: 100]

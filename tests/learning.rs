@@ -130,7 +130,12 @@ fn bad_learning_flags_and_key_files_are_refused_with_the_flag_or_file_named() {
         (vec!["--trim", "0.6"], "--trim 0.6"),
         (vec!["--fl-quant", "4"], "--fl-quant 4"),
         (vec!["--byzantine", "9"], "--byzantine 9"),
-        (vec!["--fl", "gossip"], "gossip"),
+        (vec!["--fl", "gossips"], "gossips"),
+        (vec!["--fl-buffer", "0"], "--fl-buffer 0"),
+        (vec!["--fl-relay-hops", "17"], "--fl-relay-hops 17"),
+        (vec!["--fl-staleness", "-1"], "--fl-staleness -1"),
+        (vec!["--fl-schedule", "later"], "later"),
+        (vec!["--fl-sensor", "noisy"], "noisy"),
         (vec!["--aggregator", "max"], "max"),
     ] {
         let o = robowire(&[&["run", "--in-process", "-q"][..], &args[..]].concat());
@@ -175,6 +180,21 @@ fn bad_learning_flags_and_key_files_are_refused_with_the_flag_or_file_named() {
             text(&o)
         );
     }
+    // A good key of its own, but no or a bad public key of the center.
+    std::fs::write(&bad, "ab".repeat(32)).unwrap();
+    std::fs::set_permissions(&bad, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let o = agent_with(&bad);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("--fl-center-key"), "{}", text(&o));
+    let mut args = vec!["agent", "--id", "0", "--domain", "flkey", "--fl", "fedavg"];
+    args.extend(["--fl-key", bad.to_str().unwrap(), "--fl-center-key", "12zz"]);
+    let o = robowire(&args);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("--fl-center-key: expected 64 hex digits, found 'z'"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]

@@ -328,6 +328,7 @@ impl Agent {
                     }
                 }
                 FrameBody::Relay(r) => self.hear_relayed(now, r),
+                FrameBody::Gossip(g) => self.learner.hear_gossip(d.from, &g),
                 FrameBody::Beacon(b) => {
                     let stats = &mut self.stats;
                     self.team.hear_beacon(d.from, sent, b, now, share, stats);
@@ -374,6 +375,9 @@ impl Agent {
         if let Some(update) = fresh.clone() {
             frames.push(self.frame(now, FrameBody::Update(update)));
             self.stats.updates_sent += 1;
+        }
+        if let Some(g) = self.learner.take_gossip() {
+            frames.push(self.frame(now, FrameBody::Gossip(g)));
         }
         if self.share() {
             let beacon = self.team.beacon(self.pos, self.last.goal);

@@ -258,10 +258,11 @@ impl Broker {
             Some(FrameBody::Map(_)) => FrameKind::Map,
             Some(FrameBody::Update(_)) => FrameKind::Update,
             Some(FrameBody::Relay(_)) => FrameKind::Relay,
+            Some(FrameBody::Gossip(_)) => FrameKind::Gossip,
             _ => FrameKind::Malformed,
         };
         count_kind(&mut tally.fl.kinds, kind, frame.len());
-        if kind == FrameKind::Relay {
+        if matches!(kind, FrameKind::Relay | FrameKind::Gossip) {
             tally.fl.bytes += frame.len() as u64;
         }
         // An update goes to the center, its origin's own or relayed; with relaying on, the

@@ -116,6 +116,8 @@ pub enum FrameKind {
     Global,
     /// An update or a global model a robot relays for another.
     Relay,
+    /// A robot's model for its neighbours (`gossip`).
+    Gossip,
     /// A frame that did not decode, claimed another sender, or was a global model from a robot.
     Malformed,
 }
@@ -129,6 +131,7 @@ impl FrameKind {
             FrameKind::Update => "update",
             FrameKind::Global => "global",
             FrameKind::Relay => "relay",
+            FrameKind::Gossip => "gossip",
             FrameKind::Malformed => "malformed",
         }
     }

@@ -74,6 +74,19 @@ pub enum FrameBody {
     Global(crate::learning::GlobalModel),
     /// A learning frame a robot carries for another.
     Relay(Relayed),
+    /// `gossip`: a robot's model for its neighbours, with its degree.
+    Gossip(Gossiped),
+}
+
+/// A robot's model as `gossip` broadcasts it: the model (as an update, unsigned: its
+/// neighbours hold no key to check it) and how many neighbours the robot heard last round, for
+/// the Metropolis–Hastings weights.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Gossiped {
+    /// Neighbours heard in the robot's last round.
+    pub degree: u16,
+    /// The model after its local training.
+    pub update: crate::learning::ModelUpdate,
 }
 
 /// The most hops a relayed frame may have made.
@@ -129,7 +142,7 @@ impl RadioFrame {
                 m.keyframe.is_none_or(|(part, of)| part < of)
                     && m.cells.iter().all(|(p, _)| cell(p))
             }
-            FrameBody::Update(_) => true,
+            FrameBody::Update(_) | FrameBody::Gossip(_) => true,
             FrameBody::Global(g) => global_ok(g),
             FrameBody::Relay(r) => {
                 (1..=MAX_HOPS).contains(&r.hops)

@@ -15,7 +15,7 @@ use robowire_learn::pooled::Pooled;
 use robowire_learn::softmax::TrainParams;
 use robowire_proto::learning::Sample;
 use robowire_proto::map::Grid;
-use robowire_proto::scenario::{Aggregator, FlMode, MediumKind, Scenario};
+use robowire_proto::scenario::{Aggregator, FlMode, MediumKind, Scenario, Schedule, SensorModel};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -29,10 +29,19 @@ pub struct Setting {
     aggregator: Aggregator,
     byzantine: u16,
     quant: u8,
+    /// Over `multiwall` (the scenario's walls) instead of `ideal` / `fixed`.
+    multiwall: bool,
+    /// `fl.schedule`, `fl.relay_hops`, `fl.sensor` when given.
+    schedule: Option<Schedule>,
+    relay: Option<u32>,
+    sensor: Option<SensorModel>,
+    /// `fl.buffer` when given.
+    buffer: Option<u32>,
 }
 
 impl Setting {
-    /// Parses `MODE[:per=P][:agg=A][:byz=K][:q8]`, e.g. `fedavg:per=0.3:q8`.
+    /// Parses `MODE[:per=P|:mw][:agg=A][:byz=K][:q8][:sync|:async][:relay=H][:non-iid]`, e.g.
+    /// `fedavg:per=0.3:q8` or `fedavg:mw:sync:relay=0`.
     pub fn parse(s: &str) -> Result<Setting, String> {
         let mut parts = s.split(':');
         let mode: FlMode = parts.next().unwrap_or_default().parse()?;
@@ -42,6 +51,11 @@ impl Setting {
             aggregator: Aggregator::Mean,
             byzantine: 0,
             quant: 0,
+            multiwall: false,
+            schedule: None,
+            relay: None,
+            sensor: None,
+            buffer: None,
         };
         for p in parts {
             match p.split_once('=') {
@@ -58,15 +72,43 @@ impl Setting {
                         .parse()
                         .map_err(|_| format!("`{s}`: byz `{v}` is not a count"))?
                 }
+                Some(("buf", v)) => {
+                    out.buffer = Some(
+                        v.parse()
+                            .ok()
+                            .filter(|k| (1..=1024).contains(k))
+                            .ok_or(format!("`{s}`: buf must be within 1..=1024"))?,
+                    )
+                }
+                Some(("relay", v)) => {
+                    out.relay = Some(
+                        v.parse()
+                            .ok()
+                            .filter(|h| *h <= 16)
+                            .ok_or(format!("`{s}`: relay must be within 0..=16"))?,
+                    )
+                }
                 None if p == "q8" => out.quant = 8,
+                None if p == "mw" => out.multiwall = true,
+                None if p == "sync" || p == "async" => out.schedule = Some(p.parse()?),
+                None if p == "iid" || p == "non-iid" => out.sensor = Some(p.parse()?),
                 _ => {
                     return Err(format!(
-                        "`{s}`: unknown part `{p}`; expected per=P, agg=A, byz=K or q8"
+                        "`{s}`: unknown part `{p}`; expected per=P, mw, agg=A, byz=K, buf=K, q8, sync, async, relay=H, iid or non-iid"
                     ))
                 }
             }
         }
         Ok(out)
+    }
+
+    /// The medium it runs over, as figure names spell it: `multiwall` or `per<P>`.
+    fn medium(&self) -> String {
+        if self.multiwall {
+            "multiwall".into()
+        } else {
+            format!("per{}", self.per)
+        }
     }
 
     /// Its name in tables and legends.
@@ -81,6 +123,21 @@ impl Setting {
         if self.quant == 8 {
             n += " q8";
         }
+        if self.multiwall {
+            n = n.replace(" per=0", " multiwall");
+        }
+        if let Some(sc) = self.schedule {
+            n += &format!(" {}", sc.name());
+        }
+        if let Some(h) = self.relay {
+            n += &format!(" relay={h}");
+        }
+        if let Some(k) = self.buffer {
+            n += &format!(" buf={k}");
+        }
+        if let Some(m) = self.sensor {
+            n += &format!(" {}", m.name());
+        }
         n
     }
 
@@ -90,11 +147,25 @@ impl Setting {
         s.fl.aggregator = self.aggregator;
         s.fl.byzantine = self.byzantine;
         s.fl.quant = self.quant;
-        if self.per > 0.0 {
+        if self.multiwall {
+            s.medium.kind = MediumKind::Multiwall;
+        } else if self.per > 0.0 {
             s.medium.kind = MediumKind::Fixed;
             s.medium.per = self.per;
         } else {
             s.medium.kind = MediumKind::Ideal;
+        }
+        if let Some(sc) = self.schedule {
+            s.fl.schedule = sc;
+        }
+        if let Some(h) = self.relay {
+            s.fl.relay_hops = h;
+        }
+        if let Some(k) = self.buffer {
+            s.fl.buffer = k;
+        }
+        if let Some(m) = self.sensor {
+            s.fl.sensor = m;
         }
         s
     }
@@ -103,11 +174,12 @@ impl Setting {
 /// `robowire learn`
 #[derive(Args, Debug)]
 pub struct LearnCmd {
-    /// Settings, comma-separated: MODE[:per=P][:agg=mean|median|trimmed][:byz=K][:q8]
+    /// Settings, comma-separated:
+    /// MODE[:per=P|:mw][:agg=mean|median|trimmed][:byz=K][:buf=K][:q8][:sync|:async][:relay=H][:iid|:non-iid]
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "off,local,fedavg,central,local:per=0.3,fedavg:per=0.3,central:per=0.3,fedavg:per=0.3:q8,fedavg:byz=2,fedavg:agg=median,fedavg:agg=median:byz=2,fedavg:agg=trimmed,fedavg:agg=trimmed:byz=2",
+        default_value = "off,local,fedavg,gossip,central,local:per=0.3,fedavg:per=0.3,central:per=0.3,fedavg:per=0.3:q8,fedavg:byz=2,fedavg:agg=median,fedavg:agg=median:byz=2,fedavg:agg=trimmed,fedavg:agg=trimmed:byz=2",
         value_parser = Setting::parse
     )]
     settings: Vec<Setting>,
@@ -176,14 +248,14 @@ impl LearnCmd {
     /// `learn.csv`: one row per run.
     fn csv(&self, runs: &[Run]) -> Result<String> {
         let mut csv = String::from(
-            "setting,seed,ticks_to_100,wrong_mode_ticks,mode_accuracy,accuracy,loss,central_loss,delta,rounds,updates_sent,updates_aggregated,rejected,learning_bytes\n",
+            "setting,seed,ticks_to_100,wrong_mode_ticks,mode_accuracy,accuracy,loss,central_loss,delta,rounds,updates_sent,updates_made,updates_aggregated,honest_delivery,rejected,learning_bytes\n",
         );
         for r in runs {
             let s = &r.summary;
             let f = s.fl.as_ref().expect("typed dirt");
             writeln!(
                 csv,
-                "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{}",
+                "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.4},{},{}",
                 self.settings[r.setting].name(),
                 s.seed,
                 s.ticks_to_100.map_or(String::new(), |t| t.to_string()),
@@ -195,7 +267,9 @@ impl LearnCmd {
                 f.delta,
                 f.rounds,
                 f.updates_sent,
+                f.updates_made,
                 f.updates_aggregated,
+                f.honest_delivery,
                 f.updates_rejected.values().sum::<u64>(),
                 f.bytes,
             )?;
@@ -219,16 +293,16 @@ impl LearnCmd {
         md += &experiment::base_block(base, "learning setting and seed");
         writeln!(
             md,
-            "| setting | test accuracy | loss L | M_SUM loss | delta | wrong-mode ticks | ticks to 100 % | updates aggregated / sent | learning bytes per round |"
+            "| setting | test accuracy | loss L | M_SUM loss | delta | wrong-mode ticks | ticks to 100 % | updates aggregated / made | honest delivery | learning bytes per round |"
         )?;
-        writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|")?;
+        writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")?;
         for (k, setting) in self.settings.iter().enumerate() {
             let g: Vec<&Run> = runs.iter().filter(|r| r.setting == k).collect();
             let f = |x: &dyn Fn(&Run) -> f64| super::median_f64(g.iter().map(|r| x(r)).collect());
             let fl = |r: &Run| r.summary.fl.clone().expect("typed dirt");
             writeln!(
                 md,
-                "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.0} | {:.0} | {:.0} / {:.0} | {:.0} |",
+                "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.0} | {:.0} | {:.0} / {:.0} | {:.2} | {:.0} |",
                 setting.name(),
                 f(&|r| fl(r).accuracy),
                 f(&|r| fl(r).loss),
@@ -237,15 +311,17 @@ impl LearnCmd {
                 f(&|r| r.summary.wrong_mode_ticks.unwrap_or(0) as f64),
                 f(&|r| r.summary.ticks_to_100.unwrap_or(u64::MAX) as f64),
                 f(&|r| fl(r).updates_aggregated as f64),
-                f(&|r| fl(r).updates_sent as f64),
-                f(&|r| fl(r).bytes as f64 / (fl(r).rounds.max(1)) as f64),
+                f(&|r| fl(r).updates_made as f64),
+                f(&|r| fl(r).honest_delivery),
+                f(&|r| fl(r).bytes as f64 * base.fl.round as f64 / r.summary.ticks.max(1) as f64),
             )?;
         }
         writeln!(
             md,
             "\n`test accuracy` and `loss` are the global model's for fedavg, M_SUM's for central (the \
-             robots themselves learn as in local), else the mean of the robots' final models; `delta` = |L − L_SUM| (Eq. 9.15); `central` is the pooled baseline and not \
-             privacy-preserving."
+             robots themselves learn as in local), else the mean of the robots' final models (gossip too); `delta` = |L − L_SUM| (Eq. 9.15); `central` is the pooled baseline and not \
+             privacy-preserving. `honest delivery`: the share of the honest robots' updates whose fate was decided that were aggregated; `learning bytes per round`: \
+             updates, global models and relays or gossip aired per `fl.round` ticks."
         )?;
         Ok(md)
     }
@@ -254,13 +330,13 @@ impl LearnCmd {
     /// aggregators, Byzantine robots and quantized updates too): the median over seeds with
     /// its inter-quartile band.
     fn figures(&self, base: &Scenario, runs: &[Run]) -> Result<()> {
-        let mut pers: Vec<f64> = self.settings.iter().map(|s| s.per).collect();
-        pers.sort_by(f64::total_cmp);
-        pers.dedup();
-        for per in pers {
+        let mut media: Vec<String> = self.settings.iter().map(Setting::medium).collect();
+        media.sort();
+        media.dedup();
+        for medium in media {
             let mut series: BTreeMap<String, figure::Series> = BTreeMap::new();
             for (k, setting) in self.settings.iter().enumerate() {
-                if setting.per != per {
+                if setting.medium() != medium {
                     continue;
                 }
                 let g: Vec<&Run> = runs.iter().filter(|r| r.setting == k).collect();
@@ -276,16 +352,16 @@ impl LearnCmd {
                 }
                 series.insert(setting.name(), s);
             }
-            let stem = format!("accuracy-per-round-per{per}");
+            let stem = format!("accuracy-per-round-{medium}");
             figure::chart(
                 &self.out.join(format!("{stem}.svg")),
                 &self.out.join(format!("{stem}.png")),
                 &Chart {
                     title: &format!(
-                        "test accuracy per round, {} agents, PER {per} (median and IQR of {} seeds)",
+                        "test accuracy per round, {} agents, {medium} (median and IQR of {} seeds)",
                         base.agents, self.seeds
                     ),
-                    x_desc: "round",
+                    x_desc: "round (fedavg async: global version)",
                     y_desc: "test accuracy (%), median and inter-quartile range over seeds",
                     series: &series,
                     marks: true,
@@ -376,8 +452,22 @@ mod tests {
         assert!(Setting::parse("fedavg:x")
             .unwrap_err()
             .contains("unknown part"));
-        assert!(Setting::parse("gossip")
+        assert!(Setting::parse("gossips")
             .unwrap_err()
             .contains("unknown learning mode"));
+        let s = Setting::parse("fedavg:mw:sync:relay=0:non-iid").unwrap();
+        assert_eq!(
+            (s.multiwall, s.schedule, s.relay, s.sensor),
+            (
+                true,
+                Some(Schedule::Sync),
+                Some(0),
+                Some(SensorModel::NonIid)
+            )
+        );
+        assert_eq!(s.name(), "fedavg multiwall sync relay=0 non-iid");
+        assert!(Setting::parse("fedavg:relay=17")
+            .unwrap_err()
+            .contains("0..=16"));
     }
 }

@@ -3,6 +3,7 @@
 //! Sec. 9.4 ([`sensor`]; the model itself is `robowire_learn::softmax`).
 
 pub mod blocksize;
+pub mod gossip;
 pub mod qlearning;
 pub mod relay;
 pub mod sensor;

@@ -58,6 +58,9 @@ pub struct SensorLearner {
     pub globals_forged: u64,
     /// What it carries for others.
     pub relay: super::relay::RelayStore,
+    /// `gossip`: the neighbours' models heard this round, and its own model to broadcast.
+    neighbours: super::gossip::Neighbours,
+    gossip_out: Option<robowire_proto::frame::Gossiped>,
     /// Modes chosen, and how many were right.
     pub modes_chosen: u64,
     /// Modes that were wrong.
@@ -73,6 +76,8 @@ impl SensorLearner {
             keys,
             globals_forged: 0,
             relay: super::relay::RelayStore::new(cfg, id),
+            neighbours: Default::default(),
+            gossip_out: None,
             model: Softmax::zeros(KINDS, FEATURES),
             samples: Vec::new(),
             pending: None,
@@ -178,7 +183,7 @@ impl SensorLearner {
         let r = self.cfg.round as u64;
         if !matches!(
             self.cfg.mode,
-            FlMode::Local | FlMode::Central | FlMode::Fedavg
+            FlMode::Local | FlMode::Central | FlMode::Fedavg | FlMode::Gossip
         ) || now.0 == 0
             || !now.0.is_multiple_of(r)
         {
@@ -186,6 +191,9 @@ impl SensorLearner {
         }
         let round = (now.0 / r) as u32;
         let p = TrainParams::from_config(&self.cfg);
+        if self.cfg.mode == FlMode::Gossip {
+            return self.gossip_round(round, &p);
+        }
         self.model.train(&self.samples, &p, &mut self.rng);
         if self.cfg.mode != FlMode::Fedavg || self.outstanding(now.0) {
             return None;
@@ -224,6 +232,32 @@ impl SensorLearner {
         };
         let patience = self.cfg.staleness.max(1) as u64 * self.cfg.round as u64;
         self.cfg.schedule == Schedule::Async && self.cfg.retry > 0 && now - made < patience
+    }
+
+    /// `gossip`: mixes with the neighbours heard, trains, and keeps the model to broadcast.
+    fn gossip_round(&mut self, round: u32, p: &TrainParams) -> Option<ModelUpdate> {
+        let mut w = self.model.weights();
+        let degree = self.neighbours.mix(&mut w);
+        self.model = Softmax::from_weights(KINDS, FEATURES, &w).expect("its own shape");
+        self.model.train(&self.samples, p, &mut self.rng);
+        let weights = Weights::F32(self.model.weights());
+        let n = self.samples.len() as u32;
+        let update = ModelUpdate::signed(&self.keys.mac, self.id, (round, 0), n, weights);
+        self.gossip_out = Some(robowire_proto::frame::Gossiped { degree, update });
+        None
+    }
+
+    /// `gossip`: a neighbour's model heard.
+    pub fn hear_gossip(&mut self, from: AgentId, g: &robowire_proto::frame::Gossiped) {
+        if self.cfg.mode == FlMode::Gossip {
+            self.neighbours
+                .hear(from, g.update.weights.values(), g.degree);
+        }
+    }
+
+    /// `gossip`: the model to broadcast this tick, once.
+    pub fn take_gossip(&mut self) -> Option<robowire_proto::frame::Gossiped> {
+        self.gossip_out.take()
     }
 
     /// The unacknowledged update, when it is due again (every `fl.retry` ticks after it was

@@ -147,6 +147,9 @@ pub enum FlMode {
     Local,
     /// Typed dirt; federated averaging through the fusion center in the broker.
     Fedavg,
+    /// Typed dirt; decentralised averaging without a center: each round a robot averages its
+    /// model with those of the neighbours it heard (Metropolis–Hastings weights).
+    Gossip,
     /// Typed dirt; for comparison only, a model trained on all robots' samples pooled (M_SUM of
     /// Eq. 9.15) is evaluated at the end. NOT privacy-preserving; the robots act as `local`.
     Central,
@@ -160,6 +163,7 @@ impl FlMode {
             FlMode::Off => "off",
             FlMode::Local => "local",
             FlMode::Fedavg => "fedavg",
+            FlMode::Gossip => "gossip",
             FlMode::Central => "central",
         }
     }
@@ -178,9 +182,10 @@ impl std::str::FromStr for FlMode {
             "off" => Ok(FlMode::Off),
             "local" => Ok(FlMode::Local),
             "fedavg" => Ok(FlMode::Fedavg),
+            "gossip" => Ok(FlMode::Gossip),
             "central" => Ok(FlMode::Central),
             _ => Err(format!(
-                "unknown learning mode `{s}`; expected none, off, local, fedavg or central"
+                "unknown learning mode `{s}`; expected none, off, local, fedavg, gossip or central"
             )),
         }
     }

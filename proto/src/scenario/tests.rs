@@ -104,10 +104,10 @@ fn an_unknown_fl_key_in_a_scenario_file_is_named_with_its_line() {
         err.contains("s.toml") && err.contains("rounds") && err.contains("line 4"),
         "{err}"
     );
-    let err = Scenario::from_toml("[fl]\nmode = \"gossip\"\n", "s.toml")
+    let err = Scenario::from_toml("[fl]\nmode = \"gossips\"\n", "s.toml")
         .unwrap_err()
         .to_string();
-    assert!(err.contains("gossip"), "{err}");
+    assert!(err.contains("gossips"), "{err}");
 }
 
 #[test]
