@@ -22,6 +22,26 @@ pub fn fresh_key() -> [u8; KEY_LEN] {
     k
 }
 
+/// Agent `i`'s key file in the run folder `run_dir`.
+pub fn agent_key_file(run_dir: &Path, i: u16) -> std::path::PathBuf {
+    run_dir.join(format!("fl-agent-{i}.key"))
+}
+
+/// A run's keys, each readable by its owner only: a fresh master key in `fl.key` (the
+/// broker's, the fusion center's), and for each of `agents` a file of its own MAC key. Returns
+/// the master key's file and the center's public key in hex (what the agents are given).
+pub fn write_run_keys(run_dir: &Path, agents: u16) -> Result<(std::path::PathBuf, String)> {
+    let key_file = run_dir.join("fl.key");
+    let master = fresh_key();
+    write_key(&key_file, &master)?;
+    for i in 0..agents {
+        let k = robowire_proto::trust::robot_key(&master, robowire_proto::ids::AgentId(i));
+        write_key(&agent_key_file(run_dir, i), &k)?;
+    }
+    let public = robowire_proto::trust::center_public(&master);
+    Ok((key_file, robowire_proto::learning::key_hex(&public)))
+}
+
 /// Writes `key` as hex to `path`, readable by its owner only.
 pub fn write_key(path: &Path, key: &[u8; KEY_LEN]) -> Result<()> {
     use std::io::Write;

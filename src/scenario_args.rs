@@ -101,7 +101,8 @@ pub struct ScenarioArgs {
     /// staleness-weighted) [scenario default: async]
     #[arg(long)]
     pub fl_schedule: Option<robowire_proto::scenario::Schedule>,
-    /// async: updates folded into the global model at a time, ≥ 1 [scenario default: 2]
+    /// async: updates folded into the global model at a time, 0 = half the robots [scenario
+    /// default: 0]
     #[arg(long, allow_negative_numbers = true)]
     pub fl_buffer: Option<i64>,
     /// async: the most global versions an update may lag behind [scenario default: 4]
@@ -276,7 +277,7 @@ impl ScenarioArgs {
             s.fl.sensor = v;
         }
         if let Some(v) = self.fl_buffer {
-            s.fl.buffer = int_flag("fl-buffer", v, "1..=1024")?;
+            s.fl.buffer = int_flag("fl-buffer", v, "0..=1024")?;
             from_flag.push("fl.buffer");
         }
         if let Some(v) = self.fl_staleness {

@@ -131,7 +131,7 @@ fn bad_learning_flags_and_key_files_are_refused_with_the_flag_or_file_named() {
         (vec!["--fl-quant", "4"], "--fl-quant 4"),
         (vec!["--byzantine", "9"], "--byzantine 9"),
         (vec!["--fl", "gossips"], "gossips"),
-        (vec!["--fl-buffer", "0"], "--fl-buffer 0"),
+        (vec!["--fl-buffer", "1025"], "--fl-buffer 1025"),
         (vec!["--fl-relay-hops", "17"], "--fl-relay-hops 17"),
         (vec!["--fl-staleness", "-1"], "--fl-staleness -1"),
         (vec!["--fl-schedule", "later"], "later"),

@@ -76,8 +76,8 @@ impl Setting {
                     out.buffer = Some(
                         v.parse()
                             .ok()
-                            .filter(|k| (1..=1024).contains(k))
-                            .ok_or(format!("`{s}`: buf must be within 1..=1024"))?,
+                            .filter(|k| *k <= 1024)
+                            .ok_or(format!("`{s}`: buf must be within 0..=1024"))?,
                     )
                 }
                 Some(("relay", v)) => {

@@ -270,16 +270,7 @@ pub fn launch(l: &Launch<'_>, on_progress: impl FnMut(Progress)) -> Result<Finis
         .with_context(|| format!("cannot clean stale files of domain {}", l.domain.name()))?;
     sweep_abandoned();
     let exe = std::env::current_exe().context("cannot find this executable")?;
-    // The run's master key, readable by its owner only: the broker (the fusion center) reads
-    // it; each agent gets a file of its own MAC key and the center's public key.
-    let key_file = l.run_dir.join("fl.key");
-    let master = crate::fl::fresh_key();
-    crate::fl::write_key(&key_file, &master)?;
-    for i in 0..l.agents {
-        let k = robowire_proto::trust::robot_key(&master, robowire_proto::ids::AgentId(i));
-        crate::fl::write_key(&agent_key_file(l.run_dir, i), &k)?;
-    }
-    let center = robowire_proto::learning::key_hex(&robowire_proto::trust::center_public(&master));
+    let (key_file, center) = crate::fl::write_run_keys(l.run_dir, l.agents)?;
     let mut procs: Vec<Proc> = Vec::new();
     let result = spawn_all(l, &exe, (&key_file, &center), &mut procs)
         .and_then(|stdout| supervise(l, &exe, &mut procs, stdout, on_progress));
@@ -331,11 +322,6 @@ fn common_args(l: &Launch<'_>, log: &str) -> Vec<String> {
         ]);
     }
     v
-}
-
-/// Agent `i`'s key file in the run folder.
-fn agent_key_file(run_dir: &Path, i: u16) -> std::path::PathBuf {
-    run_dir.join(format!("fl-agent-{i}.key"))
 }
 
 fn spawn_all(
@@ -391,7 +377,9 @@ fn spawn_all(
         args.extend(common(&format!("{name}.jsonl")));
         args.extend([
             "--fl-key".to_string(),
-            agent_key_file(l.run_dir, i).display().to_string(),
+            crate::fl::agent_key_file(l.run_dir, i)
+                .display()
+                .to_string(),
             "--fl-center-key".into(),
             center.to_string(),
             "--startup-timeout-s".into(),

@@ -34,6 +34,20 @@ struct Held {
     round: u32,
 }
 
+/// Updates per aggregation for `fl.buffer` = `buffer` and `agents` robots: 0 asks for half the
+/// robots, ⌈N/2⌉ — each global model then averages the calibration errors of half the team
+/// (their spread shrinks as 1/√K) while never waiting for the slower half, which would make it
+/// the synchronous round again; any other value is taken, at most N (a buffer holds at most one
+/// update per robot). At least 1.
+pub fn buffer_size(buffer: u32, agents: usize) -> usize {
+    let k = if buffer == 0 {
+        agents.div_ceil(2)
+    } else {
+        (buffer as usize).min(agents)
+    };
+    k.max(1)
+}
+
 /// What a closed round or an aggregation gives the broker.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Outgoing {
@@ -110,7 +124,7 @@ impl Fusion {
             signer: robowire_proto::trust::center_signing_key(&key),
             classes,
             features,
-            buffer_size: (cfg.buffer as usize).clamp(1, agents.max(1)),
+            buffer_size: buffer_size(cfg.buffer, agents),
             test,
             past: BTreeMap::from([(0, global.weights())]),
             global,

@@ -217,6 +217,15 @@ fn async_repeats_the_model_to_a_robot_in_reach_at_most_every_retry_ticks() {
 }
 
 #[test]
+fn buffer_zero_is_half_the_robots_and_no_buffer_exceeds_them() {
+    assert_eq!(
+        [8, 4, 3, 2, 1, 0].map(|n| buffer_size(0, n)),
+        [4, 2, 2, 1, 1, 1]
+    );
+    assert_eq!((buffer_size(5, 8), buffer_size(5, 3)), (5, 3));
+}
+
+#[test]
 fn the_buffer_is_never_larger_than_the_robots() {
     let cfg = FlConfig {
         schedule: Schedule::Async,

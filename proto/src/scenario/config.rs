@@ -49,7 +49,8 @@ pub struct FlConfig {
     pub aggregator: Aggregator,
     /// When the center aggregates (`--fl-schedule`).
     pub schedule: Schedule,
-    /// `async`: updates folded into the global model at a time, ≥ 1 (`--fl-buffer`).
+    /// `async`: updates folded into the global model at a time (`--fl-buffer`); 0: half the
+    /// robots, ⌈N/2⌉.
     pub buffer: u32,
     /// `async`: the oldest global version an update may have been trained from, counted back
     /// from the center's current one (`--fl-staleness`).

@@ -23,7 +23,7 @@ pub const INT_RANGES: &[(&str, u64, u64)] = &[
     ("keyframe_period", 1, 100_000),
     ("cep_a", 1, 100_000),
     ("fl.round", 2, 1_000_000),
-    ("fl.buffer", 1, 1024),
+    ("fl.buffer", 0, 1024),
     ("fl.staleness", 0, 1_000_000),
     ("fl.retry", 0, 1_000_000),
     ("fl.relay_hops", 0, 16),
