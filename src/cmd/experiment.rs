@@ -156,7 +156,7 @@ impl RecordArgs {
         out: &Path,
         i: usize,
         grid: &robowire_proto::map::Grid,
-        agents: u16,
+        s: &robowire_proto::scenario::Scenario,
     ) -> Result<Option<crate::record::roles::InProcess>> {
         if !self.record {
             return Ok(None);
@@ -165,7 +165,7 @@ impl RecordArgs {
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
         let path = dir.join(format!("run-{i}.mcap"));
-        crate::record::roles::InProcess::create(&path, self.record_every, grid, agents).map(Some)
+        crate::record::roles::InProcess::create(&path, self.record_every, grid, s).map(Some)
     }
 
     /// Runs `s` on `grid` in this thread, recorded as run `i` when asked, with `progress` and
@@ -179,7 +179,7 @@ impl RecordArgs {
         progress: impl FnMut(&robowire_world::sim::StepReport),
         watch: impl FnMut(robowire_proto::ids::Tick, &[robowire_agent::brain::Agent]),
     ) -> Result<crate::engine::Finished> {
-        let mut rec = self.recorder(out, i, grid, s.agents)?;
+        let mut rec = self.recorder(out, i, grid, s)?;
         let f =
             crate::engine::run_watching_recorded(s, grid.clone(), progress, watch, rec.as_mut())?;
         if let Some(rec) = rec {

@@ -3,7 +3,8 @@
 //! held-out test set at every round's deadline — the global model (`fedavg`), the mean of the
 //! robots' own models (`local`, `off`), and M_SUM trained round by round on every sample
 //! collected so far with the robots' per-round budget (`central`) — and writes `learn.csv`
-//! (one row per run), `learn.md` (medians per setting) and `accuracy-per-round-<medium>.svg/png`.
+//! (one row per run), `learn.md` (medians per setting), `accuracy-per-round-<medium>.svg/png`
+//! and `delivered-per-round-<medium>.svg/png` (updates aggregated in each round's ticks).
 
 use super::experiment;
 use crate::figure::{self, Chart};
@@ -205,6 +206,8 @@ struct Run {
     summary: Summary,
     /// Test accuracy per round (the setting's model, see the module doc).
     curve: Vec<(u32, f64)>,
+    /// Updates aggregated per round.
+    delivered: Vec<(u32, f64)>,
     /// Every tick's row.
     series: robowire_world::timeseries::Timeseries,
 }
@@ -239,7 +242,7 @@ impl LearnCmd {
         print!("{md}");
         self.figures(&base, &runs)?;
         eprintln!(
-            "learn: wrote {}/learn.csv, learn.md, accuracy-per-round-*.svg/png",
+            "learn: wrote {}/learn.csv, learn.md, accuracy-per-round-*.svg/png, delivered-per-round-*.svg/png",
             self.out.display()
         );
         Ok(ExitCode::SUCCESS)
@@ -326,51 +329,101 @@ impl LearnCmd {
         Ok(md)
     }
 
-    /// Accuracy per round, one figure per PER, every setting of that PER (robust
-    /// aggregators, Byzantine robots and quantized updates too): the median over seeds with
-    /// its inter-quartile band.
+    /// Per medium, two figures of every setting over it (robust aggregators, Byzantine robots
+    /// and quantized updates too): test accuracy per round and updates aggregated per round
+    /// (`fl.round` ticks), the median over seeds with its inter-quartile band.
     fn figures(&self, base: &Scenario, runs: &[Run]) -> Result<()> {
         let mut media: Vec<String> = self.settings.iter().map(Setting::medium).collect();
         media.sort();
         media.dedup();
+        type Pick = fn(&Run) -> &[(u32, f64)];
+        let kinds: [(&str, &str, &str, f64, Pick); 2] = [
+            (
+                "accuracy-per-round",
+                "test accuracy per round",
+                "test accuracy (%), median and inter-quartile range over seeds",
+                100.0,
+                |r| &r.curve,
+            ),
+            (
+                "delivered-per-round",
+                "updates aggregated per round",
+                "updates aggregated in the round's ticks, median and IQR over seeds",
+                1.0,
+                |r| &r.delivered,
+            ),
+        ];
         for medium in media {
-            let mut series: BTreeMap<String, figure::Series> = BTreeMap::new();
-            for (k, setting) in self.settings.iter().enumerate() {
-                if setting.medium() != medium {
-                    continue;
-                }
-                let g: Vec<&Run> = runs.iter().filter(|r| r.setting == k).collect();
-                let rounds = g.iter().map(|r| r.curve.len()).min().unwrap_or(0);
-                let mut s = figure::Series::default();
-                for i in 0..rounds {
-                    let round = g[0].curve[i].0 as f64;
-                    let v = g.iter().map(|r| 100.0 * r.curve[i].1).collect();
-                    if let Some((q1, m, q3)) = figure::quartiles(v) {
-                        s.points.push((round, m));
-                        s.band.push((round, q1, q3));
-                    }
-                }
-                series.insert(setting.name(), s);
+            for (stem, title, y_desc, scale, pick) in kinds {
+                let series = self.series_of(runs, &medium, scale, pick);
+                let stem = format!("{stem}-{medium}");
+                figure::chart(
+                    &self.out.join(format!("{stem}.svg")),
+                    &self.out.join(format!("{stem}.png")),
+                    &Chart {
+                        title: &format!(
+                            "{title}, {} agents, {medium} (median and IQR of {} seeds)",
+                            base.agents, self.seeds
+                        ),
+                        x_desc: "round (accuracy of fedavg async: global version)",
+                        y_desc,
+                        series: &series,
+                        marks: true,
+                        x_integer: true,
+                    },
+                )?;
             }
-            let stem = format!("accuracy-per-round-{medium}");
-            figure::chart(
-                &self.out.join(format!("{stem}.svg")),
-                &self.out.join(format!("{stem}.png")),
-                &Chart {
-                    title: &format!(
-                        "test accuracy per round, {} agents, {medium} (median and IQR of {} seeds)",
-                        base.agents, self.seeds
-                    ),
-                    x_desc: "round (fedavg async: global version)",
-                    y_desc: "test accuracy (%), median and inter-quartile range over seeds",
-                    series: &series,
-                    marks: true,
-                    x_integer: true,
-                },
-            )?;
         }
         Ok(())
     }
+
+    /// Each setting over `medium`: the median and quartiles over seeds of `pick`'s curve.
+    fn series_of(
+        &self,
+        runs: &[Run],
+        medium: &str,
+        scale: f64,
+        pick: fn(&Run) -> &[(u32, f64)],
+    ) -> BTreeMap<String, figure::Series> {
+        let mut series: BTreeMap<String, figure::Series> = BTreeMap::new();
+        for (k, setting) in self.settings.iter().enumerate() {
+            if setting.medium() != medium {
+                continue;
+            }
+            let g: Vec<&Run> = runs.iter().filter(|r| r.setting == k).collect();
+            let rounds = g.iter().map(|r| pick(r).len()).min().unwrap_or(0);
+            let mut s = figure::Series::default();
+            for i in 0..rounds {
+                let round = pick(g[0])[i].0 as f64;
+                let v = g.iter().map(|r| scale * pick(r)[i].1).collect();
+                if let Some((q1, m, q3)) = figure::quartiles(v) {
+                    s.points.push((round, m));
+                    s.band.push((round, q1, q3));
+                }
+            }
+            series.insert(setting.name(), s);
+        }
+        series
+    }
+}
+
+/// Updates aggregated in each round's ticks (round p: ticks p · round ..< (p + 1) · round),
+/// from the run's time series, for the rounds the run reached.
+fn delivered_per_round(
+    series: &robowire_world::timeseries::Timeseries,
+    round: u64,
+) -> Vec<(u32, f64)> {
+    let mut out: Vec<(u32, f64)> = Vec::new();
+    for row in series.rows() {
+        let p = (row.tick / round.max(1)) as u32;
+        while out.len() <= p as usize {
+            out.push((out.len() as u32, 0.0));
+        }
+        if let Some((_, n, _, _)) = row.fl {
+            out[p as usize].1 += n as f64;
+        }
+    }
+    out
 }
 
 /// One run of the grid, in-process, with the accuracy of the setting's model per round: the
@@ -431,6 +484,7 @@ fn run_one(
         setting: k,
         summary,
         curve,
+        delivered: delivered_per_round(&series, round),
         series,
     })
 }
@@ -469,5 +523,29 @@ mod tests {
         assert!(Setting::parse("fedavg:relay=17")
             .unwrap_err()
             .contains("0..=16"));
+    }
+
+    #[test]
+    fn updates_aggregated_are_summed_per_round() {
+        use robowire_world::timeseries::{Row, Timeseries};
+        let mut ts = Timeseries::default();
+        let rows = [
+            (5, None),
+            (12, Some((1, 2, 0.5, 0.1))),
+            (15, Some((2, 3, 0.5, 0.1))),
+            (31, Some((3, 1, 0.5, 0.1))),
+        ];
+        for (tick, fl) in rows {
+            ts.push(Row {
+                tick,
+                fl,
+                ..Row::default()
+            });
+        }
+        // Rounds of 10 ticks: 0..9 nothing, 10..19 2 + 3, 20..29 nothing, 30..39 1.
+        assert_eq!(
+            delivered_per_round(&ts, 10),
+            vec![(0, 0.0), (1, 5.0), (2, 0.0), (3, 1.0)]
+        );
     }
 }

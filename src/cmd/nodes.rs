@@ -255,7 +255,8 @@ impl BrokerCmd {
         let part = crate::record::roles::BrokerPart {
             every: self.common.record_every,
             height: grid.height(),
-            access_point: robowire_broker::relay::access_point(&grid),
+            access_points: robowire_broker::relay::access_points(&grid, &scenario.fl)
+                .map_err(|e| anyhow::anyhow!(e))?,
         };
         let mut watch = |start: &robowire_proto::world_to_broker::TickStart,
                          fates: &[robowire_broker::links::Fate]| {

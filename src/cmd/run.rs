@@ -171,7 +171,7 @@ impl RunCmd {
             let mut last = Instant::now();
             let threads = engine::Threads::new(self.threads).context("--threads")?;
             tracing::info!(threads = threads.count(), "in_process_engine");
-            let mut rec = self.recording(&run_dir, &grid, s.agents);
+            let mut rec = self.recording(&run_dir, &grid, &s);
             let f = engine::run_finished(
                 &s,
                 grid,
@@ -215,13 +215,13 @@ impl RunCmd {
         &self,
         run_dir: &Path,
         grid: &Grid,
-        agents: u16,
+        s: &robowire_proto::scenario::Scenario,
     ) -> Option<crate::record::roles::InProcess> {
         if self.no_record {
             return None;
         }
         let path = run_dir.join("run.mcap");
-        crate::record::roles::InProcess::create(&path, self.record_every, grid, agents)
+        crate::record::roles::InProcess::create(&path, self.record_every, grid, s)
             .map_err(|e| eprintln!("warning: no recording: {e:#}"))
             .ok()
     }

@@ -143,8 +143,9 @@ pub struct BrokerPart {
     pub every: u64,
     /// The floor's rows (for the `world` frame).
     pub height: usize,
-    /// The access point's cell (the fusion center's end of its links).
-    pub access_point: Pos,
+    /// The access points' cells: a link of the fusion center is drawn from the one nearest
+    /// the robot (the medium took the best link, most often that one).
+    pub access_points: Vec<Pos>,
 }
 
 impl BrokerPart {
@@ -154,17 +155,22 @@ impl BrokerPart {
         if start.live.len() > 16 && !t.is_multiple_of(self.every.max(1)) {
             return Ok(());
         }
-        let cell = |a: robowire_proto::ids::AgentId| {
-            if a == robowire_proto::ids::CENTER {
-                Some(self.access_point)
-            } else {
-                start.pose_of(a)
-            }
+        let center = robowire_proto::ids::CENTER;
+        let ap_near = |p: Pos| {
+            self.access_points
+                .iter()
+                .copied()
+                .min_by_key(|q| q.manhattan(p))
+        };
+        let ends = |from, to| match (from == center, to == center) {
+            (true, _) => start.pose_of(to).and_then(|p| Some((ap_near(p)?, p))),
+            (_, true) => start.pose_of(from).and_then(|p| Some((p, ap_near(p)?))),
+            _ => Some((start.pose_of(from)?, start.pose_of(to)?)),
         };
         let mut links: std::collections::BTreeMap<(u16, u16), (Pos, Pos, Outcome)> =
             Default::default();
         for (from, to, verdict) in fates {
-            let (Some(a), Some(b)) = (cell(*from), cell(*to)) else {
+            let Some((a, b)) = ends(*from, *to) else {
                 continue;
             };
             let outcome = match verdict {
@@ -263,20 +269,22 @@ pub struct InProcess {
 }
 
 impl InProcess {
-    /// Records into `path`, grids every `every` ticks, for `agents` robots on `grid`.
+    /// Records into `path`, grids every `every` ticks, for the robots and access points of `s` on `grid`.
     pub fn create(
         path: &std::path::Path,
         every: u64,
         grid: &robowire_proto::map::Grid,
-        agents: u16,
+        s: &robowire_proto::scenario::Scenario,
     ) -> Result<InProcess> {
+        let agents = s.agents;
         Ok(InProcess {
             sink: super::Sink::open(Some(path))?,
             world: WorldPart { every },
             broker: BrokerPart {
                 every,
                 height: grid.height(),
-                access_point: robowire_broker::relay::access_point(grid),
+                access_points: robowire_broker::relay::access_points(grid, &s.fl)
+                    .map_err(|e| anyhow::anyhow!(e))?,
             },
             agents: (0..agents).map(|_| AgentPart::new(every)).collect(),
         })

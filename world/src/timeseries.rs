@@ -10,7 +10,7 @@ pub const HEADER: &str = "tick,cleaned,clean,coverage,robots_live,late_steps,fra
 frames_delivered,frames_dropped,offsets_known,fl_round,fl_aggregated,fl_accuracy,fl_loss";
 
 /// One tick's row.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Row {
     /// The tick played.
     pub tick: u64,
@@ -72,6 +72,11 @@ pub struct Timeseries {
 }
 
 impl Timeseries {
+    /// Every row, in tick order.
+    pub fn rows(&self) -> &[Row] {
+        &self.rows
+    }
+
     /// Adds the next tick's row.
     pub fn push(&mut self, row: Row) {
         self.rows.push(row);
