@@ -372,7 +372,8 @@ impl Agent {
     fn speak(&mut self, now: Tick) -> Vec<Vec<u8>> {
         let mut frames = Vec::new();
         let fresh = self.learner.round(now);
-        if let Some(update) = fresh.clone() {
+        let made = fresh.is_some();
+        if let Some(update) = fresh {
             frames.push(self.frame(now, FrameBody::Update(update)));
             self.stats.updates_sent += 1;
         }
@@ -406,7 +407,7 @@ impl Agent {
             }
         }
         // Resends and relays last, so that they do not shift the other frames' draws.
-        if let Some(update) = fresh.is_none().then(|| self.learner.resend(now)).flatten() {
+        if let Some(update) = (!made).then(|| self.learner.resend(now)).flatten() {
             frames.push(self.frame(now, FrameBody::Update(update)));
             self.stats.updates_sent += 1;
         }

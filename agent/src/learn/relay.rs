@@ -113,16 +113,18 @@ impl RelayStore {
     /// What is due for relaying at `now`, given the newest global version the robot knows
     /// (for the staleness rule); drops what has run out.
     pub fn due(&mut self, now: u64, newest: u32) -> Vec<Relayed> {
-        let c = self.cfg.clone();
+        let c = &self.cfg;
         let retry = c.retry.max(1) as u64;
-        self.updates.retain(|_, k| match c.schedule {
-            Schedule::Sync => now.saturating_sub(k.heard) < c.deadline as u64,
-            Schedule::Async => newest.saturating_sub(k.item.base) <= c.staleness,
+        let (schedule, deadline, staleness) = (c.schedule, c.deadline as u64, c.staleness);
+        let keep_global = c.round as u64;
+        self.updates.retain(|_, k| match schedule {
+            Schedule::Sync => now.saturating_sub(k.heard) < deadline,
+            Schedule::Async => newest.saturating_sub(k.item.base) <= staleness,
         });
         if self
             .global
             .as_ref()
-            .is_some_and(|g| now.saturating_sub(g.heard) > c.round as u64)
+            .is_some_and(|g| now.saturating_sub(g.heard) > keep_global)
         {
             self.global = None;
         }
