@@ -228,3 +228,39 @@ fn a_reused_run_folder_gets_a_fresh_owner_only_key() {
     }
     assert_ne!(keys[0], keys[1], "every run has its own key");
 }
+
+#[test]
+fn keys_for_hand_started_agents_are_their_own_and_a_bad_master_is_named() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = TempDir::new("fl-keys");
+    let master = dir.join("lab.key");
+    std::fs::write(&master, "cd".repeat(32)).unwrap();
+    std::fs::set_permissions(&master, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let out = dir.join("keys");
+    let (m, o) = (master.to_str().unwrap(), out.to_str().unwrap());
+    let r = robowire(&["keys", "--master", m, "--agents", "3", "--out", o]);
+    assert!(r.status.success(), "{}", text(&r));
+    let key: [u8; 32] = [0xcd; 32];
+    let public = String::from_utf8_lossy(&r.stdout).trim().to_string();
+    assert_eq!(
+        public,
+        robowire_proto::learning::key_hex(&robowire_proto::trust::center_public(&key))
+    );
+    for i in 0..3u16 {
+        let f = out.join(format!("fl-agent-{i}.key"));
+        let mode = std::fs::metadata(&f).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600);
+        let own = robowire_proto::trust::robot_key(&key, robowire_proto::ids::AgentId(i));
+        let written = std::fs::read_to_string(&f).unwrap();
+        assert_eq!(written.trim(), robowire_proto::learning::key_hex(&own));
+        assert_ne!(written.trim(), "cd".repeat(32), "never the master key");
+    }
+    std::fs::set_permissions(&master, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let r = robowire(&["keys", "--master", m, "--agents", "3", "--out", o]);
+    assert_eq!(r.status.code(), Some(1), "{}", text(&r));
+    assert!(
+        text(&r).contains("lab.key") && text(&r).contains("readable by others"),
+        "{}",
+        text(&r)
+    );
+}
