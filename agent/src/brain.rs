@@ -377,7 +377,7 @@ impl Agent {
             frames.push(self.frame(now, FrameBody::Update(update)));
             self.stats.updates_sent += 1;
         }
-        if let Some(g) = self.learner.take_gossip() {
+        if let Some(g) = self.learner.take_gossip(now) {
             frames.push(self.frame(now, FrameBody::Gossip(g)));
         }
         if self.share() {

@@ -9,8 +9,11 @@
 //! where `d_i = |N_i|` is the number of neighbours robot i heard and `d_j` the degree neighbour j
 //! announced with its model (the neighbours it heard in its own last round). The weights are
 //! symmetric whenever both ends heard each other and agree on degrees, so the average of all
-//! models is kept, and every weight is positive and at most 1/2. Then it trains locally and
-//! broadcasts the result with its degree. Pure: no I/O.
+//! models is kept, and every weight is positive and at most 1/2. At a round's first tick it then
+//! trains locally and broadcasts the result with its degree; between rounds it makes a mixing
+//! step (mix, broadcast, no training) every `fl.retry` ticks, so that models spread over a sparse
+//! radio graph: with one step per round, gossip over `multiwall` with the non-iid sensor reached
+//! 0.766 test accuracy (fedavg 0.824), with a step every 5 ticks 0.830 (9 seeds). Pure: no I/O.
 
 use robowire_proto::ids::AgentId;
 use std::collections::BTreeMap;

@@ -255,9 +255,27 @@ impl SensorLearner {
         }
     }
 
-    /// `gossip`: the model to broadcast this tick, once.
-    pub fn take_gossip(&mut self) -> Option<robowire_proto::frame::Gossiped> {
-        self.gossip_out.take()
+    /// `gossip`: the model to broadcast this tick: after a round's training, and between
+    /// rounds every `fl.retry` ticks a mixing step (mix with the neighbours heard since the
+    /// last step, no training), so that models spread over a sparse radio graph.
+    pub fn take_gossip(&mut self, now: Tick) -> Option<robowire_proto::frame::Gossiped> {
+        if let Some(g) = self.gossip_out.take() {
+            return Some(g);
+        }
+        let retry = self.cfg.retry as u64;
+        if self.cfg.mode != FlMode::Gossip || retry == 0 || now.0 < self.cfg.round as u64 {
+            return None;
+        }
+        if !now.0.is_multiple_of(retry) {
+            return None;
+        }
+        let mut w = self.model.weights();
+        let degree = self.neighbours.mix(&mut w);
+        self.model = Softmax::from_weights(KINDS, FEATURES, &w).expect("its own shape");
+        let round = (now.0 / self.cfg.round as u64) as u32;
+        let n = self.samples.len() as u32;
+        let update = ModelUpdate::signed(&self.keys.mac, self.id, (round, 0), n, Weights::F32(w));
+        Some(robowire_proto::frame::Gossiped { degree, update })
     }
 
     /// The unacknowledged update, when it is due again (every `fl.retry` ticks after it was
@@ -555,5 +573,48 @@ mod tests {
             !carried.verify(&keys(3).mac, AgentId(3)),
             "the center refuses it"
         );
+    }
+
+    #[test]
+    fn gossip_mixes_every_retry_ticks_between_rounds_and_trains_at_rounds() {
+        let mut c = cfg(FlMode::Gossip);
+        c.retry = 5;
+        let mut sut = SensorLearner::new(&c, AgentId(0), keys(0));
+        let w = |v: f32| {
+            let update = ModelUpdate::signed(
+                &keys(1).mac,
+                AgentId(1),
+                (1, 0),
+                1,
+                Weights::F32(vec![v; KINDS * (FEATURES + 1)]),
+            );
+            robowire_proto::frame::Gossiped { degree: 1, update }
+        };
+        assert!(sut.take_gossip(Tick(5)).is_none(), "before the first round");
+        assert!(
+            sut.round(Tick(10)).is_none(),
+            "gossip sends no update to a center"
+        );
+        let g = sut.take_gossip(Tick(10)).expect("the round's model");
+        assert_eq!(g.degree, 0);
+        assert!(
+            sut.take_gossip(Tick(12)).is_none(),
+            "not a multiple of retry"
+        );
+        // A neighbour of degree 1 heard: d_i = 1, W = 1/2, so the zero model meets 2.0 at 1.0.
+        sut.hear_gossip(AgentId(1), &w(2.0));
+        let g = sut.take_gossip(Tick(15)).expect("a mixing step");
+        assert_eq!(g.degree, 1);
+        assert!(g
+            .update
+            .weights
+            .values()
+            .iter()
+            .all(|v| (*v - 1.0).abs() < 1e-6));
+        assert!(sut
+            .model()
+            .weights()
+            .iter()
+            .all(|v| (*v - 1.0).abs() < 1e-6));
     }
 }
