@@ -73,22 +73,8 @@ impl Setting {
                         .parse()
                         .map_err(|_| format!("`{s}`: byz `{v}` is not a count"))?
                 }
-                Some(("buf", v)) => {
-                    out.buffer = Some(
-                        v.parse()
-                            .ok()
-                            .filter(|k| *k <= 1024)
-                            .ok_or(format!("`{s}`: buf must be within 0..=1024"))?,
-                    )
-                }
-                Some(("relay", v)) => {
-                    out.relay = Some(
-                        v.parse()
-                            .ok()
-                            .filter(|h| *h <= 16)
-                            .ok_or(format!("`{s}`: relay must be within 0..=16"))?,
-                    )
-                }
+                Some(("buf", v)) => out.buffer = Some(count_up_to(s, "buf", v, 1024)?),
+                Some(("relay", v)) => out.relay = Some(count_up_to(s, "relay", v, 16)?),
                 None if p == "q8" => out.quant = 8,
                 None if p == "mw" => out.multiwall = true,
                 None if p == "sync" || p == "async" => out.schedule = Some(p.parse()?),
@@ -170,6 +156,14 @@ impl Setting {
         }
         s
     }
+}
+
+/// The value `v` of part `name` of setting `s`: a count within 0..=`max`.
+fn count_up_to(s: &str, name: &str, v: &str, max: u32) -> Result<u32, String> {
+    v.parse()
+        .ok()
+        .filter(|k| *k <= max)
+        .ok_or(format!("`{s}`: {name} must be within 0..={max}"))
 }
 
 /// `robowire learn`

@@ -1,0 +1,248 @@
+//! The robot's side of learning the dirt sensor: modes, updates and their resends, global
+//! models, relaying by a Byzantine robot, gossip.
+
+use super::*;
+use robowire_proto::geom::Action;
+
+fn outcome(cleaned: bool, wrong: Option<u8>) -> Outcome {
+    Outcome {
+        action: Action::Stay,
+        moved: false,
+        blocker: None,
+        cleaned,
+        wrong_mode: wrong,
+    }
+}
+
+fn cfg(mode: FlMode) -> FlConfig {
+    FlConfig {
+        mode,
+        round: 10,
+        ..FlConfig::default()
+    }
+}
+
+use robowire_proto::learning::KEY_LEN;
+
+const MASTER: [u8; KEY_LEN] = [4; KEY_LEN];
+
+fn keys(id: u16) -> RobotKeys {
+    RobotKeys::of(&MASTER, AgentId(id))
+}
+
+#[test]
+fn a_wrong_mode_teaches_the_kind_and_the_second_attempt_uses_it() {
+    let mut sut = SensorLearner::new(&cfg(FlMode::Local), AgentId(0), keys(0));
+    let c = Pos::new(2, 3);
+    let x = [0.1f32; FEATURES];
+    // The untrained prior predicts kind 0 (all scores equal, lowest index).
+    assert_eq!(sut.choose(c, Some(&x)), Some(0));
+    sut.outcome(c, &outcome(false, Some(2)));
+    assert_eq!(sut.choose(c, Some(&x)), Some(2), "the kind learned");
+    sut.outcome(c, &outcome(true, None));
+    assert_eq!(
+        sut.samples().iter().map(|s| s.y).collect::<Vec<_>>(),
+        vec![2, 2]
+    );
+    assert_eq!((sut.modes_chosen, sut.modes_wrong), (2, 1));
+    assert_eq!(sut.choose(c, None), None, "a clean cell needs no mode");
+}
+
+#[test]
+fn only_fedavg_sends_updates_and_they_verify() {
+    let key = keys(1);
+    let mut local = SensorLearner::new(&cfg(FlMode::Local), AgentId(1), key);
+    assert!(local.round(Tick(10)).is_none());
+    let mut fed = SensorLearner::new(&cfg(FlMode::Fedavg), AgentId(1), key);
+    assert!(fed.round(Tick(9)).is_none(), "not a round's first tick");
+    let u = fed.round(Tick(20)).expect("an update");
+    assert_eq!((u.round, u.samples), (2, 0));
+    assert!(u.verify(&key.mac, AgentId(1)));
+    assert!(
+        !u.verify(&keys(2).mac, AgentId(1)),
+        "its own key, no other robot's"
+    );
+    let mut off = SensorLearner::new(&cfg(FlMode::Off), AgentId(1), key);
+    assert!(off.round(Tick(10)).is_none());
+}
+
+#[test]
+fn a_byzantine_robot_sends_scaled_sign_flipped_weights() {
+    let mut c = cfg(FlMode::Fedavg);
+    c.byzantine = 1;
+    let mut sut = SensorLearner::new(&c, AgentId(0), keys(0));
+    let x = [1.0f32, 0.0, 0.0, 0.0, 0.0, 0.0];
+    sut.choose(Pos::new(0, 0), Some(&x));
+    sut.outcome(Pos::new(0, 0), &outcome(true, None));
+    let honest = {
+        let mut h = SensorLearner::new(&cfg(FlMode::Fedavg), AgentId(0), keys(0));
+        h.choose(Pos::new(0, 0), Some(&x));
+        h.outcome(Pos::new(0, 0), &outcome(true, None));
+        h.round(Tick(10)).unwrap().weights.values()
+    };
+    let poisoned = sut.round(Tick(10)).unwrap().weights.values();
+    for (h, p) in honest.iter().zip(&poisoned) {
+        assert!((p - POISON * h).abs() < 1e-6);
+    }
+}
+
+fn global(round: u32, acked: Vec<(AgentId, u32)>) -> GlobalModel {
+    let mut g = GlobalModel {
+        round,
+        weights: Weights::F32(vec![0.0; KINDS * (FEATURES + 1)]),
+        acked,
+        sig: vec![],
+    };
+    robowire_proto::trust::sign_global(&robowire_proto::trust::center_signing_key(&MASTER), &mut g);
+    g
+}
+
+#[test]
+fn an_update_is_resent_every_retry_ticks_until_acknowledged() {
+    let mut c = cfg(FlMode::Fedavg);
+    c.schedule = Schedule::Async;
+    c.retry = 5;
+    let mut sut = SensorLearner::new(&c, AgentId(2), keys(2));
+    let u = sut.round(Tick(10)).expect("round 1");
+    assert_eq!((u.round, u.base), (1, 0));
+    assert!(sut.resend(Tick(10)).is_none(), "just sent");
+    assert!(sut.resend(Tick(14)).is_none());
+    assert_eq!(sut.resend(Tick(15)), Some(u.clone()));
+    assert_eq!(sut.resend(Tick(20)), Some(u));
+    // Another robot's acknowledgement, or an older round of its own, is not its own.
+    sut.adopt(
+        Tick(0),
+        0,
+        &global(0, vec![(AgentId(1), 1), (AgentId(2), 0)]),
+    );
+    assert!(sut.pending_update());
+    // Acknowledged in a repeat of version 0, which is not adopted (the untrained prior).
+    assert!(!sut.adopt(Tick(0), 0, &global(0, vec![(AgentId(2), 1)])));
+    assert!(!sut.pending_update());
+    assert!(sut.resend(Tick(25)).is_none());
+    assert_eq!((sut.resent, sut.acked, sut.abandoned), (2, 1, 0));
+    // The next update is trained from the newest version adopted.
+    assert!(sut.adopt(Tick(0), 0, &global(3, vec![])));
+    assert_eq!(sut.round(Tick(20)).unwrap().base, 3);
+}
+
+#[test]
+fn an_update_the_center_would_refuse_is_given_up() {
+    // sync: past the deadline (5 ticks after the round's start).
+    let mut c = cfg(FlMode::Fedavg);
+    c.retry = 2;
+    c.deadline = 5;
+    let mut sut = SensorLearner::new(&c, AgentId(0), keys(0));
+    sut.round(Tick(10)).unwrap();
+    assert!(sut.resend(Tick(14)).is_some());
+    assert!(sut.resend(Tick(15)).is_none(), "the deadline");
+    assert_eq!((sut.abandoned, sut.pending_update()), (1, false));
+    // async: trained from version 0, and version 5 heard with staleness 4.
+    c.schedule = Schedule::Async;
+    c.staleness = 4;
+    let mut sut = SensorLearner::new(&c, AgentId(0), keys(0));
+    sut.round(Tick(10)).unwrap();
+    sut.adopt(Tick(0), 0, &global(4, vec![]));
+    assert!(
+        sut.resend(Tick(12)).is_some(),
+        "4 versions behind is still taken"
+    );
+    sut.adopt(Tick(0), 0, &global(5, vec![]));
+    assert!(sut.resend(Tick(14)).is_none());
+    assert_eq!(sut.abandoned, 1);
+    // One update outstanding at a time: the next round waits while it is younger than
+    // fl.staleness rounds (4 · 10 ticks), then replaces it.
+    sut.round(Tick(20)).unwrap();
+    assert!(sut.round(Tick(30)).is_none(), "one outstanding");
+    assert!(sut.round(Tick(50)).is_none());
+    sut.round(Tick(60)).unwrap();
+    assert_eq!(sut.abandoned, 2);
+}
+
+#[test]
+fn a_global_model_the_center_did_not_sign_is_refused() {
+    let mut sut = SensorLearner::new(&cfg(FlMode::Fedavg), AgentId(1), keys(1));
+    let mut forged = global(2, vec![]);
+    forged.weights = Weights::F32(vec![9.0; KINDS * (FEATURES + 1)]);
+    assert!(!sut.adopt(Tick(1), 1, &forged), "altered after signing");
+    let mut other = forged.clone();
+    robowire_proto::trust::sign_global(
+        &robowire_proto::trust::center_signing_key(&[5; KEY_LEN]),
+        &mut other,
+    );
+    assert!(
+        !sut.adopt(Tick(1), 1, &other),
+        "signed by another run's center"
+    );
+    assert_eq!((sut.globals_forged, sut.adopted()), (2, None));
+    assert!(sut.adopt(Tick(1), 1, &global(2, vec![])));
+}
+
+#[test]
+fn a_byzantine_relay_alters_what_it_carries_and_the_mac_shows_it() {
+    let mut c = cfg(FlMode::Fedavg);
+    c.schedule = Schedule::Async;
+    c.relay_hops = 3;
+    c.retry = 5;
+    c.byzantine = 1;
+    let mut honest = SensorLearner::new(&c, AgentId(3), keys(3));
+    let x = [1.0f32, 0.0, 0.0, 0.0, 0.0, 0.0];
+    honest.choose(Pos::new(0, 0), Some(&x));
+    honest.outcome(Pos::new(0, 0), &outcome(true, None));
+    let u = honest.round(Tick(10)).unwrap();
+    let mut byz = SensorLearner::new(&c, AgentId(0), keys(0));
+    assert!(byz.relay.hear_update(10, AgentId(3), 0, &u));
+    let out = byz.relay_due(Tick(11));
+    let robowire_proto::frame::RelayItem::Update(carried) = &out[0].item else {
+        panic!("an update");
+    };
+    assert_ne!(carried.weights, u.weights, "altered");
+    assert!(u.verify(&keys(3).mac, AgentId(3)));
+    assert!(
+        !carried.verify(&keys(3).mac, AgentId(3)),
+        "the center refuses it"
+    );
+}
+
+#[test]
+fn gossip_mixes_every_retry_ticks_between_rounds_and_trains_at_rounds() {
+    let mut c = cfg(FlMode::Gossip);
+    c.retry = 5;
+    let mut sut = SensorLearner::new(&c, AgentId(0), keys(0));
+    let w = |v: f32| {
+        let update = ModelUpdate::signed(
+            &keys(1).mac,
+            AgentId(1),
+            (1, 0),
+            1,
+            Weights::F32(vec![v; KINDS * (FEATURES + 1)]),
+        );
+        robowire_proto::frame::Gossiped { degree: 1, update }
+    };
+    assert!(sut.take_gossip(Tick(5)).is_none(), "before the first round");
+    assert!(
+        sut.round(Tick(10)).is_none(),
+        "gossip sends no update to a center"
+    );
+    let g = sut.take_gossip(Tick(10)).expect("the round's model");
+    assert_eq!(g.degree, 0);
+    assert!(
+        sut.take_gossip(Tick(12)).is_none(),
+        "not a multiple of retry"
+    );
+    // A neighbour of degree 1 heard: d_i = 1, W = 1/2, so the zero model meets 2.0 at 1.0.
+    sut.hear_gossip(AgentId(1), &w(2.0));
+    let g = sut.take_gossip(Tick(15)).expect("a mixing step");
+    assert_eq!(g.degree, 1);
+    assert!(g
+        .update
+        .weights
+        .values()
+        .iter()
+        .all(|v| (*v - 1.0).abs() < 1e-6));
+    assert!(sut
+        .model()
+        .weights()
+        .iter()
+        .all(|v| (*v - 1.0).abs() < 1e-6));
+}
