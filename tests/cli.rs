@@ -75,6 +75,9 @@ fn bad_flags_exit_non_zero_naming_the_value() {
         &["agent-9"],
     );
     fails_naming(&["run", "--domain", "bad/domain"], &["bad/domain"]);
+    for cmd in ["sweep", "radio", "learn", "fuzz"] {
+        fails_naming(&[cmd, "--jobs", "0"], &["--jobs", "0", "at least 1"]);
+    }
     fails_naming(
         &["agent", "--id", "9", "--agents", "2", "--domain", "x"],
         &["--id 9"],

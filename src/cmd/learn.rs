@@ -213,7 +213,7 @@ pub struct LearnCmd {
     #[arg(long, value_name = "DIR", default_value = "learn")]
     out: PathBuf,
     /// Worker threads [default: all cores]
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cmd::pool::parse_jobs)]
     jobs: Option<usize>,
     /// The base scenario; its fl mode, aggregator, byzantine, quant, medium kind, PER and seed
     /// are replaced by the experiment's

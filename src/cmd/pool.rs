@@ -13,6 +13,15 @@ pub fn jobs(jobs: Option<usize>) -> usize {
     })
 }
 
+/// Parses `--jobs`: a worker count of at least 1.
+pub fn parse_jobs(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("at least 1 worker".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 /// `f(i, item)` of every item (`i` its index) on `jobs` threads, results in the items'
 /// order; progress on stderr every 10 items, prefixed `label`. The first error stops the
 /// workers and is returned.
@@ -64,6 +73,13 @@ pub fn map<T: Sync, R: Send>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_worker_count_is_at_least_one() {
+        assert_eq!(parse_jobs("3"), Ok(3));
+        assert!(parse_jobs("0").unwrap_err().contains("at least 1"));
+        assert!(parse_jobs("x").is_err());
+    }
 
     #[test]
     fn results_keep_the_items_order_and_an_error_is_returned() {

@@ -36,7 +36,7 @@ pub struct SweepCmd {
     #[arg(long, value_name = "DIR", default_value = "sweep")]
     out: PathBuf,
     /// Worker threads [default: all cores]
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cmd::pool::parse_jobs)]
     jobs: Option<usize>,
     /// Floors to run on instead of the scenario's, comma-separated: .map files, or folders of
     /// them; each gets its own subfolder of --out, and results.md sums them up per family and

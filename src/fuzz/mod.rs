@@ -40,6 +40,9 @@ pub struct FuzzCmd {
     /// Write the seed inputs into the corpus folder (made afresh from a short run) and stop
     #[arg(long)]
     write_corpus: bool,
+    /// Targets fuzzed at once, one per thread [default: every core]
+    #[arg(long, value_parser = crate::cmd::pool::parse_jobs)]
+    jobs: Option<usize>,
     /// Where findings and fuzz.csv go
     #[arg(long, value_name = "DIR", default_value = "fuzz-findings")]
     out: PathBuf,
@@ -83,13 +86,18 @@ impl FuzzCmd {
             .collect::<Result<_>>()?;
         std::fs::create_dir_all(&self.out)
             .with_context(|| format!("--out {}: cannot create it", self.out.display()))?;
-        let watch = Watchdog::start(self.out.clone());
         quiet_panics();
-        let mut rows = Vec::new();
-        for (t, corpus) in targets.into_iter().zip(corpora) {
-            let tally = fuzz(t, &corpus, self.inputs, self.seed, &self.out, &watch)?;
-            print_row(t, &tally, rows.is_empty());
-            rows.push((t, tally));
+        // Each target runs on a worker of its own, watched by its own watchdog; the tallies do
+        // not depend on the worker count (each target's mutations come from its own seed).
+        let work: Vec<_> = targets.into_iter().zip(corpora).collect();
+        let jobs = crate::cmd::pool::jobs(self.jobs).min(work.len());
+        let tallies = crate::cmd::pool::map(&work, jobs, "fuzz", |_, (t, corpus)| {
+            let watch = Watchdog::start(self.out.clone());
+            fuzz(*t, corpus, self.inputs, self.seed, &self.out, &watch)
+        })?;
+        let rows: Vec<(Target, Tally)> = work.iter().map(|(t, _)| *t).zip(tallies).collect();
+        for (i, (t, tally)) in rows.iter().enumerate() {
+            print_row(*t, tally, i == 0);
         }
         let csv = to_csv(&rows);
         robowire_proto::files::write_atomic(self.out.join("fuzz.csv"), csv)?;

@@ -115,7 +115,7 @@ pub struct RadioCmd {
     #[arg(long, value_name = "DIR", default_value = "radio")]
     out: PathBuf,
     /// Worker threads [default: all cores]
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cmd::pool::parse_jobs)]
     jobs: Option<usize>,
     /// Floors to run on instead of the scenario's, comma-separated: .map files, or folders of
     /// them (e.g. maps/corpus); each gets its own subfolder of --out, and radio.md sums them
