@@ -382,21 +382,30 @@ impl Engine {
         steps
     }
 
-    /// Every offset the agents found, with how and when.
+    /// Every offset the agents found, with how and when, and when they took it back.
     fn found_offsets(&self) -> Vec<FoundOffset> {
         self.agents
             .iter()
             .flat_map(|a| {
-                a.alignment()
-                    .methods()
-                    .into_iter()
-                    .map(move |(peer, offset, how)| FoundOffset {
+                let held = a.alignment().methods().into_iter().map(move |(peer, offset, how)| {
+                    FoundOffset {
                         agent: a.id().0,
                         peer: peer.0,
                         offset,
                         method: how.name().to_string(),
                         tick: a.alignment().found_at(peer).map_or(0, |t| t.0),
-                    })
+                        retracted: None,
+                    }
+                });
+                let gone = a.alignment().history().iter().map(move |r| FoundOffset {
+                    agent: a.id().0,
+                    peer: r.peer.0,
+                    offset: r.offset,
+                    method: r.method.name().to_string(),
+                    tick: r.found.0,
+                    retracted: Some(r.at.0),
+                });
+                gone.chain(held)
             })
             .collect()
     }

@@ -80,6 +80,10 @@ pub struct Summary {
     /// Robot-ticks during which a robot held a wrong offset (should stay 0).
     #[serde(default)]
     pub wrong_offset_ticks: u64,
+    /// Offsets the robots took back, right or wrong (a peer's facts contradicted their own
+    /// sensing, or the offset they were composed from went).
+    #[serde(default)]
+    pub offsets_retracted: u64,
     /// With typed dirt: ticks a robot spent on a dirty cell with the wrong cleaning mode.
     pub wrong_mode_ticks: Option<u64>,
     /// With typed dirt: right modes over all mode choices on dirty cells.
@@ -346,6 +350,7 @@ impl Summary {
             offsets_wrong: r.offsets.wrong,
             first_offset_tick: r.offsets.first_tick,
             wrong_offset_ticks: r.offsets.wrong_offset_ticks,
+            offsets_retracted: r.offsets.retracted,
             wrong_mode_ticks: s.fl.mode.typed().then_some(o.wrong_mode_ticks),
             mode_accuracy: s
                 .fl
@@ -467,13 +472,14 @@ impl Summary {
             .collect();
         let pairs = u64::from(self.agents) * u64::from(self.agents.saturating_sub(1));
         format!(
-            "sharing     align {}: {} offsets found of {} ordered pairs ({}), {} wrong ({} robot-ticks), first at tick {}\n",
+            "sharing     align {}: {} offsets found of {} ordered pairs ({}), {} wrong ({} robot-ticks), {} taken back, first at tick {}\n",
             self.align,
             self.offsets_found.values().sum::<u64>(),
             pairs,
             if found.is_empty() { "none".into() } else { found.join(", ") },
             self.offsets_wrong,
             self.wrong_offset_ticks,
+            self.offsets_retracted,
             self.first_offset_tick.map_or("-".to_string(), |t| t.to_string()),
         )
     }

@@ -33,10 +33,13 @@ struct Cell {
     read_dirty: u32,
     /// Read at least once.
     read: bool,
-    /// An aligned peer said it cleaned the cell.
-    peer_cleaned: bool,
+    /// The aligned peer that said it cleaned the cell (its id + 1; 0: none).
+    cleaned_by: u16,
     /// Known free from a peer's map only, not yet read by this agent.
     unsure: bool,
+    /// The peer whose merged fact made the cell known (its id + 1), until this agent senses
+    /// the cell itself; 0 for cells it sensed (or does not know). See [`provenance`].
+    from: u16,
 }
 
 /// The bounding rectangle of the known cells, `(lo, hi)` both included (`lo.x > hi.x`: none),
@@ -94,6 +97,10 @@ pub struct Belief {
     found_clean: Vec<(Pos, u64)>,
     #[serde(skip)]
     rect: KnownRect,
+    /// Peers whose merged facts this agent's own sensing contradicted since the last
+    /// [`Belief::take_contradicted`].
+    #[serde(skip)]
+    contradicted: Vec<robowire_proto::ids::AgentId>,
 }
 
 impl Belief {
@@ -121,6 +128,7 @@ impl Belief {
             found_clean: Vec::new(),
             clean_from: HashMap::default(),
             rect: KnownRect::empty(),
+            contradicted: Vec::new(),
         };
         b.mark_free(Pos::new(0, 0));
         b
@@ -202,22 +210,11 @@ impl Belief {
         self.cell(p).known
     }
 
-    /// Records a cell a peer knows free: known free, but not believed dirty until this agent
-    /// reads it itself (the peer may have cleaned it since).
-    pub fn mark_free_unsure(&mut self, p: Pos) {
-        if self.known(p) == Known::Unknown {
-            self.mark_free(p);
-            let c = self.cell_mut(p);
-            c.dirty_log_odds = f32::NEG_INFINITY;
-            c.unsure = true;
-        }
-    }
-
-    /// Known free from a peer's map only ([`Belief::mark_free_unsure`]): never read by this
+    /// Known free from a peer's map only ([`Belief::merge_free`]): never read by this
     /// agent, and no aligned peer said it cleaned it.
     pub fn unsure(&self, p: Pos) -> bool {
         let c = self.cell(p);
-        c.unsure && !c.read && !c.peer_cleaned && !c.visited
+        c.unsure && !c.read && c.cleaned_by == 0 && !c.visited
     }
 
     /// Known free.
@@ -283,7 +280,7 @@ impl Belief {
 
     /// Records that the agent stood on `p` for a tick and so cleaned it.
     pub fn mark_cleaned(&mut self, p: Pos) {
-        self.mark_free(p);
+        self.sensed(p, Known::Free);
         let c = self.cell_mut(p);
         let first = !c.visited;
         c.visited = true;
@@ -298,20 +295,6 @@ impl Belief {
                 robowire_proto::frame::CellFact::Cleaned(Tick(u64::from(from))),
             ));
         }
-    }
-
-    /// Records that a peer cleaned `p`: it is clean for sure (R− in the reward map), though
-    /// this agent never stood on it.
-    pub fn mark_cleaned_by_peer(&mut self, p: Pos) {
-        self.mark_free(p);
-        let c = self.cell_mut(p);
-        c.dirty_log_odds = f32::NEG_INFINITY;
-        c.peer_cleaned = true;
-    }
-
-    /// An aligned peer said it cleaned `p` ([`Belief::mark_cleaned_by_peer`]).
-    pub fn peer_cleaned(&self, p: Pos) -> bool {
-        self.cell(p).peer_cleaned
     }
 
     /// Forgets the changes recorded after the first `len` (facts merged from peers are not
@@ -357,7 +340,7 @@ impl Belief {
     /// within two readings' worth of evidence so a cell read dirty long ago can be seen cleaned
     /// by a peer after a few clean readings. With exact readings (`pe = 0`) the last reading wins.
     pub fn read(&mut self, p: Pos, dirty: bool) {
-        self.mark_free(p);
+        self.sensed(p, Known::Free);
         let w = self.weight;
         let prior = self.prior;
         let now = self.now;
@@ -385,6 +368,12 @@ impl Belief {
 
     /// Records a cell seen blocked.
     pub fn mark_obstacle(&mut self, p: Pos) {
+        self.sensed(p, Known::Obstacle);
+        self.set_obstacle(p);
+    }
+
+    /// Makes `p` an obstacle, whoever said so.
+    fn set_obstacle(&mut self, p: Pos) {
         let c = self.cell_mut(p);
         let was_free = c.known == Known::Free;
         let new = c.known != Known::Obstacle;
@@ -484,5 +473,6 @@ impl Belief {
     }
 }
 
+pub mod provenance;
 #[cfg(test)]
 mod tests;

@@ -104,6 +104,9 @@ pub struct AgentStats {
     pub offsets_mirrored: u64,
     /// Offsets proposed by both sides from cleaning evidence.
     pub offsets_cleaning: u64,
+    /// Offsets taken back: a peer's facts contradicted this agent's sensing, an offset they
+    /// were composed from went, or the peer they rest on took them back.
+    pub offsets_retracted: u64,
     /// Grid matches tried.
     pub matches_tried: u64,
     /// Grid matches refused as ambiguous.
@@ -115,7 +118,8 @@ pub struct AgentStats {
     pub proposals_withdrawn: u64,
     /// Peer facts merged into the own map.
     pub facts_merged: u64,
-    /// Peer obstacles that contradicted a cell this agent knows free (ignored).
+    /// Peer facts that contradicted what this agent knows (its own sensing: the peer's offset
+    /// is taken back; another peer's word: the first word stands).
     pub facts_conflicting: u64,
     /// Model updates sent to the fusion center.
     pub updates_sent: u64,
@@ -365,6 +369,11 @@ impl Agent {
                         .hear_beacon(d.from, sent, t.beacon, now, share, stats);
                     self.team.hear_moves(d.from, sent, (t.heading, t.moved));
                 }
+                FrameBody::Retracted(list) if share => {
+                    let (b, stats) = (&mut self.belief, &mut self.stats);
+                    self.team.hear_retractions(d.from, &list, now, b, stats);
+                }
+                FrameBody::Retracted(_) => {}
             }
         }
     }
@@ -394,7 +403,7 @@ impl Agent {
             self.team
                 .check_proposals(now, &self.belief, &mut self.stats);
         }
-        self.team.merge_into(&mut self.belief, &mut self.stats);
+        self.team.merge_into(&mut self.belief, now, &mut self.stats);
         let silence = self.cfg.peer_silence;
         if silence == PeerSilence::Predict {
             self.team.learn_moves(&self.belief);
@@ -429,6 +438,10 @@ impl Agent {
                 FrameBody::Beacon(beacon)
             };
             frames.push(self.frame(now, body));
+            let retracted = self.team.retractions();
+            if !retracted.is_empty() {
+                frames.push(self.frame(now, FrameBody::Retracted(retracted)));
+            }
             let changes = self.belief.take_changes();
             let mut bodies = split(&changes, &mut self.map_seq, false);
             if changes.is_empty() {

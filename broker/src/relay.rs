@@ -254,7 +254,9 @@ impl Broker {
             .is_some_and(|f| !matches!(f.body, FrameBody::Global(_)));
         let kind = match decoded.as_ref().map(|f| &f.body) {
             _ if !valid => FrameKind::Malformed,
-            Some(FrameBody::Beacon(_) | FrameBody::Tracked(_)) => FrameKind::Beacon,
+            Some(FrameBody::Beacon(_) | FrameBody::Tracked(_) | FrameBody::Retracted(_)) => {
+                FrameKind::Beacon
+            }
             Some(FrameBody::Map(_)) => FrameKind::Map,
             Some(FrameBody::Update(_)) => FrameKind::Update,
             Some(FrameBody::Relay(_)) => FrameKind::Relay,

@@ -79,7 +79,14 @@ pub enum FrameBody {
     /// `peer_silence = "predict"`: a position beacon with the sender's last moves, from which
     /// a receiver learns how peers move (one sample per beacon heard, however many were lost).
     Tracked(Tracked),
+    /// Offsets the sender took back, each a peer and its origin in the sender's frame (its
+    /// latest [`MAX_RETRACTIONS`], repeated each tick it sends a beacon while it has any): a
+    /// receiver drops what it composed from them.
+    Retracted(Vec<(AgentId, Pos)>),
 }
+
+/// Most retractions one frame lists.
+pub const MAX_RETRACTIONS: usize = 16;
 
 /// A beacon and the sender's last two moves (absolute directions; `Stay` for none).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -160,6 +167,9 @@ impl RadioFrame {
                     && m.cells.iter().all(|(p, _)| cell(p))
             }
             FrameBody::Update(_) | FrameBody::Gossip(_) => true,
+            FrameBody::Retracted(list) => {
+                list.len() <= MAX_RETRACTIONS && list.iter().all(|(_, o)| offset(o))
+            }
             FrameBody::Global(g) => global_ok(g),
             FrameBody::Relay(r) => {
                 (1..=MAX_HOPS).contains(&r.hops)
@@ -214,5 +224,12 @@ mod bounds_tests {
         assert!(map(vec![(Pos::new(5, -5), CellFact::Free)], Some((0, 2))).within_bounds());
         assert!(!map(vec![(Pos::new(5, -5), CellFact::Free)], Some((2, 2))).within_bounds());
         assert!(!map(vec![(Pos::new(i32::MIN, 0), CellFact::Obstacle)], None).within_bounds());
+        let retracted = |n: usize, o: Pos| RadioFrame {
+            body: FrameBody::Retracted(vec![(AgentId(4), o); n]),
+            ..beacon(Pos::new(0, 0), Pos::new(0, 0))
+        };
+        assert!(retracted(MAX_RETRACTIONS, Pos::new(2 * side - 1, 0)).within_bounds());
+        assert!(!retracted(MAX_RETRACTIONS + 1, Pos::new(0, 0)).within_bounds());
+        assert!(!retracted(1, Pos::new(2 * side, 0)).within_bounds());
     }
 }

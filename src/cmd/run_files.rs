@@ -94,7 +94,8 @@ pub fn merge_recording(run_dir: &Path, agents: u16, found: &[FoundOffset], origi
     }
 }
 
-/// The offsets the agents found, read from the `offset_found` events of their logs.
+/// The offsets the agents found, read from the `offset_found` events of their logs, each
+/// marked with the tick of its `offset_retracted` event if the agent took it back.
 pub fn offsets_from_logs(run_dir: &Path, agents: u16) -> Result<Vec<FoundOffset>> {
     let mut found = Vec::new();
     for i in 0..agents {
@@ -105,20 +106,29 @@ pub fn offsets_from_logs(run_dir: &Path, agents: u16) -> Result<Vec<FoundOffset>
         for (n, line) in text.lines().enumerate() {
             if line.contains("\"offset_found\"") {
                 found.push(offset_of_line(&path, n + 1, line)?);
+            } else if line.contains("\"offset_retracted\"") {
+                let r = offset_of_line(&path, n + 1, line)?;
+                let held = found.iter_mut().rev().find(|f| {
+                    (f.agent, f.peer, f.offset) == (r.agent, r.peer, r.offset)
+                        && f.retracted.is_none()
+                });
+                if let Some(f) = held {
+                    f.retracted = Some(r.tick);
+                }
             }
         }
     }
     Ok(found)
 }
 
-/// One `offset_found` event of `path`'s line `n`.
+/// One `offset_found` (or `offset_retracted`) event of `path`'s line `n`.
 fn offset_of_line(path: &Path, n: usize, line: &str) -> Result<FoundOffset> {
     let v: serde_json::Value = serde_json::from_str(line)
         .with_context(|| format!("{}:{n}: not a JSON line", path.display()))?;
     let f = &v["fields"];
     let num = |k: &str| {
         f[k].as_i64()
-            .with_context(|| format!("{}:{n}: offset_found without `{k}`", path.display()))
+            .with_context(|| format!("{}:{n}: an offset event without `{k}`", path.display()))
     };
     Ok(FoundOffset {
         agent: num("agent")? as u16,
@@ -126,6 +136,7 @@ fn offset_of_line(path: &Path, n: usize, line: &str) -> Result<FoundOffset> {
         offset: Pos::new(num("x")? as i32, num("y")? as i32),
         method: f["method"].as_str().unwrap_or("unknown").to_string(),
         tick: num("tick")? as u64,
+        retracted: None,
     })
 }
 

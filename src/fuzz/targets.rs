@@ -360,21 +360,32 @@ pub fn seeds(target: Target) -> Vec<Vec<u8>> {
     }
 }
 
-/// A beacon frame as `predict` robots send it (with a heading and a last move), so that the
-/// corpus holds that kind too; `None` for other frames.
-fn tracked_twin(bytes: &[u8]) -> Option<Vec<u8>> {
+/// A beacon frame as `predict` robots send it (with a heading and a last move) and a
+/// retraction frame of the beacon's offsets, so that the corpus holds those kinds too; none
+/// for other frames.
+fn beacon_twins(bytes: &[u8]) -> Vec<Vec<u8>> {
     use robowire_proto::frame::{FrameBody, Tracked};
     use robowire_proto::geom::Action;
-    let mut f = codec::decode_frame(bytes).ok()?;
-    let FrameBody::Beacon(beacon) = f.body else {
-        return None;
+    let Ok(mut f) = codec::decode_frame(bytes) else {
+        return Vec::new();
     };
+    let FrameBody::Beacon(beacon) = f.body.clone() else {
+        return Vec::new();
+    };
+    let mut twins = Vec::new();
+    if !beacon.offsets.is_empty() {
+        let mut list = beacon.offsets.clone();
+        list.truncate(robowire_proto::frame::MAX_RETRACTIONS);
+        f.body = FrameBody::Retracted(list);
+        twins.push(codec::encode_frame(&f));
+    }
     f.body = FrameBody::Tracked(Tracked {
         beacon,
         heading: Action::Forward,
         moved: Action::Left,
     });
-    Some(codec::encode_frame(&f))
+    twins.push(codec::encode_frame(&f));
+    twins
 }
 
 fn run_seeds(target: Target) -> Vec<Vec<u8>> {
@@ -399,7 +410,7 @@ fn run_seeds(target: Target) -> Vec<Vec<u8>> {
         }
         (Target::Frame, Message::Step(step)) => {
             out.extend(step.frames.iter().cloned());
-            out.extend(step.frames.iter().filter_map(|f| tracked_twin(f)));
+            out.extend(step.frames.iter().flat_map(|f| beacon_twins(f)));
         }
         (Target::Hearing, Message::Inbox(inbox)) if !inbox.frames.is_empty() => {
             out.push(inbox.frames.iter().flat_map(|d| d.bytes.clone()).collect())
@@ -446,14 +457,16 @@ mod tests {
             assert_eq!(accepted, seeds.len(), "{t:?}: every seed decodes");
             assert_eq!(h.feed(b"\x00garbage"), Verdict::Refused, "{t:?}");
         }
-        // Frames of both beacon kinds are among the frame seeds.
-        let tracked = seeds(Target::Frame).iter().any(|b| {
-            matches!(
-                codec::decode_frame(b).map(|f| f.body),
-                Ok(robowire_proto::frame::FrameBody::Tracked(_))
-            )
-        });
+        // Frames of both beacon kinds and retractions are among the frame seeds.
+        use robowire_proto::frame::FrameBody;
+        let bodies: Vec<FrameBody> = seeds(Target::Frame)
+            .iter()
+            .filter_map(|b| codec::decode_frame(b).ok().map(|f| f.body))
+            .collect();
+        let tracked = bodies.iter().any(|b| matches!(b, FrameBody::Tracked(_)));
         assert!(tracked, "a predict robot's beacon among the seeds");
+        let retracted = bodies.iter().any(|b| matches!(b, FrameBody::Retracted(_)));
+        assert!(retracted, "a retraction among the seeds");
     }
 
     #[test]

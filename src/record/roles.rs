@@ -233,11 +233,11 @@ impl AgentPart {
     }
 }
 
-/// Logs every offset found at its tick, marked right or wrong against the true origins.
+/// Logs every offset found at its tick, marked right or wrong against the true origins, and
+/// every one taken back at the tick it went.
 pub fn alignment(rec: &mut Recorder, found: &[FoundOffset], origins: &[Pos]) -> Result<()> {
-    let mut sorted: Vec<&FoundOffset> = found.iter().collect();
-    sorted.sort_by_key(|f| (f.tick, f.agent, f.peer));
-    for f in sorted {
+    let mut lines: Vec<(u64, u16, u16, String, bool)> = Vec::new();
+    for f in found {
         let right = alignment_check::is_right(f, origins);
         let text = format!(
             "robot {} found robot {}'s frame at ({}, {}) by {}{}",
@@ -252,8 +252,24 @@ pub fn alignment(rec: &mut Recorder, found: &[FoundOffset], origins: &[Pos]) -> 
                 ": WRONG (disagrees with the truth)"
             }
         );
-        let line = scene::log_line(f.tick, &format!("robot-{}", f.agent), text, !right);
-        rec.log(topic::ALIGNMENT, f.tick, &line)?;
+        lines.push((f.tick, f.agent, f.peer, text, !right));
+        if let Some(t) = f.retracted {
+            let text = format!(
+                "robot {} took back robot {}'s frame at ({}, {}), found at tick {} ({})",
+                f.agent,
+                f.peer,
+                f.offset.x,
+                f.offset.y,
+                f.tick,
+                if right { "it was right" } else { "it was wrong" }
+            );
+            lines.push((t, f.agent, f.peer, text, false));
+        }
+    }
+    lines.sort_by_key(|(t, a, p, _, _)| (*t, *a, *p));
+    for (t, agent, _, text, warn) in lines {
+        let line = scene::log_line(t, &format!("robot-{agent}"), text, warn);
+        rec.log(topic::ALIGNMENT, t, &line)?;
     }
     Ok(())
 }

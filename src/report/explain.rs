@@ -34,6 +34,7 @@ const EXACT: &[(&str, &str)] = &[
     ("offsets_wrong", "offsets found that disagree with the true frames (0 in a trustworthy run)"),
     ("first_offset_tick", "the first tick any robot knew where another robot's frame lies"),
     ("wrong_offset_ticks", "robot-ticks during which a robot held a wrong offset (0 in a trustworthy run)"),
+    ("offsets_retracted", "offsets the robots took back because a peer's facts contradicted their own sensing (with every offset composed from them); 0 when no offset was ever wrong"),
     ("wrong_mode_ticks", "typed dirt: robot-ticks on a dirty cell with the wrong cleaning mode"),
     ("mode_accuracy", "typed dirt: the share of dirty cells a robot met with the right cleaning mode"),
     ("version", "the robowire version that ran it"),

@@ -18,6 +18,8 @@ pub struct FoundOffset {
     pub method: String,
     /// The tick it was found at.
     pub tick: u64,
+    /// The tick the agent took it back at, if it did.
+    pub retracted: Option<u64>,
 }
 
 /// The run's offset figures, as `summary.json` reports them.
@@ -30,28 +32,48 @@ pub struct OffsetStats {
     /// The first tick any agent knew any offset.
     pub first_tick: Option<u64>,
     /// Robot-ticks during which a robot held at least one wrong offset (should be 0): an offset
-    /// found in tick t is in use from tick t + 1 to the run's last tick (offsets are never
-    /// dropped once taken).
+    /// found in tick t is in use from tick t + 1 to the run's last tick, or to the tick before
+    /// the one it was taken back in.
     #[serde(default)]
     pub wrong_offset_ticks: u64,
+    /// Offsets taken back (right or wrong).
+    #[serde(default)]
+    pub retracted: u64,
 }
 
 /// Checks every found offset against the world's `origins`; `ticks` is the number of ticks
 /// the run played.
 pub fn check(found: &[FoundOffset], origins: &[Pos], ticks: u64) -> OffsetStats {
     let mut s = OffsetStats::default();
-    let mut first_wrong: BTreeMap<u16, u64> = BTreeMap::new();
+    // Per agent, the ticks [from, to) it held a wrong offset in.
+    let mut wrong_held: BTreeMap<u16, Vec<(u64, u64)>> = BTreeMap::new();
     for f in found {
         *s.found.entry(f.method.clone()).or_default() += 1;
+        s.retracted += u64::from(f.retracted.is_some());
         if !is_right(f, origins) {
             s.wrong += 1;
-            let t = first_wrong.entry(f.agent).or_insert(f.tick);
-            *t = (*t).min(f.tick);
+            let to = f.retracted.unwrap_or(u64::MAX).min(ticks.saturating_add(1));
+            let from = f.tick.saturating_add(1);
+            wrong_held.entry(f.agent).or_default().push((from, to.max(from)));
         }
         s.first_tick = Some(s.first_tick.map_or(f.tick, |t| t.min(f.tick)));
     }
-    s.wrong_offset_ticks = first_wrong.values().map(|t| ticks.saturating_sub(*t)).sum();
+    s.wrong_offset_ticks = wrong_held.into_values().map(covered).sum();
     s
+}
+
+/// How many ticks the half-open spans cover together.
+fn covered(mut spans: Vec<(u64, u64)>) -> u64 {
+    spans.sort_unstable();
+    let (mut total, mut reached) = (0, 0);
+    for (from, to) in spans {
+        let from = from.max(reached);
+        if to > from {
+            total += to - from;
+            reached = to;
+        }
+    }
+    total
 }
 
 /// Whether `f` agrees with the true frame origins (`origin(peer) − origin(agent)`).
@@ -63,11 +85,12 @@ pub fn is_right(f: &FoundOffset, origins: &[Pos]) -> bool {
 }
 
 /// The columns of `offsets.csv`, in order.
-pub const CSV_HEADER: &str = "tick,robot,peer,method,x,y,right";
+pub const CSV_HEADER: &str = "tick,robot,peer,method,x,y,right,retracted";
 
 /// `offsets.csv`: one line per offset found, by tick, then robot, then peer: when robot
 /// found where peer's frame origin lies in its own frame (`x`, `y`), how, and whether that
-/// agrees with the truth (`right`: `true` or `false`).
+/// agrees with the truth (`right`: `true` or `false`), and the tick it took it back at
+/// (`retracted`, empty if it kept it).
 pub fn to_csv(found: &[FoundOffset], origins: &[Pos]) -> String {
     let mut sorted: Vec<&FoundOffset> = found.iter().collect();
     sorted.sort_by_key(|f| (f.tick, f.agent, f.peer));
@@ -75,14 +98,15 @@ pub fn to_csv(found: &[FoundOffset], origins: &[Pos]) -> String {
     out.push('\n');
     for f in sorted {
         out.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{}\n",
             f.tick,
             f.agent,
             f.peer,
             f.method,
             f.offset.x,
             f.offset.y,
-            is_right(f, origins)
+            is_right(f, origins),
+            f.retracted.map(|t| t.to_string()).unwrap_or_default()
         ));
     }
     out
@@ -101,6 +125,7 @@ mod tests {
             offset: Pos::new(-6, 4),
             method: "rendezvous".into(),
             tick: 30,
+            retracted: None,
         };
         let bad = FoundOffset {
             agent: 1,
@@ -108,6 +133,7 @@ mod tests {
             offset: Pos::new(6, -3),
             method: "relayed".into(),
             tick: 12,
+            retracted: None,
         };
         let later = FoundOffset {
             tick: 40,
@@ -132,6 +158,7 @@ mod tests {
                 offset: Pos::new(-6, 4),
                 method: "rendezvous".into(),
                 tick: 30,
+                retracted: None,
             },
             FoundOffset {
                 agent: 1,
@@ -139,11 +166,36 @@ mod tests {
                 offset: Pos::new(6, -3),
                 method: "match".into(),
                 tick: 12,
+                retracted: Some(50),
             },
         ];
         assert_eq!(
             to_csv(&found, &origins),
-            "tick,robot,peer,method,x,y,right\n12,1,0,match,6,-3,false\n30,0,1,rendezvous,-6,4,true\n"
+            "tick,robot,peer,method,x,y,right,retracted\n12,1,0,match,6,-3,false,50\n\
+             30,0,1,rendezvous,-6,4,true,\n"
         );
+    }
+
+    #[test]
+    fn a_wrong_offset_taken_back_counts_only_the_ticks_it_was_held() {
+        let origins = [Pos::new(0, 0), Pos::new(4, 9), Pos::new(1, 1)];
+        let wrong = |peer: u16, tick: u64, retracted: Option<u64>| FoundOffset {
+            agent: 0,
+            peer,
+            offset: Pos::new(50, 50),
+            method: "match".into(),
+            tick,
+            retracted,
+        };
+        // Agent 0 held a wrong offset of peer 1 in ticks 11..=19 (found in 10, taken back in
+        // 20): 9 ticks; one of peer 2 in ticks 16..=29 overlaps it: together ticks 11..=29, 19.
+        let found = [wrong(1, 10, Some(20)), wrong(2, 15, Some(30))];
+        let s = check(&found, &origins, 100);
+        assert_eq!((s.wrong, s.retracted, s.wrong_offset_ticks), (2, 2, 19));
+        // Kept to the end of a 100-tick run, the second makes it ticks 11..=100: 90.
+        let found = [wrong(1, 10, Some(20)), wrong(2, 15, None)];
+        assert_eq!(check(&found, &origins, 100).wrong_offset_ticks, 90);
+        // Taken back in the tick after it was found: never in use.
+        assert_eq!(check(&[wrong(1, 10, Some(11))], &origins, 100).wrong_offset_ticks, 0);
     }
 }

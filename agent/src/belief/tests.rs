@@ -189,14 +189,14 @@ fn cells_first_read_clean_are_found_clean() {
 fn a_peers_free_cell_is_unsure_until_read() {
     let mut sut = Belief::new(0.0);
     let p = Pos::new(4, 4);
-    sut.mark_free_unsure(p);
+    sut.merge_free(p, robowire_proto::ids::AgentId(1));
     assert!(sut.is_free(p) && sut.unsure(p) && !sut.believed_dirty(p));
     sut.read(p, true);
     assert!(!sut.unsure(p) && sut.believed_dirty(p));
     // A cell this agent knows already is left as it is.
     let q = Pos::new(5, 4);
     sut.read(q, true);
-    sut.mark_free_unsure(q);
+    sut.merge_free(q, robowire_proto::ids::AgentId(1));
     assert!(!sut.unsure(q) && sut.believed_dirty(q));
 }
 
@@ -210,13 +210,13 @@ fn a_cell_not_yet_cleaned_is_positive_until_someone_is_known_to_have_cleaned_it(
         Pos::new(4, 0),
     );
     for p in [peer_only, read_clean, by_peer] {
-        sut.mark_free_unsure(p);
+        sut.merge_free(p, robowire_proto::ids::AgentId(1));
     }
     sut.read(mine, true);
     assert!(sut.uncleaned(peer_only) && !sut.believed_dirty(peer_only));
     assert!(sut.uncleaned(mine));
     sut.read(read_clean, false);
-    sut.mark_cleaned_by_peer(by_peer);
+    sut.merge_cleaned(by_peer, robowire_proto::ids::AgentId(1));
     sut.mark_cleaned(mine);
     for p in [read_clean, by_peer, mine] {
         assert!(!sut.uncleaned(p), "{p}");
@@ -231,7 +231,7 @@ fn the_known_rectangle_follows_the_cells_and_survives_a_checkpoint() {
     // Far enough to grow the storage twice: its margins are not in the rectangle.
     b.mark_free(Pos::new(-20, 3));
     b.mark_obstacle(Pos::new(5, -30));
-    b.mark_free_unsure(Pos::new(2, 2));
+    b.merge_free(Pos::new(2, 2), robowire_proto::ids::AgentId(1));
     let rect = (Pos::new(-20, -30), Pos::new(5, 3));
     assert_eq!(b.known_rect(), Some(rect));
     let (min, w, h) = b.bounds();

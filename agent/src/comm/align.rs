@@ -17,7 +17,7 @@
 use robowire_proto::frame::Beacon;
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::{AgentId, Tick};
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 /// How an offset was found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -48,7 +48,32 @@ pub struct Alignment {
     sightings: VecDeque<(Tick, AgentId, Pos)>,
     /// Offsets found by cleaning evidence alone, waiting for the peer's mirror proposal.
     proposed: BTreeMap<AgentId, Pos>,
+    /// Relayed offsets: the peer whose beacon they were composed from.
+    via: BTreeMap<AgentId, AgentId>,
+    /// Offsets taken back ([`Alignment::retract`]), never taken again but by rendezvous.
+    refused: BTreeMap<AgentId, BTreeSet<Pos>>,
+    /// Every offset taken back, oldest first.
+    retracted: Vec<Retracted>,
 }
+
+/// An offset taken back.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Retracted {
+    /// The peer it placed.
+    pub peer: AgentId,
+    /// The offset (the peer's origin in my frame).
+    pub offset: Pos,
+    /// How it had been found.
+    pub method: Method,
+    /// When it had been found.
+    pub found: Tick,
+    /// When it was taken back.
+    pub at: Tick,
+}
+
+/// How many of the latest retractions each beacon tick repeats, so that a lost frame is not
+/// the end of the news.
+pub const RETRACTIONS_SENT: usize = robowire_proto::frame::MAX_RETRACTIONS;
 
 impl Method {
     /// The name used in logs and summaries.
@@ -100,11 +125,15 @@ impl Alignment {
         }
         if !self.offsets.contains_key(&from) {
             let mine = |(a, o): &(AgentId, Pos)| (*a == me).then_some(Pos::new(-o.x, -o.y));
-            if let Some(o) = beacon.offsets.iter().find_map(mine) {
+            let mine = beacon.offsets.iter().find_map(mine);
+            if let Some(o) = mine.filter(|o| !self.refuses(from, *o)) {
                 self.offsets.insert(from, (o, Method::Mirrored));
                 self.found_at.insert(from, sent);
                 found.push((from, Method::Mirrored));
-            } else if let Some(o) = self.agreed(me, from, beacon) {
+            } else if let Some(o) = self
+                .agreed(me, from, beacon)
+                .filter(|o| !self.refuses(from, *o))
+            {
                 self.offsets.insert(from, (o, Method::Cleaning));
                 self.found_at.insert(from, sent);
                 found.push((from, Method::Cleaning));
@@ -112,8 +141,9 @@ impl Alignment {
         }
         if let Some((via, _)) = self.offsets.get(&from).copied() {
             for (c, o) in &beacon.offsets {
-                if *c != me && !self.offsets.contains_key(c) {
+                if *c != me && !self.offsets.contains_key(c) && !self.refuses(*c, o.plus(via)) {
                     self.offsets.insert(*c, (o.plus(via), Method::Relayed));
+                    self.via.insert(*c, from);
                     self.found_at.insert(*c, sent);
                     found.push((*c, Method::Relayed));
                 }
@@ -198,7 +228,7 @@ impl Alignment {
 
     /// Records the offset of `a` found by grid matching at tick `t`; false if already known.
     pub fn matched(&mut self, t: Tick, a: AgentId, offset: Pos) -> bool {
-        if self.offsets.contains_key(&a) {
+        if self.offsets.contains_key(&a) || self.refuses(a, offset) {
             return false;
         }
         self.proposed.remove(&a);
@@ -239,6 +269,79 @@ impl Alignment {
         self.offsets.iter().map(|(a, (p, _))| (*a, *p)).collect()
     }
 
+    /// `o` was taken back as `a`'s offset.
+    pub fn refuses(&self, a: AgentId, o: Pos) -> bool {
+        self.refused.get(&a).is_some_and(|r| r.contains(&o))
+    }
+
+    /// Takes back `a`'s offset at `now`, and every offset relayed through one taken back
+    /// (they were composed from it); returns the peers whose offsets went, `a` first.
+    pub fn retract(&mut self, a: AgentId, now: Tick) -> Vec<AgentId> {
+        let mut gone = Vec::new();
+        let mut todo = vec![a];
+        while let Some(x) = todo.pop() {
+            let Some((offset, method)) = self.offsets.remove(&x) else {
+                continue;
+            };
+            let found = self.found_at.remove(&x).unwrap_or(now);
+            self.via.remove(&x);
+            self.refused.entry(x).or_default().insert(offset);
+            self.retracted.push(Retracted {
+                peer: x,
+                offset,
+                method,
+                found,
+                at: now,
+            });
+            gone.push(x);
+            todo.extend(self.via.iter().filter(|(_, v)| **v == x).map(|(c, _)| *c));
+        }
+        gone
+    }
+
+    /// `from`'s beacon tick says it took back `list` (peers and offsets in its frame). An
+    /// offset of mine that rests on one of them goes too: one relayed from `from` that
+    /// composes the same wrong offset, or, when `from` took back its offset of me, `from`'s
+    /// offset mirrored or agreed from it. Returns the peers whose offsets went.
+    pub fn hear_retractions(
+        &mut self,
+        me: AgentId,
+        from: AgentId,
+        list: &[(AgentId, Pos)],
+        now: Tick,
+    ) -> Vec<AgentId> {
+        let mut gone = Vec::new();
+        for (x, o) in list {
+            let Some((f, how)) = self.offsets.get(&from).copied() else {
+                break;
+            };
+            let rests = if *x == me {
+                matches!(how, Method::Mirrored | Method::Cleaning) && f == Pos::new(-o.x, -o.y)
+            } else {
+                self.via.get(x) == Some(&from) && self.offset(*x) == Some(o.plus(f))
+            };
+            if rests {
+                let who = if *x == me { from } else { *x };
+                gone.extend(self.retract(who, now));
+            }
+        }
+        gone
+    }
+
+    /// The latest retractions (at most [`RETRACTIONS_SENT`]), for my beacons' ticks.
+    pub fn retractions(&self) -> Vec<(AgentId, Pos)> {
+        let skip = self.retracted.len().saturating_sub(RETRACTIONS_SENT);
+        self.retracted[skip..]
+            .iter()
+            .map(|r| (r.peer, r.offset))
+            .collect()
+    }
+
+    /// Every offset taken back, oldest first.
+    pub fn history(&self) -> &[Retracted] {
+        &self.retracted
+    }
+
     /// Every known offset with how it was found.
     pub fn methods(&self) -> Vec<(AgentId, Pos, Method)> {
         self.offsets
@@ -249,200 +352,4 @@ impl Alignment {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    const A: AgentId = AgentId(0);
-    const B: AgentId = AgentId(1);
-    const C: AgentId = AgentId(2);
-
-    fn beacon(pos: Pos, offsets: Vec<(AgentId, Pos)>) -> Beacon {
-        Beacon {
-            pos,
-            goal: None,
-            offsets,
-            proposals: Vec::new(),
-        }
-    }
-
-    #[test]
-    fn rendezvous_gives_the_exact_offset() {
-        // True starts: A at (10, 5), B at (4, 9). At tick 7 A stands at (3, 2) in its frame
-        // (true (13, 7)) and sees B east of it, at A-frame (4, 2) = true (14, 7); B's beacon of
-        // tick 7 says B is at (10, −2) in its frame (true (14, 7)). offset(B) = (4, 2) − (10, −2)
-        // = (−6, 4) = B's start (4, 9) − A's start (10, 5).
-        let mut sut = Alignment::default();
-        sut.saw(Tick(7), B, Pos::new(4, 2));
-        let found = sut.heard(A, B, Tick(7), &beacon(Pos::new(10, -2), vec![]));
-        assert_eq!(found, vec![(B, Method::Rendezvous)]);
-        assert_eq!(sut.offset(B), Some(Pos::new(-6, 4)));
-        assert_eq!(sut.found_at(B), Some(Tick(7)));
-    }
-
-    #[test]
-    fn a_beacon_of_another_tick_does_not_align() {
-        let mut sut = Alignment::default();
-        sut.saw(Tick(7), B, Pos::new(4, 2));
-        assert!(sut
-            .heard(A, B, Tick(8), &beacon(Pos::new(11, -2), vec![]))
-            .is_empty());
-        assert_eq!(sut.offset(B), None);
-    }
-
-    #[test]
-    fn offsets_compose_transitively() {
-        // A knows B at (−6, 4); B knows C at (2, 3) (C's origin in B's frame), so C's origin in
-        // A's frame is (2, 3) + (−6, 4) = (−4, 7).
-        let mut sut = Alignment::default();
-        sut.saw(Tick(7), B, Pos::new(4, 2));
-        sut.heard(A, B, Tick(7), &beacon(Pos::new(10, -2), vec![]));
-        let found = sut.heard(
-            A,
-            B,
-            Tick(9),
-            &beacon(
-                Pos::new(10, -1),
-                vec![(C, Pos::new(2, 3)), (A, Pos::new(6, -4))],
-            ),
-        );
-        assert_eq!(
-            found,
-            vec![(C, Method::Relayed)],
-            "its own entry is skipped"
-        );
-        assert_eq!(sut.offset(C), Some(Pos::new(-4, 7)));
-        assert_eq!(sut.offset(A), None);
-    }
-
-    #[test]
-    fn a_peer_listing_my_origin_gives_its_offset() {
-        // B's beacon says my (A's) origin is at (6, −4) in B's frame: B's origin is at
-        // (−6, 4) in mine.
-        let mut sut = Alignment::default();
-        let found = sut.heard(
-            A,
-            B,
-            Tick(3),
-            &beacon(Pos::new(0, 0), vec![(A, Pos::new(6, -4))]),
-        );
-        assert_eq!(found, vec![(B, Method::Mirrored)]);
-        assert_eq!(sut.offset(B), Some(Pos::new(-6, 4)));
-    }
-
-    #[test]
-    fn proposals_are_taken_only_when_both_sides_agree() {
-        let mut sut = Alignment::default();
-        sut.propose(B, Some(Pos::new(-6, 4)));
-        assert_eq!(sut.proposals(), vec![(B, Pos::new(-6, 4))]);
-        let with = |p: Pos| Beacon {
-            pos: Pos::new(0, 0),
-            goal: None,
-            offsets: vec![],
-            proposals: vec![(A, p)],
-        };
-        // B proposes another offset for me: nothing is taken.
-        assert!(sut.heard(A, B, Tick(4), &with(Pos::new(5, -4))).is_empty());
-        assert_eq!(sut.offset(B), None);
-        // B proposes the mirror of mine: both fits agree, it is taken and my proposal dropped.
-        let found = sut.heard(A, B, Tick(5), &with(Pos::new(6, -4)));
-        assert_eq!(found, vec![(B, Method::Cleaning)]);
-        assert_eq!(sut.offset(B), Some(Pos::new(-6, 4)));
-        assert!(sut.proposals().is_empty());
-        // A withdrawn proposal is not taken.
-        sut.propose(C, Some(Pos::new(1, 1)));
-        sut.propose(C, None);
-        let c = Beacon {
-            proposals: vec![(A, Pos::new(-1, -1))],
-            ..with(Pos::new(0, 0))
-        };
-        assert!(sut.heard(A, C, Tick(6), &c).is_empty());
-    }
-
-    /// A fourth agent, for the group tests (whose true origins are A at (3, 7), B at (10, 0)
-    /// and C at (0, 0)).
-    const D: AgentId = AgentId(3);
-
-    #[test]
-    fn a_peers_proposals_place_its_origin_here_directly_first() {
-        // I am C at (0, 0) and know B at (10, 0). A's beacon proposes B at (7, −7), D (whom I
-        // do not know) at (1, 1) and me at (−3, −7) in A's frame: A's origin is at
-        // −(−3, −7) = (3, 7) by the proposal for me, and at (10, 0) − (7, −7) = (3, 7) through B.
-        let mut sut = Alignment::default();
-        sut.told(Tick(1), &[(B, Pos::new(10, 0))]);
-        let from_a = Beacon {
-            pos: Pos::new(0, 0),
-            goal: None,
-            offsets: vec![],
-            proposals: vec![
-                (B, Pos::new(7, -7)),
-                (D, Pos::new(1, 1)),
-                (C, Pos::new(-3, -7)),
-            ],
-        };
-        assert_eq!(
-            sut.implied_by(C, &from_a),
-            vec![(Pos::new(3, 7), false), (Pos::new(3, 7), true)]
-        );
-    }
-
-    #[test]
-    fn an_agent_of_the_peers_group_can_confirm_a_proposal() {
-        // I am C and know B's origin at k = (10, 0). A proposes B's origin in its frame at
-        // p = (10, 0) − (3, 7) = (7, −7); my own evidence put A's origin at y = k − p = (3, 7)
-        // in mine, and I proposed that. A's proposal and mine agree through B: I take A.
-        let mut sut = Alignment::default();
-        sut.told(Tick(1), &[(B, Pos::new(10, 0))]);
-        sut.propose(A, Some(Pos::new(3, 7)));
-        let from_a = |p: Pos| Beacon {
-            pos: Pos::new(0, 0),
-            goal: None,
-            offsets: vec![],
-            proposals: vec![(B, p)],
-        };
-        // A puts B one column off: the two fits disagree, nothing is taken.
-        assert!(sut
-            .heard(C, A, Tick(4), &from_a(Pos::new(8, -7)))
-            .is_empty());
-        assert_eq!(sut.offset(A), None);
-        let found = sut.heard(C, A, Tick(5), &from_a(Pos::new(7, -7)));
-        assert_eq!(found, vec![(A, Method::Cleaning)]);
-        assert_eq!(sut.offset(A), Some(Pos::new(3, 7)));
-        assert!(sut.proposals().is_empty());
-    }
-
-    #[test]
-    fn a_proposal_confirmed_by_the_peers_group_places_the_whole_group() {
-        // I am A and proposed B's origin at (7, −7) in my frame. C knows B at (10, 0) and,
-        // from its own evidence, proposes my origin at (3, 7) in its frame: C's origin is at
-        // (−3, −7) in mine, which puts B at (10, 0) + (−3, −7) = (7, −7), my proposal. I take
-        // C, then B (relayed through C) and D (which C also knows, at (4, 4)).
-        let from_c = |b_at: Pos| Beacon {
-            pos: Pos::new(0, 0),
-            goal: None,
-            offsets: vec![(B, b_at), (D, Pos::new(4, 4))],
-            proposals: vec![(A, Pos::new(3, 7))],
-        };
-        let mut sut = Alignment::default();
-        sut.propose(B, Some(Pos::new(7, -7)));
-        // C knows B elsewhere: the fits disagree.
-        assert!(sut
-            .heard(A, C, Tick(4), &from_c(Pos::new(11, 0)))
-            .is_empty());
-        let found = sut.heard(A, C, Tick(5), &from_c(Pos::new(10, 0)));
-        assert_eq!(
-            found,
-            vec![
-                (C, Method::Cleaning),
-                (B, Method::Relayed),
-                (D, Method::Relayed)
-            ]
-        );
-        assert_eq!(sut.offset(C), Some(Pos::new(-3, -7)));
-        assert_eq!(sut.offset(B), Some(Pos::new(7, -7)));
-        assert_eq!(sut.offset(D), Some(Pos::new(1, -3)));
-        assert!(
-            sut.proposals().is_empty(),
-            "B's proposal is dropped once B is known"
-        );
-    }
-}
+mod tests;

@@ -3,7 +3,8 @@
 //! checks of peers' proposals, and merging aligned peers' facts into the agent's own map. Pure:
 //! values in, values out, the agent's belief and counters passed in.
 
-use crate::belief::{Belief, Known};
+use crate::belief::provenance::Merged;
+use crate::belief::Belief;
 use crate::brain::{AgentStats, PeerSeen};
 use crate::comm::align::{Alignment, Method};
 use crate::comm::evidence;
@@ -21,6 +22,8 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::scenario::PeerSilence;
 use robowire_proto::world_to_agent::Observation;
 use std::collections::{BTreeMap, BTreeSet};
+
+mod retract;
 
 /// Fewest ticks between two grid matches against one peer.
 pub const MATCH_EVERY: u64 = 10;
@@ -513,9 +516,13 @@ impl Team {
 
     /// Folds aligned peers' facts into the own map: cleaned cells become clean (R−), obstacles
     /// enter the grid unless this agent knows the cell free, free cells become known free but
-    /// unsure ([`Belief::mark_free_unsure`]).
-    pub fn merge_into(&mut self, belief: &mut Belief, stats: &mut AgentStats) {
+    /// unsure ([`Belief::merge_free`]); each stays tagged with its peer. Then takes back
+    /// ([`Team::retract`]) the offsets of the peers whose facts contradict this agent's own
+    /// sensing, in this merge or in the observation just folded in: occupancy is sensed
+    /// exactly, so one contradiction proves the offset (or the peer) wrong.
+    pub fn merge_into(&mut self, belief: &mut Belief, now: Tick, stats: &mut AgentStats) {
         let keep = belief.changes_len();
+        let mut against = belief.take_contradicted();
         for (peer, map) in self.peer_maps.iter_mut() {
             let Some(off) = self.align.offset(*peer) else {
                 continue;
@@ -529,16 +536,25 @@ impl Team {
             for (p, f) in facts {
                 let q = p.plus(off);
                 stats.facts_merged += 1;
-                match f {
-                    CellFact::Cleaned(_) => belief.mark_cleaned_by_peer(q),
-                    CellFact::Free => belief.mark_free_unsure(q),
-                    CellFact::Obstacle if belief.known(q) == Known::Free => {
+                let merged = match f {
+                    CellFact::Cleaned(_) => belief.merge_cleaned(q, *peer),
+                    CellFact::Free => belief.merge_free(q, *peer),
+                    CellFact::Obstacle => belief.merge_obstacle(q, *peer),
+                };
+                match merged {
+                    Merged::Taken => {}
+                    Merged::ContradictsPeer => stats.facts_conflicting += 1,
+                    Merged::ContradictsOwn => {
                         stats.facts_conflicting += 1;
+                        against.push(*peer);
                     }
-                    CellFact::Obstacle => belief.mark_obstacle(q),
                 }
             }
         }
         belief.truncate_changes(keep);
+        for peer in against {
+            let gone = self.align.retract(peer, now);
+            self.forget(&gone, now, belief, stats);
+        }
     }
 }

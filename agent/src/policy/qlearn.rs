@@ -193,9 +193,9 @@ mod tests {
             })
         };
         assert!(!view(&b), "all clean: the book's step 3 stops");
-        b.mark_free_unsure(Pos::new(5, 0));
+        b.merge_free(Pos::new(5, 0), robowire_proto::ids::AgentId(1));
         assert!(view(&b));
-        b.mark_cleaned_by_peer(Pos::new(5, 0));
+        b.merge_cleaned(Pos::new(5, 0), robowire_proto::ids::AgentId(1));
         assert!(!view(&b), "the peer said it cleaned it");
     }
 }

@@ -479,7 +479,7 @@ mod tests {
         // peer: it is not believed dirty, yet it is the last work there is, so it is the goal.
         let p = Pos::new(15, 1);
         let mut b = Belief::new(0.0);
-        b.mark_free_unsure(p);
+        b.merge_free(p, robowire_proto::ids::AgentId(1));
         let walls = hall(&[]);
         for y in -1..=2 {
             for x in -1..=21 {
