@@ -387,16 +387,18 @@ impl Engine {
         self.agents
             .iter()
             .flat_map(|a| {
-                let held = a.alignment().methods().into_iter().map(move |(peer, offset, how)| {
-                    FoundOffset {
+                let held = a
+                    .alignment()
+                    .methods()
+                    .into_iter()
+                    .map(move |(peer, offset, how)| FoundOffset {
                         agent: a.id().0,
                         peer: peer.0,
                         offset,
                         method: how.name().to_string(),
                         tick: a.alignment().found_at(peer).map_or(0, |t| t.0),
                         retracted: None,
-                    }
-                });
+                    });
                 let gone = a.alignment().history().iter().map(move |r| FoundOffset {
                     agent: a.id().0,
                     peer: r.peer.0,

@@ -373,12 +373,11 @@ fn beacon_twins(bytes: &[u8]) -> Vec<Vec<u8>> {
         return Vec::new();
     };
     let mut twins = Vec::new();
-    if !beacon.offsets.is_empty() {
-        let mut list = beacon.offsets.clone();
-        list.truncate(robowire_proto::frame::MAX_RETRACTIONS);
-        f.body = FrameBody::Retracted(list);
-        twins.push(codec::encode_frame(&f));
-    }
+    let mut list = beacon.offsets.clone();
+    list.push((f.header.sender, beacon.pos));
+    list.truncate(robowire_proto::frame::MAX_RETRACTIONS);
+    f.body = FrameBody::Retracted(list);
+    twins.push(codec::encode_frame(&f));
     f.body = FrameBody::Tracked(Tracked {
         beacon,
         heading: Action::Forward,

@@ -261,7 +261,11 @@ pub fn alignment(rec: &mut Recorder, found: &[FoundOffset], origins: &[Pos]) -> 
                 f.offset.x,
                 f.offset.y,
                 f.tick,
-                if right { "it was right" } else { "it was wrong" }
+                if right {
+                    "it was right"
+                } else {
+                    "it was wrong"
+                }
             );
             lines.push((t, f.agent, f.peer, text, false));
         }

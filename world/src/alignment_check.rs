@@ -54,7 +54,10 @@ pub fn check(found: &[FoundOffset], origins: &[Pos], ticks: u64) -> OffsetStats 
             s.wrong += 1;
             let to = f.retracted.unwrap_or(u64::MAX).min(ticks.saturating_add(1));
             let from = f.tick.saturating_add(1);
-            wrong_held.entry(f.agent).or_default().push((from, to.max(from)));
+            wrong_held
+                .entry(f.agent)
+                .or_default()
+                .push((from, to.max(from)));
         }
         s.first_tick = Some(s.first_tick.map_or(f.tick, |t| t.min(f.tick)));
     }
@@ -196,6 +199,9 @@ mod tests {
         let found = [wrong(1, 10, Some(20)), wrong(2, 15, None)];
         assert_eq!(check(&found, &origins, 100).wrong_offset_ticks, 90);
         // Taken back in the tick after it was found: never in use.
-        assert_eq!(check(&[wrong(1, 10, Some(11))], &origins, 100).wrong_offset_ticks, 0);
+        assert_eq!(
+            check(&[wrong(1, 10, Some(11))], &origins, 100).wrong_offset_ticks,
+            0
+        );
     }
 }

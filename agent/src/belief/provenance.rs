@@ -6,6 +6,11 @@
 //! so under a right offset a peer's wall never lands on a cell this agent sensed free, nor its
 //! free cell on a wall this agent sensed: one such contradiction proves the peer's facts
 //! wrong in this frame — the offset, or the peer.
+//!
+//! A tag names the peer whose map said the fact to this agent. Keyframes carry merged facts
+//! too, so that peer may have passed on a third robot's word: the blame then falls on the
+//! peer that passed it, which costs its collaboration but leaves nothing wrong behind, since
+//! everything that came through it goes.
 
 use super::{Belief, Cell, Known, KnownRect};
 use robowire_proto::geom::Pos;
@@ -154,15 +159,6 @@ impl Belief {
         }
         changed
     }
-
-    /// The facts this agent sensed itself (new free cells, obstacles, the cells it cleaned,
-    /// dated), for a keyframe: facts merged from peers travel only from their own source, so
-    /// that a receiver's tag names who really said them.
-    pub fn own_facts(&self) -> Vec<(Pos, robowire_proto::frame::CellFact)> {
-        let mut v = self.all_facts();
-        v.retain(|(p, _)| self.cell(*p).from == 0);
-        v
-    }
 }
 
 #[cfg(test)]
@@ -182,7 +178,11 @@ mod tests {
         assert_eq!(b.merge_cleaned(Pos::new(2, 0), X), Merged::ContradictsOwn);
         assert_eq!(b.merge_free(Pos::new(5, 5), X), Merged::Taken);
         assert_eq!(b.merge_obstacle(Pos::new(5, 5), Y), Merged::ContradictsPeer);
-        assert_eq!(b.known(Pos::new(5, 5)), Known::Free, "the first word stands");
+        assert_eq!(
+            b.known(Pos::new(5, 5)),
+            Known::Free,
+            "the first word stands"
+        );
         assert_eq!(b.source(Pos::new(5, 5)), Some(X));
         assert_eq!(b.source(Pos::new(1, 0)), None);
     }
@@ -220,23 +220,14 @@ mod tests {
         assert_eq!(b.known(Pos::new(4, 1)), Known::Unknown);
         assert_eq!(b.known_free(), free - 1);
         assert_eq!(b.known_cells(), known - 2);
-        assert!(b.believed_dirty(Pos::new(1, 0)), "dirty again: nobody else cleaned it");
+        assert!(
+            b.believed_dirty(Pos::new(1, 0)),
+            "dirty again: nobody else cleaned it"
+        );
         assert!(!b.peer_cleaned(Pos::new(6, 0)));
         assert!(b.unsure(Pos::new(6, 0)), "still known from Y");
         assert_eq!(b.source(Pos::new(6, 0)), Some(Y));
         assert_eq!(b.known_rect(), Some((Pos::new(0, 0), Pos::new(6, 0))));
         assert_eq!(b.forget_from(X), 0, "nothing of X is left");
-    }
-
-    #[test]
-    fn a_keyframe_carries_only_the_agents_own_facts() {
-        let mut b = Belief::new(0.0);
-        b.read(Pos::new(1, 0), false);
-        b.merge_free(Pos::new(3, 0), X);
-        b.merge_obstacle(Pos::new(3, 1), X);
-        let own: Vec<Pos> = b.own_facts().iter().map(|(p, _)| *p).collect();
-        assert!(own.contains(&Pos::new(1, 0)) && own.contains(&Pos::new(0, 0)));
-        assert!(!own.contains(&Pos::new(3, 0)) && !own.contains(&Pos::new(3, 1)));
-        assert_eq!(b.all_facts().len(), own.len() + 2);
     }
 }

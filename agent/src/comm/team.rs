@@ -517,7 +517,7 @@ impl Team {
     /// Folds aligned peers' facts into the own map: cleaned cells become clean (R−), obstacles
     /// enter the grid unless this agent knows the cell free, free cells become known free but
     /// unsure ([`Belief::merge_free`]); each stays tagged with its peer. Then takes back
-    /// ([`Team::retract`]) the offsets of the peers whose facts contradict this agent's own
+    /// ([`Alignment::retract`]) the offsets of the peers whose facts contradict this agent's own
     /// sensing, in this merge or in the observation just folded in: occupancy is sensed
     /// exactly, so one contradiction proves the offset (or the peer) wrong.
     pub fn merge_into(&mut self, belief: &mut Belief, now: Tick, stats: &mut AgentStats) {

@@ -194,7 +194,6 @@ fn a_proposal_confirmed_by_the_peers_group_places_the_whole_group() {
     );
 }
 
-
 /// A (me) matched B at (2, 0), wrongly; B's beacon listed C at (5, 5) and D at (−1, 3), so A
 /// holds C at (7, 5) and D at (1, 3), both relayed through B.
 fn with_a_wrong_match() -> Alignment {
@@ -220,7 +219,10 @@ fn a_retracted_offset_takes_the_offsets_relayed_through_it_and_is_refused_after(
     assert_eq!(sut.count(), 1, "agent 9, matched on its own, stays");
     let h = sut.history();
     assert_eq!(h.len(), 3);
-    assert_eq!((h[0].peer, h[0].offset, h[0].method), (B, Pos::new(2, 0), Method::Matched));
+    assert_eq!(
+        (h[0].peer, h[0].offset, h[0].method),
+        (B, Pos::new(2, 0), Method::Matched)
+    );
     assert_eq!((h[0].found, h[0].at), (Tick(3), Tick(20)));
     assert_eq!(h[1].method, Method::Relayed);
     assert_eq!(sut.retractions().len(), 3);
@@ -245,18 +247,30 @@ fn a_peers_retraction_takes_what_was_relayed_from_it_and_nothing_else() {
     assert_eq!(sut.offset(D), Some(Pos::new(1, 3)));
     assert_eq!(sut.offset(B), Some(Pos::new(2, 0)));
     // From a peer it does not know, a retraction means nothing.
-    assert!(sut.hear_retractions(A, C, &[(D, Pos::new(-1, 3))], Tick(9)).is_empty());
+    assert!(sut
+        .hear_retractions(A, C, &[(D, Pos::new(-1, 3))], Tick(9))
+        .is_empty());
 }
 
 #[test]
 fn a_peer_taking_back_my_origin_takes_its_mirrored_offset() {
     let mut sut = Alignment::default();
     // B listed my origin at (4, −1) in its frame, so B's origin is at (−4, 1) in mine.
-    sut.heard(A, B, Tick(2), &beacon(Pos::new(0, 0), vec![(A, Pos::new(4, -1))]));
+    sut.heard(
+        A,
+        B,
+        Tick(2),
+        &beacon(Pos::new(0, 0), vec![(A, Pos::new(4, -1))]),
+    );
     assert_eq!(sut.offset(B), Some(Pos::new(-4, 1)));
     let gone = sut.hear_retractions(A, B, &[(A, Pos::new(4, -1))], Tick(8));
     assert_eq!(gone, vec![B]);
     // B listing me at that offset again is not taken.
-    sut.heard(A, B, Tick(9), &beacon(Pos::new(0, 0), vec![(A, Pos::new(4, -1))]));
+    sut.heard(
+        A,
+        B,
+        Tick(9),
+        &beacon(Pos::new(0, 0), vec![(A, Pos::new(4, -1))]),
+    );
     assert_eq!(sut.offset(B), None);
 }

@@ -10,7 +10,7 @@ use robowire_proto::ids::{AgentId, Tick};
 
 impl Team {
     /// `from` took back `list` (its beacon tick's retractions): takes back what rests on
-    /// them here ([`Alignment::hear_retractions`]) with its merged facts.
+    /// them here ([`crate::comm::align::Alignment::hear_retractions`]) with its merged facts.
     pub fn hear_retractions(
         &mut self,
         from: AgentId,
@@ -26,7 +26,13 @@ impl Team {
     /// The offsets of `gone` were just taken back: their peers' merged facts leave the map
     /// (the other peers' maps are merged again in full, as some of their facts may have met
     /// a cell taken back), and they may be matched again, never at the same offsets.
-    pub(super) fn forget(&mut self, gone: &[AgentId], now: Tick, belief: &mut Belief, stats: &mut AgentStats) {
+    pub(super) fn forget(
+        &mut self,
+        gone: &[AgentId],
+        now: Tick,
+        belief: &mut Belief,
+        stats: &mut AgentStats,
+    ) {
         for peer in gone {
             let cells = belief.forget_from(*peer);
             stats.offsets_retracted += 1;
@@ -96,7 +102,14 @@ mod tests {
         let mut team = Team::new(A);
         assert!(team.align.matched(Tick(2), B, Pos::new(0, 1)));
         let mut stats = AgentStats::default();
-        team.hear_beacon(B, Tick(3), beacon(vec![(C, Pos::new(3, 3))]), Tick(3), true, &mut stats);
+        team.hear_beacon(
+            B,
+            Tick(3),
+            beacon(vec![(C, Pos::new(3, 3))]),
+            Tick(3),
+            true,
+            &mut stats,
+        );
         assert_eq!(team.align.offset(C), Some(Pos::new(3, 4)));
         let corridor = (0..=5).flat_map(|x| {
             [
@@ -105,7 +118,10 @@ mod tests {
             ]
         });
         team.hear_map(B, &delta(corridor.collect()), Tick(3));
-        let c_facts = vec![(Pos::new(0, 0), CellFact::Free), (Pos::new(1, 0), CellFact::Obstacle)];
+        let c_facts = vec![
+            (Pos::new(0, 0), CellFact::Free),
+            (Pos::new(1, 0), CellFact::Obstacle),
+        ];
         team.hear_map(C, &delta(c_facts), Tick(3));
         (team, b)
     }
@@ -121,7 +137,12 @@ mod tests {
         assert_eq!(team.align.offset(C), None, "composed from B's");
         assert_eq!(stats.offsets_retracted, 2);
         // What B and C brought is gone: B's free row at y = 1, C's cells at (3, 4), (4, 4).
-        for p in [Pos::new(0, 1), Pos::new(5, 1), Pos::new(3, 4), Pos::new(4, 4)] {
+        for p in [
+            Pos::new(0, 1),
+            Pos::new(5, 1),
+            Pos::new(3, 4),
+            Pos::new(4, 4),
+        ] {
             assert_eq!(b.known(p), Known::Unknown, "{p:?}");
         }
         // A's own corridor is untouched.
@@ -141,10 +162,18 @@ mod tests {
         let mut b = Belief::new(0.0);
         let mut team = Team::new(A);
         assert!(team.align.matched(Tick(2), B, Pos::new(0, 0)));
-        team.hear_map(B, &delta(vec![(Pos::new(0, 2), CellFact::Obstacle)]), Tick(2));
+        team.hear_map(
+            B,
+            &delta(vec![(Pos::new(0, 2), CellFact::Obstacle)]),
+            Tick(2),
+        );
         let mut stats = AgentStats::default();
         team.merge_into(&mut b, Tick(3), &mut stats);
-        assert_eq!(b.known(Pos::new(0, 2)), Known::Obstacle, "taken: nothing against it yet");
+        assert_eq!(
+            b.known(Pos::new(0, 2)),
+            Known::Obstacle,
+            "taken: nothing against it yet"
+        );
         assert_eq!(stats.offsets_retracted, 0);
         b.read(Pos::new(0, 2), false); // A finds the cell free
         team.merge_into(&mut b, Tick(4), &mut stats);
@@ -170,9 +199,17 @@ mod tests {
         assert_eq!(db.source(Pos::new(13, 4)), Some(C));
         d.hear_retractions(A, &team.retractions(), Tick(5), &mut db, &mut dstats);
         assert_eq!(dstats.offsets_retracted, 2);
-        assert_eq!(d.align.offset(A), Some(Pos::new(10, 0)), "A itself is right");
+        assert_eq!(
+            d.align.offset(A),
+            Some(Pos::new(10, 0)),
+            "A itself is right"
+        );
         assert_eq!(d.align.offset(B), None);
         assert_eq!(d.align.offset(C), None);
-        assert_eq!(db.known(Pos::new(13, 4)), Known::Unknown, "C's fact left with it");
+        assert_eq!(
+            db.known(Pos::new(13, 4)),
+            Known::Unknown,
+            "C's fact left with it"
+        );
     }
 }
