@@ -50,6 +50,8 @@ pub struct Cell {
     pub unfinished: usize,
     /// Wrong offsets, summed over the seeds.
     pub wrong: u64,
+    /// Offsets taken back, summed over the seeds.
+    pub retracted: u64,
     /// Median tick of the first and of the last offset found (`None`: no offset).
     pub first: Option<u64>,
     /// See `first`.
@@ -171,6 +173,7 @@ mod tests {
             ticks,
             unfinished: usize::from(ticks.is_none()),
             wrong,
+            retracted: 0,
             first: Some(10),
             last: Some(90),
         }

@@ -210,6 +210,7 @@ impl RadioCmd {
                         .filter(|r| r.summary.ticks_to_100.is_none())
                         .count(),
                     wrong: g.iter().map(|r| r.summary.offsets_wrong).sum(),
+                    retracted: g.iter().map(|r| r.summary.offsets_retracted).sum(),
                     first: super::median_opt(first),
                     last: super::median_opt(last),
                 }
@@ -247,16 +248,21 @@ impl RadioCmd {
              last offset` is the median tick at which the first and the last ordered pair of \
              robots aligned.\n\n",
         );
+        let retracted: u64 = rows.iter().flat_map(|r| &r.cells).map(|c| c.retracted).sum();
+        md += &format!(
+            "Offsets taken back over all runs: {retracted} (`offsets_retracted` per map and \
+             setting in maps.csv).\n\n"
+        );
         md += &experiment::base_block(base, "radio (comm, medium), map and seed");
         experiment::out_dir(&self.out)?;
         robowire_proto::files::write_atomic(self.out.join("radio.md"), &md)?;
-        let mut csv = String::from("map,family,free_cells,setting,ticks_to_100,unfinished,offsets_wrong,first_offset,last_offset\n");
+        let mut csv = String::from("map,family,free_cells,setting,ticks_to_100,unfinished,offsets_wrong,offsets_retracted,first_offset,last_offset\n");
         let opt = |v: Option<u64>| v.map_or(String::new(), |v| v.to_string());
         for r in rows {
             for (k, c) in r.cells.iter().enumerate() {
                 writeln!(
                     csv,
-                    "{},{},{},{},{},{},{},{},{}",
+                    "{},{},{},{},{},{},{},{},{},{}",
                     r.name,
                     robowire_world::corpus::family_of(&r.name),
                     r.free,
@@ -264,6 +270,7 @@ impl RadioCmd {
                     opt(c.ticks),
                     c.unfinished,
                     c.wrong,
+                    c.retracted,
                     opt(c.first),
                     opt(c.last)
                 )?;

@@ -41,7 +41,7 @@ impl Report<'_> {
         let mut csv = String::from(
             "setting,seed,ticks_to_95,ticks_to_100,frames_sent,frames_delivered,\
              dropped_loss,dropped_range,dropped_queue,dropped_malformed,bytes_sent,\
-             bytes_per_tick,offsets_found,offsets_match,offsets_cleaning,offsets_wrong,first_offset_tick,\
+             bytes_per_tick,offsets_found,offsets_match,offsets_cleaning,offsets_wrong,offsets_retracted,first_offset_tick,\
              travel_before_95,travel_from_95,blocked,idle\n",
         );
         for r in self.runs {
@@ -51,7 +51,7 @@ impl Report<'_> {
             let u = &s.time_use;
             writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{},{},{},{},{},{},{}",
                 self.settings[r.setting].name(),
                 s.seed,
                 opt(s.ticks_to_95),
@@ -68,6 +68,7 @@ impl Report<'_> {
                 s.offsets_found.get("match").copied().unwrap_or(0),
                 s.offsets_found.get("cleaning").copied().unwrap_or(0),
                 s.offsets_wrong,
+                s.offsets_retracted,
                 opt(s.first_offset_tick),
                 u.before_95.travel,
                 u.from_95.travel,
