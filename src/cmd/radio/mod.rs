@@ -248,7 +248,11 @@ impl RadioCmd {
              last offset` is the median tick at which the first and the last ordered pair of \
              robots aligned.\n\n",
         );
-        let retracted: u64 = rows.iter().flat_map(|r| &r.cells).map(|c| c.retracted).sum();
+        let retracted: u64 = rows
+            .iter()
+            .flat_map(|r| &r.cells)
+            .map(|c| c.retracted)
+            .sum();
         md += &format!(
             "Offsets taken back over all runs: {retracted} (`offsets_retracted` per map and \
              setting in maps.csv).\n\n"
