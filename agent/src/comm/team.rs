@@ -554,6 +554,10 @@ impl Team {
         belief.truncate_changes(keep);
         for peer in against {
             let gone = self.align.retract(peer, now);
+            if gone.is_empty() {
+                // No offset held (the robot restarted since it merged them): the facts go.
+                belief.forget_from(peer);
+            }
             self.forget(&gone, now, belief, stats);
         }
     }

@@ -183,6 +183,25 @@ mod tests {
     }
 
     #[test]
+    fn facts_merged_before_a_restart_go_on_a_contradiction_without_an_offset_held() {
+        // The belief came back from a checkpoint with B's facts; the offsets did not.
+        let mut b = Belief::new(0.0);
+        b.merge_obstacle(Pos::new(0, 2), B);
+        b.merge_free(Pos::new(0, 3), B);
+        let mut team = Team::new(A);
+        b.read(Pos::new(0, 2), false);
+        let mut stats = AgentStats::default();
+        team.merge_into(&mut b, Tick(4), &mut stats);
+        assert_eq!(
+            b.known(Pos::new(0, 3)),
+            Known::Unknown,
+            "B's other fact went too"
+        );
+        assert!(b.is_free(Pos::new(0, 2)));
+        assert_eq!(stats.offsets_retracted, 0, "no offset was held");
+    }
+
+    #[test]
     fn a_retraction_heard_in_a_beacon_tick_takes_what_rests_on_it_elsewhere() {
         let (mut team, mut b) = wrong_offset_with_a_relay();
         let mut stats = AgentStats::default();
