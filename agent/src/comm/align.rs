@@ -299,10 +299,12 @@ impl Alignment {
         gone
     }
 
-    /// `from`'s beacon tick says it took back `list` (peers and offsets in its frame). An
-    /// offset of mine that rests on one of them goes too: one relayed from `from` that
-    /// composes the same wrong offset, or, when `from` took back its offset of me, `from`'s
-    /// offset mirrored or agreed from it. Returns the peers whose offsets went.
+    /// `from`'s beacon tick says it took back `list` (peers and offsets in its frame): a
+    /// disagreement inside the group. An offset of mine that places the same peer where the
+    /// one taken back did (composed through my offset of `from`; for my own origin taken back,
+    /// `from`'s offset that mirrors it) goes too, however I found it — `from`'s contradiction
+    /// refutes that placement — unless I found it exactly (rendezvous, oracle). Returns the
+    /// peers whose offsets went.
     pub fn hear_retractions(
         &mut self,
         me: AgentId,
@@ -310,15 +312,18 @@ impl Alignment {
         list: &[(AgentId, Pos)],
         now: Tick,
     ) -> Vec<AgentId> {
+        let exact = |m: Method| matches!(m, Method::Rendezvous | Method::Oracle);
         let mut gone = Vec::new();
         for (x, o) in list {
             let Some((f, how)) = self.offsets.get(&from).copied() else {
                 break;
             };
             let rests = if *x == me {
-                matches!(how, Method::Mirrored | Method::Cleaning) && f == Pos::new(-o.x, -o.y)
+                !exact(how) && f == Pos::new(-o.x, -o.y)
             } else {
-                self.via.get(x) == Some(&from) && self.offset(*x) == Some(o.plus(f))
+                self.offsets
+                    .get(x)
+                    .is_some_and(|(mine, m)| !exact(*m) && *mine == o.plus(f))
             };
             if rests {
                 let who = if *x == me { from } else { *x };

@@ -237,7 +237,7 @@ fn a_retracted_offset_takes_the_offsets_relayed_through_it_and_is_refused_after(
 }
 
 #[test]
-fn a_peers_retraction_takes_what_was_relayed_from_it_and_nothing_else() {
+fn a_peers_retraction_takes_what_places_a_peer_as_its_retracted_offset_did() {
     let mut sut = with_a_wrong_match();
     // B says its offset of C, (5, 5) in B's frame, was wrong: A's (7, 5) = (5, 5) + (2, 0)
     // rests on it. B's retraction of D at another offset does not touch A's D.
@@ -250,6 +250,17 @@ fn a_peers_retraction_takes_what_was_relayed_from_it_and_nothing_else() {
     assert!(sut
         .hear_retractions(A, C, &[(D, Pos::new(-1, 3))], Tick(9))
         .is_empty());
+    // An offset matched here that places a peer where B's retracted one did goes too; one
+    // found side by side stays.
+    assert!(sut.matched(Tick(10), AgentId(8), Pos::new(4, 4)));
+    sut.saw(Tick(11), AgentId(9), Pos::new(1, 0));
+    sut.heard(A, AgentId(9), Tick(11), &beacon(Pos::new(0, 0), vec![]));
+    let list = [(AgentId(8), Pos::new(2, 4)), (AgentId(9), Pos::new(-1, 0))];
+    assert_eq!(
+        sut.hear_retractions(A, B, &list, Tick(12)),
+        vec![AgentId(8)]
+    );
+    assert_eq!(sut.offset(AgentId(9)), Some(Pos::new(1, 0)));
 }
 
 #[test]
