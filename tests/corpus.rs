@@ -284,34 +284,21 @@ fn a_corridor_shifted_by_one_cell_is_a_rival_of_a_match_by_cleaning() {
 }
 
 #[test]
-fn a_wrong_match_on_twin_wings_under_heavy_loss_is_taken_back_before_the_end() {
-    // Over fixed PER 0.9 a grid match put one wing on the other (about tick 800) and relaying
-    // spread it: 30 wrong offsets held to the end before retraction existed. Robots that
-    // sense a contradiction take their copies back, and a peer's retraction takes every
-    // offset placing that robot the same way: none is left at the end.
+fn twin_wings_under_heavy_loss_take_no_wrong_offset() {
+    // Over fixed PER 0.9 a grid match put one wing on the other (about tick 800, seeds 5 and
+    // 7) with twelve found-clean cells of support, and relaying spread it: 30 wrong offsets
+    // held to the end before retraction, 27 (all taken back) after. The wings are scrubbed
+    // by different robots at different ticks, and a cell loses its dirt once: the match's
+    // peer's scrub times refute it against the matching robot's group.
     let dir = TempDir::new("twin-loss");
     let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/corpus/twin-large.map");
     let lossy = ["--comm", "share", "--medium", "fixed", "--per", "0.9"];
-    let s = covers(&dir, &map, "tidy", &lossy, 5);
-    let csv = std::fs::read_to_string(dir.join("twin-large-tidy-share-5/offsets.csv")).unwrap();
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |k: &str| header.iter().position(|h| *h == k).unwrap();
-    let (right, retracted) = (col("right"), col("retracted"));
-    let held_wrong: Vec<&str> = lines
-        .filter(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            f[right] == "false" && f[retracted].is_empty()
-        })
-        .collect();
-    assert!(
-        held_wrong.is_empty(),
-        "wrong offsets kept: {held_wrong:?}\n{s}"
-    );
-    let wrong = s["offsets_wrong"].as_u64().unwrap();
-    let taken_back = s["offsets_retracted"].as_u64().unwrap();
-    assert!(
-        taken_back >= wrong,
-        "{wrong} wrong, {taken_back} taken back: {s}"
-    );
+    for seed in [5, 7] {
+        let s = covers(&dir, &map, "tidy", &lossy, seed);
+        assert_eq!(s["offsets_wrong"], 0, "seed {seed}: {s}");
+        assert_eq!(
+            s["offsets_found"], 56,
+            "seed {seed}: every pair aligned: {s}"
+        );
+    }
 }

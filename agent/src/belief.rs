@@ -90,9 +90,9 @@ pub struct Belief {
     /// Facts learned since the last [`Belief::take_changes`], for map sharing.
     changes: Vec<(Pos, robowire_proto::frame::CellFact)>,
     /// Cells this agent cleaned, each with the first tick after the one it stood there (clean
-    /// from then on): dated facts for keyframes. Kept apart from the cells, which stay small
-    /// for the searches that scan them.
-    clean_from: HashMap<Pos, u32>,
+    /// from then on) and whether it removed dirt there (scrubbed it): dated facts for
+    /// keyframes. Kept apart from the cells, which stay small for the searches that scan them.
+    clean_from: HashMap<Pos, (u32, bool)>,
     /// Cells whose first reading was clean, with that tick (see [`Belief::found_clean`]).
     found_clean: Vec<(Pos, u64)>,
     #[serde(skip)]
@@ -278,8 +278,9 @@ impl Belief {
         1.0 / (1.0 + (-(c.dirty_log_odds as f64)).exp())
     }
 
-    /// Records that the agent stood on `p` for a tick and so cleaned it.
-    pub fn mark_cleaned(&mut self, p: Pos) {
+    /// Records that the agent stood on `p` for a tick and so cleaned it; `scrubbed`: the world
+    /// said it removed dirt there (the cell was dirty until then).
+    pub fn mark_cleaned(&mut self, p: Pos, scrubbed: bool) {
         self.sensed(p, Known::Free);
         let c = self.cell_mut(p);
         let first = !c.visited;
@@ -289,12 +290,17 @@ impl Belief {
             // Called with the next tick's outcome, before that tick's observation: `now` is
             // still the tick it stood here, so the cell is clean from `now + 1`.
             let from = self.now.saturating_add(1);
-            self.clean_from.insert(p, from);
-            self.changes.push((
-                p,
-                robowire_proto::frame::CellFact::Cleaned(Tick(u64::from(from))),
-            ));
+            self.clean_from.insert(p, (from, scrubbed));
+            self.changes.push((p, cleaned_fact(from, scrubbed)));
         }
+    }
+
+    /// The tick from which this agent knows `p` clean because it stood there, and whether it
+    /// scrubbed it then ([`Belief::mark_cleaned`]).
+    pub fn own_clean_from(&self, p: Pos) -> Option<(u64, bool)> {
+        self.clean_from
+            .get(&p)
+            .map(|(from, scrubbed)| (u64::from(*from), *scrubbed))
     }
 
     /// Forgets the changes recorded after the first `len` (facts merged from peers are not
@@ -324,8 +330,8 @@ impl Belief {
                 let p = Pos::new(x as i32 + self.min.x, y as i32 + self.min.y);
                 match c.known {
                     Known::Free if c.visited => {
-                        let from = self.clean_from[&p]; // dated by `mark_cleaned`
-                        out.push((p, CellFact::Cleaned(Tick(u64::from(from)))))
+                        let (from, scrubbed) = self.clean_from[&p]; // dated by `mark_cleaned`
+                        out.push((p, cleaned_fact(from, scrubbed)))
                     }
                     Known::Free => out.push((p, CellFact::Free)),
                     Known::Obstacle => out.push((p, CellFact::Obstacle)),
@@ -474,5 +480,17 @@ impl Belief {
 }
 
 pub mod provenance;
+
+/// The fact of a cell this agent cleaned, clean from tick `from`.
+fn cleaned_fact(from: u32, scrubbed: bool) -> robowire_proto::frame::CellFact {
+    use robowire_proto::frame::CellFact;
+    let t = Tick(u64::from(from));
+    if scrubbed {
+        CellFact::Scrubbed(t)
+    } else {
+        CellFact::Cleaned(t)
+    }
+}
+
 #[cfg(test)]
 mod tests;

@@ -315,7 +315,7 @@ impl Agent {
             self.moves = (heading, if o.moved { o.action } else { Action::Stay });
             self.learner.outcome(self.pos, &o);
             if o.wrong_mode.is_none() {
-                self.belief.mark_cleaned(self.pos);
+                self.belief.mark_cleaned(self.pos, o.cleaned);
             }
             if o.moved {
                 self.pos = self.pos.step(o.action);

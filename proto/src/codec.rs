@@ -19,7 +19,7 @@ use thiserror::Error;
 /// The first four bytes of every message between processes.
 pub const MAGIC: [u8; 4] = *b"RWIR";
 /// The wire version; bumped whenever any message or frame changes shape.
-pub const VERSION: u16 = 16;
+pub const VERSION: u16 = 17;
 /// The largest message or frame the decoder accepts.
 pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
 const HEADER_BYTES: usize = 6;
@@ -245,6 +245,32 @@ mod tests {
         let mut trailing = buf.clone();
         trailing.push(0);
         assert_eq!(decode(&trailing), Err(DecodeError::Trailing { extra: 1 }));
+    }
+
+    #[test]
+    fn every_cell_fact_survives_a_round_trip_in_a_map_frame() {
+        use crate::frame::{CellFact, MapDelta};
+        let cells = vec![
+            (Pos::new(0, 0), CellFact::Free),
+            (Pos::new(1, 0), CellFact::Obstacle),
+            (Pos::new(2, 0), CellFact::Cleaned(Tick(40))),
+            (Pos::new(3, 0), CellFact::Scrubbed(Tick(41))),
+        ];
+        let frame = RadioFrame {
+            header: FrameHeader {
+                sender: AgentId(1),
+                tick: Tick(41),
+                seq: 3,
+            },
+            body: FrameBody::Map(MapDelta {
+                seq: 9,
+                cells: cells.clone(),
+                keyframe: None,
+            }),
+        };
+        assert_eq!(decode_frame(&encode_frame(&frame)).unwrap(), frame);
+        let dates: Vec<_> = cells.iter().map(|(_, f)| f.clean_from()).collect();
+        assert_eq!(dates, vec![None, None, Some(Tick(40)), Some(Tick(41))]);
     }
 
     #[test]

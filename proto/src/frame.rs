@@ -46,8 +46,24 @@ pub enum CellFact {
     Obstacle,
     /// Cleaned by the sender: clean from this tick on (the first tick whose observation
     /// showed it clean), so a keyframe or a frame resent after a loss still dates the
-    /// cleaning exactly, as grid matching's time test needs.
+    /// cleaning exactly, as grid matching's time test needs. The cell was already clean when
+    /// the sender stood on it (someone cleaned it before).
     Cleaned(Tick),
+    /// Scrubbed by the sender: as [`CellFact::Cleaned`], and the sender removed the dirt: the
+    /// cell was dirty until the tick before this one. A cell is scrubbed once, so two facts
+    /// that date one cell's scrub differently cannot both hold in one frame (grid matching
+    /// refutes offsets by it).
+    Scrubbed(Tick),
+}
+
+impl CellFact {
+    /// The tick a cleaned or scrubbed cell is clean from.
+    pub fn clean_from(self) -> Option<Tick> {
+        match self {
+            CellFact::Cleaned(t) | CellFact::Scrubbed(t) => Some(t),
+            CellFact::Free | CellFact::Obstacle => None,
+        }
+    }
 }
 
 /// Cells the sender learned or cleaned, in its own frame.

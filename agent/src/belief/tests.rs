@@ -75,32 +75,37 @@ fn frontier_cells_are_known_free_cells_next_to_unknown_ones() {
 #[test]
 fn a_cleaned_cell_is_dated_from_the_tick_after_it_was_stood_on() {
     // Observed at tick 7 standing on (0, 0); the outcome of tick 7 (read at tick 8,
-    // before that tick's observation) says it cleaned the cell: clean from tick 8, in the
-    // delta and in every later keyframe.
+    // before that tick's observation) says it removed the cell's dirt: scrubbed, clean from
+    // tick 8, in the delta and in every later keyframe.
     use robowire_proto::frame::CellFact;
     let mut sut = Belief::new(0.0);
     let mut o = obs([false; 4], [false; 4]);
     o.tick = Tick(7);
     sut.observe(Pos::new(0, 0), &o);
     sut.take_changes();
-    sut.mark_cleaned(Pos::new(0, 0));
+    sut.mark_cleaned(Pos::new(0, 0), true);
     assert_eq!(
         sut.take_changes(),
-        vec![(Pos::new(0, 0), CellFact::Cleaned(Tick(8)))]
+        vec![(Pos::new(0, 0), CellFact::Scrubbed(Tick(8)))]
     );
+    assert_eq!(sut.own_clean_from(Pos::new(0, 0)), Some((8, true)));
     o.tick = Tick(60);
     sut.observe(Pos::new(0, 0), &o);
-    sut.mark_cleaned(Pos::new(0, 0));
+    sut.mark_cleaned(Pos::new(0, 0), true);
     assert!(sut.take_changes().is_empty(), "cleaned once, dated once");
-    assert!(sut
-        .all_facts()
-        .contains(&(Pos::new(0, 0), CellFact::Cleaned(Tick(8)))));
+    // At tick 60 it stands on (1, 0), already clean: a plain cleaning, clean from 61.
+    sut.mark_cleaned(Pos::new(1, 0), false);
+    assert_eq!(sut.own_clean_from(Pos::new(1, 0)), Some((61, false)));
+    let facts = sut.all_facts();
+    assert!(facts.contains(&(Pos::new(0, 0), CellFact::Scrubbed(Tick(8)))));
+    assert!(facts.contains(&(Pos::new(1, 0), CellFact::Cleaned(Tick(61)))));
+    assert_eq!(sut.own_clean_from(Pos::new(2, 0)), None);
 }
 
 #[test]
 fn cleaned_cells_stay_clean_whatever_is_read() {
     let mut sut = Belief::new(0.1);
-    sut.mark_cleaned(Pos::new(0, 0));
+    sut.mark_cleaned(Pos::new(0, 0), true);
     sut.read(Pos::new(0, 0), true);
     assert!(!sut.believed_dirty(Pos::new(0, 0)));
     assert_eq!(sut.p_dirty(Pos::new(0, 0)), 0.0);
@@ -180,7 +185,7 @@ fn cells_first_read_clean_are_found_clean() {
     sut.now = 9;
     sut.read(Pos::new(2, 0), false); // clean later: not found clean
     sut.read(Pos::new(1, 0), false); // a second clean reading adds nothing
-    sut.mark_cleaned(Pos::new(3, 0)); // cleaned by this agent before any reading
+    sut.mark_cleaned(Pos::new(3, 0), true); // cleaned by this agent before any reading
     sut.read(Pos::new(3, 0), false);
     assert_eq!(sut.found_clean(), &[(Pos::new(1, 0), 7)]);
 }
@@ -217,7 +222,7 @@ fn a_cell_not_yet_cleaned_is_positive_until_someone_is_known_to_have_cleaned_it(
     assert!(sut.uncleaned(mine));
     sut.read(read_clean, false);
     sut.merge_cleaned(by_peer, robowire_proto::ids::AgentId(1));
-    sut.mark_cleaned(mine);
+    sut.mark_cleaned(mine, true);
     for p in [read_clean, by_peer, mine] {
         assert!(!sut.uncleaned(p), "{p}");
     }

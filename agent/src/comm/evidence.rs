@@ -7,6 +7,7 @@
 //! - [`weigh_shared`]: one piece of evidence places one peer.
 //! - [`group_agrees_with`]: a candidate also holds for the peer's aligned group.
 
+use super::history::{own_span, DirtHistory};
 use super::maps::PeerMap;
 use super::matching::{score_at, BitGrid};
 use crate::belief::Belief;
@@ -42,11 +43,22 @@ impl Evidence {
     }
 }
 
-/// What `map`'s cleaning says about offset `o` (see [`Evidence`]).
-pub fn evidence(belief: &Belief, map: &PeerMap, found: &[(Pos, u64)], o: Pos) -> Evidence {
+/// What `map`'s cleaning says about offset `o` (see [`Evidence`]), against this agent's belief
+/// and the dirt history of its aligned group (`history`, [`super::history`]): a cleaning of
+/// the peer's that leaves one of my cells no tick for its dirt to have gone — read dirty at
+/// or after the peer had it clean, scrubbed by the peer after I or my group knew it clean, or
+/// scrubbed by both at different ticks — refutes the offset.
+pub fn evidence(
+    (belief, history): (&Belief, &DirtHistory),
+    map: &PeerMap,
+    found: &[(Pos, u64)],
+    o: Pos,
+) -> Evidence {
     let mut e = Evidence::default();
-    for (p, t) in map.cleaned() {
-        if belief.last_read_dirty(p.plus(o)).is_some_and(|r| r >= t.0) {
+    for (p, t, scrubbed) in map.cleaned_scrubbed() {
+        let q = p.plus(o);
+        let span = history.span(q).and(own_span(belief, q, true));
+        if !span.cleaned(t.0, scrubbed).holds() {
             e.refutations += 1;
         }
     }
@@ -54,6 +66,9 @@ pub fn evidence(belief: &Belief, map: &PeerMap, found: &[(Pos, u64)], o: Pos) ->
         let c = q.minus(o);
         if supports(map, c, *r) {
             e.support += 1;
+        } else if map.scrubbed_at(c).is_some() {
+            // I read it clean at r; the peer removed its dirt only after r.
+            e.refutations += 1;
         } else if map.fact(c).is_some() {
             e.unexplained += 1;
         }
@@ -106,15 +121,16 @@ pub fn weigh_shared(support: &[Pos], others: &[(AgentId, Vec<Pos>)]) -> (bool, V
 /// Whether offset `o` of a peer that lists `listed` (its aligned agents' origins in its
 /// frame) holds for them too: each offset it implies, composed as relaying would, must
 /// equal the one this agent already knows (`known`), or else fit that agent's map as
-/// heard (`maps`) with no conflict against `mine` and no refutation by time. A wrong fit
-/// of one peer's map (two rooms alike) rarely carries its whole group's maps along.
+/// heard (`maps`) with no conflict against `mine` and no refutation by time (`belief` and the
+/// group's `history`). A wrong fit of one peer's map (two rooms alike) rarely carries its
+/// whole group's maps along.
 pub fn group_agrees_with(
     me: AgentId,
     listed: &[(AgentId, Pos)],
     o: Pos,
     known: impl Fn(AgentId) -> Option<Pos>,
     maps: &BTreeMap<AgentId, PeerMap>,
-    belief: &Belief,
+    (belief, history): (&Belief, &DirtHistory),
     mine: &BitGrid,
 ) -> bool {
     listed.iter().filter(|(c, _)| *c != me).all(|(c, via)| {
@@ -124,7 +140,7 @@ pub fn group_agrees_with(
         }
         maps.get(c).is_none_or(|map| {
             score_at(mine, &BitGrid::from_cells(&map.occupancy()), implied).conflicts == 0
-                && evidence(belief, map, &[], implied).refutations == 0
+                && evidence((belief, history), map, &[], implied).refutations == 0
         })
     })
 }
@@ -178,7 +194,7 @@ mod tests {
             (Pos::new(9, 9), 10),
         ];
         let mut belief = Belief::new(0.0);
-        let e = evidence(&belief, &map, &found, o);
+        let e = evidence((&belief, &DirtHistory::default()), &map, &found, o);
         // (1, 0): cleaned by 4 ≤ 10, support. (2, 0): cleaned only at 12, after I found it
         // clean, and (3, 0): known free, never cleaned: both unexplained. (9, 9): the peer
         // knows nothing there, so it says nothing.
@@ -189,7 +205,68 @@ mod tests {
         obs.tick = Tick(6);
         obs.here_dirty = true;
         belief.observe(Pos::new(5, 0), &obs);
-        assert_eq!(evidence(&belief, &map, &found, o).refutations, 1);
+        assert_eq!(
+            evidence((&belief, &DirtHistory::default()), &map, &found, o).refutations,
+            1
+        );
+    }
+
+    #[test]
+    fn a_peers_scrub_refutes_an_offset_that_dates_my_cells_dirt_otherwise() {
+        // Offset o = (10, 0). The peer scrubbed its (0, 0) at tick 20 (dirty at 19, clean at
+        // 20), walked over its (1, 0) already clean (clean from 30), and scrubbed its (2, 0)
+        // at 40 and its (3, 0) at 8.
+        let o = Pos::new(10, 0);
+        let mut map = PeerMap::default();
+        let facts = vec![
+            (Pos::new(0, 0), CellFact::Scrubbed(Tick(20))),
+            (Pos::new(1, 0), CellFact::Cleaned(Tick(30))),
+            (Pos::new(2, 0), CellFact::Scrubbed(Tick(40))),
+            (Pos::new(3, 0), CellFact::Scrubbed(Tick(8))),
+        ];
+        map.apply(
+            &MapDelta {
+                seq: 0,
+                cells: facts,
+                keyframe: None,
+            },
+            Tick(40),
+        );
+        // My group: a peer scrubbed my (10, 0) at 12, another walked over my (11, 0) at 24
+        // (clean from 25).
+        let mut history = DirtHistory::default();
+        history.add(Pos::new(10, 0), 12, true);
+        history.add(Pos::new(11, 0), 25, false);
+        // I scrubbed my (13, 0) at tick 5 (clean from 6) and found my (12, 0) clean at 35.
+        let mut belief = Belief::new(0.0);
+        let mut obs = crate::policy::test_observation();
+        obs.tick = Tick(5);
+        belief.observe(Pos::new(13, 0), &obs);
+        belief.mark_cleaned(Pos::new(13, 0), true);
+        let found = [(Pos::new(12, 0), 35)];
+        let e = evidence((&belief, &history), &map, &found, o);
+        // (10, 0): scrubbed at 12 and at 20, f* = 12 = 20 cannot be. (11, 0): clean by 25,
+        // clean from 30: holds. (12, 0): clean at 35, dirty until 39 by the peer's scrub.
+        // (13, 0): scrubbed at 6 and at 8. Three refutations, and no support: the peer
+        // cleaned (2, 0) only after I found it clean.
+        assert_eq!((e.refutations, e.support, e.unexplained), (3, 0, 0));
+        // Under (20, 0) none of it meets my facts.
+        let e = evidence((&belief, &history), &map, &found, Pos::new(20, 0));
+        assert_eq!((e.refutations, e.support, e.unexplained), (0, 0, 0));
+        // A plain cleaning says only "clean from": the peer's walk over (1, 0) at 30 under
+        // (9, 0) lands on my (10, 0), whose dirt went at 12: it holds.
+        let walk = [(Pos::new(1, 0), CellFact::Cleaned(Tick(30)))];
+        let mut only_walk = PeerMap::default();
+        only_walk.apply(
+            &MapDelta {
+                seq: 0,
+                cells: walk.to_vec(),
+                keyframe: None,
+            },
+            Tick(30),
+        );
+        let e = evidence((&belief, &history), &only_walk, &[], Pos::new(9, 0));
+        assert_eq!(e.refutations, 0);
     }
 
     #[test]
@@ -212,7 +289,15 @@ mod tests {
         let mut maps = BTreeMap::new();
         // No map of agent 2 heard: nothing to check it against.
         let agrees = |maps: &BTreeMap<AgentId, PeerMap>, listed: &[(AgentId, Pos)]| {
-            group_agrees_with(me, listed, o, known, maps, &belief, &mine)
+            group_agrees_with(
+                me,
+                listed,
+                o,
+                known,
+                maps,
+                (&belief, &DirtHistory::default()),
+                &mine,
+            )
         };
         assert!(agrees(&maps, &listed));
         // Agent 2 knows its (0, 0)..(2, 0) free: at (5, 0) they fall on my free hallway.

@@ -28,12 +28,15 @@ pub fn split(cells: &[(Pos, CellFact)], seq: &mut u32, keyframe: bool) -> Vec<Ma
     out
 }
 
-/// The stronger of two facts about one cell: an obstacle or a cleaned cell outranks "free";
-/// of two dates of one cleaning, the earlier holds.
+/// The stronger of two facts about one cell: an obstacle or a cleaned cell outranks "free",
+/// a scrub outranks a cleaning; of two dates of one cleaning, the earlier holds.
 pub fn merge(old: CellFact, new: CellFact) -> CellFact {
+    use CellFact::{Cleaned, Free, Scrubbed};
     match (old, new) {
-        (CellFact::Free, n) => n,
-        (CellFact::Cleaned(a), CellFact::Cleaned(b)) => CellFact::Cleaned(a.min(b)),
+        (Free, n) => n,
+        (Cleaned(a), Cleaned(b)) => Cleaned(a.min(b)),
+        (Scrubbed(a), Scrubbed(b)) => Scrubbed(a.min(b)),
+        (Cleaned(_), Scrubbed(b)) => Scrubbed(b),
         (o, _) => o,
     }
 }
@@ -43,8 +46,9 @@ pub fn merge(old: CellFact, new: CellFact) -> CellFact {
 pub struct PeerMap {
     facts: HashMap<Pos, CellFact>,
     /// For cells the peer cleaned: the earliest tick it was clean from, as dated by the
-    /// peer's facts (never later than the frame that said so).
-    cleaned_by: HashMap<Pos, Tick>,
+    /// peer's facts (never later than the frame that said so), and whether the peer scrubbed
+    /// it then (a scrub dated later than its frame is taken as a plain cleaning).
+    cleaned_by: HashMap<Pos, (Tick, bool)>,
     unmerged: Vec<(Pos, CellFact)>,
     next_seq: Option<u32>,
     missed: u64,
@@ -61,11 +65,12 @@ impl PeerMap {
         self.missed += missed;
         self.next_seq = Some(self.next_seq.map_or(d.seq + 1, |n| n.max(d.seq + 1)));
         for (p, f) in &d.cells {
-            if let CellFact::Cleaned(at) = f {
+            if let Some(at) = f.clean_from() {
                 // No fact is newer than its frame.
-                let at = (*at).min(sent);
-                let t = self.cleaned_by.entry(*p).or_insert(at);
-                *t = (*t).min(at);
+                let scrubbed = matches!(f, CellFact::Scrubbed(_)) && at <= sent;
+                let at = at.min(sent);
+                let t = self.cleaned_by.entry(*p).or_insert((at, scrubbed));
+                *t = ((t.0).min(at), t.1 || scrubbed);
             }
             // Only news is queued for merging: a new cell, or a stronger fact about a known one.
             match self.facts.get(p).copied() {
@@ -92,12 +97,23 @@ impl PeerMap {
 
     /// The cells the peer cleaned, each with the earliest tick it was clean from.
     pub fn cleaned(&self) -> impl Iterator<Item = (Pos, Tick)> + '_ {
-        self.cleaned_by.iter().map(|(p, t)| (*p, *t))
+        self.cleaned_by.iter().map(|(p, (t, _))| (*p, *t))
+    }
+
+    /// The cells the peer cleaned, each with the earliest tick it was clean from and whether
+    /// the peer scrubbed it (removed its dirt) then.
+    pub fn cleaned_scrubbed(&self) -> impl Iterator<Item = (Pos, Tick, bool)> + '_ {
+        self.cleaned_by.iter().map(|(p, (t, s))| (*p, *t, *s))
     }
 
     /// The earliest tick the peer's facts say `p` was clean from, if it cleaned `p`.
     pub fn cleaned_at(&self, p: Pos) -> Option<Tick> {
-        self.cleaned_by.get(&p).copied()
+        self.cleaned_by.get(&p).map(|(t, _)| *t)
+    }
+
+    /// The tick the peer scrubbed `p` (the cell was dirty until the tick before), if it did.
+    pub fn scrubbed_at(&self, p: Pos) -> Option<Tick> {
+        self.cleaned_by.get(&p).and_then(|(t, s)| s.then_some(*t))
     }
 
     /// Cells the peer cleaned, as heard.
@@ -299,5 +315,35 @@ mod tests {
             merge(CellFact::Cleaned(Tick(4)), CellFact::Free),
             CellFact::Cleaned(Tick(4))
         );
+    }
+
+    #[test]
+    fn a_scrub_is_kept_with_its_date_unless_its_frame_is_older() {
+        // Scrubbed in tick 11 (clean from 12), said at tick 12: a scrub dated 12. A scrub of
+        // (2, 0) dated 30 in a frame of tick 20 cannot be dated exactly: a plain cleaning,
+        // clean from 20 at the latest.
+        let mut sut = PeerMap::default();
+        let facts = vec![
+            (Pos::new(1, 0), CellFact::Scrubbed(Tick(12))),
+            (Pos::new(2, 0), CellFact::Scrubbed(Tick(30))),
+        ];
+        sut.apply(
+            &MapDelta {
+                seq: 0,
+                cells: facts,
+                keyframe: None,
+            },
+            Tick(20),
+        );
+        assert_eq!(sut.scrubbed_at(Pos::new(1, 0)), Some(Tick(12)));
+        assert_eq!(sut.cleaned_at(Pos::new(1, 0)), Some(Tick(12)));
+        assert_eq!(sut.scrubbed_at(Pos::new(2, 0)), None);
+        assert_eq!(sut.cleaned_at(Pos::new(2, 0)), Some(Tick(20)));
+        // A scrub outranks a cleaning of the same cell; of two scrubs the earlier holds.
+        let (c, s) = (CellFact::Cleaned, CellFact::Scrubbed);
+        assert_eq!(merge(c(Tick(9)), s(Tick(12))), s(Tick(12)));
+        assert_eq!(merge(s(Tick(12)), c(Tick(9))), s(Tick(12)));
+        assert_eq!(merge(s(Tick(12)), s(Tick(10))), s(Tick(10)));
+        assert_eq!(merge(CellFact::Free, s(Tick(3))), s(Tick(3)));
     }
 }

@@ -3,6 +3,7 @@
 
 pub mod align;
 pub mod evidence;
+pub mod history;
 pub mod maps;
 pub mod matching;
 pub mod predict;

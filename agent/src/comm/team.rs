@@ -8,6 +8,7 @@ use crate::belief::Belief;
 use crate::brain::{AgentStats, PeerSeen};
 use crate::comm::align::{Alignment, Method};
 use crate::comm::evidence;
+use crate::comm::history::{own_span, DirtHistory};
 use crate::comm::maps::PeerMap;
 use crate::comm::matching::{
     find_offset_remembering, score_at, BitGrid, Match, MatchParams, Memory, Refuted,
@@ -94,6 +95,9 @@ pub struct Team {
     checked: BTreeMap<(AgentId, Pos), Tick>,
     /// `predict`: how peers move, learned from their beacons (RL-DT).
     moves: PeerModel,
+    /// When the dirt went from the cells the aligned peers cleaned, in this agent's frame
+    /// (filled as their facts are merged, emptied with them when an offset is taken back).
+    history: DirtHistory,
 }
 
 impl Team {
@@ -111,6 +115,7 @@ impl Team {
             remembered: BTreeMap::new(),
             checked: BTreeMap::new(),
             moves: PeerModel::default(),
+            history: DirtHistory::default(),
         }
     }
 
@@ -366,7 +371,7 @@ impl Team {
             theirs.mark(map.cleaned().map(|(p, _)| p));
         }
         stats.matches_tried += 1;
-        let evidence = |o: Pos| evidence::evidence(belief, map, &found, o);
+        let evidence = |o: Pos| evidence::evidence((belief, &self.history), map, &found, o);
         let (refuted, their_repeats) = remember(&mut self.remembered, &self.align, now, peer);
         let memory = Memory {
             refuted,
@@ -433,7 +438,7 @@ impl Team {
         let mine = BitGrid::from_cells(&belief.occupancy());
         let theirs = BitGrid::from_cells(&map.occupancy());
         let holds = |o: Pos| {
-            let e = evidence::evidence(belief, map, &found, o);
+            let e = evidence::evidence((belief, &self.history), map, &found, o);
             e.refutations == 0
                 && e.support >= CHECK_SUPPORT
                 && if via_group {
@@ -498,7 +503,7 @@ impl Team {
             o,
             |c| self.align.offset(c),
             &self.peer_maps,
-            belief,
+            (belief, &self.history),
             mine,
         )
     }
@@ -536,11 +541,20 @@ impl Team {
             for (p, f) in facts {
                 let q = p.plus(off);
                 stats.facts_merged += 1;
-                let merged = match f {
-                    CellFact::Cleaned(_) => belief.merge_cleaned(q, *peer),
+                let mut merged = match f {
+                    CellFact::Cleaned(_) | CellFact::Scrubbed(_) => belief.merge_cleaned(q, *peer),
                     CellFact::Free => belief.merge_free(q, *peer),
                     CellFact::Obstacle => belief.merge_obstacle(q, *peer),
                 };
+                if let Some(t) = map.cleaned_at(p) {
+                    let scrubbed = map.scrubbed_at(p).is_some();
+                    self.history.add(q, t.0, scrubbed);
+                    // A cleaning time sensed exactly refutes a peer's as surely as a wall.
+                    let own = own_span(belief, q, !belief.noisy());
+                    if merged == Merged::Taken && !own.cleaned(t.0, scrubbed).holds() {
+                        merged = Merged::ContradictsOwn;
+                    }
+                }
                 match merged {
                     Merged::Taken => {}
                     Merged::ContradictsPeer => stats.facts_conflicting += 1,

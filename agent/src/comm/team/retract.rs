@@ -52,7 +52,9 @@ impl Team {
             }
         }
         if !gone.is_empty() {
+            // Merged again in full, the remaining peers' facts fill the history again.
             self.merged.clear();
+            self.history.clear();
         }
     }
 
@@ -180,6 +182,33 @@ mod tests {
         assert_eq!(team.align.offset(B), None);
         assert_eq!(stats.offsets_retracted, 1);
         assert!(b.is_free(Pos::new(0, 2)), "A's own reading stays");
+    }
+
+    #[test]
+    fn a_peers_scrub_that_my_own_cleaning_dates_otherwise_retracts_the_offset() {
+        // A scrubbed its (0, 0) at tick 4 (clean from 5). B, aligned at (0, 0), says it
+        // scrubbed its (0, 0) at 9: dirty at 8, when A had it clean. A cell loses its dirt
+        // once, so B's offset is wrong (or B is).
+        let mut b = Belief::new(0.0);
+        let mut obs = crate::policy::test_observation();
+        obs.tick = Tick(4);
+        b.observe(Pos::new(0, 0), &obs);
+        b.mark_cleaned(Pos::new(0, 0), true);
+        let mut team = Team::new(A);
+        assert!(team.align.matched(Tick(6), B, Pos::new(0, 0)));
+        let mut stats = AgentStats::default();
+        // B's walk over its (0, 0) at 9 (clean from 10) agrees with A's scrub at 5.
+        let walk = vec![(Pos::new(0, 0), CellFact::Cleaned(Tick(10)))];
+        team.hear_map(B, &delta(walk), Tick(10));
+        team.merge_into(&mut b, Tick(10), &mut stats);
+        assert_eq!(stats.offsets_retracted, 0);
+        assert_eq!(team.history.span(Pos::new(0, 0)).hi, 10);
+        let scrub = vec![(Pos::new(0, 0), CellFact::Scrubbed(Tick(9)))];
+        team.hear_map(B, &delta(scrub), Tick(10));
+        team.merge_into(&mut b, Tick(11), &mut stats);
+        assert_eq!(team.align.offset(B), None);
+        assert_eq!(stats.offsets_retracted, 1);
+        assert!(team.history.is_empty(), "B's dirt history left with it");
     }
 
     #[test]
