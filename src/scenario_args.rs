@@ -110,6 +110,11 @@ pub struct ScenarioArgs {
     /// staleness-weighted) [scenario default: async]
     #[arg(long)]
     pub fl_schedule: Option<robowire_proto::scenario::Schedule>,
+    /// async: what a new global version averages: latest (every robot's latest update within
+    /// the staleness bound) or buffer (the buffer's updates, the FedBuff step) [scenario
+    /// default: latest]
+    #[arg(long)]
+    pub fl_average: Option<robowire_proto::scenario::Average>,
     /// async: updates folded into the global model at a time, 0 = half the robots [scenario
     /// default: 0]
     #[arg(long, allow_negative_numbers = true)]
@@ -297,6 +302,9 @@ impl ScenarioArgs {
         }
         if let Some(v) = self.fl_schedule {
             s.fl.schedule = v;
+        }
+        if let Some(v) = self.fl_average {
+            s.fl.average = v;
         }
         if let Some(v) = self.fl_sensor {
             s.fl.sensor = v;

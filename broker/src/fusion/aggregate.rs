@@ -10,7 +10,7 @@
 //!
 //! The asynchronous schedule folds a buffer of updates into the global model with
 //! [`fedbuff_step`] (FedBuff, Nguyen et al., AISTATS 2022, with FedAsync's polynomial staleness
-//! weight).
+//! weight) or, by default, averages every robot's latest model with [`latest_step`].
 
 use robowire_proto::scenario::Aggregator;
 
@@ -117,6 +117,32 @@ pub fn fedbuff_step(
             .iter()
             .zip(&mean_delta)
             .map(|(g, d)| (*g as f64 + eta * *d as f64) as f32)
+            .collect(),
+    )
+}
+
+/// The step of `fl.average = "latest"`: `G_{v+1} = G_v + η · (w̄ − G_v)`, where `w̄` is `agg`
+/// over the latest model `w_i` of every robot whose latest update is within the staleness
+/// bound (the caller keeps them) — for `mean` weighted by sample counts, `w̄ = Σ_i n_i w_i /
+/// Σ_i n_i`. With η = 1 the new version is FedAvg over every robot heard recently, as if all
+/// had reached the center this round. The idea is MIFA's (Gu et al., NeurIPS 2021: keep each
+/// device's latest update and average them all, so devices that are often out of reach are
+/// not outvoted); here the models are averaged rather than their changes, since a robot's
+/// local training ends near its own optimum and re-applying an old change would overshoot.
+/// `None` without models.
+pub fn latest_step(
+    global: &[f32],
+    latest: &[(Vec<f32>, u32)],
+    agg: Aggregator,
+    trim: f64,
+    eta: f64,
+) -> Option<Vec<f32>> {
+    let mean = aggregate(latest, agg, trim)?;
+    Some(
+        global
+            .iter()
+            .zip(&mean)
+            .map(|(g, w)| (*g as f64 + eta * (*w as f64 - *g as f64)) as f32)
             .collect(),
     )
 }
@@ -232,5 +258,21 @@ mod tests {
         ];
         let w = fedbuff_step(&g, &buf, Aggregator::Mean, 0.0, 1.0).unwrap();
         assert_eq!(w, vec![3.25, -0.25]);
+    }
+
+    #[test]
+    fn a_latest_step_by_hand() {
+        // G_v = (2, 0). Latest models: A (4, 2) with 10 samples, B (0, −4) with 30.
+        // w̄ = 0.25·(4, 2) + 0.75·(0, −4) = (1, −2.5); η = 1: G_{v+1} = (1, −2.5);
+        // η = 0.5: (2, 0) + 0.5·((1, −2.5) − (2, 0)) = (1.5, −1.25).
+        let g = [2.0, 0.0];
+        let latest = [(vec![4.0, 2.0], 10), (vec![0.0, -4.0], 30)];
+        let step = |eta| latest_step(&g, &latest, Aggregator::Mean, 0.0, eta).unwrap();
+        assert_eq!(step(1.0), vec![1.0, -2.5]);
+        assert_eq!(step(0.5), vec![1.5, -1.25]);
+        // The median of two: the mean of the middle two, ((4+0)/2, (2−4)/2) = (2, −1).
+        let m = latest_step(&g, &latest, Aggregator::Median, 0.0, 1.0).unwrap();
+        assert_eq!(m, vec![2.0, -1.0]);
+        assert!(latest_step(&g, &[], Aggregator::Mean, 0.0, 1.0).is_none());
     }
 }

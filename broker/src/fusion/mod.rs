@@ -3,13 +3,15 @@
 //! ones, evaluates the global model on the held-out test set, and hands back the global model
 //! to broadcast, with the acknowledgements of every update it took.
 //!
-//! Two schedules ([`Schedule`]):
+//! Two schedules ([`Schedule`]), and two ways to average under `async` ([`Average`]):
 //! - `sync` (FedAvg): round `r` opens at tick `r · fl.round`; the updates of round `r` that
 //!   arrive within `fl.deadline` ticks are aggregated at the deadline with
 //!   [`aggregate::aggregate`], later ones refused as of the wrong round.
-//! - `async` (FedBuff): updates are taken whenever they arrive, if trained from a global
-//!   version at most `fl.staleness` versions old; every `fl.buffer` of them (at most one per
-//!   robot: a newer one replaces an older) make the next version by [`aggregate::fedbuff_step`].
+//! - `async`: updates are taken whenever they arrive, if trained from a global version at most
+//!   `fl.staleness` versions old; every `fl.buffer` of them (at most one per robot: a newer one
+//!   replaces an older) make the next version, by [`aggregate::latest_step`] over every
+//!   robot's latest model within the staleness bound (`fl.average = "latest"`) or by
+//!   [`aggregate::fedbuff_step`] over the buffer alone (`"buffer"`, FedBuff).
 //!   When an update arrives and no global model went out for `fl.retry` ticks, the current one
 //!   goes out again, so a robot in reach hears its acknowledgement and the newest model.
 
@@ -20,7 +22,7 @@ use robowire_learn::softmax::Softmax;
 use robowire_proto::broker_to_world::{Rejection, RoundReport};
 use robowire_proto::ids::AgentId;
 use robowire_proto::learning::{GlobalModel, ModelUpdate, Sample, Weights, KEY_LEN};
-use robowire_proto::scenario::{FlConfig, Schedule};
+use robowire_proto::scenario::{Average, FlConfig, Schedule};
 use std::collections::BTreeMap;
 
 pub use aggregate::aggregate;
@@ -75,6 +77,8 @@ pub struct Fusion {
     /// `async`: the global weights of the versions an update may still be trained from.
     past: BTreeMap<u32, Vec<f32>>,
     held: BTreeMap<AgentId, Held>,
+    /// `fl.average = "latest"`: each robot's latest aggregated update.
+    latest: BTreeMap<AgentId, Held>,
     /// The newest round taken from each robot (the acknowledgements).
     taken: BTreeMap<AgentId, u32>,
     /// Whether an update arrived this tick, and when a global model last went out.
@@ -130,6 +134,7 @@ impl Fusion {
             global,
             version: 0,
             held: BTreeMap::new(),
+            latest: BTreeMap::new(),
             taken: BTreeMap::new(),
             heard: false,
             last_out: None,
@@ -252,10 +257,36 @@ impl Fusion {
         Some(self.report(from))
     }
 
-    /// `async`: the FedBuff step over the held updates makes the next version.
+    /// `async`: the next version, from the held updates by the FedBuff step
+    /// (`fl.average = "buffer"`) or from every robot's latest update within the staleness
+    /// bound, the held ones replacing their senders' older ones (`"latest"`).
     fn fold(&mut self) -> Outgoing {
         let held = std::mem::take(&mut self.held);
         let from = self.aggregating(&held);
+        let c = &self.cfg;
+        let g = self.global.weights();
+        let w = match c.average {
+            Average::Buffer => self.buffer_step(&g, held),
+            Average::Latest => {
+                self.latest.extend(held);
+                let oldest = self.version.saturating_sub(c.staleness);
+                self.latest.retain(|_, h| h.base >= oldest);
+                let latest: Vec<(Vec<f32>, u32)> = (self.latest.values())
+                    .map(|h| (h.weights.clone(), h.samples))
+                    .collect();
+                aggregate::latest_step(&g, &latest, c.aggregator, c.trim, c.server_lr)
+            }
+        };
+        self.set_global(&w.expect("a full buffer"));
+        self.version += 1;
+        self.past.insert(self.version, self.global.weights());
+        let oldest = self.version.saturating_sub(self.cfg.staleness);
+        self.past.retain(|v, _| *v >= oldest);
+        self.report(from)
+    }
+
+    /// The FedBuff step over `held` from the global weights `g`.
+    fn buffer_step(&self, g: &[f32], held: BTreeMap<AgentId, Held>) -> Option<Vec<f32>> {
         let buffer: Vec<Buffered> = held
             .into_values()
             .map(|h| Buffered {
@@ -265,16 +296,8 @@ impl Fusion {
                 samples: h.samples,
             })
             .collect();
-        let g = self.global.weights();
         let c = &self.cfg;
-        let w = aggregate::fedbuff_step(&g, &buffer, c.aggregator, c.trim, c.server_lr)
-            .expect("a full buffer");
-        self.set_global(&w);
-        self.version += 1;
-        self.past.insert(self.version, self.global.weights());
-        let oldest = self.version.saturating_sub(self.cfg.staleness);
-        self.past.retain(|v, _| *v >= oldest);
-        self.report(from)
+        aggregate::fedbuff_step(g, &buffer, c.aggregator, c.trim, c.server_lr)
     }
 
     fn set_global(&mut self, w: &[f32]) {

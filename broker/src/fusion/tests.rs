@@ -105,11 +105,18 @@ fn a_round_closes_at_its_deadline_with_what_arrived() {
     );
 }
 
-/// An async center over 2-class, 1-feature models (2 × 2 = 4 weights), buffer 2, staleness 2.
+/// An async center over 2-class, 1-feature models (2 × 2 = 4 weights), buffer 2, staleness 2,
+/// averaging the buffer (FedBuff).
 fn async_center() -> Fusion {
+    async_center_averaging(Average::Buffer)
+}
+
+/// [`async_center`] with `fl.average` = `average`.
+fn async_center_averaging(average: Average) -> Fusion {
     let cfg = FlConfig {
         mode: FlMode::Fedavg,
         schedule: Schedule::Async,
+        average,
         buffer: 2,
         staleness: 2,
         retry: 5,
@@ -163,6 +170,44 @@ fn async_folds_a_full_buffer_with_staleness_weights() {
         assert!((a - b).abs() < 1e-6, "{a} vs {b}");
     }
     assert_eq!((sut.aggregated, sut.history.len()), (4, 2));
+}
+
+#[test]
+fn latest_averages_every_robots_latest_model_until_it_is_too_stale() {
+    let mut sut = async_center_averaging(Average::Latest);
+    let take = |sut: &mut Fusion, tick: u64, ups: [(u16, u32, u32, u32, [f32; 4]); 2]| {
+        for (a, round, base, n, w) in ups {
+            sut.receive(tick, AgentId(a), &based(a, round, base, n, w))
+                .unwrap();
+        }
+        sut.tick(tick).expect("a full buffer").global
+    };
+    // Version 0 → 1: robots 0 (10 samples) and 1 (30), fresh: the same as FedAvg,
+    // 0.25·(4, 0, 0, 0) + 0.75·(0, 4, 0, 0) = (1, 3, 0, 0).
+    let (e0, e1, e2, e3) = (
+        [4.0, 0.0, 0.0, 0.0],
+        [0.0, 4.0, 0.0, 0.0],
+        [0.0, 0.0, 4.0, 0.0],
+        [0.0, 0.0, 0.0, 4.0],
+    );
+    let g = take(&mut sut, 1, [(0, 1, 0, 10, e0), (1, 1, 0, 30, e1)]);
+    assert_eq!(g.weights.values(), vec![1.0, 3.0, 0.0, 0.0]);
+    // 1 → 2: robots 2 and 0 (10 samples each) come in; robot 1's model of version 0 is still
+    // within staleness 2, so it counts: (10·e3 + 30·e1 + 10·e2) / 50 = (0, 2.4, 0.8, 0.8).
+    let g = take(&mut sut, 2, [(2, 1, 1, 10, e2), (0, 2, 1, 10, e3)]);
+    let close = |g: &robowire_proto::learning::GlobalModel, want: [f32; 4]| {
+        for (a, b) in g.weights.values().iter().zip(want) {
+            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+        }
+    };
+    close(&g, [0.0, 2.4, 0.8, 0.8]);
+    // 2 → 3: the same again (robot 1's base 0 ≥ 2 − 2).
+    let g = take(&mut sut, 3, [(2, 2, 2, 10, e2), (0, 3, 2, 10, e3)]);
+    close(&g, [0.0, 2.4, 0.8, 0.8]);
+    // 3 → 4: base 0 < 3 − 2: robot 1 drops out, robots 0 and 2 alone: (0, 0, 2, 2).
+    let g = take(&mut sut, 4, [(2, 3, 3, 10, e2), (0, 4, 3, 10, e3)]);
+    close(&g, [0.0, 0.0, 2.0, 2.0]);
+    assert_eq!((g.round, sut.aggregated), (4, 8));
 }
 
 #[test]

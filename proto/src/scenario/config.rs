@@ -1,7 +1,7 @@
 //! The scenario's sub-tables (`[learning]`, `[fl]`, `[medium]`, `[medium.multiwall]`) and their
 //! defaults.
 
-use super::{Aggregator, FlMode, MediumKind, ModelKind, Schedule, SensorModel, Suites};
+use super::{Aggregator, Average, FlMode, MediumKind, ModelKind, Schedule, SensorModel, Suites};
 use serde::{Deserialize, Serialize};
 
 /// The `[learning]` table: Q-learning's parameters (defaults as the book's Fig. 8.11).
@@ -49,6 +49,8 @@ pub struct FlConfig {
     pub aggregator: Aggregator,
     /// When the center aggregates (`--fl-schedule`).
     pub schedule: Schedule,
+    /// `async`: what a new version averages (`--fl-average`).
+    pub average: Average,
     /// `async`: updates folded into the global model at a time (`--fl-buffer`); 0: half the
     /// robots, ⌈N/2⌉.
     pub buffer: u32,
@@ -99,6 +101,7 @@ impl Default for FlConfig {
             deadline: 5,
             aggregator: Aggregator::Mean,
             schedule: Schedule::Sync,
+            average: Average::Latest,
             buffer: 4,
             staleness: 4,
             retry: 0,

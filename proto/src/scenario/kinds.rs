@@ -300,6 +300,40 @@ impl std::str::FromStr for Schedule {
     }
 }
 
+/// What a new global version averages under `async` (`--fl-average`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Average {
+    /// Every robot's latest update still within the staleness bound, whenever a buffer is
+    /// full: each version hears every robot whose update is recent, not only the ones that
+    /// reached the center last, so robots that reach it often do not pull the model their way.
+    Latest,
+    /// Only the buffer's updates, as changes against the versions they were trained from,
+    /// weighted down by staleness (the FedBuff step).
+    Buffer,
+}
+
+impl Average {
+    /// Its name, as the flag and the summary spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Average::Latest => "latest",
+            Average::Buffer => "buffer",
+        }
+    }
+}
+
+impl std::str::FromStr for Average {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "latest" => Ok(Average::Latest),
+            "buffer" => Ok(Average::Buffer),
+            _ => Err(format!("unknown average `{s}`; expected latest or buffer")),
+        }
+    }
+}
+
 /// The robots' dirt sensor (`--fl-sensor`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
