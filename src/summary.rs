@@ -192,6 +192,9 @@ pub struct FlSummary {
     pub shared_ids: u64,
     /// When the center aggregated: `sync` or `async`.
     pub schedule: String,
+    /// `async`: what a version averaged, `latest` or `buffer` (`fl.average`).
+    #[serde(default)]
+    pub average: String,
     /// Update frames the robots aired, resends included.
     pub updates_sent: u64,
     /// Distinct updates the robots made (one per robot and round).
@@ -267,6 +270,7 @@ impl FlSummary {
         let decided = honest_made.saturating_sub(f.outstanding_at_end);
         FlSummary {
             schedule: s.fl.schedule.name().to_string(),
+            average: s.fl.average.name().to_string(),
             updates_made: sum(&f.made_by, false),
             honest_made,
             honest_aggregated,
