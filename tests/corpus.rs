@@ -296,12 +296,10 @@ fn twin_wings_under_heavy_loss_take_no_wrong_offset() {
     for seed in [5, 7] {
         let s = covers(&dir, &map, "tidy", &lossy, seed);
         assert_eq!(s["offsets_wrong"], 0, "seed {seed}: {s}");
-        let found: u64 = s["offsets_found"]
-            .as_object()
-            .expect("offsets_found by kind")
-            .values()
-            .filter_map(|n| n.as_u64())
-            .sum();
-        assert_eq!(found, 56, "seed {seed}: every ordered pair aligned: {s}");
+        assert_eq!(
+            offsets_found(&s),
+            56,
+            "seed {seed}: every ordered pair aligned: {s}"
+        );
     }
 }
