@@ -49,6 +49,16 @@ impl Threads {
         Ok(Threads::Pool(pool))
     }
 
+    /// The threads for a tick of `steps` agents' steps: the calling thread alone for one,
+    /// which no pool can share out.
+    fn for_steps(&self, steps: usize) -> &Threads {
+        if steps < 2 {
+            &Threads::One
+        } else {
+            self
+        }
+    }
+
     /// The number of threads.
     pub fn count(&self) -> usize {
         match self {
@@ -221,7 +231,11 @@ struct Engine {
 /// cheap steps do not repay (1 frontier robot: 505 000 ticks/s alone, 67 000 through a pool of
 /// 2). It keeps the mean time of both ways (exponentially weighted), tries each for
 /// [`Chooser::TRIAL`] ticks of every [`Chooser::PERIOD`], and takes the pool when it was at
-/// least 10 % faster. The way taken never changes a result, only how long it takes.
+/// least 10 % faster. The way taken never changes a result, only how long it takes. The period
+/// is short enough that a run of a few hundred ticks, whose first ticks are cheap and whose
+/// later ones are not, tries again after its start (with 1024, 64 `frontier` robots on the
+/// default floor stayed in one thread for the whole run of 321 ticks and made 167 000
+/// agent-steps/s instead of 224 000, median of 15 runs each, 2026-12-24).
 #[derive(Debug, Default)]
 struct Chooser {
     tick: u64,
@@ -230,7 +244,7 @@ struct Chooser {
 }
 
 impl Chooser {
-    const PERIOD: u64 = 1024;
+    const PERIOD: u64 = 128;
     const TRIAL: u64 = 4;
 
     /// Whether this tick is one of a trial (and so timed).
@@ -364,7 +378,7 @@ impl Engine {
             let obs = world.observe(a, true);
             (a, agent.step(&obs, &inbox))
         };
-        let Threads::Pool(pool) = threads else {
+        let Threads::Pool(pool) = threads.for_steps(work.len()) else {
             return work.into_iter().map(step).collect();
         };
         let parallel = self.chooser.parallel();

@@ -56,6 +56,39 @@ impl PartialEq for KnownRect {
     }
 }
 
+/// A name for the cells a belief knows free: a fresh one is drawn whenever a cell becomes known
+/// free or stops being so, or the storage is laid out anew, and two beliefs share one only if
+/// one is a copy of the other with those cells unchanged since. A wavefront spreads the same
+/// way over beliefs of one name ([`crate::plan::grassfire::Grassfire::search_through`]). Not
+/// stored in checkpoints: a restored belief takes a fresh name.
+#[derive(Clone, Copy, Debug, Eq)]
+pub struct Stamp(u64);
+
+impl Stamp {
+    fn fresh() -> Stamp {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        Stamp(NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed))
+    }
+
+    /// The same name (unlike `==`, which holds for any two, as beliefs compare by cells).
+    pub fn same(self, other: Stamp) -> bool {
+        self.0 == other.0
+    }
+}
+
+impl Default for Stamp {
+    fn default() -> Stamp {
+        Stamp::fresh()
+    }
+}
+
+impl PartialEq for Stamp {
+    /// A name, not a fact of the cells: beliefs with equal cells are equal beliefs.
+    fn eq(&self, _: &Stamp) -> bool {
+        true
+    }
+}
+
 impl KnownRect {
     fn empty() -> KnownRect {
         let none = (Pos::new(i32::MAX, i32::MAX), Pos::new(i32::MIN, i32::MIN));
@@ -101,6 +134,8 @@ pub struct Belief {
     /// [`Belief::take_contradicted`].
     #[serde(skip)]
     contradicted: Vec<robowire_proto::ids::AgentId>,
+    #[serde(skip)]
+    free_cells: Stamp,
 }
 
 impl Belief {
@@ -129,6 +164,7 @@ impl Belief {
             clean_from: HashMap::default(),
             rect: KnownRect::empty(),
             contradicted: Vec::new(),
+            free_cells: Stamp::fresh(),
         };
         b.mark_free(Pos::new(0, 0));
         b
@@ -177,6 +213,7 @@ impl Belief {
         self.width = w as usize;
         self.height = h as usize;
         self.cells = cells;
+        self.free_cells = Stamp::fresh();
     }
 
     fn cell_mut(&mut self, p: Pos) -> &mut Cell {
@@ -197,6 +234,7 @@ impl Belief {
             c.known = Known::Free;
             self.rect.extend(p);
             self.known_free += 1;
+            self.free_cells = Stamp::fresh();
             if was_blocked {
                 self.known_blocked -= 1;
             }
@@ -222,6 +260,12 @@ impl Belief {
         self.known(p) == Known::Free
     }
 
+    /// Known free, for the cell at index `i` of the storage: row by row over the rectangle
+    /// [`Belief::bounds`] gives (for searches that index their own buffers the same way).
+    pub fn is_free_in_storage(&self, i: usize) -> bool {
+        self.cells[i].known == Known::Free
+    }
+
     /// The agent stood on `p`.
     pub fn visited(&self, p: Pos) -> bool {
         self.cell(p).visited
@@ -230,6 +274,11 @@ impl Belief {
     /// Known free cells.
     pub fn known_free(&self) -> usize {
         self.known_free
+    }
+
+    /// The name of the set of cells known free now ([`Stamp`]).
+    pub fn free_cells(&self) -> Stamp {
+        self.free_cells
     }
 
     /// The bounding rectangle of the storage: `(min corner, width, height)`.
@@ -386,6 +435,7 @@ impl Belief {
         c.known = Known::Obstacle;
         if was_free {
             self.known_free -= 1;
+            self.free_cells = Stamp::fresh();
         }
         if new {
             self.rect.extend(p);

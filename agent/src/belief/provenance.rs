@@ -136,7 +136,10 @@ impl Belief {
         for c in self.cells.iter_mut() {
             if c.from == t {
                 match c.known {
-                    Known::Free => self.known_free -= 1,
+                    Known::Free => {
+                        self.known_free -= 1;
+                        self.free_cells = super::Stamp::default();
+                    }
                     Known::Obstacle => self.known_blocked -= 1,
                     Known::Unknown => {}
                 }

@@ -7,7 +7,7 @@
 //! Scratch buffers are kept between searches and stamped per search, so a search costs only the
 //! cells it touches.
 
-use crate::belief::Belief;
+use crate::belief::{Belief, Stamp};
 use rand::seq::SliceRandom;
 use rand::Rng;
 use robowire_proto::geom::{Action, Pos};
@@ -31,6 +31,24 @@ pub struct Grassfire {
     source: Pos,
     /// After a flood: the index of the nearest source of every numbered cell.
     owner: Vec<u16>,
+    /// `order` and the numbers hold the whole wave from a search through these cells.
+    whole: Option<Through>,
+}
+
+/// The cells a search of [`Grassfire::search_through`] may pass: those its belief knows free
+/// (by their name), less the source's neighbours that robots stand on.
+#[derive(Clone, Copy, Debug)]
+struct Through {
+    free: Stamp,
+    source: Pos,
+    /// Bit `k`: a robot stands on the source's neighbour towards `Action::MOVES[k]`.
+    robots: u8,
+}
+
+impl Through {
+    fn same(&self, o: &Through) -> bool {
+        self.free.same(o.free) && self.source == o.source && self.robots == o.robots
+    }
 }
 
 impl Grassfire {
@@ -66,6 +84,7 @@ impl Grassfire {
         self.order.clear();
         self.exhausted = false;
         self.source = source;
+        self.whole = None;
     }
 
     /// Distance of `p` from the source in the last search, if the wavefront reached it.
@@ -95,6 +114,18 @@ impl Grassfire {
         belief: &Belief,
         source: Pos,
         passable: impl Fn(Pos) -> bool,
+        is_goal: impl Fn(Pos, u32) -> bool,
+    ) -> Vec<Pos> {
+        self.wave(belief, source, |_, p| passable(p), is_goal)
+    }
+
+    /// [`Grassfire::search_by_distance`] with a test of passable cells that also sees the
+    /// cell's index in the storage (the belief's, since [`Grassfire::reset`] takes its bounds).
+    fn wave(
+        &mut self,
+        belief: &Belief,
+        source: Pos,
+        passable: impl Fn(usize, Pos) -> bool,
         is_goal: impl Fn(Pos, u32) -> bool,
     ) -> Vec<Pos> {
         self.reset(belief, source);
@@ -127,6 +158,43 @@ impl Grassfire {
         goals
     }
 
+    /// [`Grassfire::search_by_distance`] through the cells `belief` knows free, less the
+    /// source's neighbours on which robots stand (bit `k` of `robots`: the neighbour towards
+    /// `Action::MOVES[k]`). When the last search of this wavefront went through the same cells
+    /// from the same source and found nothing — so it numbered the whole reachable area —
+    /// the wave is not spread again: the goals are read off the cells in the order it reached
+    /// them ([`Grassfire::later_search`]), the same goals, and the numbers left give the same
+    /// paths. A robot with nothing left to do searches every tick; this way only the first
+    /// search costs the whole area.
+    pub fn search_through(
+        &mut self,
+        belief: &Belief,
+        source: Pos,
+        robots: u8,
+        is_goal: impl Fn(Pos, u32) -> bool,
+    ) -> Vec<Pos> {
+        let key = Through {
+            free: belief.free_cells(),
+            source,
+            robots,
+        };
+        if self.whole.is_some_and(|w| w.same(&key)) {
+            let goals = self.scan(is_goal);
+            self.exhausted = goals.is_empty();
+            return goals;
+        }
+        let blocked: Vec<Pos> = Action::MOVES
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| robots & (1 << k) != 0)
+            .map(|(_, a)| source.step(*a))
+            .collect();
+        let passable = |i: usize, p: Pos| belief.is_free_in_storage(i) && !blocked.contains(&p);
+        let goals = self.wave(belief, source, passable, is_goal);
+        self.whole = self.exhausted.then_some(key);
+        goals
+    }
+
     /// After a search that found no goal — so it numbered the whole area reachable from its
     /// source — the goals a search from the same source through the same cells with
     /// `is_goal` would return, in the same order: the cells come in the order the wave
@@ -135,9 +203,11 @@ impl Grassfire {
     /// wavefront, and the numbers left give each later goal's path as its own search would (a
     /// path steps only through smaller numbers).
     pub fn later_search(&self, is_goal: impl Fn(Pos, u32) -> bool) -> Option<Vec<Pos>> {
-        if !self.exhausted {
-            return None;
-        }
+        self.exhausted.then(|| self.scan(is_goal))
+    }
+
+    /// The cells of `order` at the smallest distance for which `is_goal` holds.
+    fn scan(&self, is_goal: impl Fn(Pos, u32) -> bool) -> Vec<Pos> {
         let mut goals = Vec::new();
         let mut layer = u32::MAX;
         for &(p, d) in &self.order {
@@ -149,12 +219,12 @@ impl Grassfire {
                 goals.push(p);
             }
         }
-        Some(goals)
+        goals
     }
 
     /// Numbers the unnumbered passable neighbours of cell `i` one more than it (and gives them
     /// its owner), and queues them.
-    fn spread(&mut self, i: usize, p: Pos, passable: &impl Fn(Pos) -> bool) {
+    fn spread(&mut self, i: usize, p: Pos, passable: &impl Fn(usize, Pos) -> bool) {
         let (g, d) = (self.generation, self.dist[i]);
         let (x, y) = ((p.x - self.min.x) as usize, (p.y - self.min.y) as usize);
         for a in Action::MOVES {
@@ -167,7 +237,7 @@ impl Grassfire {
                 _ => continue,
             };
             let n = p.step(a);
-            if self.stamp[j] != g && passable(n) {
+            if self.stamp[j] != g && passable(j, n) {
                 self.stamp[j] = g;
                 self.dist[j] = d + 1;
                 self.owner[j] = self.owner[i];
@@ -213,7 +283,7 @@ impl Grassfire {
                 break;
             }
             self.queue.pop_front();
-            self.spread(i, p, &passable);
+            self.spread(i, p, &|_, n| passable(n));
         }
     }
 
@@ -457,5 +527,64 @@ mod tests {
                 assert_eq!(sut.owner(p), whole.owner(p), "{p:?}");
             }
         }
+    }
+
+    #[test]
+    fn a_search_through_unchanged_cells_reads_the_last_wave_and_answers_as_a_fresh_one() {
+        let (mut b, s, _) = belief(&["S...#....", ".##.#.##.", "....#..#.", ".#......."]);
+        let reachable = 27;
+        let fresh = |b: &Belief, robots: &[Pos], g: &dyn Fn(Pos, u32) -> bool| {
+            let mut f = Grassfire::new();
+            let goals = f.search_by_distance(b, s, |p| b.is_free(p) && !robots.contains(&p), g);
+            let paths: Vec<_> = goals
+                .iter()
+                .map(|q| f.path_to(*q, &mut ChaCha8Rng::seed_from_u64(7)))
+                .collect();
+            (goals, paths)
+        };
+        let through =
+            |sut: &mut Grassfire, b: &Belief, robots: u8, g: &dyn Fn(Pos, u32) -> bool| {
+                let goals = sut.search_through(b, s, robots, g);
+                let paths: Vec<_> = goals
+                    .iter()
+                    .map(|q| sut.path_to(*q, &mut ChaCha8Rng::seed_from_u64(7)))
+                    .collect();
+                (goals, paths)
+            };
+        let mut sut = Grassfire::new();
+        assert!(sut.search_through(&b, s, 0, |_, _| false).is_empty());
+        assert_eq!(
+            sut.order.len(),
+            reachable,
+            "nothing found: the whole area numbered"
+        );
+        let tests: [&dyn Fn(Pos, u32) -> bool; 3] =
+            [&|p, _| p.x == 8, &|p, d| p.y == 3 && d > 4, &|p, _| {
+                b.believed_dirty(p)
+            }];
+        for g in tests {
+            assert_eq!(through(&mut sut, &b, 0, g), fresh(&b, &[], g));
+            assert_eq!(sut.order.len(), reachable, "answered from the last wave");
+        }
+        // A dirty reading changes no free cell: the wave is read again, and sees the dirt.
+        b.read(Pos::new(3, 3), true);
+        let dirty = |p: Pos, _: u32| b.believed_dirty(p);
+        assert_eq!(through(&mut sut, &b, 0, &dirty).0, vec![Pos::new(3, 3)]);
+        assert_eq!(sut.order.len(), reachable);
+        // A robot on the source's right-hand neighbour (bit 3: `Action::MOVES[3]`) blocks it:
+        // the wave is spread anew, around the robot.
+        assert_eq!(Action::MOVES[3].delta(), (1, 0));
+        let column = |p: Pos, _: u32| p.x == 3 && p.y == 0;
+        let right = [Pos::new(1, 0)];
+        assert_eq!(
+            through(&mut sut, &b, 1 << 3, &column),
+            fresh(&b, &right, &column)
+        );
+        assert_eq!(sut.distance(Pos::new(3, 0)), Some(7), "the long way round");
+        // A cell becomes a wall: the known free cells changed, and so does the wave.
+        b.mark_obstacle(Pos::new(3, 1));
+        assert!(sut.search_through(&b, s, 0, |_, _| false).is_empty());
+        assert_eq!(through(&mut sut, &b, 0, &column), fresh(&b, &[], &column));
+        assert_eq!(sut.order.len(), reachable - 1);
     }
 }

@@ -68,6 +68,13 @@ impl View<'_> {
             .is_some_and(|k| self.obs.neighbours[k].robot.is_some())
     }
 
+    /// The neighbours robots stand on: bit `k` for the one towards `Action::MOVES[k]`.
+    pub fn robots_around(&self) -> u8 {
+        (0..Action::MOVES.len())
+            .filter(|k| self.obs.neighbours[*k].robot.is_some())
+            .fold(0, |m, k| m | 1 << k)
+    }
+
     /// The neighbour cell `p` holds a robot right now.
     pub fn robot_at(&self, p: Pos) -> bool {
         Action::between(self.pos, p).is_some_and(|a| a != Action::Stay && self.robot_towards(a))

@@ -189,7 +189,6 @@ impl Route {
     pub fn nearest_dirty_or_frontier(&mut self, view: &View<'_>) -> Vec<Pos> {
         let b = view.belief;
         let here = view.pos;
-        let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
         let shared = !view.peer_pos.is_empty() || !view.claims.is_empty();
         let fresh_peers = !view.peer_pos.is_empty();
         if fresh_peers {
@@ -221,7 +220,7 @@ impl Route {
         // later ones, and `help`, read that wavefront instead of spreading their own.
         let first = self
             .fire
-            .search_by_distance(b, here, passable, |p, d| is_goal(0, p, d));
+            .search_through(b, here, view.robots_around(), |p, d| is_goal(0, p, d));
         if !first.is_empty() {
             return first;
         }
@@ -241,6 +240,16 @@ impl Route {
             }
         }
         Vec::new()
+    }
+
+    /// The nearest cells other than its own for which `is_goal` holds, through the cells it
+    /// knows free without a robot on them (the wave of the last search, when it is the same).
+    pub fn nearest(&mut self, view: &View<'_>, is_goal: impl Fn(Pos) -> bool) -> Vec<Pos> {
+        let here = view.pos;
+        self.fire
+            .search_through(view.belief, here, view.robots_around(), |p, _| {
+                p != here && is_goal(p)
+            })
     }
 
     /// With nothing left in its own territory: the work cell (believed dirty, known only from

@@ -61,14 +61,10 @@ impl Tidy {
         let b = view.belief;
         let here = view.pos;
         let mut goals = self.route.nearest_dirty_or_frontier(view);
-        if goals.is_empty() {
+        if goals.is_empty() && b.noisy() {
             // Nothing believed dirty, nothing unexplored: with noisy readings, check the cells
             // it never stood on whose clean readings do not yet make them surely clean.
-            let passable = |p: Pos| b.is_free(p) && !view.robot_at(p);
-            goals = self
-                .route
-                .fire
-                .search(b, here, passable, |p| p != here && Self::to_verify(b, p));
+            goals = self.route.nearest(view, |p| Self::to_verify(b, p));
         }
         let goal = self.pick(b, here, &goals, rng);
         self.route.set(goal, rng);
