@@ -229,53 +229,64 @@ struct Engine {
 /// Picks, tick by tick, whether the agents' steps go to the pool or stay in the calling
 /// thread: handing a tick to the pool costs a wake-up of its threads, which ticks of a few
 /// cheap steps do not repay (1 frontier robot: 505 000 ticks/s alone, 67 000 through a pool of
-/// 2). It keeps the mean time of both ways (exponentially weighted), tries each for
-/// [`Chooser::TRIAL`] ticks of every [`Chooser::PERIOD`], and takes the pool when it was at
-/// least 10 % faster. The way taken never changes a result, only how long it takes. The period
-/// is short enough that a run of a few hundred ticks, whose first ticks are cheap and whose
-/// later ones are not, tries again after its start (with 1024, 64 `frontier` robots on the
-/// default floor stayed in one thread for the whole run of 321 ticks and made 167 000
-/// agent-steps/s instead of 224 000, median of 15 runs each, 2026-12-24).
+/// 2). The first [`Chooser::TRIAL`] ticks of every [`Chooser::PERIOD`] try the two ways in
+/// turn, [`Chooser::BLOCK`] ticks at a time, and are timed but for each block's first tick
+/// (which wakes the pool's threads or finds the agents' memory in the other core's cache); the
+/// rest of the period takes the pool if its ticks took at least 10 % less in all. In turns,
+/// both ways see the same stretch of the run (its first ticks are cheap, later ones not),
+/// which trials of one way after the other did not: with 4 ticks of each in every 1024, 64
+/// `frontier` robots on the default floor stepped in one thread at 165 000 agent-steps/s where
+/// the pool made 217 000 (medians of 9 runs each way, 2026-12-24). Ticks alternating one by
+/// one favoured the calling thread: 32 robots stayed in it at 137 000 where the pool made
+/// 155 000. The way taken never changes a result, only how long it takes.
 #[derive(Debug, Default)]
 struct Chooser {
     tick: u64,
-    serial: Option<f64>,
-    parallel: Option<f64>,
+    /// Seconds of this period's timed ticks: in one thread, in the pool.
+    serial: f64,
+    parallel: f64,
+    /// The pool was faster in the last trial.
+    pool: bool,
 }
 
 impl Chooser {
-    const PERIOD: u64 = 128;
-    const TRIAL: u64 = 4;
+    const PERIOD: u64 = 256;
+    const TRIAL: u64 = 16;
+    const BLOCK: u64 = 4;
 
-    /// Whether this tick is one of a trial (and so timed).
+    /// Whether this tick is timed: one of a trial, not the first of its block.
     fn trial(&self) -> bool {
-        self.tick % Self::PERIOD < 2 * Self::TRIAL
+        let t = self.tick % Self::PERIOD;
+        t < Self::TRIAL && t % Self::BLOCK != 0
     }
 
     /// Whether this tick's steps go to the pool.
     fn parallel(&self) -> bool {
-        match self.tick % Self::PERIOD {
-            p if p < Self::TRIAL => false,
-            p if p < 2 * Self::TRIAL => true,
-            _ => match (self.serial, self.parallel) {
-                // Clearly faster only: a trial of a few ticks is noisy.
-                (Some(s), Some(p)) => p < 0.9 * s,
-                _ => true,
-            },
+        let t = self.tick % Self::PERIOD;
+        if t < Self::TRIAL {
+            (t / Self::BLOCK) % 2 == 1
+        } else {
+            self.pool
         }
     }
 
     /// A tick's steps went to the pool or not, and took `seconds` if it was timed.
     fn record(&mut self, parallel: bool, seconds: Option<f64>) {
-        let mean = if parallel {
-            &mut self.parallel
-        } else {
-            &mut self.serial
-        };
+        if self.tick % Self::PERIOD == 0 {
+            (self.serial, self.parallel) = (0.0, 0.0);
+        }
         if let Some(t) = seconds {
-            *mean = Some(mean.map_or(t, |m| 0.8 * m + 0.2 * t));
+            *(if parallel {
+                &mut self.parallel
+            } else {
+                &mut self.serial
+            }) += t;
         }
         self.tick += 1;
+        if self.tick % Self::PERIOD == Self::TRIAL {
+            // Clearly faster only: a trial of a few ticks is noisy.
+            self.pool = self.parallel < 0.9 * self.serial;
+        }
     }
 }
 
@@ -443,35 +454,43 @@ mod tests {
     }
 
     #[test]
-    fn the_chooser_tries_both_ways_then_keeps_the_faster() {
+    fn the_chooser_tries_both_ways_in_turn_then_keeps_the_faster() {
+        // The pool takes 3 ms a tick, the calling thread 1 ms; then the other way round.
+        for (pool, alone, keeps) in [(3e-3, 1e-3, false), (1e-3, 3e-3, true)] {
+            let mut c = Chooser::default();
+            let mut ways = Vec::new();
+            for _ in 0..2 * Chooser::PERIOD {
+                let par = c.parallel();
+                ways.push(par);
+                let timed = c.trial().then_some(if par { pool } else { alone });
+                c.record(par, timed);
+            }
+            let (trial, period) = (Chooser::TRIAL as usize, Chooser::PERIOD as usize);
+            for start in [0, period] {
+                let tried = &ways[start..start + trial];
+                let block = Chooser::BLOCK as usize;
+                assert!(
+                    tried
+                        .iter()
+                        .enumerate()
+                        .all(|(k, p)| *p == ((k / block) % 2 == 1)),
+                    "the trial takes turns, the calling thread first"
+                );
+                let rest = &ways[start + trial..start + period];
+                assert!(
+                    rest.iter().all(|p| *p == keeps),
+                    "then keeps the faster way"
+                );
+            }
+        }
+        // Both about as fast: the calling thread, unless the pool is clearly faster.
         let mut c = Chooser::default();
-        let mut ways = Vec::new();
-        for _ in 0..Chooser::PERIOD + Chooser::TRIAL * 2 + 2 {
+        for _ in 0..Chooser::TRIAL {
             let par = c.parallel();
-            ways.push(par);
-            // The pool takes 3 ms, the calling thread 1 ms.
-            let timed = c.trial().then_some(if par { 3e-3 } else { 1e-3 });
+            let timed = c.trial().then_some(if par { 0.95e-3 } else { 1e-3 });
             c.record(par, timed);
         }
-        let trial = Chooser::TRIAL as usize;
-        assert!(
-            ways[..trial].iter().all(|p| !p),
-            "tries the calling thread first"
-        );
-        assert!(ways[trial..2 * trial].iter().all(|p| *p), "then the pool");
-        let rest = &ways[2 * trial..Chooser::PERIOD as usize];
-        assert!(rest.iter().all(|p| !p), "then keeps the faster way");
-        let again = &ways[Chooser::PERIOD as usize..];
-        assert!(
-            again[trial..2 * trial].iter().all(|p| *p),
-            "and tries again"
-        );
-        let mut c = Chooser::default();
-        for _ in 0..2 * Chooser::TRIAL {
-            let par = c.parallel();
-            c.record(par, Some(if par { 1e-3 } else { 3e-3 }));
-        }
-        assert!(c.parallel(), "a faster pool is kept");
+        assert!(!c.parallel(), "5 % faster is not clearly faster");
     }
 
     #[test]
