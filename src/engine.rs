@@ -257,7 +257,7 @@ impl Chooser {
     /// Whether this tick is timed: one of a trial, not the first of its block.
     fn trial(&self) -> bool {
         let t = self.tick % Self::PERIOD;
-        t < Self::TRIAL && t % Self::BLOCK != 0
+        t < Self::TRIAL && !t.is_multiple_of(Self::BLOCK)
     }
 
     /// Whether this tick's steps go to the pool.
@@ -272,7 +272,7 @@ impl Chooser {
 
     /// A tick's steps went to the pool or not, and took `seconds` if it was timed.
     fn record(&mut self, parallel: bool, seconds: Option<f64>) {
-        if self.tick % Self::PERIOD == 0 {
+        if self.tick.is_multiple_of(Self::PERIOD) {
             (self.serial, self.parallel) = (0.0, 0.0);
         }
         if let Some(t) = seconds {
