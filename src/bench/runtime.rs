@@ -97,6 +97,11 @@ pub struct Row {
     pub peak_rss_kib_broker: u64,
     /// The largest peak RSS of an agent process, KiB.
     pub peak_rss_kib_agent_max: u64,
+    /// The most anonymous memory (heap, stacks) an agent process held at its end, KiB.
+    pub rss_anon_kib_agent_max: u64,
+    /// The most file-backed resident memory (mostly the shared executable) of an agent
+    /// process at its end, KiB.
+    pub rss_file_kib_agent_max: u64,
 }
 
 /// The large in-process row.
@@ -179,10 +184,19 @@ fn as_processes(s: &Scenario) -> Result<(f64, u64, Vec<ProcessRecord>)> {
 }
 
 fn rss_of(procs: &[ProcessRecord], pred: impl Fn(&str) -> bool) -> u64 {
+    most(procs, pred, |p| p.peak_rss_kib)
+}
+
+/// The largest of a figure over the processes whose name `pred` takes (0 if none has it).
+fn most(
+    procs: &[ProcessRecord],
+    pred: impl Fn(&str) -> bool,
+    figure: impl Fn(&ProcessRecord) -> Option<u64>,
+) -> u64 {
     procs
         .iter()
         .filter(|p| pred(&p.name))
-        .filter_map(|p| p.peak_rss_kib)
+        .filter_map(figure)
         .max()
         .unwrap_or(0)
 }
@@ -226,6 +240,8 @@ pub fn row(
         peak_rss_kib_world: rss_of(&procs, |n| n == "world"),
         peak_rss_kib_broker: rss_of(&procs, |n| n == "broker"),
         peak_rss_kib_agent_max: rss_of(&procs, |n| n.starts_with("agent-")),
+        rss_anon_kib_agent_max: most(&procs, |n| n.starts_with("agent-"), |p| p.rss_anon_kib),
+        rss_file_kib_agent_max: most(&procs, |n| n.starts_with("agent-"), |p| p.rss_file_kib),
     })
 }
 
@@ -269,12 +285,12 @@ pub fn slope(points: &[(f64, f64)]) -> Option<f64> {
 
 /// The runtime table, the RSS slopes and the large row, as Markdown.
 pub fn render(rows: &[Row], large: Option<&LargeRow>) -> String {
-    let mut out = String::from("\n| workload | agents | processes (ticks/s) | in-process, 1 thread | in-process, all cores | bare barrier, iceoryx2 | bare barrier, sockets | ideal bound | full / ideal | full / bare | iceoryx2 / sockets | agent-steps/s in-process (all cores) | run ticks | peak RSS world / broker / agent (MiB) |\n");
-    out += "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+    let mut out = String::from("\n| workload | agents | processes (ticks/s) | in-process, 1 thread | in-process, all cores | bare barrier, iceoryx2 | bare barrier, sockets | ideal bound | full / ideal | full / bare | iceoryx2 / sockets | agent-steps/s in-process (all cores) | run ticks | peak RSS world / broker / agent (MiB) | agent at its end: anonymous / file-backed (MiB) |\n");
+    out += "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|\n";
     let mib = |k: u64| k as f64 / 1024.0;
     for r in rows {
         out += &format!(
-            "| {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} % | {:.0} % | {:.2}× | {:.0} | {} | {:.1} / {:.1} / {:.1} |\n",
+            "| {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} % | {:.0} % | {:.2}× | {:.0} | {} | {:.1} / {:.1} / {:.1} | {:.1} / {:.1} |\n",
             r.workload.name(),
             r.agents,
             r.process_ticks_per_s,
@@ -291,6 +307,8 @@ pub fn render(rows: &[Row], large: Option<&LargeRow>) -> String {
             mib(r.peak_rss_kib_world),
             mib(r.peak_rss_kib_broker),
             mib(r.peak_rss_kib_agent_max),
+            mib(r.rss_anon_kib_agent_max),
+            mib(r.rss_file_kib_agent_max),
         );
     }
     for w in [Workload::Frontier, Workload::Default] {

@@ -93,6 +93,13 @@ pub struct ProcessRecord {
     /// Peak resident set size (`VmHWM`), KiB, as the process logged it on its way out
     /// (`process_done`); null when it did not (killed, crashed).
     pub peak_rss_kib: Option<u64>,
+    /// Resident anonymous pages (its heap and stacks), KiB, as it logged them on its way out.
+    #[serde(default)]
+    pub rss_anon_kib: Option<u64>,
+    /// Resident file-backed pages (mostly the executable's, shared by every robowire process
+    /// but counted in each one's RSS), KiB, as it logged them on its way out.
+    #[serde(default)]
+    pub rss_file_kib: Option<u64>,
     /// Times it was restarted (`run --restart`); the pid and status are the last process's.
     #[serde(default)]
     pub restarts: u32,
@@ -109,13 +116,16 @@ impl Proc {
 
     fn record(&self, run_dir: &Path) -> ProcessRecord {
         use std::os::unix::process::ExitStatusExt;
+        let log = run_dir.join(format!("{}.jsonl", self.name));
         ProcessRecord {
             name: self.name.clone(),
             pid: self.child.id(),
             exit_code: self.status.and_then(|s| s.code()),
             signal: self.status.and_then(|s| s.signal()),
             signal_name: self.status.and_then(|s| s.signal()).map(signal_name),
-            peak_rss_kib: logged_peak_rss(&run_dir.join(format!("{}.jsonl", self.name))),
+            peak_rss_kib: logged(&log, "peak_rss_kib"),
+            rss_anon_kib: logged(&log, "rss_anon_kib"),
+            rss_file_kib: logged(&log, "rss_file_kib"),
             restarts: self.restarts,
         }
     }
@@ -529,13 +539,14 @@ fn reap(l: &Launch<'_>, procs: &mut [Proc]) -> usize {
     removed
 }
 
-/// The peak RSS a process logged last (`process_done`) in its log `path`.
-fn logged_peak_rss(path: &Path) -> Option<u64> {
+/// A figure (`peak_rss_kib`, `rss_anon_kib`) a process logged last (`process_done`) in its
+/// log `path`.
+fn logged(path: &Path, field: &str) -> Option<u64> {
     let log = std::fs::read_to_string(path).ok()?;
     log.lines()
         .rev()
         .filter(|l| l.contains("\"process_done\""))
-        .find_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())?["fields"]["peak_rss_kib"]
+        .find_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())?["fields"][field]
         .as_u64()
 }
 
