@@ -141,6 +141,7 @@ pub fn evaluate(s: &Scenario, grid: &Grid, agents: &[AgentModel]) -> Option<FlEv
         central_accuracy,
         central_loss,
         vertical: vertical.map(|v| v.0),
+        abandoned: agents.iter().map(|a| a.abandoned).sum(),
     })
 }
 

@@ -210,6 +210,14 @@ pub struct FlSummary {
     pub honest_delivery: f64,
     /// Update frames that reached the center (resends included).
     pub updates_received: u64,
+    /// Updates the center took and then replaced by a newer one of the same robot before any
+    /// global model averaged them.
+    #[serde(default)]
+    pub updates_superseded: u64,
+    /// Updates the robots gave up unacknowledged: replaced by a newer one, or too old for the
+    /// center to take (some may have reached it and lost only their acknowledgement).
+    #[serde(default)]
+    pub updates_abandoned: u64,
     /// Updates aggregated.
     pub updates_aggregated: u64,
     /// Updates rejected by the center, by reason.
@@ -293,6 +301,8 @@ impl FlSummary {
             shared_ids: e.vertical.as_ref().map_or(0, |v| v.shared),
             updates_sent: f.updates_sent,
             updates_received: f.updates_received,
+            updates_superseded: f.updates_superseded,
+            updates_abandoned: e.abandoned,
             updates_aggregated: f.updates_aggregated,
             updates_rejected: rejected,
             bytes: f.bytes + e.vertical.as_ref().map_or(0, |v| v.bytes),
@@ -496,13 +506,15 @@ impl Summary {
         };
         let rounds = if f.mode == "fedavg" {
             format!(
-                "; {} {} rounds, {} of {} updates aggregated, {} on their way at the end ({:.0} % of the honest ones decided), {} update frames aired",
+                "; {} {} rounds, {} of {} updates aggregated, {} on their way at the end ({:.0} % of the honest ones decided), {} replaced at the center by newer ones, {} given up by the robots, {} update frames aired",
                 f.rounds,
                 f.schedule,
                 f.updates_aggregated,
                 f.updates_made,
                 f.honest_outstanding,
                 100.0 * f.honest_delivery,
+                f.updates_superseded,
+                f.updates_abandoned,
                 f.updates_sent,
             )
         } else if f.mode == "vertical" {

@@ -78,6 +78,9 @@ pub struct FlTick {
     pub outstanding: Option<u32>,
     /// Updates the center received (delivered by the medium).
     pub updates_received: u32,
+    /// Updates the center had taken and replaced this tick by a newer one of the same robot,
+    /// before any global model averaged them.
+    pub superseded: u32,
     /// Updates rejected, by reason.
     pub rejected: Vec<(Rejection, u32)>,
     /// The round closed in this tick, if one did.
@@ -219,6 +222,8 @@ pub struct FlTotals {
     pub outstanding_at_end: u64,
     /// Updates received by the center.
     pub updates_received: u64,
+    /// Updates the center replaced by a newer one of the same robot before aggregating them.
+    pub updates_superseded: u64,
     /// Updates aggregated.
     pub updates_aggregated: u64,
     /// Updates rejected, by reason.
@@ -255,6 +260,7 @@ impl MediumTotals {
         let f = &done.fl;
         self.fl.updates_sent += f.updates_sent as u64;
         self.fl.updates_received += f.updates_received as u64;
+        self.fl.updates_superseded += f.superseded as u64;
         for a in &f.made_by {
             *self.fl.made_by.entry(*a).or_default() += 1;
         }

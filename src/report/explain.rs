@@ -63,6 +63,8 @@ const EXACT: &[(&str, &str)] = &[
     ("fl.honest_outstanding", "honest updates still on their way when the run ended (in an outbox, with a relay, or held by the center)"),
     ("fl.honest_delivery", "share of the honest updates whose fate was decided that were aggregated (the others were lost, replaced or too old)"),
     ("fl.updates_received", "update frames that reached the fusion center over the radio"),
+    ("fl.updates_superseded", "updates the fusion center took and then replaced by a newer one of the same robot before any global model averaged them"),
+    ("fl.updates_abandoned", "updates the robots gave up unacknowledged: replaced by a newer one, or too old for the center to take (some may have reached it and lost only their acknowledgement)"),
     ("fl.updates_aggregated", "updates the fusion center averaged into a global model"),
     ("fl.bytes", "bytes of learning frames on the radio (updates and global models)"),
 ];

@@ -61,6 +61,9 @@ pub struct FlEval {
     /// `vertical`: the split model's evaluation.
     #[serde(default)]
     pub vertical: Option<VerticalEval>,
+    /// Updates the robots gave up unacknowledged (replaced by a newer one, or too old).
+    #[serde(default)]
+    pub abandoned: u64,
 }
 
 /// The vertical federation's split model, trained round by round over the cells both suites

@@ -49,6 +49,10 @@ pub struct ModelFile {
     /// agent 0's frame.
     #[serde(default)]
     pub frame0: Option<Pos>,
+    /// Updates it gave up unacknowledged: replaced by a newer one, or too old for the center
+    /// to take (some of those may have reached it, their acknowledgement lost).
+    #[serde(default)]
+    pub abandoned: u64,
 }
 
 impl ModelFile {
@@ -172,6 +176,7 @@ impl SensorLearner {
             cells: self.cells.clone(),
             marks: self.marks.clone(),
             frame0: None,
+            abandoned: self.abandoned,
         }
     }
 
@@ -208,6 +213,7 @@ impl SensorLearner {
         self.samples = file.samples.clone();
         self.cells = file.cells.clone();
         self.marks = file.marks.clone();
+        self.abandoned = file.abandoned;
         self.adopted = adopted;
         Ok(())
     }

@@ -79,6 +79,7 @@ impl Broker {
         let Some((fusion, _)) = &mut self.fusion else {
             return;
         };
+        let superseded = fusion.superseded;
         while let Some(entry) = self.to_center.first_entry() {
             if *entry.key() > t {
                 break;
@@ -93,6 +94,7 @@ impl Broker {
                 }
             }
         }
+        tally.fl.superseded += (fusion.superseded - superseded) as u32;
         let rounds = fusion.history.len();
         let out = fusion.tick(t.0);
         let outstanding = self

@@ -302,3 +302,54 @@ fn a_relayed_update_counts_for_its_origin_and_an_altered_one_is_refused() {
     let heard: usize = c.inboxes.iter().map(|(_, i)| i.frames.len()).sum();
     assert!(heard >= 2, "{heard}");
 }
+
+#[test]
+fn an_update_the_center_holds_and_replaces_by_a_newer_one_counts_as_superseded() {
+    use robowire_proto::learning::{ModelUpdate, Weights};
+    use robowire_proto::scenario::{FlMode, MediumKind, Scenario, Schedule};
+    let grid = robowire_proto::map::Grid::from_rows(&["@@@@@@", "@....@", "@@@@@@"]).unwrap();
+    let mut s = Scenario::default();
+    s.medium.kind = MediumKind::Ideal;
+    s.fl.mode = FlMode::Fedavg;
+    s.fl.schedule = Schedule::Async;
+    s.fl.buffer = 5; // more than arrive: nothing is aggregated
+    let key = [5; robowire_proto::learning::KEY_LEN];
+    let test = vec![robowire_proto::learning::Sample {
+        x: vec![0.5; robowire_proto::learning::FEATURES],
+        y: 1,
+    }];
+    let mut sut = Broker::with_fusion(&s, &grid, key, test);
+    let update = |round: u32, t: u64| {
+        frame(
+            A0,
+            t,
+            FrameBody::Update(ModelUpdate::signed(
+                &robowire_proto::trust::robot_key(&key, A0),
+                A0,
+                (round, 0),
+                7,
+                Weights::F32(vec![0.1; 21]),
+            )),
+        )
+    };
+    let live = [A0, A1];
+    let poses = |t| TickStart {
+        poses: vec![Pos::new(1, 1), Pos::new(2, 1)],
+        ..start(t, &live)
+    };
+    let c = sut.step(&poses(10), &[(A0, step(10, vec![update(1, 10)]))]);
+    assert_eq!(c.done.fl.superseded, 0);
+    let c = sut.step(&poses(11), &[(A0, step(11, vec![update(2, 11)]))]);
+    assert_eq!(
+        (c.done.fl.updates_received, c.done.fl.superseded),
+        (1, 0),
+        "the first is held"
+    );
+    let c = sut.step(&poses(12), &[]);
+    assert_eq!(
+        (c.done.fl.updates_received, c.done.fl.superseded),
+        (1, 1),
+        "the second replaces it"
+    );
+    assert!(c.done.fl.round.is_none(), "nothing averaged yet");
+}
