@@ -106,14 +106,14 @@ impl LearnCmd {
     /// `learn.csv`: one row per run.
     fn csv(&self, runs: &[Run]) -> Result<String> {
         let mut csv = String::from(
-            "setting,seed,ticks_to_100,wrong_mode_ticks,mode_accuracy,accuracy,loss,central_loss,delta,rounds,updates_sent,updates_made,updates_aggregated,honest_delivery,rejected,learning_bytes,shared_ids\n",
+            "setting,seed,ticks_to_100,wrong_mode_ticks,mode_accuracy,accuracy,loss,central_loss,delta,rounds,updates_sent,updates_made,updates_aggregated,honest_delivery,updates_superseded,updates_abandoned,rejected,learning_bytes,shared_ids\n",
         );
         for r in runs {
             let s = &r.summary;
             let f = s.fl.as_ref().expect("typed dirt");
             writeln!(
                 csv,
-                "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.4},{},{},{}",
+                "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.4},{},{},{},{},{}",
                 self.settings[r.setting].name(),
                 s.seed,
                 s.ticks_to_100.map_or(String::new(), |t| t.to_string()),
@@ -128,6 +128,8 @@ impl LearnCmd {
                 f.updates_made,
                 f.updates_aggregated,
                 f.honest_delivery,
+                f.updates_superseded,
+                f.updates_abandoned,
                 f.updates_rejected.values().sum::<u64>(),
                 f.bytes,
                 f.shared_ids,
@@ -152,16 +154,19 @@ impl LearnCmd {
         md += &experiment::base_block(base, "learning setting and seed");
         writeln!(
             md,
-            "| setting | test accuracy | loss L | M_SUM loss | delta | wrong-mode ticks | ticks to 100 % | updates aggregated / made | honest delivery | learning bytes per round |"
+            "| setting | test accuracy | loss L | M_SUM loss | delta | wrong-mode ticks | ticks to 100 % | updates aggregated / made | honest delivery | replaced at the center / given up by the robots | learning bytes per round |"
         )?;
-        writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")?;
+        writeln!(
+            md,
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+        )?;
         for (k, setting) in self.settings.iter().enumerate() {
             let g: Vec<&Run> = runs.iter().filter(|r| r.setting == k).collect();
             let f = |x: &dyn Fn(&Run) -> f64| super::median_f64(g.iter().map(|r| x(r)).collect());
             let fl = |r: &Run| r.summary.fl.clone().expect("typed dirt");
             writeln!(
                 md,
-                "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.0} | {:.0} | {:.0} / {:.0} | {:.2} | {:.0} |",
+                "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.0} | {:.0} | {:.0} / {:.0} | {:.2} | {:.0} / {:.0} | {:.0} |",
                 setting.name(),
                 f(&|r| fl(r).accuracy),
                 f(&|r| fl(r).loss),
@@ -172,6 +177,8 @@ impl LearnCmd {
                 f(&|r| fl(r).updates_aggregated as f64),
                 f(&|r| fl(r).updates_made as f64),
                 f(&|r| fl(r).honest_delivery),
+                f(&|r| fl(r).updates_superseded as f64),
+                f(&|r| fl(r).updates_abandoned as f64),
                 f(&|r| fl(r).bytes as f64 * base.fl.round as f64 / r.summary.ticks.max(1) as f64),
             )?;
         }
@@ -179,7 +186,7 @@ impl LearnCmd {
             md,
             "\n`test accuracy` and `loss` are the global model's for fedavg, M_SUM's for central (the \
              robots themselves learn as in local), the split model's for vertical (on full readings; M_SUM there is fitted on the shared cells' joined readings), else the mean of the robots' final models (gossip too); `delta` = |L − L_SUM| (Eq. 9.15); `central` is the pooled baseline and not \
-             privacy-preserving. `honest delivery`: the share of the honest robots' updates whose fate was decided that were aggregated; `learning bytes per round`: \
+             privacy-preserving. `honest delivery`: the share of the honest robots' updates whose fate was decided that were aggregated; `replaced at the center`: updates the center held until a newer one of the same robot replaced them, never averaged; `given up by the robots`: updates given up unacknowledged (replaced by a newer one or too old; some reached the center, so the two overlap); `learning bytes per round`: \
              updates, global models and relays or gossip aired per `fl.round` ticks, and for vertical the IDs, partial logits and gradients exchanged (counted, not aired)."
         )?;
         Ok(md)
