@@ -317,6 +317,37 @@ fn run_files_are_never_written_through_a_planted_link_and_a_folder_in_their_plac
 }
 
 #[test]
+fn a_run_in_a_reused_folder_does_not_take_up_the_earlier_runs_checkpoints() {
+    let dir = TempDir::new("reuse-checkpoints");
+    let d = TestDomain::new("reuse-checkpoints");
+    let args = [
+        "--agents",
+        "3",
+        "--restart",
+        "on-failure:1",
+        "--max-ticks",
+        "120",
+        "--fl",
+        "none",
+    ];
+    let (o, out) = run_in(&dir, "r", Some(&d), &args);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(
+        out.join("checkpoint-agent-0.bin").is_file(),
+        "the first run wrote its checkpoints"
+    );
+    let (o, out) = run_in(&dir, "r", Some(&d), &args);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    for a in 0..3 {
+        let log = std::fs::read_to_string(out.join(format!("agent-{a}.jsonl"))).unwrap();
+        assert!(
+            !log.contains("checkpoint_restored"),
+            "agent {a} started afresh, not from the earlier run's tick 100"
+        );
+    }
+}
+
+#[test]
 fn with_restarts_a_killed_agent_resumes_from_its_checkpoint_and_a_killed_broker_comes_back() {
     let dir = TempDir::new("restart");
     let d = TestDomain::new("restart");

@@ -211,6 +211,11 @@ impl Agent {
         self.cfg.id
     }
 
+    /// Its keys.
+    pub(crate) fn keys(&self) -> &robowire_proto::trust::RobotKeys {
+        &self.cfg.keys
+    }
+
     /// Its cell in its private frame.
     pub fn pos(&self) -> Pos {
         self.pos

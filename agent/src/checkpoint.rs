@@ -28,6 +28,9 @@ pub struct Checkpoint {
     pub tick: Tick,
     /// A digest of the resolved scenario: a checkpoint of another scenario is refused.
     pub scenario: u64,
+    /// A digest of the robot's key, which every run draws afresh: a checkpoint of another run
+    /// (left in a reused run folder, or copied in) is refused.
+    pub run: u64,
     /// The private map.
     pub belief: Belief,
     /// The dirt-sensor model and samples.
@@ -62,6 +65,11 @@ pub fn scenario_digest(toml: &str) -> u64 {
 }
 
 impl Agent {
+    /// A digest of its MAC key, drawn afresh by every run ([`Checkpoint::run`]).
+    fn run_digest(&self) -> u64 {
+        robowire_proto::hash::fnv1a(&self.keys().mac)
+    }
+
     /// Its state after tick `tick`, for a run of the scenario with digest `scenario`.
     pub fn checkpoint(&self, tick: Tick, scenario: u64) -> Checkpoint {
         let (seq, map_seq) = self.counters();
@@ -69,6 +77,7 @@ impl Agent {
             agent: self.id(),
             tick,
             scenario,
+            run: self.run_digest(),
             belief: self.belief().clone(),
             model: self.learner().model_file(),
             adopted: self.learner().adopted(),
@@ -90,6 +99,9 @@ impl Agent {
         }
         if cp.scenario != scenario {
             return Err("the checkpoint is of another scenario".into());
+        }
+        if cp.run != self.run_digest() {
+            return Err("the checkpoint is of another run (its key differs)".into());
         }
         self.resume(cp)
     }
@@ -144,6 +156,13 @@ mod tests {
             .restore(&cp, 98)
             .unwrap_err()
             .contains("another scenario"));
+        let mut c = AgentConfig::from_scenario(&Scenario::default(), AgentId(2));
+        c.keys = robowire_proto::trust::RobotKeys::of(&[9; 32], AgentId(2));
+        let mut next_run = Agent::new(c);
+        assert!(next_run
+            .restore(&cp, 99)
+            .unwrap_err()
+            .contains("another run"));
         let mut bad = cp.clone();
         bad.model.weights.pop();
         assert!(same.restore(&bad, 99).unwrap_err().contains("weights"));

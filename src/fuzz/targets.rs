@@ -182,7 +182,9 @@ fn checkpoint(input: &[u8]) -> bool {
         return false;
     };
     let s = session_scenario(1);
-    let mut a = Agent::new(AgentConfig::from_scenario(&s, cp.agent));
+    let mut c = AgentConfig::from_scenario(&s, cp.agent);
+    c.keys = robowire_proto::trust::RobotKeys::of(&SESSION_KEY, cp.agent);
+    let mut a = Agent::new(c);
     a.restore(&cp, cp.scenario).is_ok()
 }
 
@@ -225,6 +227,9 @@ fn session_scenario(seed: u64) -> Scenario {
     s
 }
 
+/// The run key of the fuzzing session's robots (and of the checkpoints it seeds).
+const SESSION_KEY: [u8; robowire_proto::learning::KEY_LEN] = [7; robowire_proto::learning::KEY_LEN];
+
 /// A live run of world, broker and robots in one thread, as the in-process engine plays it.
 struct Session {
     world: World,
@@ -238,7 +243,7 @@ impl Session {
     fn new(seed: u64) -> Session {
         let s = session_scenario(seed);
         let grid = Grid::default_floor();
-        let key = [7; robowire_proto::learning::KEY_LEN];
+        let key = SESSION_KEY;
         let test = robowire_world::dirt::test_samples(&grid, s.seed, s.fl.sensor, s.agents);
         let world = World::new(grid.clone(), &WorldConfig::from_scenario(&s)).expect("fits");
         let agents = (0..s.agents)

@@ -42,8 +42,9 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 }
 
 /// A file a run writes into its run folder: the processes' logs and stderr, the world's result,
-/// the summary, the process table and the robots' samples (`scenario.toml` and `fl.key` are
-/// rewritten by every run and are not listed).
+/// the summary, the process table, the robots' samples and their checkpoints (`scenario.toml`
+/// and `fl.key` are rewritten by every run and are not listed). A checkpoint left by an earlier
+/// run would be taken up by the next run's robots as if they were restarting.
 pub fn is_run_file(name: &str) -> bool {
     let numbered = |prefix: &str, suffix: &str| {
         name.strip_prefix(prefix)
@@ -71,6 +72,7 @@ pub fn is_run_file(name: &str) -> bool {
         || numbered("agent-", ".mcap.part")
         || numbered("agent-", ".stderr")
         || numbered("samples-agent-", ".json")
+        || numbered("checkpoint-agent-", ".bin")
 }
 
 /// Removes an earlier run's files ([`is_run_file`]) from `run_dir`, so a reused `--out`
@@ -117,6 +119,7 @@ mod tests {
             "agent-0.jsonl",
             "agent-63.stderr",
             "samples-agent-7.json",
+            "checkpoint-agent-3.bin",
         ] {
             assert!(is_run_file(name), "{name}");
         }
