@@ -525,8 +525,20 @@ impl Summary {
         } else {
             String::new()
         };
+        let unknown = f
+            .updates_rejected
+            .get("unknown_version")
+            .copied()
+            .unwrap_or(0);
+        let warning = if unknown > 0 {
+            format!(
+                "warning     the fusion center refused {unknown} updates trained from global versions it never made: it restarted without its model, so its versions began again and the robots' newer ones did not count\n"
+            )
+        } else {
+            String::new()
+        };
         format!(
-            "learning    {} ({}): mode accuracy {:.3}, {} wrong-mode ticks, test accuracy {:.3}, loss {:.3}; pooled model M_SUM loss {:.3}, delta |L - L_SUM| {:.3}{rounds}\n",
+            "learning    {} ({}): mode accuracy {:.3}, {} wrong-mode ticks, test accuracy {:.3}, loss {:.3}; pooled model M_SUM loss {:.3}, delta |L - L_SUM| {:.3}{rounds}\n{warning}",
             f.mode,
             if f.privacy_preserving { "private" } else { "pooled baseline, NOT private" },
             m,

@@ -177,14 +177,16 @@ pub enum Rejection {
     /// An update of a round the center already took from the sender, or an older one: a
     /// resend whose acknowledgement did not reach the robot, or a replay.
     Duplicate,
-    /// `async`: trained from a global version more than `fl.staleness` versions old, or
-    /// from one the center never made.
+    /// `async`: trained from a global version more than `fl.staleness` versions old.
     Stale,
+    /// `async`: trained from a global version this center never made: the robots hold
+    /// versions of a center that restarted without its model (or a robot lies).
+    UnknownVersion,
 }
 
 impl Rejection {
     /// Every reason, in the summary's order.
-    pub const ALL: [Rejection; 7] = [
+    pub const ALL: [Rejection; 8] = [
         Rejection::BadMac,
         Rejection::WrongRound,
         Rejection::WrongDimension,
@@ -192,6 +194,7 @@ impl Rejection {
         Rejection::Norm,
         Rejection::Duplicate,
         Rejection::Stale,
+        Rejection::UnknownVersion,
     ];
 
     /// The name in logs and the summary.
@@ -204,6 +207,7 @@ impl Rejection {
             Rejection::Norm => "norm",
             Rejection::Duplicate => "duplicate",
             Rejection::Stale => "stale",
+            Rejection::UnknownVersion => "unknown_version",
         }
     }
 }

@@ -193,9 +193,8 @@ impl Fusion {
             Schedule::Sync if u.round != self.round_of(tick) || u.round <= self.version => {
                 return Err(Rejection::WrongRound)
             }
-            Schedule::Async
-                if u.base > self.version || self.version - u.base > self.cfg.staleness =>
-            {
+            Schedule::Async if u.base > self.version => return Err(Rejection::UnknownVersion),
+            Schedule::Async if self.version - u.base > self.cfg.staleness => {
                 return Err(Rejection::Stale)
             }
             _ => {}

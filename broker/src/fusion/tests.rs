@@ -216,7 +216,7 @@ fn async_refuses_stale_future_and_resent_updates() {
     let w = [0.5, 0.0, 0.0, 0.0];
     assert_eq!(
         sut.receive(1, AgentId(0), &based(0, 1, 1, 1, w)),
-        Err(Rejection::Stale),
+        Err(Rejection::UnknownVersion),
         "version 1 does not exist yet"
     );
     // Make versions 1, 2, 3 with pairs of fresh updates.
@@ -241,7 +241,8 @@ fn async_refuses_stale_future_and_resent_updates() {
     // A newer update of the same robot replaces the held one before aggregation.
     assert_eq!(sut.receive(22, AgentId(0), &based(0, 2, 3, 1, w)), Ok(()));
     assert_eq!(sut.superseded, 1);
-    assert_eq!(sut.rejected[&Rejection::Stale], 2);
+    assert_eq!(sut.rejected[&Rejection::Stale], 1);
+    assert_eq!(sut.rejected[&Rejection::UnknownVersion], 1);
 }
 
 #[test]
