@@ -375,6 +375,15 @@ fn with_restarts_a_killed_agent_resumes_from_its_checkpoint_and_a_killed_broker_
         log.contains("\"checkpoint_restored\"") && log.contains("\"tick\":100"),
         "resumed from the checkpoint of tick 100 (every 50 ticks)"
     );
+    let log = std::fs::read_to_string(out.join("broker.jsonl")).unwrap();
+    assert!(
+        log.contains("\"checkpoint_restored\""),
+        "the broker took up its checkpoint"
+    );
+    assert_eq!(
+        s["fl"]["updates_rejected"]["unknown_version"], 0,
+        "the restarted fusion center knows every version a robot holds"
+    );
     let procs: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("processes.json")).unwrap())
             .unwrap();

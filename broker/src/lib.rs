@@ -16,6 +16,7 @@
 //! assert_eq!(closed.inboxes.len(), 1);
 //! ```
 
+pub mod checkpoint;
 pub mod fusion;
 pub mod links;
 pub mod medium;

@@ -39,6 +39,61 @@ pub struct BrokerNodeConfig {
     pub startup_timeout: std::time::Duration,
     /// Fault injection: the process ends itself on reaching this tick, before closing it.
     pub fault: Option<robowire_proto::fault::FaultAt>,
+    /// Resume from this checkpoint file if it exists, and write it (atomically) after every
+    /// this many ticks (what `run --restart` asks).
+    pub checkpoint: Option<(std::path::PathBuf, u64)>,
+}
+
+/// Where and how often the broker writes its checkpoint, and what names its run.
+struct Saver {
+    path: std::path::PathBuf,
+    every: u64,
+    scenario: u64,
+    run: u64,
+    /// The fusion center's version at the last checkpoint written.
+    saved_version: std::cell::Cell<Option<u32>>,
+}
+
+impl Saver {
+    /// Writes `core`'s checkpoint after tick `t` when one is due — every `every` ticks, and
+    /// whenever the fusion center made a version, so that a restarted center knows every
+    /// version a robot may hold (temp file and rename); a failure is logged, the run goes on.
+    fn after(&self, core: &Broker, t: Tick) {
+        let version = core.fusion_center().map(|f| f.version());
+        let new_version = version.is_some() && version != self.saved_version.get();
+        if !new_version && !t.0.is_multiple_of(self.every.max(1)) {
+            return;
+        }
+        self.saved_version.set(version);
+        let bytes = core.checkpoint(t, self.scenario, self.run).encode();
+        if let Err(e) = robowire_proto::files::write_atomic(&self.path, bytes) {
+            warn!(path = %self.path.display(), error = %e, "checkpoint_not_written");
+        }
+    }
+
+    /// Resumes `core` from the checkpoint, if there is one. A file that is there but does not
+    /// decode, or is of another scenario or run, stops the process naming it.
+    fn resume(&self, core: &mut Broker) -> Result<(), BrokerNodeError> {
+        let fail = |why: &str| {
+            BrokerNodeError::Checkpoint(format!(
+                "{}: {why} (remove it to start afresh)",
+                self.path.display()
+            ))
+        };
+        let bytes = match std::fs::read(&self.path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+            Err(e) => return Err(fail(&e.to_string())),
+        };
+        let cp = crate::checkpoint::BrokerCheckpoint::decode(&bytes)
+            .map_err(|e| fail(&e.to_string()))?;
+        core.restore(&cp, self.scenario, self.run)
+            .map_err(|e| fail(&e))?;
+        self.saved_version
+            .set(core.fusion_center().map(|f| f.version()));
+        info!(tick = cp.tick.0, path = %self.path.display(), "checkpoint_restored");
+        Ok(())
+    }
 }
 
 /// Why the broker process failed.
@@ -87,6 +142,16 @@ pub fn serve(
     if watch.is_some() {
         core.record_fates();
     }
+    let saver = cfg.checkpoint.as_ref().map(|(path, every)| Saver {
+        path: path.clone(),
+        every: *every,
+        scenario: robowire_proto::hash::fnv1a(s.to_toml().as_bytes()),
+        run: robowire_proto::hash::fnv1a(&cfg.key),
+        saved_version: std::cell::Cell::new(None),
+    });
+    if let Some(sv) = &saver {
+        sv.resume(&mut core)?;
+    }
     if let Some(f) = cfg.fault.filter(|f| f.tick == 0) {
         // Tick 0 is start-up: the process dies with its services open, before its hello.
         warn!(fault = f.fault.name(), "fault_injected_in_start_up");
@@ -100,7 +165,13 @@ pub fn serve(
     );
     bell.with_sleeper(|sleeper| {
         main(
-            &ep, &mut ports, &mut core, follower, sleeper, &mut watch, cfg.fault,
+            &ep,
+            &mut ports,
+            &mut core,
+            (follower, sleeper),
+            &mut watch,
+            cfg.fault,
+            saver.as_ref(),
         )
     })??;
     Ok(core.links().clone())
@@ -110,10 +181,10 @@ fn main(
     ep: &Endpoint,
     ports: &mut Ports,
     core: &mut Broker,
-    mut follower: Follower,
-    sleeper: &Sleeper<'_>,
+    (mut follower, sleeper): (Follower, &Sleeper<'_>),
     watch: &mut Option<&mut Watch<'_>>,
     fault: Option<robowire_proto::fault::FaultAt>,
+    saver: Option<&Saver>,
 ) -> Result<(), BrokerNodeError> {
     let mut ticks = Ticks {
         fault,
@@ -128,6 +199,9 @@ fn main(
         }
         ticks.read_steps(ports)?;
         if ticks.close_if_due(ports, core, &mut follower, watch)? {
+            if let Some(sv) = saver {
+                sv.after(core, ticks.closed);
+            }
             continue;
         }
         let timeout = match &ticks.open {

@@ -86,6 +86,25 @@ pub struct Broker {
     links: Links,
 }
 
+impl Broker {
+    /// The fusion center, if the run has one.
+    pub fn fusion_center(&self) -> Option<&crate::fusion::Fusion> {
+        self.fusion.as_ref().map(|(f, _)| f)
+    }
+
+    pub(crate) fn fusion_center_mut(&mut self) -> Option<&mut crate::fusion::Fusion> {
+        self.fusion.as_mut().map(|(f, _)| f)
+    }
+
+    pub(crate) fn aired_rounds(&self) -> &BTreeMap<AgentId, u32> {
+        &self.aired_rounds
+    }
+
+    pub(crate) fn set_aired_rounds(&mut self, r: BTreeMap<AgentId, u32>) {
+        self.aired_rounds = r;
+    }
+}
+
 impl std::fmt::Debug for Broker {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Broker")

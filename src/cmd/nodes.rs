@@ -240,6 +240,15 @@ pub struct BrokerCmd {
     /// Write every frame's fate per sender and receiver (CSV) here when the run ends
     #[arg(long, value_name = "FILE")]
     links: Option<PathBuf>,
+    /// Resume from this checkpoint if it exists (the fusion center's versions, held updates
+    /// and acknowledgements), and write it atomically every --checkpoint-every ticks (what
+    /// `run --restart` passes)
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// Ticks between two checkpoints
+    #[arg(long, value_name = "K", default_value_t = 50,
+          value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    checkpoint_every: u64,
 }
 
 impl BrokerCmd {
@@ -273,6 +282,7 @@ impl BrokerCmd {
                 test,
                 startup_timeout: Duration::from_secs(self.common.startup_timeout_s),
                 fault: fault_at(self.sigkill_at_tick, Fault::Kill),
+                checkpoint: self.checkpoint.map(|p| (p, self.checkpoint_every)),
             },
             watch,
         );

@@ -41,7 +41,7 @@ pub enum Target {
     Map,
     /// Key files.
     Key,
-    /// Checkpoint files.
+    /// Checkpoint files: a robot's (`RWCK`) and the broker's (`RWBC`).
     Checkpoint,
 }
 
@@ -178,6 +178,14 @@ fn frame_round_trip(input: &[u8]) -> bool {
 
 fn checkpoint(input: &[u8]) -> bool {
     use robowire_agent::checkpoint::Checkpoint;
+    use robowire_broker::checkpoint::{BrokerCheckpoint, BROKER_CHECKPOINT_MAGIC};
+    if input.starts_with(&BROKER_CHECKPOINT_MAGIC) {
+        let Ok(cp) = BrokerCheckpoint::decode(input) else {
+            return false;
+        };
+        let mut b = Session::new(1).broker;
+        return b.restore(&cp, cp.scenario, cp.run).is_ok();
+    }
     let Ok(cp) = Checkpoint::decode(input) else {
         return false;
     };
@@ -356,9 +364,12 @@ pub fn seeds(target: Target) -> Vec<Vec<u8>> {
             });
             let digest =
                 robowire_agent::checkpoint::scenario_digest(&session_scenario(1).to_toml());
+            let run = robowire_proto::hash::fnv1a(&SESSION_KEY);
+            let broker = s.broker.checkpoint(s.world.tick(), digest, run).encode();
             s.agents
                 .iter()
                 .map(|a| a.checkpoint(s.world.tick(), digest).encode())
+                .chain([broker])
                 .collect()
         }
         Target::Envelope | Target::Frame | Target::Hearing => run_seeds(target),

@@ -363,6 +363,10 @@ fn spawn_all(
         "--links".into(),
         l.run_dir.join("links.csv").display().to_string(),
     ]);
+    if l.restart.is_some() {
+        let cp = l.run_dir.join("checkpoint-broker.bin");
+        broker_args.extend(["--checkpoint".into(), cp.display().to_string()]);
+    }
     procs.push(spawn(
         exe,
         "broker",

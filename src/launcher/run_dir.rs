@@ -68,6 +68,7 @@ pub fn is_run_file(name: &str) -> bool {
             | "processes.json"
             | "world.mcap.part"
             | "broker.mcap.part"
+            | "checkpoint-broker.bin"
     ) || numbered("agent-", ".jsonl")
         || numbered("agent-", ".mcap.part")
         || numbered("agent-", ".stderr")
@@ -120,6 +121,7 @@ mod tests {
             "agent-63.stderr",
             "samples-agent-7.json",
             "checkpoint-agent-3.bin",
+            "checkpoint-broker.bin",
         ] {
             assert!(is_run_file(name), "{name}");
         }

@@ -16,6 +16,7 @@
 //!   goes out again, so a robot in reach hears its acknowledgement and the newest model.
 
 pub mod aggregate;
+mod state;
 
 use aggregate::Buffered;
 use robowire_learn::softmax::Softmax;
@@ -26,6 +27,7 @@ use robowire_proto::scenario::{Average, FlConfig, Schedule};
 use std::collections::BTreeMap;
 
 pub use aggregate::aggregate;
+pub use state::{FusionState, HeldState};
 
 /// An update taken and not yet aggregated.
 #[derive(Clone, Debug)]
@@ -357,6 +359,11 @@ impl Fusion {
     /// The current global model.
     pub fn global(&self) -> &Softmax {
         &self.global
+    }
+
+    /// `sync`: the last round closed; `async`: the versions made.
+    pub fn version(&self) -> u32 {
+        self.version
     }
 }
 
