@@ -48,6 +48,25 @@ fn step(t: u64, frames: Vec<Vec<u8>>) -> AgentStep {
     }
 }
 
+/// The run key of the learning tests.
+const KEY: [u8; robowire_proto::learning::KEY_LEN] = [5; robowire_proto::learning::KEY_LEN];
+
+/// A broker with a fusion center over the ideal medium on a one-row hall, the default
+/// scenario with federated learning as `edit` sets it, and one test sample.
+fn with_center(edit: impl FnOnce(&mut robowire_proto::scenario::Scenario)) -> Broker {
+    use robowire_proto::scenario::{FlMode, MediumKind, Scenario};
+    let grid = robowire_proto::map::Grid::from_rows(&["@@@@@@", "@....@", "@@@@@@"]).unwrap();
+    let mut s = Scenario::default();
+    s.medium.kind = MediumKind::Ideal;
+    s.fl.mode = FlMode::Fedavg;
+    edit(&mut s);
+    let test = vec![robowire_proto::learning::Sample {
+        x: vec![0.5; robowire_proto::learning::FEATURES],
+        y: 1,
+    }];
+    Broker::with_fusion(&s, &grid, KEY, test)
+}
+
 #[test]
 fn the_ideal_medium_delivers_every_frame_to_every_other_live_agent_next_tick() {
     let mut sut = Broker::new(Box::new(Ideal));
@@ -178,19 +197,11 @@ fn steps_of_other_ticks_or_agents_not_live_are_ignored() {
 #[test]
 fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reaches_everyone() {
     use robowire_proto::learning::{GlobalModel, ModelUpdate, Weights};
-    use robowire_proto::scenario::{FlMode, MediumKind, Scenario};
-    let grid = robowire_proto::map::Grid::from_rows(&["@@@@@@", "@....@", "@@@@@@"]).unwrap();
-    let mut s = Scenario::default();
-    s.medium.kind = MediumKind::Ideal;
-    s.fl.mode = FlMode::Fedavg;
-    s.fl.round = 10;
-    s.fl.deadline = 2;
-    let key = [5; robowire_proto::learning::KEY_LEN];
-    let test = vec![robowire_proto::learning::Sample {
-        x: vec![0.5; robowire_proto::learning::FEATURES],
-        y: 1,
-    }];
-    let mut sut = Broker::with_fusion(&s, &grid, key, test);
+    let mut sut = with_center(|s| {
+        s.fl.round = 10;
+        s.fl.deadline = 2;
+    });
+    let key = KEY;
     let w = Weights::F32(vec![0.1; 21]);
     let update = frame(
         A0,
@@ -252,17 +263,14 @@ fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reach
 fn a_relayed_update_counts_for_its_origin_and_an_altered_one_is_refused() {
     use robowire_proto::frame::{RelayItem, Relayed};
     use robowire_proto::learning::{ModelUpdate, Weights};
-    use robowire_proto::scenario::{FlMode, MediumKind, Scenario, Schedule};
+    use robowire_proto::scenario::Schedule;
     use robowire_proto::trust::robot_key;
-    let grid = robowire_proto::map::Grid::from_rows(&["@@@@@@", "@....@", "@@@@@@"]).unwrap();
-    let mut s = Scenario::default();
-    s.medium.kind = MediumKind::Ideal;
-    s.fl.mode = FlMode::Fedavg;
-    s.fl.schedule = Schedule::Async;
-    s.fl.buffer = 1;
-    s.fl.relay_hops = 2;
-    let master = [5; robowire_proto::learning::KEY_LEN];
-    let mut sut = Broker::with_fusion(&s, &grid, master, vec![]);
+    let mut sut = with_center(|s| {
+        s.fl.schedule = Schedule::Async;
+        s.fl.buffer = 1;
+        s.fl.relay_hops = 2;
+    });
+    let master = KEY;
     let u = ModelUpdate::signed(
         &robot_key(&master, A0),
         A0,
@@ -306,19 +314,12 @@ fn a_relayed_update_counts_for_its_origin_and_an_altered_one_is_refused() {
 #[test]
 fn an_update_the_center_holds_and_replaces_by_a_newer_one_counts_as_superseded() {
     use robowire_proto::learning::{ModelUpdate, Weights};
-    use robowire_proto::scenario::{FlMode, MediumKind, Scenario, Schedule};
-    let grid = robowire_proto::map::Grid::from_rows(&["@@@@@@", "@....@", "@@@@@@"]).unwrap();
-    let mut s = Scenario::default();
-    s.medium.kind = MediumKind::Ideal;
-    s.fl.mode = FlMode::Fedavg;
-    s.fl.schedule = Schedule::Async;
-    s.fl.buffer = 5; // more than arrive: nothing is aggregated
-    let key = [5; robowire_proto::learning::KEY_LEN];
-    let test = vec![robowire_proto::learning::Sample {
-        x: vec![0.5; robowire_proto::learning::FEATURES],
-        y: 1,
-    }];
-    let mut sut = Broker::with_fusion(&s, &grid, key, test);
+    use robowire_proto::scenario::Schedule;
+    let mut sut = with_center(|s| {
+        s.fl.schedule = Schedule::Async;
+        s.fl.buffer = 5; // more than arrive: nothing is aggregated
+    });
+    let key = KEY;
     let update = |round: u32, t: u64| {
         frame(
             A0,
