@@ -198,7 +198,12 @@ impl Agent {
                 bad.2, bad.0
             ));
         }
+        if !self.learner.owns(cp.outbox.as_ref()) {
+            return Err("the checkpoint's unacknowledged update is not this robot's".into());
+        }
         self.learner.restore(&cp.model, cp.adopted)?;
+        self.learner.set_outbox(cp.outbox.as_ref());
+        self.learner.relay.carry_on(&cp.relay);
         self.policy.relearn(&cp.q_table);
         self.belief = cp.belief.clone();
         self.seq = cp.seq;

@@ -1,7 +1,8 @@
 //! Checkpoints: what a robot keeps across a restart of its process — its private map (the
 //! belief, in its own frame), its dirt-sensor model and samples, the newest global round it
-//! adopted, the Q-table of a Q-learning policy, and its frame counters — written atomically by the process shell every K ticks
-//! and read back by a restarted process. Its pose is not kept: the world tells a rejoining
+//! adopted, the Q-table of a Q-learning policy, its frame counters, its update not yet
+//! acknowledged and what it relays for other robots — written atomically by the process shell
+//! every K ticks and read back by a restarted process. Its pose is not kept: the world tells a rejoining
 //! robot where it stands in its own frame, so the map, and the offsets peers know to that
 //! frame, stay right. Not kept either, and rebuilt after a restart: offsets to peers (found
 //! again, by relay at the first beacon that names them), peers' maps, a policy's plan.
@@ -43,6 +44,10 @@ pub struct Checkpoint {
     pub seq: u32,
     /// The next map-frame sequence number.
     pub map_seq: u32,
+    /// Its update not yet acknowledged, with the tick it was made.
+    pub outbox: Option<(robowire_proto::learning::ModelUpdate, u64)>,
+    /// What it carries for other robots (relaying).
+    pub relay: crate::learn::relay::Carrying,
 }
 
 impl Checkpoint {
@@ -84,6 +89,8 @@ impl Agent {
             q_table: self.policy_learned(),
             seq,
             map_seq,
+            outbox: self.learner().outbox().cloned(),
+            relay: self.learner().relay.carrying(),
         }
     }
 
@@ -112,6 +119,7 @@ mod tests {
     use super::*;
     use crate::brain::AgentConfig;
     use robowire_proto::broker_to_agent::Inbox;
+    use robowire_proto::learning::{ModelUpdate, Weights};
     use robowire_proto::scenario::Scenario;
 
     fn stepped(id: u16, ticks: u64) -> Agent {
@@ -163,6 +171,14 @@ mod tests {
             .restore(&cp, 99)
             .unwrap_err()
             .contains("another run"));
+        let foreign =
+            ModelUpdate::signed(&[1; 32], AgentId(2), (1, 0), 3, Weights::F32(vec![0.0; 21]));
+        let mut bad = cp.clone();
+        bad.outbox = Some((foreign, 5));
+        assert!(same
+            .restore(&bad, 99)
+            .unwrap_err()
+            .contains("not this robot's"));
         let mut bad = cp.clone();
         bad.model.weights.pop();
         assert!(same.restore(&bad, 99).unwrap_err().contains("weights"));
@@ -177,6 +193,38 @@ mod tests {
         assert!(
             Checkpoint::decode(b"RWIR\x0c\x00").is_err(),
             "a message is not a checkpoint"
+        );
+    }
+
+    #[test]
+    fn an_unacknowledged_update_and_what_it_carries_for_others_survive_a_restart() {
+        let mut s = Scenario::default();
+        s.fl.relay_hops = 2;
+        let robot = || Agent::new(AgentConfig::from_scenario(&s, AgentId(2)));
+        let a = robot();
+        let mut cp = a.checkpoint(Tick(20), 99);
+        let w = || Weights::F32(vec![0.0; 21]);
+        let own = ModelUpdate::signed(&a.keys().mac, AgentId(2), (1, 0), 3, w());
+        cp.outbox = Some((own, 17));
+        let other = ModelUpdate::signed(&[1; 32], AgentId(4), (1, 0), 3, w());
+        cp.relay.updates = vec![
+            (AgentId(4), other.clone(), 1, 18),
+            (AgentId(2), other.clone(), 0, 18),
+            (AgentId(5), other, 2, 18),
+        ];
+        let back = Checkpoint::decode(&cp.encode()).unwrap();
+        let mut fresh = robot();
+        fresh.restore(&back, 99).unwrap();
+        assert_eq!(fresh.learner().outbox(), cp.outbox.as_ref());
+        let carried = fresh.learner().relay.carrying();
+        assert_eq!(
+            carried
+                .updates
+                .iter()
+                .map(|u| (u.0, u.2, u.3))
+                .collect::<Vec<_>>(),
+            vec![(AgentId(4), 1, 18)],
+            "another robot's update is carried on; its own and one at the hop limit are not"
         );
     }
 

@@ -32,6 +32,16 @@ impl<T> Carried<T> {
     }
 }
 
+/// What a relay store carries, as a checkpoint keeps it: each update with its origin, hops
+/// and the tick it was heard, and the global model likewise.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Carrying {
+    /// Other robots' updates: (origin, update, hops, tick heard).
+    pub updates: Vec<(AgentId, ModelUpdate, u8, u64)>,
+    /// The newest global model: (model, hops, tick heard).
+    pub global: Option<(GlobalModel, u8, u64)>,
+}
+
 /// What a robot carries for others.
 #[derive(Clone, Debug)]
 pub struct RelayStore {
@@ -57,6 +67,57 @@ impl RelayStore {
 
     fn on(&self) -> bool {
         self.cfg.relay_hops > 0
+    }
+
+    /// What it carries now, for a checkpoint.
+    pub fn carrying(&self) -> Carrying {
+        Carrying {
+            updates: self
+                .updates
+                .iter()
+                .map(|(a, c)| (*a, c.item.clone(), c.hops, c.heard))
+                .collect(),
+            global: self
+                .global
+                .as_ref()
+                .map(|c| (c.item.clone(), c.hops, c.heard)),
+        }
+    }
+
+    /// Carries `c` on after a restart: what is not another robot's or is past the hop limit
+    /// is left out, as [`RelayStore::hear_update`] would leave it.
+    pub fn carry_on(&mut self, c: &Carrying) {
+        let fits = |origin: AgentId, hops: u8| {
+            self.on()
+                && origin != self.me
+                && origin != CENTER
+                && (hops as u32) < self.cfg.relay_hops
+        };
+        self.updates = c
+            .updates
+            .iter()
+            .filter(|(a, _, hops, _)| fits(*a, *hops))
+            .map(|(a, u, hops, heard)| {
+                let item = u.clone();
+                (
+                    *a,
+                    Carried {
+                        item,
+                        hops: *hops,
+                        heard: *heard,
+                    },
+                )
+            })
+            .collect();
+        self.global = c
+            .global
+            .as_ref()
+            .filter(|(_, hops, _)| self.on() && (*hops as u32) < self.cfg.relay_hops)
+            .map(|(g, hops, heard)| Carried {
+                item: g.clone(),
+                hops: *hops,
+                heard: *heard,
+            });
     }
 
     /// Takes an update of `origin` heard at `now` after `hops` relays (0: from its origin):

@@ -223,6 +223,22 @@ impl SensorLearner {
         self.adopted
     }
 
+    /// Its update not yet acknowledged, with the tick it was made.
+    pub fn outbox(&self) -> Option<&(ModelUpdate, u64)> {
+        self.outbox.as_ref()
+    }
+
+    /// Whether `outbox` may be taken up after a restart: empty, or its own update (its MAC
+    /// verifies under its key).
+    pub fn owns(&self, outbox: Option<&(ModelUpdate, u64)>) -> bool {
+        outbox.is_none_or(|(u, _)| u.verify(&self.keys.mac, self.id))
+    }
+
+    /// Takes up an unacknowledged update after a restart ([`SensorLearner::owns`] first).
+    pub fn set_outbox(&mut self, outbox: Option<&(ModelUpdate, u64)>) {
+        self.outbox = outbox.cloned();
+    }
+
     /// Takes in last tick's outcome on `cell`: a right mode or the true kind of a wrong one
     /// makes a labelled sample.
     pub fn outcome(&mut self, cell: Pos, o: &Outcome) {
