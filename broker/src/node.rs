@@ -19,6 +19,9 @@ use tracing::{debug, info, info_span, warn};
 
 use robowire_proto::services::POLL;
 
+/// How often a broker not yet taken into the run reads its queues.
+const JOINING_POLL: Duration = Duration::from_millis(1);
+
 /// What the broker process needs.
 #[derive(Clone, Debug)]
 pub struct BrokerNodeConfig {
@@ -125,19 +128,8 @@ pub fn serve(
 ) -> Result<Links, BrokerNodeError> {
     let s = &cfg.scenario;
     let n = s.agents as usize;
-    let ep = Endpoint::create(&cfg.domain, services::BROKER_NODE)?;
-    // Fields are built in the order written: the steps inlet last, so the agents' hellos
-    // do not pile up in its queue while the broker opens its n inbox services.
-    let mut ports = Ports {
-        from_world: ep.inlet(services::WORLD_TO_BROKER, Shape::one_to_one())?,
-        to_world: ep.outlet(services::BROKER_TO_WORLD, Shape::one_to_one())?,
-        inboxes: (0..n as u16)
-            .map(|a| ep.outlet(&services::inbox(AgentId(a)), Shape::one_to_one()))
-            .collect::<Result<_, _>>()?,
-        world_wake: ep.ringer(services::WORLD_WAKE, cfg.wake_peers)?,
-        steps: ep.inlet(services::STEPS, Shape::many_to_few(n))?,
-    };
-    let bell = ep.bell(services::BROKER_WAKE, cfg.wake_peers)?;
+    // The core first (keys, the test set, a checkpoint to resume from): once the steps inlet
+    // is open, the robots' steps queue up in it until the loop reads them.
     let mut core = Broker::with_fusion(s, &cfg.grid, cfg.key, cfg.test.clone());
     if watch.is_some() {
         core.record_fates();
@@ -152,6 +144,19 @@ pub fn serve(
     if let Some(sv) = &saver {
         sv.resume(&mut core)?;
     }
+    let ep = Endpoint::create(&cfg.domain, services::BROKER_NODE)?;
+    let bell = ep.bell(services::BROKER_WAKE, cfg.wake_peers)?;
+    // Fields are built in the order written: the steps inlet last, so the agents' hellos
+    // do not pile up in its queue while the broker opens its n inbox services.
+    let mut ports = Ports {
+        from_world: ep.inlet(services::WORLD_TO_BROKER, Shape::one_to_one())?,
+        to_world: ep.outlet(services::BROKER_TO_WORLD, Shape::one_to_one())?,
+        inboxes: (0..n as u16)
+            .map(|a| ep.outlet(&services::inbox(AgentId(a)), Shape::one_to_one()))
+            .collect::<Result<_, _>>()?,
+        world_wake: ep.ringer(services::WORLD_WAKE, cfg.wake_peers)?,
+        steps: ep.inlet(services::STEPS, Shape::many_to_few(n))?,
+    };
     if let Some(f) = cfg.fault.filter(|f| f.tick == 0) {
         // Tick 0 is start-up: the process dies with its services open, before its hello.
         warn!(fault = f.fault.name(), "fault_injected_in_start_up");
@@ -208,6 +213,12 @@ fn main(
             Some(o) => Duration::from_millis(o.start.deadline_ms as u64)
                 .saturating_sub(o.since.elapsed())
                 .clamp(Duration::from_millis(1), POLL),
+            // Not yet taken into the run (at start-up, or restarted while the world plays
+            // ticks without a broker, hundreds a second): no step rings it, and its queues of
+            // steps (16 per robot) must not fill up with ticks it will never close, or the
+            // step of the tick it is taken in at is refused and that tick waits out its
+            // deadline. It drains them every millisecond until then.
+            None if ticks.closed == Tick(0) => JOINING_POLL,
             None => POLL,
         };
         follower.sleep(ep, sleeper, timeout, ticks.closed.0)?;
