@@ -527,7 +527,7 @@ impl Summary {
         };
         let unknown = f
             .updates_rejected
-            .get("unknown_version")
+            .get(Rejection::UnknownVersion.name())
             .copied()
             .unwrap_or(0);
         let warning = if unknown > 0 {

@@ -65,9 +65,7 @@ impl Checkpoint {
 }
 
 /// A digest of a resolved scenario's TOML, for [`Checkpoint::scenario`].
-pub fn scenario_digest(toml: &str) -> u64 {
-    robowire_proto::hash::fnv1a(toml.as_bytes())
-}
+pub use robowire_proto::hash::scenario_digest;
 
 impl Agent {
     /// A digest of its MAC key, drawn afresh by every run ([`Checkpoint::run`]).

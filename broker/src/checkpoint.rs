@@ -31,6 +31,12 @@ pub struct BrokerCheckpoint {
     pub aired_rounds: BTreeMap<AgentId, u32>,
 }
 
+/// A digest of the run's master key, which every run draws afresh, for
+/// [`BrokerCheckpoint::run`].
+pub fn run_digest(key: &[u8; robowire_proto::learning::KEY_LEN]) -> u64 {
+    robowire_proto::hash::fnv1a(key)
+}
+
 impl BrokerCheckpoint {
     /// The file's bytes.
     pub fn encode(&self) -> Vec<u8> {

@@ -137,8 +137,8 @@ pub fn serve(
     let saver = cfg.checkpoint.as_ref().map(|(path, every)| Saver {
         path: path.clone(),
         every: *every,
-        scenario: robowire_proto::hash::fnv1a(s.to_toml().as_bytes()),
-        run: robowire_proto::hash::fnv1a(&cfg.key),
+        scenario: robowire_proto::hash::scenario_digest(&s.to_toml()),
+        run: crate::checkpoint::run_digest(&cfg.key),
         saved_version: std::cell::Cell::new(None),
     });
     if let Some(sv) = &saver {

@@ -10,6 +10,12 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
+/// A digest of a resolved scenario's TOML: what a checkpoint names its scenario by, so a
+/// checkpoint of another scenario is refused.
+pub fn scenario_digest(toml: &str) -> u64 {
+    fnv1a(toml.as_bytes())
+}
+
 /// SplitMix64's finaliser (Steele, Lea and Flood): a bijective 64-bit mixer with good
 /// avalanche; `mix(s)` is SplitMix64's output for state `s`.
 pub fn mix(mut z: u64) -> u64 {

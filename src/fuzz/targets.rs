@@ -364,7 +364,7 @@ pub fn seeds(target: Target) -> Vec<Vec<u8>> {
             });
             let digest =
                 robowire_agent::checkpoint::scenario_digest(&session_scenario(1).to_toml());
-            let run = robowire_proto::hash::fnv1a(&SESSION_KEY);
+            let run = robowire_broker::checkpoint::run_digest(&SESSION_KEY);
             let broker = s.broker.checkpoint(s.world.tick(), digest, run).encode();
             s.agents
                 .iter()

@@ -183,13 +183,11 @@ impl Grassfire {
             self.exhausted = goals.is_empty();
             return goals;
         }
-        let blocked: Vec<Pos> = Action::MOVES
-            .iter()
-            .enumerate()
-            .filter(|(k, _)| robots & (1 << k) != 0)
-            .map(|(_, a)| source.step(*a))
-            .collect();
-        let passable = |i: usize, p: Pos| belief.is_free_in_storage(i) && !blocked.contains(&p);
+        let blocked: [Option<Pos>; 4] = std::array::from_fn(|k| {
+            (robots & (1 << k) != 0).then(|| source.step(Action::MOVES[k]))
+        });
+        let passable =
+            |i: usize, p: Pos| belief.is_free_in_storage(i) && !blocked.contains(&Some(p));
         let goals = self.wave(belief, source, passable, is_goal);
         self.whole = self.exhausted.then_some(key);
         goals
