@@ -7,7 +7,9 @@
 use robowire_proto::frame::{CellFact, MapDelta};
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::Tick;
-use rustc_hash::FxHashMap as HashMap;
+
+mod dense;
+use dense::Packed;
 
 /// The most cells one map frame carries (about 5 bytes each on the wire).
 pub const MAX_CELLS_PER_FRAME: usize = 128;
@@ -42,16 +44,33 @@ pub fn merge(old: CellFact, new: CellFact) -> CellFact {
 }
 
 /// What one agent has heard of a peer's map, in the peer's frame.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct PeerMap {
-    facts: HashMap<Pos, CellFact>,
+    facts: Packed<CellFact>,
+    known: usize,
     /// For cells the peer cleaned: the earliest tick it was clean from, as dated by the
     /// peer's facts (never later than the frame that said so), and whether the peer scrubbed
     /// it then (a scrub dated later than its frame is taken as a plain cleaning).
-    cleaned_by: HashMap<Pos, (Tick, bool)>,
+    cleaned_by: Packed<(Tick, bool)>,
+    /// The cells of `cleaned_by`, in the order they were first heard.
+    cleaned_cells: Vec<Pos>,
     unmerged: Vec<(Pos, CellFact)>,
     next_seq: Option<u32>,
     missed: u64,
+}
+
+impl Default for PeerMap {
+    fn default() -> PeerMap {
+        PeerMap {
+            facts: Packed::new(dense::fact_code, dense::code_fact),
+            known: 0,
+            cleaned_by: Packed::new(dense::clean_code, dense::code_clean),
+            cleaned_cells: Vec::new(),
+            unmerged: Vec::new(),
+            next_seq: None,
+            missed: 0,
+        }
+    }
 }
 
 impl PeerMap {
@@ -69,19 +88,26 @@ impl PeerMap {
                 // No fact is newer than its frame.
                 let scrubbed = matches!(f, CellFact::Scrubbed(_)) && at <= sent;
                 let at = at.min(sent);
-                let t = self.cleaned_by.entry(*p).or_insert((at, scrubbed));
-                *t = ((t.0).min(at), t.1 || scrubbed);
+                let t = match self.cleaned_by.get(*p) {
+                    None => {
+                        self.cleaned_cells.push(*p);
+                        (at, scrubbed)
+                    }
+                    Some(t) => ((t.0).min(at), t.1 || scrubbed),
+                };
+                self.cleaned_by.set(*p, t);
             }
             // Only news is queued for merging: a new cell, or a stronger fact about a known one.
-            match self.facts.get(p).copied() {
+            match self.facts.get(*p) {
                 None => {
-                    self.facts.insert(*p, *f);
+                    self.facts.set(*p, *f);
+                    self.known += 1;
                     self.unmerged.push((*p, *f));
                 }
                 Some(old) => {
                     let m = merge(old, *f);
                     if m != old {
-                        self.facts.insert(*p, m);
+                        self.facts.set(*p, m);
                         self.unmerged.push((*p, m));
                     }
                 }
@@ -92,43 +118,46 @@ impl PeerMap {
 
     /// The fact known of `p` (peer's frame).
     pub fn fact(&self, p: Pos) -> Option<CellFact> {
-        self.facts.get(&p).copied()
+        self.facts.get(p)
     }
 
     /// The cells the peer cleaned, each with the earliest tick it was clean from.
     pub fn cleaned(&self) -> impl Iterator<Item = (Pos, Tick)> + '_ {
-        self.cleaned_by.iter().map(|(p, (t, _))| (*p, *t))
+        self.cleaned_scrubbed().map(|(p, t, _)| (p, t))
     }
 
     /// The cells the peer cleaned, each with the earliest tick it was clean from and whether
     /// the peer scrubbed it (removed its dirt) then.
     pub fn cleaned_scrubbed(&self) -> impl Iterator<Item = (Pos, Tick, bool)> + '_ {
-        self.cleaned_by.iter().map(|(p, (t, s))| (*p, *t, *s))
+        self.cleaned_cells.iter().map(|p| {
+            let (t, s) = self.cleaned_by.get(*p).expect("a cleaned cell");
+            (*p, t, s)
+        })
     }
 
     /// The earliest tick the peer's facts say `p` was clean from, if it cleaned `p`.
     pub fn cleaned_at(&self, p: Pos) -> Option<Tick> {
-        self.cleaned_by.get(&p).map(|(t, _)| *t)
+        self.cleaned_by.get(p).map(|(t, _)| t)
     }
 
     /// The tick the peer scrubbed `p` (the cell was dirty until the tick before), if it did.
     pub fn scrubbed_at(&self, p: Pos) -> Option<Tick> {
-        self.cleaned_by.get(&p).and_then(|(t, s)| s.then_some(*t))
+        self.cleaned_by.get(p).and_then(|(t, s)| s.then_some(t))
     }
 
     /// Cells the peer cleaned, as heard.
     pub fn cleaned_len(&self) -> usize {
-        self.cleaned_by.len()
+        self.cleaned_cells.len()
     }
 
     /// Cells known.
     pub fn len(&self) -> usize {
-        self.facts.len()
+        self.known
     }
 
     /// True before the first fact.
     pub fn is_empty(&self) -> bool {
-        self.facts.is_empty()
+        self.known == 0
     }
 
     /// Map frames missed so far (by sequence numbers).
@@ -145,15 +174,14 @@ impl PeerMap {
     pub fn occupancy(&self) -> Vec<(Pos, bool)> {
         self.facts
             .iter()
-            .map(|(p, f)| (*p, *f != CellFact::Obstacle))
+            .map(|(p, f)| (p, f != CellFact::Obstacle))
             .collect()
     }
 
-    /// Every fact, to merge when the peer's offset has just become known.
+    /// Every fact, in the order of [`Pos`], to merge when the peer's offset has just become
+    /// known.
     pub fn all(&self) -> Vec<(Pos, CellFact)> {
-        let mut v: Vec<_> = self.facts.iter().map(|(p, f)| (*p, *f)).collect();
-        v.sort_by_key(|(p, _)| *p);
-        v
+        self.facts.iter_sorted().collect()
     }
 }
 
