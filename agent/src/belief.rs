@@ -136,6 +136,8 @@ pub struct Belief {
     contradicted: Vec<robowire_proto::ids::AgentId>,
     #[serde(skip)]
     free_cells: Stamp,
+    #[serde(skip)]
+    known_name: Stamp,
 }
 
 impl Belief {
@@ -165,6 +167,7 @@ impl Belief {
             rect: KnownRect::empty(),
             contradicted: Vec::new(),
             free_cells: Stamp::fresh(),
+            known_name: Stamp::fresh(),
         };
         b.mark_free(Pos::new(0, 0));
         b
@@ -214,6 +217,7 @@ impl Belief {
         self.height = h as usize;
         self.cells = cells;
         self.free_cells = Stamp::fresh();
+        self.known_name = Stamp::fresh();
     }
 
     fn cell_mut(&mut self, p: Pos) -> &mut Cell {
@@ -235,6 +239,7 @@ impl Belief {
             self.rect.extend(p);
             self.known_free += 1;
             self.free_cells = Stamp::fresh();
+            self.known_name = Stamp::fresh();
             if was_blocked {
                 self.known_blocked -= 1;
             }
@@ -279,6 +284,13 @@ impl Belief {
     /// The name of the set of cells known free now ([`Stamp`]).
     pub fn free_cells(&self) -> Stamp {
         self.free_cells
+    }
+
+    /// The name of what is known of every cell now (free, blocked or never sensed): fresh
+    /// whenever a cell's [`Known`] changes or the storage is laid out anew, as
+    /// [`Belief::free_cells`] is for the free cells.
+    pub fn known_name(&self) -> Stamp {
+        self.known_name
     }
 
     /// The bounding rectangle of the storage: `(min corner, width, height)`.
@@ -438,6 +450,7 @@ impl Belief {
             self.free_cells = Stamp::fresh();
         }
         if new {
+            self.known_name = Stamp::fresh();
             self.rect.extend(p);
             self.known_blocked += 1;
             self.changes

@@ -144,6 +144,7 @@ impl Belief {
                     Known::Unknown => {}
                 }
                 *c = Cell::default();
+                self.known_name = super::Stamp::default();
                 changed += 1;
             } else if c.cleaned_by == t {
                 c.cleaned_by = 0;

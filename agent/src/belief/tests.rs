@@ -263,3 +263,35 @@ fn the_known_rectangle_follows_the_cells_and_survives_a_checkpoint() {
     assert_eq!(back.known_rect(), Some(rect));
     assert_eq!(back, b);
 }
+
+#[test]
+fn the_known_cells_take_a_new_name_when_a_cell_is_learned_or_forgotten_and_only_then() {
+    let mut b = Belief::new(0.0);
+    let start = b.known_name();
+    b.read(Pos::new(0, 0), false);
+    assert!(
+        b.known_name().same(start),
+        "a reading changes dirt, not what is known"
+    );
+    let free = b.free_cells();
+    b.mark_obstacle(Pos::new(1, 0));
+    let walled = b.known_name();
+    assert!(
+        !walled.same(start),
+        "a wall learned: the known cells are new"
+    );
+    assert!(b.free_cells().same(free), "but the free cells are not");
+    b.mark_obstacle(Pos::new(1, 0));
+    assert!(b.known_name().same(walled), "the same wall again");
+    assert_eq!(
+        b.merge_free(Pos::new(0, 1), robowire_proto::ids::AgentId(3)),
+        provenance::Merged::Taken
+    );
+    let merged = b.known_name();
+    assert!(!merged.same(walled));
+    assert_eq!(b.forget_from(robowire_proto::ids::AgentId(3)), 1);
+    assert!(
+        !b.known_name().same(merged),
+        "a forgotten cell is never sensed again"
+    );
+}

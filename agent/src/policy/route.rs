@@ -3,7 +3,7 @@
 //! that keep blocking each other step aside at random.
 
 use super::{Decision, View};
-use crate::belief::Belief;
+use crate::belief::{Belief, Stamp};
 use crate::plan::grassfire::Grassfire;
 use crate::plan::unknown::unknown_behind;
 use rand::seq::SliceRandom;
@@ -35,6 +35,8 @@ pub struct Route {
     cleaned_last: bool,
     /// The aligned peers' territories ([`Route::yields`]).
     peers: Territories,
+    /// [`unknown_behind`] of the belief whose known cells had this name.
+    behind: RefCell<Option<(Stamp, Vec<(Pos, f64)>)>>,
 }
 
 /// Who is nearest to each cell among the aligned peers: distances and owners from one
@@ -276,8 +278,12 @@ impl Route {
                 }
             }
         });
-        for (p, unseen) in unknown_behind(b) {
-            if let Some(o) = self.peers.owner(b, p) {
+        let mut behind = self.behind.borrow_mut();
+        if !behind.as_ref().is_some_and(|(s, _)| s.same(b.known_name())) {
+            *behind = Some((b.known_name(), unknown_behind(b)));
+        }
+        for (p, unseen) in behind.iter().flat_map(|(_, v)| v) {
+            if let Some(o) = self.peers.owner(b, *p) {
                 backlog[o] += UNKNOWN_WORTH * unseen;
             }
         }
