@@ -19,6 +19,9 @@ use std::collections::VecDeque;
 /// yet seen (how it was measured: `docs/tuning.md`, "Where the constants come from").
 pub const UNKNOWN_WORTH: f64 = 0.5;
 
+/// The never-sensed cells behind each frontier cell ([`unknown_behind`]).
+type Behind = Vec<(Pos, f64)>;
+
 /// A goal and the path to it.
 #[derive(Clone, Debug, Default)]
 pub struct Route {
@@ -36,7 +39,7 @@ pub struct Route {
     /// The aligned peers' territories ([`Route::yields`]).
     peers: Territories,
     /// [`unknown_behind`] of the belief whose known cells had this name.
-    behind: RefCell<Option<(Stamp, Vec<(Pos, f64)>)>>,
+    behind: RefCell<Option<(Stamp, Behind)>>,
 }
 
 /// Who is nearest to each cell among the aligned peers: distances and owners from one
