@@ -54,6 +54,16 @@ pub fn repeats(g: &BitGrid, p: &MatchParams) -> Repeats {
 /// [`repeats`], skipping the shifts that `memo`'s bounds from earlier self-searches of the
 /// same grid already rule out, and raising them from this one ([`RepeatMemo`]): the same answer.
 pub fn repeats_remembering(g: &BitGrid, p: &MatchParams, memo: &mut RepeatMemo) -> Repeats {
+    if let Some(answer) = memo.answer_for(g, p) {
+        return answer;
+    }
+    let answer = self_search(g, p, memo);
+    memo.remember(p, &answer);
+    answer
+}
+
+/// The self-search of [`repeats_remembering`].
+fn self_search(g: &BitGrid, p: &MatchParams, memo: &mut RepeatMemo) -> Repeats {
     let table = KnownTable::of(g);
     let (ox, oy) = offsets_to_search(g, g);
     memo.renew(g, (ox.clone(), oy.clone()));
@@ -260,6 +270,34 @@ mod tests {
         );
         // Bounds were kept: some shift of the last grid is known to have conflicts.
         assert!(memo.at(Pos::new(5, 0)) > 0 || memo.at(Pos::new(1, 0)) > 0);
+    }
+
+    #[test]
+    fn a_remembered_answer_is_given_only_for_the_same_occupancy_and_thresholds() {
+        let mut memo = RepeatMemo::new();
+        let mut cells = wing_cells(0..20, 0);
+        cells.extend(wing_cells(0..12, 23));
+        let mut two = BitGrid::from_cells(&cells);
+        let twins = Repeats::At(vec![Pos::new(-23, 0), Pos::new(23, 0)]);
+        assert_eq!(repeats_remembering(&two, &params(), &mut memo), twins);
+        two.mark([Pos::new(1, 1)]);
+        assert_eq!(repeats_remembering(&two, &params(), &mut memo), twins);
+        // Stricter thresholds than the twins' 144 cells: no repeat, whatever was remembered.
+        let strict = MatchParams {
+            min_overlap: 200,
+            ..params()
+        };
+        assert_eq!(
+            repeats_remembering(&two, &strict, &mut memo),
+            Repeats::At(vec![])
+        );
+        // A grid that lost the copy (a retraction): searched again.
+        let one = BitGrid::from_cells(&wing_cells(0..20, 0));
+        assert_eq!(
+            repeats_remembering(&one, &params(), &mut memo),
+            Repeats::At(vec![])
+        );
+        assert_eq!(repeats_remembering(&two, &params(), &mut memo), twins);
     }
 
     #[test]

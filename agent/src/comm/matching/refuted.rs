@@ -89,6 +89,13 @@ impl Refuted {
 }
 
 impl BitGrid {
+    /// The same cells known free and blocked, in the same frame (marks aside).
+    pub(crate) fn same_occupancy(&self, other: &BitGrid) -> bool {
+        (self.min, self.width, self.height) == (other.min, other.width, other.height)
+            && self.free == other.free
+            && self.wall == other.wall
+    }
+
     /// Whether every cell known in `self` is known the same in `later` (free as free, blocked
     /// as blocked): `later` only grew from `self`.
     pub(crate) fn grew_into(&self, later: &BitGrid) -> bool {

@@ -6,14 +6,18 @@
 //! ([`BitGrid::grew_into`]); otherwise it is forgotten. Either way the answer is the one a full
 //! self-search gives.
 
-use crate::comm::matching::BitGrid;
+use super::Repeats;
+use crate::comm::matching::{BitGrid, MatchParams};
 use robowire_proto::geom::Pos;
 use std::ops::RangeInclusive;
 
-/// Per shift, a lower bound of its conflicts (saturating at `u16::MAX`).
+/// Per shift, a lower bound of its conflicts (saturating at `u16::MAX`); and the last answer,
+/// which holds while the grid's occupancy stays the same.
 #[derive(Clone, Debug, Default)]
 pub struct RepeatMemo {
     grid: Option<BitGrid>,
+    /// The answer for `grid` under these `(min_overlap, min_walls)`.
+    answer: Option<((u32, u32), Repeats)>,
     x0: i32,
     y0: i32,
     width: usize,
@@ -40,6 +44,7 @@ impl RepeatMemo {
         let height = (oy.end() - oy.start() + 1).max(0) as usize;
         *self = RepeatMemo {
             grid: Some(g.clone()),
+            answer: None,
             x0: *ox.start(),
             y0: *oy.start(),
             width,
@@ -53,6 +58,19 @@ impl RepeatMemo {
                 }
             }
         }
+    }
+
+    /// The answer of the last self-search, if it was of a grid with `g`'s occupancy under
+    /// the same thresholds (the answer depends on nothing else).
+    pub(super) fn answer_for(&self, g: &BitGrid, p: &MatchParams) -> Option<Repeats> {
+        let (key, answer) = self.answer.as_ref()?;
+        let same = self.grid.as_ref()?.same_occupancy(g) && *key == (p.min_overlap, p.min_walls);
+        same.then(|| answer.clone())
+    }
+
+    /// Keeps `answer`, the self-search's of the grid last renewed for, under `p`.
+    pub(super) fn remember(&mut self, p: &MatchParams, answer: &Repeats) {
+        self.answer = Some(((p.min_overlap, p.min_walls), answer.clone()));
     }
 
     fn index(&self, d: Pos) -> Option<usize> {
