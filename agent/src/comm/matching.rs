@@ -45,7 +45,7 @@ use std::ops::RangeInclusive;
 mod bounds;
 mod refuted;
 use super::repeats::{unrefuted_rival_remembering, RepeatMemo};
-pub(super) use bounds::{overlap_bounds, overlap_known, KnownTable};
+pub(super) use bounds::{bands, overlap_bounds, overlap_known, KnownTable};
 pub use refuted::Refuted;
 
 pub use super::evidence::Evidence;
@@ -419,8 +419,13 @@ fn search(
     let (my_known, their_known) = (KnownTable::of(mine), KnownTable::of(theirs));
     let (ox, oy) = offsets_to_search(mine, theirs);
     refuted.renew((mine, theirs), p.slack, (ox.clone(), oy.clone()));
-    for y in oy {
-        for x in ox.clone() {
+    let grids = ((mine, &my_known), (theirs, &their_known));
+    let (rows, cols) = (
+        bands(grids, oy.clone(), true),
+        bands(grids, ox.clone(), false),
+    );
+    for (y, _) in oy.zip(rows).filter(|(_, k)| *k >= least) {
+        for (x, _) in ox.clone().zip(&cols).filter(|(_, k)| **k >= least) {
             if refuted.is_refuted(Pos::new(x, y)) {
                 continue;
             }

@@ -23,7 +23,9 @@
 //!
 //! The cost is one self-search of each grid, paid only when a match has found one offset.
 
-use super::matching::{offsets_to_search, overlap_known, score, BitGrid, KnownTable, MatchParams};
+use super::matching::{
+    bands, offsets_to_search, overlap_known, score, BitGrid, KnownTable, MatchParams,
+};
 use robowire_proto::geom::Pos;
 
 mod memo;
@@ -68,8 +70,14 @@ fn self_search(g: &BitGrid, p: &MatchParams, memo: &mut RepeatMemo) -> Repeats {
     let (ox, oy) = offsets_to_search(g, g);
     memo.renew(g, (ox.clone(), oy.clone()));
     let mut found = Vec::new();
-    for y in oy {
-        for x in ox.clone() {
+    let grids = ((g, &table), (g, &table));
+    let (rows, cols) = (
+        bands(grids, oy.clone(), true),
+        bands(grids, ox.clone(), false),
+    );
+    let least = p.min_overlap;
+    for (y, _) in oy.zip(rows).filter(|(_, k)| *k >= least) {
+        for (x, _) in ox.clone().zip(&cols).filter(|(_, k)| **k >= least) {
             let d = Pos::new(x, y);
             let known = overlap_known((g, &table), (g, &table), d);
             // agree ≤ known: a shift with more than known / REPEAT_AGREEMENT conflicts (a

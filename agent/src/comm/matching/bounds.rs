@@ -123,3 +123,53 @@ pub(in crate::comm) fn overlap_known(
 ) -> u32 {
     rects(mine, theirs, offset).map_or(0, |r| fewer((my_table, their_table), |t| &t.known, &r))
 }
+
+/// The fewer of the two grids' known cells in the rows (`rows`) or columns that overlap when
+/// `theirs` is shifted by `shift` along that axis: a bound on the known overlap of every
+/// offset with that shift, whatever the other coordinate, so a search skips a whole row or
+/// column of offsets whose band falls short of its least overlap (no result changes).
+pub(in crate::comm) fn band_known(
+    (mine, my_table): (&BitGrid, &KnownTable),
+    (theirs, their_table): (&BitGrid, &KnownTable),
+    shift: i32,
+    rows: bool,
+) -> u32 {
+    let (my_min, their_min, my_len, their_len) = if rows {
+        (mine.min.y, theirs.min.y, mine.height, theirs.height)
+    } else {
+        (mine.min.x, theirs.min.x, mine.width, theirs.width)
+    };
+    // As in `Overlap::at`: their line l is my line l + d.
+    let d = (shift + their_min - my_min) as i64;
+    let (a0, a1) = (d.max(0), (d + their_len as i64).min(my_len as i64));
+    if a0 >= a1 {
+        return 0;
+    }
+    let (b0, b1) = ((a0 - d) as usize, (a1 - d) as usize);
+    let (a0, a1) = (a0 as usize, a1 as usize);
+    let (m, t) = if rows {
+        let m = my_table.count(&my_table.known, 0, a0, mine.width, a1);
+        (
+            m,
+            their_table.count(&their_table.known, 0, b0, theirs.width, b1),
+        )
+    } else {
+        let m = my_table.count(&my_table.known, a0, 0, a1, mine.height);
+        (
+            m,
+            their_table.count(&their_table.known, b0, 0, b1, theirs.height),
+        )
+    };
+    m.min(t)
+}
+
+/// [`band_known`] of every shift of `range`, in order.
+pub(in crate::comm) fn bands(
+    grids: ((&BitGrid, &KnownTable), (&BitGrid, &KnownTable)),
+    range: std::ops::RangeInclusive<i32>,
+    rows: bool,
+) -> Vec<u32> {
+    range
+        .map(|shift| band_known(grids.0, grids.1, shift, rows))
+        .collect()
+}

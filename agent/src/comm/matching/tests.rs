@@ -97,6 +97,30 @@ fn the_known_cells_of_an_overlap_bound_the_agreeing_ones() {
 }
 
 #[test]
+fn a_band_of_rows_or_columns_bounds_every_offset_in_it() {
+    // The same two grids. Offsets with row shift 0 overlap my row 0 with their row 0 and my
+    // row 1 with their row 1: min(6 known of mine, 4 of theirs) = 4; row shift 1 overlaps my
+    // row 1 (3 known: " ..#") with their row 0 (2 known): 2. Column shift 3 puts their
+    // column 0 on my column 3 (1 known, the '#'), their 2 cells there: 1.
+    let a = BitGrid::from_cells(&cells(&[".#. ", " ..#"], Pos::new(0, 0)));
+    let b = BitGrid::from_cells(&cells(&["..", "#."], Pos::new(0, 0)));
+    let (ka, kb) = (KnownTable::of(&a), KnownTable::of(&b));
+    let grids = ((&a, &ka), (&b, &kb));
+    let (ox, oy) = offsets_to_search(&a, &b);
+    assert_eq!((ox.clone(), oy.clone()), (-1..=3, -1..=1));
+    let rows = bands(grids, oy.clone(), true);
+    let cols = bands(grids, ox.clone(), false);
+    assert_eq!(rows, vec![2, 4, 2]);
+    assert_eq!(cols[4], 1);
+    for (y, r) in oy.zip(&rows) {
+        for (x, c) in ox.clone().zip(&cols) {
+            let known = overlap_known(grids.0, grids.1, Pos::new(x, y));
+            assert!(known <= *r && known <= *c, "offset ({x}, {y})");
+        }
+    }
+}
+
+#[test]
 fn two_overlapping_partial_maps_give_the_true_offset() {
     // Mine: the left 20 columns, my origin at floor (2, 1). Theirs: columns 8.., their
     // origin at floor (25, 9). Floor cell f is my f − (2, 1) and their f − (25, 9), so my
