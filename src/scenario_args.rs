@@ -115,6 +115,10 @@ pub struct ScenarioArgs {
     /// default: latest]
     #[arg(long)]
     pub fl_average: Option<robowire_proto::scenario::Average>,
+    /// fedavg: how local training meets client drift: none (plain local SGD) or scaffold
+    /// (SCAFFOLD's control variates, sent after the weights) [scenario default: none]
+    #[arg(long)]
+    pub fl_correction: Option<robowire_proto::scenario::Correction>,
     /// async: updates folded into the global model at a time, 0 = half the robots [scenario
     /// default: 0]
     #[arg(long, allow_negative_numbers = true)]
@@ -305,6 +309,9 @@ impl ScenarioArgs {
         }
         if let Some(v) = self.fl_average {
             s.fl.average = v;
+        }
+        if let Some(v) = self.fl_correction {
+            s.fl.correction = v;
         }
         if let Some(v) = self.fl_sensor {
             s.fl.sensor = v;

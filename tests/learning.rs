@@ -302,3 +302,58 @@ fn vertical_processes_match_the_in_process_twin_and_learn_across_the_two_suites(
         "{fl}"
     );
 }
+
+#[test]
+fn scaffold_brings_drifting_robots_back_to_the_pooled_optimum() {
+    // Seed 3 of the non-iid sensor over `ideal`: plain federated averaging ends 0.124 above
+    // the pooled model's loss (client drift), SCAFFOLD 0.005 (docs/results.md, "SCAFFOLD").
+    let dir = TempDir::new("fl-scaffold");
+    let base = [
+        "--in-process",
+        "--medium",
+        "ideal",
+        "--seed",
+        "3",
+        "--fl",
+        "fedavg",
+        "--fl-sensor",
+        "non-iid",
+    ];
+    let plain = run_ok(&dir, "plain", None, &base);
+    let corrected = run_ok(
+        &dir,
+        "scaffold",
+        None,
+        &[&base[..], &["--fl-correction", "scaffold"]].concat(),
+    );
+    let delta = |s: &serde_json::Value| s["fl"]["delta"].as_f64().unwrap();
+    assert!(delta(&plain) > 0.1, "{}", delta(&plain));
+    assert!(delta(&corrected) < 0.02, "{}", delta(&corrected));
+    let fl = &corrected["fl"];
+    assert_eq!(fl["updates_aggregated"], fl["updates_sent"], "none refused");
+    // An update is the model and the control: 42 values instead of 21.
+    let largest = fl["frames_by_kind"]["update"]["largest"].as_u64().unwrap();
+    let plain_largest = plain["fl"]["frames_by_kind"]["update"]["largest"]
+        .as_u64()
+        .unwrap();
+    assert!(
+        largest >= plain_largest + 21 * 4,
+        "{largest} against {plain_largest}"
+    );
+    let quantised = robowire(&[
+        "run",
+        "--in-process",
+        "--fl-correction",
+        "scaffold",
+        "--fl-quant",
+        "8",
+        "--out",
+        dir.join("q8").to_str().unwrap(),
+    ]);
+    assert!(!quantised.status.success());
+    assert!(
+        text(&quantised).contains("--fl-quant 8"),
+        "{}",
+        text(&quantised)
+    );
+}

@@ -9,6 +9,7 @@
 //! one is the δ of Eq. 9.15.
 
 pub mod fit;
+pub mod scaffold;
 
 use nalgebra::{DMatrix, DVector};
 use rand::seq::SliceRandom;
@@ -149,17 +150,35 @@ impl Softmax {
 
     /// Local training: `epochs` passes of mini-batch SGD over `samples` in a random order.
     pub fn train(&mut self, samples: &[Sample], p: &TrainParams, rng: &mut impl Rng) {
+        self.train_with(samples, p, rng, None);
+    }
+
+    /// [`Softmax::train`], each step's gradient plus `correction` (of the weights' shape) when
+    /// given ([`scaffold`]). Returns the steps taken.
+    fn train_with(
+        &mut self,
+        samples: &[Sample],
+        p: &TrainParams,
+        rng: &mut impl Rng,
+        correction: Option<&DMatrix<f64>>,
+    ) -> u32 {
         if samples.is_empty() {
-            return;
+            return 0;
         }
         let mut order: Vec<&Sample> = samples.iter().collect();
+        let mut steps = 0;
         for _ in 0..p.epochs {
             order.shuffle(rng);
             for batch in order.chunks(p.batch.max(1)) {
-                let g = self.gradient(batch, p.l2);
+                let mut g = self.gradient(batch, p.l2);
+                if let Some(c) = correction {
+                    g += c;
+                }
                 self.w -= p.lr * g;
+                steps += 1;
             }
         }
+        steps
     }
 }
 

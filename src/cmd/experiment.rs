@@ -7,7 +7,8 @@ use robowire_world::timeseries::{self, Timeseries};
 use std::path::Path;
 
 /// Every setting × seed 1..=`seeds` of `base` (each with its own start cells drawn from its
-/// seed), tagged with the setting's index, in that order.
+/// seed), tagged with the setting's index, in that order; a setting that makes an invalid
+/// scenario is an error naming it and the field.
 pub fn grid<S>(
     settings: &[S],
     seeds: u64,
@@ -19,10 +20,14 @@ pub fn grid<S>(
     }
     let mut cells = Vec::new();
     for (k, setting) in settings.iter().enumerate() {
+        let mut applied = apply(setting, base);
+        applied.starts.clear();
+        if let Err(e) = applied.validate() {
+            bail!("--settings, setting {} of {}: {e}", k + 1, settings.len());
+        }
         for seed in 1..=seeds {
-            let mut s = apply(setting, base);
+            let mut s = applied.clone();
             s.seed = seed;
-            s.starts.clear();
             cells.push((k, s));
         }
     }
@@ -106,6 +111,16 @@ mod tests {
         assert!(cells.iter().all(|(_, s)| s.starts.is_empty()));
         let err = grid(&[1u16], 0, &base, |_, b| b.clone()).unwrap_err();
         assert!(err.to_string().contains("--seeds 0"));
+        let err = grid(&[2u16, 0], 1, &base, |a, b| Scenario {
+            agents: *a,
+            ..b.clone()
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("setting 2 of 2") && err.contains("agents"),
+            "{err}"
+        );
     }
 
     #[test]

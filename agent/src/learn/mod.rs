@@ -6,5 +6,6 @@ pub mod blocksize;
 pub mod gossip;
 pub mod qlearning;
 pub mod relay;
+pub mod scaffold;
 pub mod sensor;
 pub mod vfl;

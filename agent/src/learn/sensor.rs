@@ -7,6 +7,7 @@
 //! deadline with `sync`; trained from a version more than `fl.staleness` behind the newest the
 //! robot heard of with `async`). Pure: no I/O.
 
+use super::scaffold::{Controls, MODEL_LEN};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robowire_learn::softmax::{Softmax, TrainParams};
@@ -16,7 +17,7 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::learning::{
     masked, suite_of, GlobalModel, ModelUpdate, Sample, Weights, FEATURES, KINDS,
 };
-use robowire_proto::scenario::{FlConfig, FlMode, ModelKind, Schedule};
+use robowire_proto::scenario::{Correction, FlConfig, FlMode, ModelKind, Schedule};
 use robowire_proto::trust::{verify_global, RobotKeys};
 use robowire_proto::world_to_agent::Outcome;
 use std::collections::HashMap;
@@ -53,6 +54,9 @@ pub struct ModelFile {
     /// to take (some of those may have reached it, their acknowledgement lost).
     #[serde(default)]
     pub abandoned: u64,
+    /// `fl.correction = "scaffold"`: its control and the center's, as they were.
+    #[serde(default)]
+    pub controls: Option<(Vec<f32>, Vec<f32>)>,
 }
 
 impl ModelFile {
@@ -114,6 +118,8 @@ pub struct SensorLearner {
     gossip_out: Option<robowire_proto::frame::Gossiped>,
     /// `vertical`: its part in the exchange.
     pub vfl: Option<super::vfl::VflParty>,
+    /// `fl.correction = "scaffold"`: its and the center's controls.
+    scaffold: Option<Controls>,
     /// Modes chosen, and how many were right.
     pub modes_chosen: u64,
     /// Modes that were wrong.
@@ -147,6 +153,8 @@ impl SensorLearner {
             abandoned: 0,
             vfl: (cfg.mode == FlMode::Vertical)
                 .then(|| super::vfl::VflParty::new(cfg, 1, id, keys)),
+            scaffold: (cfg.mode == FlMode::Fedavg && cfg.correction == Correction::Scaffold)
+                .then(Controls::new),
             modes_chosen: 0,
             modes_wrong: 0,
         }
@@ -223,6 +231,7 @@ impl SensorLearner {
             marks: self.marks.clone(),
             frame0: None,
             abandoned: self.abandoned,
+            controls: (self.scaffold.as_ref()).map(|c| (c.mine.clone(), c.center.clone())),
         }
     }
 
@@ -254,6 +263,15 @@ impl SensorLearner {
                 self.cfg.model.name()
             ));
         }
+        if let Some((mine, center)) = &file.controls {
+            if mine.len() != MODEL_LEN || center.len() != MODEL_LEN {
+                return Err(format!(
+                    "the checkpoint's controls have {} and {} values, not {MODEL_LEN}",
+                    mine.len(),
+                    center.len()
+                ));
+            }
+        }
         self.model = model;
         self.tree = file.tree.clone();
         self.samples = file.samples.clone();
@@ -261,6 +279,9 @@ impl SensorLearner {
         self.marks = file.marks.clone();
         self.abandoned = file.abandoned;
         self.adopted = adopted;
+        if let (Some(c), Some((mine, center))) = (&mut self.scaffold, &file.controls) {
+            (c.mine, c.center) = (mine.clone(), center.clone());
+        }
         Ok(())
     }
 
@@ -366,11 +387,17 @@ impl SensorLearner {
             ));
             return None;
         }
-        self.model.train(&self.samples, &p, &mut self.rng);
+        match &mut self.scaffold {
+            Some(c) => c.train(&mut self.model, &self.samples, &p, &mut self.rng),
+            None => self.model.train(&self.samples, &p, &mut self.rng),
+        }
         if self.cfg.mode != FlMode::Fedavg || self.outstanding(now.0) {
             return None;
         }
-        let mut w = self.model.weights();
+        let mut w = match &self.scaffold {
+            Some(c) => c.update_weights(&self.model),
+            None => self.model.weights(),
+        };
         if self.id.0 < self.cfg.byzantine {
             w.iter_mut().for_each(|v| *v *= POISON);
         }
@@ -531,14 +558,26 @@ impl SensorLearner {
         if g.round <= self.adopted.unwrap_or(0) {
             return false;
         }
-        match Softmax::from_weights(KINDS, FEATURES, &g.weights.values()) {
-            Some(m) if g.weights.values().iter().all(|v| v.is_finite()) => {
-                self.model = m;
-                self.adopted = Some(g.round);
-                true
-            }
-            _ => false,
+        let values = g.weights.values();
+        if !values.iter().all(|v| v.is_finite()) {
+            return false;
         }
+        let (weights, control) = match &self.scaffold {
+            Some(_) => match Controls::split(&values) {
+                Some((w, c)) => (w, Some(c)),
+                None => return false,
+            },
+            None => (&values[..], None),
+        };
+        let Some(m) = Softmax::from_weights(KINDS, FEATURES, weights) else {
+            return false;
+        };
+        self.model = m;
+        if let (Some(c), Some(center)) = (&mut self.scaffold, control) {
+            c.center = center.to_vec();
+        }
+        self.adopted = Some(g.round);
+        true
     }
 }
 

@@ -24,7 +24,7 @@ use robowire_learn::softmax::Softmax;
 use robowire_proto::broker_to_world::{Rejection, RoundReport};
 use robowire_proto::ids::AgentId;
 use robowire_proto::learning::{GlobalModel, ModelUpdate, Sample, Weights, KEY_LEN};
-use robowire_proto::scenario::{Average, FlConfig, Schedule};
+use robowire_proto::scenario::{Average, Correction, FlConfig, Schedule};
 use std::collections::BTreeMap;
 
 pub use aggregate::aggregate;
@@ -75,6 +75,9 @@ pub struct Fusion {
     buffer_size: usize,
     test: Vec<Sample>,
     global: Softmax,
+    /// `fl.correction = "scaffold"`: the center's control `c`, the robots' controls averaged
+    /// as their weights are (it follows the weights in every update and global model).
+    control: Option<Vec<f32>>,
     /// `sync`: the last round closed; `async`: the versions made.
     version: u32,
     /// `async`: the global weights of the versions an update may still be trained from.
@@ -123,6 +126,9 @@ impl Fusion {
         test: Vec<Sample>,
     ) -> Fusion {
         let global = Softmax::zeros(classes, features);
+        let control =
+            (cfg.correction == Correction::Scaffold).then(|| vec![0.0; classes * (features + 1)]);
+        let zero = [global.weights(), control.clone().unwrap_or_default()].concat();
         Fusion {
             cfg: cfg.clone(),
             keys: robowire_proto::trust::robot_keys(&key, agents),
@@ -131,8 +137,9 @@ impl Fusion {
             features,
             buffer_size: buffer_size(cfg.buffer, agents),
             test,
-            past: BTreeMap::from([(0, global.weights())]),
+            past: BTreeMap::from([(0, zero)]),
             global,
+            control,
             version: 0,
             held: BTreeMap::new(),
             latest: BTreeMap::new(),
@@ -200,7 +207,7 @@ impl Fusion {
             }
             _ => {}
         }
-        if u.weights.len() != self.classes * (self.features + 1) {
+        if u.weights.len() != self.dim() {
             return Err(Rejection::WrongDimension);
         }
         let w = u.weights.values();
@@ -264,7 +271,7 @@ impl Fusion {
         let held = std::mem::take(&mut self.held);
         let from = self.aggregating(&held);
         let c = &self.cfg;
-        let g = self.global.weights();
+        let g = self.full();
         let w = match c.average {
             Average::Buffer => self.buffer_step(&g, held),
             Average::Latest => {
@@ -279,7 +286,7 @@ impl Fusion {
         };
         self.set_global(&w.expect("a full buffer"));
         self.version += 1;
-        self.past.insert(self.version, self.global.weights());
+        self.past.insert(self.version, self.full());
         let oldest = self.version.saturating_sub(self.cfg.staleness);
         self.past.retain(|v, _| *v >= oldest);
         self.report(from)
@@ -300,9 +307,27 @@ impl Fusion {
         aggregate::fedbuff_step(g, &buffer, c.aggregator, c.trim, c.server_lr)
     }
 
+    /// Takes a vector of [`Fusion::dim`] values: the model's weights, then (SCAFFOLD) `c`.
     fn set_global(&mut self, w: &[f32]) {
+        let (model, control) = w.split_at(self.classes * (self.features + 1));
         self.global =
-            Softmax::from_weights(self.classes, self.features, w).expect("checked dimension");
+            Softmax::from_weights(self.classes, self.features, model).expect("checked dimension");
+        if let Some(c) = &mut self.control {
+            *c = control.to_vec();
+        }
+    }
+
+    /// The length of an update's and a global model's weights: the model's, twice with
+    /// SCAFFOLD (its control follows).
+    fn dim(&self) -> usize {
+        self.classes * (self.features + 1) * if self.control.is_some() { 2 } else { 1 }
+    }
+
+    /// The global model's weights and (SCAFFOLD) the center's control after them.
+    fn full(&self) -> Vec<f32> {
+        let mut w = self.global.weights();
+        w.extend(self.control.iter().flatten());
+        w
     }
 
     /// Notes the rounds of `held`, which are being aggregated, and who sent them.
@@ -339,7 +364,7 @@ impl Fusion {
 
     /// The current global model with every acknowledgement, as it goes on the air.
     fn global_model(&self) -> GlobalModel {
-        let weights = Weights::with_quant(self.global.weights(), self.cfg.quant);
+        let weights = Weights::with_quant(self.full(), self.cfg.quant);
         let mut g = GlobalModel {
             round: self.version,
             weights,

@@ -5,7 +5,6 @@
 //! (`unknown_version`), so learning stopped for the rest of the run.
 
 use super::{Fusion, Held};
-use robowire_learn::softmax::Softmax;
 use robowire_proto::ids::AgentId;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -67,7 +66,7 @@ impl Fusion {
     pub fn state(&self) -> FusionState {
         FusionState {
             version: self.version,
-            global: self.global.weights(),
+            global: self.full(),
             past: self.past.clone(),
             held: self.held.iter().map(|(a, h)| (*a, kept(h))).collect(),
             latest: self.latest.iter().map(|(a, h)| (*a, kept(h))).collect(),
@@ -81,7 +80,7 @@ impl Fusion {
     /// this center's, a robot in it is not one of the run's, or the version it was at is not
     /// among its past ones (`async`).
     pub fn resume(&mut self, s: &FusionState) -> Result<(), String> {
-        let dim = self.classes * (self.features + 1);
+        let dim = self.dim();
         let models = || {
             std::iter::once(&s.global)
                 .chain(s.past.values())
@@ -108,10 +107,8 @@ impl Fusion {
         if asynchronous && !s.past.contains_key(&s.version) {
             return Err(format!("version {} is not among its past ones", s.version));
         }
-        let global = Softmax::from_weights(self.classes, self.features, &s.global)
-            .ok_or("the global model's shape")?;
         self.version = s.version;
-        self.global = global;
+        self.set_global(&s.global);
         self.past = s.past.clone();
         self.held = s.held.iter().map(|(a, h)| (*a, taken_back(h))).collect();
         self.latest = s.latest.iter().map(|(a, h)| (*a, taken_back(h))).collect();

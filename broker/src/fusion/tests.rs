@@ -287,3 +287,52 @@ fn the_buffer_is_never_larger_than_the_robots() {
         "one robot fills a buffer of one"
     );
 }
+
+#[test]
+fn with_scaffold_the_controls_follow_the_weights_and_are_averaged_alike() {
+    let cfg = FlConfig {
+        mode: FlMode::Fedavg,
+        round: 10,
+        deadline: 3,
+        norm_bound: 10.0,
+        correction: Correction::Scaffold,
+        ..FlConfig::default()
+    };
+    let test = vec![Sample {
+        x: vec![1.0, 0.0],
+        y: 1,
+    }];
+    let mut sut = Fusion::new(&cfg, [9; KEY_LEN], (2, 2), 8, test);
+    // 2 × 3 weights, then a control of 6: a model alone is the wrong dimension.
+    assert_eq!(
+        sut.receive(20, AgentId(0), &update(9, 0, 2, vec![0.1; 6])),
+        Err(Rejection::WrongDimension)
+    );
+    let (a, b) = (
+        [1.0, 0.0, 0.0, -1.0, 0.0, 0.0],
+        [3.0, 0.0, 0.0, -3.0, 0.0, 0.0],
+    );
+    let (ca, cb) = (
+        [0.5, 0.0, 0.0, 0.0, 0.0, -0.5],
+        [0.5, 0.0, 0.0, 0.0, 0.0, 1.5],
+    );
+    sut.receive(20, AgentId(0), &update(9, 0, 2, [a, ca].concat()))
+        .unwrap();
+    sut.receive(21, AgentId(1), &update(9, 1, 2, [b, cb].concat()))
+        .unwrap();
+    let g = sut.tick(23).expect("the deadline").global;
+    // The model (2, 0, 0, −2, 0, 0) as without SCAFFOLD, then c = the mean control.
+    assert_eq!(
+        g.weights.values(),
+        vec![2.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.5]
+    );
+    assert_eq!(sut.global().weights(), vec![2.0, 0.0, 0.0, -2.0, 0.0, 0.0]);
+    assert_eq!(
+        sut.history[0].accuracy, 0.0,
+        "evaluated on the model's half"
+    );
+    // A restarted center takes its state up, controls included.
+    let mut again = Fusion::new(&cfg, [9; KEY_LEN], (2, 2), 8, Vec::new());
+    again.resume(&sut.state()).unwrap();
+    assert_eq!(again.full(), sut.full());
+}

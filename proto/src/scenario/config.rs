@@ -1,7 +1,9 @@
 //! The scenario's sub-tables (`[learning]`, `[fl]`, `[medium]`, `[medium.multiwall]`) and their
 //! defaults.
 
-use super::{Aggregator, Average, FlMode, MediumKind, ModelKind, Schedule, SensorModel, Suites};
+use super::{
+    Aggregator, Average, Correction, FlMode, MediumKind, ModelKind, Schedule, SensorModel, Suites,
+};
 use serde::{Deserialize, Serialize};
 
 /// The `[learning]` table: Q-learning's parameters (defaults as the book's Fig. 8.11).
@@ -91,6 +93,8 @@ pub struct FlConfig {
     pub batch: u32,
     /// L2 weight.
     pub l2: f64,
+    /// `fedavg`: SCAFFOLD's drift correction or none.
+    pub correction: Correction,
 }
 
 impl Default for FlConfig {
@@ -119,6 +123,7 @@ impl Default for FlConfig {
             epochs: 5,
             batch: 16,
             l2: 1e-3,
+            correction: Correction::None,
         }
     }
 }

@@ -334,6 +334,41 @@ impl std::str::FromStr for Average {
     }
 }
 
+/// How `fedavg`'s local training meets client drift (`fl.correction`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Correction {
+    /// Plain local SGD (FedAvg).
+    None,
+    /// SCAFFOLD's control variates: each local step follows the robot's gradient corrected
+    /// by the center's control less its own; the controls travel after the weights in the
+    /// update and in the global model, so both carry twice the weights.
+    Scaffold,
+}
+
+impl Correction {
+    /// Its name, as the scenario and the tables spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Correction::None => "none",
+            Correction::Scaffold => "scaffold",
+        }
+    }
+}
+
+impl std::str::FromStr for Correction {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "none" => Ok(Correction::None),
+            "scaffold" => Ok(Correction::Scaffold),
+            _ => Err(format!(
+                "unknown correction `{s}`; expected none or scaffold"
+            )),
+        }
+    }
+}
+
 /// The robots' dirt sensor (`--fl-sensor`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

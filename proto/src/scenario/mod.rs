@@ -11,8 +11,8 @@ pub use validate::INT_RANGES;
 
 pub use config::{FlConfig, LearningConfig, MediumConfig, MultiWallConfig};
 pub use kinds::{
-    Aggregator, AlignMode, Average, CommMode, FlMode, MediumKind, ModelKind, PeerSilence,
-    PolicyKind, Schedule, SensorModel, Suites,
+    Aggregator, AlignMode, Average, CommMode, Correction, FlMode, MediumKind, ModelKind,
+    PeerSilence, PolicyKind, Schedule, SensorModel, Suites,
 };
 
 use crate::geom::Pos;

@@ -110,6 +110,19 @@ fn out_of_range_values_name_field_and_value() {
 }
 
 #[test]
+fn scaffold_goes_with_fedavg_only() {
+    let mut sut = Scenario::default();
+    (sut.fl.mode, sut.fl.correction) = (FlMode::Fedavg, Correction::Scaffold);
+    assert!(sut.validate().is_ok());
+    sut.fl.mode = FlMode::Local;
+    let e = sut.validate().unwrap_err();
+    assert_eq!(e.field, "fl.correction");
+    assert!(e.to_string().contains("\"local\""), "{e}");
+    (sut.fl.mode, sut.fl.quant) = (FlMode::Fedavg, 8);
+    assert_eq!(sut.validate().unwrap_err().field, "fl.quant");
+}
+
+#[test]
 fn vertical_needs_a_round_a_training_step_fits_in() {
     // A step takes 3 · 5 + 2 · 1 = 17 ticks at deadline 5 and latency 1.
     let mut sut = Scenario::default();

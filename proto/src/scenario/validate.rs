@@ -1,7 +1,7 @@
 //! [`Scenario::validate`]: every value's range, checked table by table; the error names the
 //! TOML key, the value and what it must be.
 
-use super::{bad, FieldError, FlMode, ModelKind, Scenario};
+use super::{bad, Correction, FieldError, FlMode, ModelKind, Scenario};
 
 /// The most local epochs a robot may train per round (`fl.epochs`; the default is 5).
 pub const MAX_EPOCHS: u32 = 1000;
@@ -175,6 +175,30 @@ impl Scenario {
                 "fl.norm_bound",
                 f.norm_bound,
                 "must be positive and finite",
+            ));
+        }
+        self.validate_correction()
+    }
+
+    /// `fl.correction`: SCAFFOLD corrects federated averaging only.
+    fn validate_correction(&self) -> Result<(), FieldError> {
+        let f = &self.fl;
+        if f.correction == Correction::Scaffold && f.mode != FlMode::Fedavg {
+            return Err(bad(
+                "fl.correction",
+                "\"scaffold\"",
+                &format!(
+                    "corrects federated averaging: it needs fl.mode = \"fedavg\", not \"{}\"",
+                    f.mode.name()
+                ),
+            ));
+        }
+        if f.correction == Correction::Scaffold && f.quant != 0 {
+            return Err(bad(
+                "fl.quant",
+                f.quant,
+                "must be 0 with fl.correction = \"scaffold\": one 8-bit scale over the weights \
+                 and the controls after them rounds the controls away",
             ));
         }
         Ok(())

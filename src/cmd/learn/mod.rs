@@ -31,7 +31,7 @@ mod setting;
 #[derive(Args, Debug)]
 pub struct LearnCmd {
     /// Settings, comma-separated:
-    /// MODE[:per=P|:mw][:agg=mean|median|trimmed][:byz=K][:buf=K][:avg=latest|buffer][:q8][:sync|:async][:relay=H][:iid|:non-iid][:tree][:split]
+    /// MODE[:per=P|:mw][:agg=mean|median|trimmed][:byz=K][:buf=K][:avg=latest|buffer][:q8][:sync|:async][:relay=H][:iid|:non-iid][:tree][:split][:scaffold]
     #[arg(
         long,
         value_delimiter = ',',

@@ -2,7 +2,7 @@
 //! applied to the base scenario.
 
 use robowire_proto::scenario::{
-    Aggregator, Average, FlMode, MediumKind, ModelKind, Scenario, Schedule, SensorModel,
+    Aggregator, Average, Correction, FlMode, MediumKind, ModelKind, Scenario, Schedule, SensorModel,
 };
 
 /// One learning setting.
@@ -28,10 +28,12 @@ pub struct Setting {
     tree: bool,
     /// `fl.suites = "split"`: half the robots carry one sensor suite, half the other.
     split: bool,
+    /// `fl.correction = "scaffold"`.
+    scaffold: bool,
 }
 
 impl Setting {
-    /// Parses `MODE[:per=P|:mw][:agg=A][:byz=K][:buf=K][:avg=A][:q8][:sync|:async][:relay=H][:non-iid][:tree][:split]`,
+    /// Parses `MODE[:per=P|:mw][:agg=A][:byz=K][:buf=K][:avg=A][:q8][:sync|:async][:relay=H][:non-iid][:tree][:split][:scaffold]`,
     /// e.g. `fedavg:per=0.3:q8`, `fedavg:mw:sync:relay=0` or `local:tree`.
     pub fn parse(s: &str) -> Result<Setting, String> {
         let mut parts = s.split(':');
@@ -50,6 +52,7 @@ impl Setting {
             average: None,
             tree: false,
             split: false,
+            scaffold: false,
         };
         for p in parts {
             match p.split_once('=') {
@@ -75,12 +78,18 @@ impl Setting {
                 None if p == "iid" || p == "non-iid" => out.sensor = Some(p.parse()?),
                 None if p == "tree" => out.tree = true,
                 None if p == "split" => out.split = true,
+                None if p == "scaffold" => out.scaffold = true,
                 _ => {
                     return Err(format!(
-                        "`{s}`: unknown part `{p}`; expected per=P, mw, agg=A, byz=K, buf=K, avg=latest|buffer, q8, sync, async, relay=H, iid, non-iid, tree or split"
+                        "`{s}`: unknown part `{p}`; expected per=P, mw, agg=A, byz=K, buf=K, avg=latest|buffer, q8, sync, async, relay=H, iid, non-iid, tree, split or scaffold"
                     ))
                 }
             }
+        }
+        if out.scaffold && out.mode != FlMode::Fedavg {
+            return Err(format!(
+                "`{s}`: scaffold corrects federated averaging; it goes with fedavg"
+            ));
         }
         if out.tree && matches!(out.mode, FlMode::Fedavg | FlMode::Gossip | FlMode::Vertical) {
             return Err(format!(
@@ -135,6 +144,9 @@ impl Setting {
         if self.split {
             n += " split";
         }
+        if self.scaffold {
+            n += " scaffold";
+        }
         n
     }
 
@@ -161,6 +173,9 @@ impl Setting {
         }
         if let Some(k) = self.buffer {
             s.fl.buffer = k;
+        }
+        if self.scaffold {
+            s.fl.correction = Correction::Scaffold;
         }
         if let Some(a) = self.average {
             s.fl.average = a;

@@ -305,3 +305,46 @@ fn a_vertical_robot_reads_its_own_suite_and_keeps_cells_and_round_marks() {
     let all = SensorLearner::new(&cfg(FlMode::Local), AgentId(1), keys(1));
     assert_eq!(all.model_file().suite, None);
 }
+
+#[test]
+fn with_scaffold_an_update_carries_the_control_and_a_global_sets_the_centers() {
+    let mut c = cfg(FlMode::Fedavg);
+    c.correction = Correction::Scaffold;
+    let mut sut = SensorLearner::new(&c, AgentId(0), keys(0));
+    let x = [1.0f32, 0.0, 0.0, 0.0, 0.0, 0.0];
+    sut.choose(Pos::new(0, 0), Some(&x));
+    sut.outcome(Pos::new(0, 0), &outcome(true, None));
+    let u = sut.round(Tick(10)).expect("an update");
+    let w = u.weights.values();
+    assert_eq!(w.len(), 2 * MODEL_LEN);
+    // One sample, one step per epoch from zero weights with c = c_i = 0: the control is the
+    // mean gradient, (x − y) / (K η) with K = epochs, which the model moved by.
+    let (model, control) = w.split_at(MODEL_LEN);
+    let k_eta = c.epochs as f32 * c.lr as f32;
+    for (m, k) in model.iter().zip(control) {
+        assert!((m + k_eta * k).abs() < 1e-6, "{m} {k}");
+    }
+    assert!(control.iter().any(|v| *v != 0.0));
+    // A plain global model is refused; one with a control after the weights is taken.
+    assert!(!sut.adopt(Tick(11), 0, &global(1, vec![])));
+    let mut g = GlobalModel {
+        round: 1,
+        weights: Weights::F32([vec![0.0; MODEL_LEN], vec![0.25; MODEL_LEN]].concat()),
+        acked: vec![],
+        sig: vec![],
+    };
+    robowire_proto::trust::sign_global(&robowire_proto::trust::center_signing_key(&MASTER), &mut g);
+    assert!(sut.adopt(Tick(11), 0, &g));
+    let file = sut.model_file();
+    assert_eq!(file.controls.as_ref().map(|c| c.1[0]), Some(0.25));
+    // A checkpoint's controls come back; ones of another length are refused.
+    let mut back = SensorLearner::new(&c, AgentId(0), keys(0));
+    back.restore(&file, Some(1)).unwrap();
+    assert_eq!(back.model_file().controls, file.controls);
+    let mut bad = file.clone();
+    bad.controls = Some((vec![0.0; 3], vec![0.0; MODEL_LEN]));
+    assert!(back
+        .restore(&bad, Some(1))
+        .unwrap_err()
+        .contains("controls"));
+}
