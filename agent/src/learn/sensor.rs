@@ -7,7 +7,7 @@
 //! deadline with `sync`; trained from a version more than `fl.staleness` behind the newest the
 //! robot heard of with `async`). Pure: no I/O.
 
-use super::scaffold::{Controls, MODEL_LEN};
+use super::scaffold::{Controls, ControlsFile};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robowire_learn::softmax::{Softmax, TrainParams};
@@ -54,9 +54,9 @@ pub struct ModelFile {
     /// to take (some of those may have reached it, their acknowledgement lost).
     #[serde(default)]
     pub abandoned: u64,
-    /// `fl.correction = "scaffold"`: its control and the center's, as they were.
+    /// `fl.correction = "scaffold"`: its control, the center's and the model it contributes.
     #[serde(default)]
-    pub controls: Option<(Vec<f32>, Vec<f32>)>,
+    pub controls: Option<ControlsFile>,
 }
 
 impl ModelFile {
@@ -231,7 +231,7 @@ impl SensorLearner {
             marks: self.marks.clone(),
             frame0: None,
             abandoned: self.abandoned,
-            controls: (self.scaffold.as_ref()).map(|c| (c.mine.clone(), c.center.clone())),
+            controls: self.scaffold.as_ref().map(Controls::file),
         }
     }
 
@@ -263,15 +263,11 @@ impl SensorLearner {
                 self.cfg.model.name()
             ));
         }
-        if let Some((mine, center)) = &file.controls {
-            if mine.len() != MODEL_LEN || center.len() != MODEL_LEN {
-                return Err(format!(
-                    "the checkpoint's controls have {} and {} values, not {MODEL_LEN}",
-                    mine.len(),
-                    center.len()
-                ));
-            }
-        }
+        let controls = file
+            .controls
+            .as_ref()
+            .map(Controls::from_file)
+            .transpose()?;
         self.model = model;
         self.tree = file.tree.clone();
         self.samples = file.samples.clone();
@@ -279,8 +275,8 @@ impl SensorLearner {
         self.marks = file.marks.clone();
         self.abandoned = file.abandoned;
         self.adopted = adopted;
-        if let (Some(c), Some((mine, center))) = (&mut self.scaffold, &file.controls) {
-            (c.mine, c.center) = (mine.clone(), center.clone());
+        if let (Some(c), Some(back)) = (&mut self.scaffold, controls) {
+            *c = back;
         }
         Ok(())
     }
@@ -387,15 +383,15 @@ impl SensorLearner {
             ));
             return None;
         }
-        match &mut self.scaffold {
-            Some(c) => c.train(&mut self.model, &self.samples, &p, &mut self.rng),
-            None => self.model.train(&self.samples, &p, &mut self.rng),
+        if let Some(c) = &mut self.scaffold {
+            c.train(&self.samples, &p, &mut self.rng);
         }
+        self.model.train(&self.samples, &p, &mut self.rng);
         if self.cfg.mode != FlMode::Fedavg || self.outstanding(now.0) {
             return None;
         }
         let mut w = match &self.scaffold {
-            Some(c) => c.update_weights(&self.model),
+            Some(c) => c.update_weights(),
             None => self.model.weights(),
         };
         if self.id.0 < self.cfg.byzantine {
@@ -572,10 +568,10 @@ impl SensorLearner {
         let Some(m) = Softmax::from_weights(KINDS, FEATURES, weights) else {
             return false;
         };
-        self.model = m;
         if let (Some(c), Some(center)) = (&mut self.scaffold, control) {
-            c.center = center.to_vec();
+            c.adopt(&m, center);
         }
+        self.model = m;
         self.adopted = Some(g.round);
         true
     }

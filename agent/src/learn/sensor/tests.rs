@@ -2,6 +2,7 @@
 //! models, relaying by a Byzantine robot, gossip.
 
 use super::*;
+use crate::learn::scaffold::MODEL_LEN;
 use robowire_proto::geom::Action;
 
 fn outcome(cleaned: bool, wrong: Option<u8>) -> Outcome {
@@ -318,13 +319,15 @@ fn with_scaffold_an_update_carries_the_control_and_a_global_sets_the_centers() {
     let w = u.weights.values();
     assert_eq!(w.len(), 2 * MODEL_LEN);
     // One sample, one step per epoch from zero weights with c = c_i = 0: the control is the
-    // mean gradient, (x − y) / (K η) with K = epochs, which the model moved by.
+    // mean gradient, (x − y) / (K η) with K = epochs, which the contributed model moved by.
     let (model, control) = w.split_at(MODEL_LEN);
     let k_eta = c.epochs as f32 * c.lr as f32;
     for (m, k) in model.iter().zip(control) {
         assert!((m + k_eta * k).abs() < 1e-6, "{m} {k}");
     }
     assert!(control.iter().any(|v| *v != 0.0));
+    // Uncorrected (c = c_i = 0) the contribution is the plain model it acts with.
+    assert_eq!(model, &sut.model_file().weights[..]);
     // A plain global model is refused; one with a control after the weights is taken.
     assert!(!sut.adopt(Tick(11), 0, &global(1, vec![])));
     let mut g = GlobalModel {
@@ -336,13 +339,18 @@ fn with_scaffold_an_update_carries_the_control_and_a_global_sets_the_centers() {
     robowire_proto::trust::sign_global(&robowire_proto::trust::center_signing_key(&MASTER), &mut g);
     assert!(sut.adopt(Tick(11), 0, &g));
     let file = sut.model_file();
-    assert_eq!(file.controls.as_ref().map(|c| c.1[0]), Some(0.25));
+    let controls = file.controls.clone().expect("kept");
+    assert_eq!((controls.center[0], controls.contribution[0]), (0.25, 0.0));
+    // Corrected from now on: the next contribution differs from the model it acts with.
+    sut.outcome(Pos::new(0, 0), &outcome(true, None));
+    let next = sut.round(Tick(20)).expect("an update").weights.values();
+    assert_ne!(&next[..MODEL_LEN], &sut.model_file().weights[..]);
     // A checkpoint's controls come back; ones of another length are refused.
     let mut back = SensorLearner::new(&c, AgentId(0), keys(0));
     back.restore(&file, Some(1)).unwrap();
     assert_eq!(back.model_file().controls, file.controls);
     let mut bad = file.clone();
-    bad.controls = Some((vec![0.0; 3], vec![0.0; MODEL_LEN]));
+    bad.controls.as_mut().unwrap().mine = vec![0.0; 3];
     assert!(back
         .restore(&bad, Some(1))
         .unwrap_err()
