@@ -341,10 +341,17 @@ fn with_scaffold_an_update_carries_the_control_and_a_global_sets_the_centers() {
     let file = sut.model_file();
     let controls = file.controls.clone().expect("kept");
     assert_eq!((controls.center[0], controls.contribution[0]), (0.25, 0.0));
-    // Corrected from now on: the next contribution differs from the model it acts with.
+    // Corrected from the global model: the next contribution differs from the model it acts
+    // with, and its control moves on.
     sut.outcome(Pos::new(0, 0), &outcome(true, None));
     let next = sut.round(Tick(20)).expect("an update").weights.values();
     assert_ne!(&next[..MODEL_LEN], &sut.model_file().weights[..]);
+    assert_ne!(&next[MODEL_LEN..], control);
+    // A round with no global model adopted since trains plainly and keeps the control.
+    let kept = sut.model_file().controls.unwrap().mine;
+    sut.outbox = None;
+    let after = sut.round(Tick(30)).expect("an update").weights.values();
+    assert_eq!(&after[MODEL_LEN..], &kept[..]);
     // A checkpoint's controls come back; ones of another length are refused.
     let mut back = SensorLearner::new(&c, AgentId(0), keys(0));
     back.restore(&file, Some(1)).unwrap();
