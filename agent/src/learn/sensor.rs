@@ -118,7 +118,7 @@ pub struct SensorLearner {
     gossip_out: Option<robowire_proto::frame::Gossiped>,
     /// `vertical`: its part in the exchange.
     pub vfl: Option<super::vfl::VflParty>,
-    /// `fl.correction = "scaffold"`: its and the center's controls.
+    /// `fl.correction = "scaffold"`: its control, the center's and the model it contributes.
     scaffold: Option<Controls>,
     /// Modes chosen, and how many were right.
     pub modes_chosen: u64,
