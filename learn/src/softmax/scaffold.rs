@@ -17,7 +17,6 @@
 //! center's `c` is the average of the robots' controls, aggregated as the weights are.
 
 use super::{Softmax, TrainParams};
-use nalgebra::DMatrix;
 use rand::Rng;
 use robowire_proto::learning::Sample;
 
@@ -31,12 +30,11 @@ pub fn train(
     rng: &mut impl Rng,
     (mine, center): (&[f32], &[f32]),
 ) -> Vec<f32> {
+    let (classes, features) = (model.classes(), model.features());
     let shape = |v: &[f32]| {
-        DMatrix::from_row_iterator(
-            model.w.nrows(),
-            model.w.ncols(),
-            v.iter().map(|x| *x as f64),
-        )
+        Softmax::from_weights(classes, features, v)
+            .expect("a control of the model's shape")
+            .w
     };
     let (c_i, c) = (shape(mine), shape(center));
     let x = model.w.clone();
@@ -45,10 +43,7 @@ pub fn train(
         return mine.to_vec();
     }
     let next = c_i - c + (x - &model.w) / (steps as f64 * p.lr);
-    (0..next.nrows())
-        .flat_map(|r| (0..next.ncols()).map(move |k| (r, k)))
-        .map(|rk| next[rk] as f32)
-        .collect()
+    Softmax { w: next }.weights()
 }
 
 #[cfg(test)]
