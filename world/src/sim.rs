@@ -113,6 +113,8 @@ pub struct World {
     reachable_count: usize,
     clean: usize,
     robots: Vec<Robot>,
+    /// The live robots by cell, rebuilt whenever one moves, dies or comes back.
+    occupancy: occupancy::Occupancy,
     tick: Tick,
     seed: u64,
     pe: f64,
@@ -225,6 +227,13 @@ impl WorldConfig {
 impl World {
     /// Sets up the world: all free cells dirty, robots on their start cells, tick 1 next.
     pub fn new(grid: Grid, cfg: &WorldConfig) -> Result<World, WorldConfigError> {
+        let mut w = World::laid_out(grid, cfg)?;
+        w.occupancy.rebuild(&w.grid, &w.robots);
+        Ok(w)
+    }
+
+    /// [`World::new`] but for the robots' index.
+    fn laid_out(grid: Grid, cfg: &WorldConfig) -> Result<World, WorldConfigError> {
         let free = grid.free_cells();
         if cfg.agents as usize > free {
             return Err(WorldConfigError::TooManyAgents {
@@ -261,6 +270,7 @@ impl World {
                     relocalise: false,
                 })
                 .collect(),
+            occupancy: occupancy::Occupancy::default(),
             tick: Tick(1),
             seed: cfg.seed,
             pe: cfg.pe,
@@ -321,10 +331,7 @@ impl World {
 
     /// The live robot standing on `p` (dead robots are off the floor).
     fn robot_at(&self, p: Pos) -> Option<AgentId> {
-        self.robots
-            .iter()
-            .position(|r| r.alive && r.pos == p)
-            .map(|i| AgentId(i as u16))
+        self.occupancy.at(&self.grid, p)
     }
 
     /// A dirt reading of cell `p` by `agent` in the current tick: the truth, flipped with
@@ -515,6 +522,7 @@ impl World {
                 wrong_mode: cleaning.wrong[i],
             });
         }
+        self.occupancy.rebuild(&self.grid, &self.robots);
     }
 
     /// Notes the 95 % and 100 % ticks, decides whether the run is over, and moves on.
@@ -569,5 +577,6 @@ impl World {
 }
 
 mod faults;
+mod occupancy;
 #[cfg(test)]
 mod tests;

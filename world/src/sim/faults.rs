@@ -11,6 +11,7 @@ impl World {
         if r.alive {
             r.alive = false;
             self.dead_agents += 1;
+            self.occupancy.rebuild(&self.grid, &self.robots);
         }
     }
 
@@ -38,5 +39,6 @@ impl World {
         r.last = None;
         r.relocalise = true;
         self.rejoined_agents += 1;
+        self.occupancy.rebuild(&self.grid, &self.robots);
     }
 }
