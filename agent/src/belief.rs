@@ -42,6 +42,13 @@ struct Cell {
     from: u16,
 }
 
+impl Cell {
+    /// See [`Belief::believed_dirty`].
+    fn believed_dirty(&self) -> bool {
+        self.known == Known::Free && !self.visited && self.dirty_log_odds > -1e-3
+    }
+}
+
 /// The bounding rectangle of the known cells, `(lo, hi)` both included (`lo.x > hi.x`: none),
 /// kept as cells become known so that scans skip the storage's empty margins (it doubles).
 /// Not stored in checkpoints, since it follows from the cells: `None` until first asked for
@@ -52,39 +59,6 @@ struct KnownRect(std::cell::Cell<Option<(Pos, Pos)>>);
 impl PartialEq for KnownRect {
     /// A cache of the cells: beliefs with equal cells have equal rectangles.
     fn eq(&self, _: &KnownRect) -> bool {
-        true
-    }
-}
-
-/// A name for the cells a belief knows free: a fresh one is drawn whenever a cell becomes known
-/// free or stops being so, or the storage is laid out anew, and two beliefs share one only if
-/// one is a copy of the other with those cells unchanged since. A wavefront spreads the same
-/// way over beliefs of one name ([`crate::plan::grassfire::Grassfire::search_through`]). Not
-/// stored in checkpoints: a restored belief takes a fresh name.
-#[derive(Clone, Copy, Debug, Eq)]
-pub struct Stamp(u64);
-
-impl Stamp {
-    fn fresh() -> Stamp {
-        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
-        Stamp(NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed))
-    }
-
-    /// The same name (unlike `==`, which holds for any two, as beliefs compare by cells).
-    pub fn same(self, other: Stamp) -> bool {
-        self.0 == other.0
-    }
-}
-
-impl Default for Stamp {
-    fn default() -> Stamp {
-        Stamp::fresh()
-    }
-}
-
-impl PartialEq for Stamp {
-    /// A name, not a fact of the cells: beliefs with equal cells are equal beliefs.
-    fn eq(&self, _: &Stamp) -> bool {
         true
     }
 }
@@ -138,6 +112,9 @@ pub struct Belief {
     free_cells: Stamp,
     #[serde(skip)]
     known_name: Stamp,
+    /// What searches read instead of the cells ([`derived`]).
+    #[serde(skip)]
+    derived: derived::Derived,
 }
 
 impl Belief {
@@ -168,6 +145,7 @@ impl Belief {
             contradicted: Vec::new(),
             free_cells: Stamp::fresh(),
             known_name: Stamp::fresh(),
+            derived: derived::Derived::default(),
         };
         b.mark_free(Pos::new(0, 0));
         b
@@ -218,24 +196,34 @@ impl Belief {
         self.cells = cells;
         self.free_cells = Stamp::fresh();
         self.known_name = Stamp::fresh();
+        self.derived.forget();
     }
 
-    fn cell_mut(&mut self, p: Pos) -> &mut Cell {
+    /// Changes the cell at `p` with `f` (growing the storage to hold it), keeping the facts
+    /// [`derived`] from the cells up to date: the one way to change a single cell.
+    fn edit<R>(&mut self, p: Pos, f: impl FnOnce(&mut Cell) -> R) -> R {
         self.grow_to(p);
         let i = self.index(p).expect("grown");
-        &mut self.cells[i]
+        let before = self.cells[i];
+        let r = f(&mut self.cells[i]);
+        let after = self.cells[i];
+        self.derived.changed(i, &before, &after);
+        r
     }
 
     /// Records a cell known free (believed dirty by the prior if it was unknown).
     pub fn mark_free(&mut self, p: Pos) {
         let prior = self.prior;
-        let c = self.cell_mut(p);
-        if c.known != Known::Free {
-            let was_blocked = c.known == Known::Obstacle;
-            if c.known == Known::Unknown {
+        let was = self.edit(p, |c| {
+            let was = c.known;
+            if was == Known::Unknown {
                 c.dirty_log_odds = prior;
             }
             c.known = Known::Free;
+            was
+        });
+        if was != Known::Free {
+            let was_blocked = was == Known::Obstacle;
             self.rect.extend(p);
             self.known_free += 1;
             self.free_cells = Stamp::fresh();
@@ -265,10 +253,16 @@ impl Belief {
         self.known(p) == Known::Free
     }
 
-    /// Known free, for the cell at index `i` of the storage: row by row over the rectangle
+    /// What is known of every cell of the storage, one byte each ([`derived::FREE`],
+    /// [`derived::BLOCKED`], 0 for never sensed), row by row over the rectangle
     /// [`Belief::bounds`] gives (for searches that index their own buffers the same way).
-    pub fn is_free_in_storage(&self, i: usize) -> bool {
-        self.cells[i].known == Known::Free
+    pub fn storage_known(&self) -> &[u8] {
+        self.derived.bytes(&self.cells)
+    }
+
+    /// How many cells are [believed dirty](Belief::believed_dirty).
+    pub fn believed_dirty_cells(&self) -> usize {
+        self.derived.dirty(&self.cells)
     }
 
     /// The agent stood on `p`.
@@ -303,8 +297,7 @@ impl Belief {
     /// cancel out) still counts as dirty: with noisy readings, dropping such a cell would leave
     /// it dirty for good, while visiting it costs a few ticks at most.
     pub fn believed_dirty(&self, p: Pos) -> bool {
-        let c = self.cell(p);
-        c.known == Known::Free && !c.visited && c.dirty_log_odds > -1e-3
+        self.cell(p).believed_dirty()
     }
 
     /// R+ in the reward map of the Q-learning policies (Eq. 8.17: a cell "not yet cleaned"):
@@ -324,10 +317,19 @@ impl Belief {
     /// A frontier cell: known free with at least one never-sensed 4-neighbour. Standing on it
     /// (or next to the unknown cell) reveals more of the floor.
     pub fn is_frontier(&self, p: Pos) -> bool {
-        self.is_free(p)
-            && robowire_proto::geom::Action::MOVES
-                .iter()
-                .any(|a| self.known(p.step(*a)) == Known::Unknown)
+        let Some(i) = self.index(p) else {
+            return false;
+        };
+        let bytes = self.storage_known();
+        if bytes[i] != derived::FREE {
+            return false;
+        }
+        // A neighbour outside the storage was never sensed.
+        let (x, y) = ((p.x - self.min.x) as usize, (p.y - self.min.y) as usize);
+        (x == 0 || bytes[i - 1] == 0)
+            || (x + 1 == self.width || bytes[i + 1] == 0)
+            || (y == 0 || bytes[i - self.width] == 0)
+            || (y + 1 == self.height || bytes[i + self.width] == 0)
     }
 
     /// The posterior probability that `p` is dirty (0 for cells the agent cleaned).
@@ -343,10 +345,12 @@ impl Belief {
     /// said it removed dirt there (the cell was dirty until then).
     pub fn mark_cleaned(&mut self, p: Pos, scrubbed: bool) {
         self.sensed(p, Known::Free);
-        let c = self.cell_mut(p);
-        let first = !c.visited;
-        c.visited = true;
-        c.dirty_log_odds = f32::NEG_INFINITY;
+        let first = self.edit(p, |c| {
+            let first = !c.visited;
+            c.visited = true;
+            c.dirty_log_odds = f32::NEG_INFINITY;
+            first
+        });
         if first {
             // Called with the next tick's outcome, before that tick's observation: `now` is
             // still the tick it stood here, so the cell is clean from `now + 1`.
@@ -411,25 +415,26 @@ impl Belief {
         let w = self.weight;
         let prior = self.prior;
         let now = self.now;
-        let c = self.cell_mut(p);
-        if dirty {
-            c.read_dirty = c.read_dirty.max(now.saturating_add(1));
-        }
-        let first = !c.read;
-        c.read = true;
-        if first && !dirty && !c.visited {
+        let first_clean = self.edit(p, |c| {
+            if dirty {
+                c.read_dirty = c.read_dirty.max(now.saturating_add(1));
+            }
+            let first = !c.read;
+            c.read = true;
+            if c.visited {
+                return false;
+            }
+            if w.is_infinite() {
+                c.dirty_log_odds = if dirty { prior } else { f32::NEG_INFINITY };
+            } else {
+                let bound = 2.0 * w + prior;
+                let v = c.dirty_log_odds + if dirty { w } else { -w };
+                c.dirty_log_odds = v.clamp(-bound, bound);
+            }
+            first && !dirty
+        });
+        if first_clean {
             self.found_clean.push((p, now as u64));
-        }
-        let c = self.cell_mut(p);
-        if c.visited {
-            return;
-        }
-        if w.is_infinite() {
-            c.dirty_log_odds = if dirty { prior } else { f32::NEG_INFINITY };
-        } else {
-            let bound = 2.0 * w + prior;
-            let v = c.dirty_log_odds + if dirty { w } else { -w };
-            c.dirty_log_odds = v.clamp(-bound, bound);
         }
     }
 
@@ -441,10 +446,9 @@ impl Belief {
 
     /// Makes `p` an obstacle, whoever said so.
     fn set_obstacle(&mut self, p: Pos) {
-        let c = self.cell_mut(p);
-        let was_free = c.known == Known::Free;
-        let new = c.known != Known::Obstacle;
-        c.known = Known::Obstacle;
+        let was = self.edit(p, |c| std::mem::replace(&mut c.known, Known::Obstacle));
+        let was_free = was == Known::Free;
+        let new = was != Known::Obstacle;
         if was_free {
             self.known_free -= 1;
             self.free_cells = Stamp::fresh();
@@ -542,7 +546,10 @@ impl Belief {
     }
 }
 
+pub mod derived;
 pub mod provenance;
+mod stamp;
+pub use stamp::Stamp;
 
 /// The fact of a cell this agent cleaned, clean from tick `from`.
 fn cleaned_fact(from: u32, scrubbed: bool) -> robowire_proto::frame::CellFact {

@@ -49,9 +49,10 @@ impl Belief {
         if k == Known::Free {
             self.mark_free(p);
         }
-        let c = self.cell_mut(p);
-        c.from = 0;
-        c.unsure &= k == Known::Free;
+        self.edit(p, |c| {
+            c.from = 0;
+            c.unsure &= k == Known::Free;
+        });
     }
 
     /// A free cell from `peer`'s map: known free, but not believed dirty until this agent
@@ -60,10 +61,11 @@ impl Belief {
         match self.known(p) {
             Known::Unknown => {
                 self.mark_free(p);
-                let c = self.cell_mut(p);
-                c.dirty_log_odds = f32::NEG_INFINITY;
-                c.unsure = true;
-                c.from = tag(peer);
+                self.edit(p, |c| {
+                    c.dirty_log_odds = f32::NEG_INFINITY;
+                    c.unsure = true;
+                    c.from = tag(peer);
+                });
                 Merged::Taken
             }
             Known::Free => Merged::Taken,
@@ -78,13 +80,14 @@ impl Belief {
             Known::Obstacle => return self.dispute(p),
             Known::Unknown => {
                 self.mark_free(p);
-                self.cell_mut(p).from = tag(peer);
+                self.edit(p, |c| c.from = tag(peer));
             }
             Known::Free => {}
         }
-        let c = self.cell_mut(p);
-        c.dirty_log_odds = f32::NEG_INFINITY;
-        c.cleaned_by = tag(peer);
+        self.edit(p, |c| {
+            c.dirty_log_odds = f32::NEG_INFINITY;
+            c.cleaned_by = tag(peer);
+        });
         Merged::Taken
     }
 
@@ -93,7 +96,7 @@ impl Belief {
         match self.known(p) {
             Known::Unknown => {
                 self.set_obstacle(p);
-                self.cell_mut(p).from = tag(peer);
+                self.edit(p, |c| c.from = tag(peer));
                 Merged::Taken
             }
             Known::Obstacle => Merged::Taken,
@@ -160,6 +163,7 @@ impl Belief {
         }
         if changed > 0 {
             self.rect = KnownRect(std::cell::Cell::new(None));
+            self.derived.forget();
         }
         changed
     }

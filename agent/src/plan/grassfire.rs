@@ -186,8 +186,10 @@ impl Grassfire {
         let blocked: [Option<Pos>; 4] = std::array::from_fn(|k| {
             (robots & (1 << k) != 0).then(|| source.step(Action::MOVES[k]))
         });
-        let passable =
-            |i: usize, p: Pos| belief.is_free_in_storage(i) && !blocked.contains(&Some(p));
+        let known = belief.storage_known();
+        let passable = |i: usize, p: Pos| {
+            known[i] == crate::belief::derived::FREE && !blocked.contains(&Some(p))
+        };
         let goals = self.wave(belief, source, passable, is_goal);
         self.whole = self.exhausted.then_some(key);
         goals

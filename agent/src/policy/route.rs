@@ -221,15 +221,25 @@ impl Route {
             let unsure = only_mine && fresh_peers && k == 1 && b.unsure(p);
             p != here && (kinds[k](p) || unsure) && (!only_mine || mine(p, d))
         };
+        // A search for believed-dirty cells when there are none would number the whole
+        // reachable area only to find nothing: the plan starts with its first search of
+        // another kind, which finds the same goals as it would after such a search.
+        let start = if b.believed_dirty_cells() == 0 {
+            plan.iter()
+                .position(|&(k, _)| k != 0)
+                .expect("a plan has more than dirt")
+        } else {
+            0
+        };
         // The plan's first search numbers the whole reachable area when it finds nothing; the
         // later ones, and `help`, read that wavefront instead of spreading their own.
         let first = self
             .fire
-            .search_through(b, here, view.robots_around(), |p, d| is_goal(0, p, d));
+            .search_through(b, here, view.robots_around(), |p, d| is_goal(start, p, d));
         if !first.is_empty() {
             return first;
         }
-        for (i, &(k, only_mine)) in plan.iter().enumerate().skip(1) {
+        for (i, &(k, only_mine)) in plan.iter().enumerate().skip(start + 1) {
             if shared && !only_mine && k == 0 {
                 let goals = self.help(view);
                 if !goals.is_empty() {
@@ -489,6 +499,31 @@ mod tests {
         let view = at_origin(&b, &o, &[], &peers);
         let mut sut = Route::default();
         assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![Pos::new(17, 0)]);
+    }
+
+    #[test]
+    fn with_nothing_believed_dirty_the_search_stops_at_the_nearest_frontier() {
+        // The hallway read clean with its east end never sensed: the frontier cells are
+        // (20, 0), 20 moves away, and (20, 1), 21. No cell is believed dirty, so no wave
+        // numbers the whole hallway to prove it: the search for frontier cells stops at its
+        // goal layer (and so has no whole wave for later searches to read). One dirty cell,
+        // even out of reach, brings the full wave back.
+        let b = hall_open_east(&[]);
+        assert_eq!(b.believed_dirty_cells(), 0);
+        let o = obs();
+        let view = at_origin(&b, &o, &[], &[]);
+        let mut sut = Route::default();
+        assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![Pos::new(20, 0)]);
+        assert_eq!(sut.fire.distance(Pos::new(20, 0)), Some(20));
+        assert_eq!(sut.fire.later_search(|_, _| true), None);
+        let mut b = hall_open_east(&[]);
+        b.mark_obstacle(Pos::new(5, 5));
+        b.mark_free(Pos::new(5, 6)); // believed dirty by the prior, but out of reach
+        assert_eq!(b.believed_dirty_cells(), 1);
+        let view = View { belief: &b, ..view };
+        assert_eq!(sut.nearest_dirty_or_frontier(&view), vec![Pos::new(20, 0)]);
+        assert_eq!(sut.fire.distance(Pos::new(20, 1)), Some(21));
+        assert!(sut.fire.later_search(|_, _| true).is_some());
     }
 
     #[test]
