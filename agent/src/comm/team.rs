@@ -149,8 +149,10 @@ impl Team {
         self.peer_maps.entry(from).or_default().apply(m, sent)
     }
 
-    /// A beacon from `from`, sent at `sent`, heard at `now`. With `share` off only the peer's
-    /// position is kept (no alignment).
+    /// A beacon from `from`, sent at `sent`, heard at `now`. With `share` off nothing is kept:
+    /// without sharing no offset is ever known, and a beacon only tells where a peer is in
+    /// its own frame, which nothing in this agent's could use (its place, goal and reception
+    /// history count only for aligned peers).
     pub fn hear_beacon(
         &mut self,
         from: AgentId,
@@ -160,11 +162,12 @@ impl Team {
         share: bool,
         stats: &mut AgentStats,
     ) {
-        if share {
-            for (peer, how) in self.align.heard(self.me, from, sent, &beacon) {
-                let at = self.align.found_at(peer).unwrap_or(now);
-                self.log_found(peer, how, at, stats);
-            }
+        if !share {
+            return;
+        }
+        for (peer, how) in self.align.heard(self.me, from, sent, &beacon) {
+            let at = self.align.found_at(peer).unwrap_or(now);
+            self.log_found(peer, how, at, stats);
         }
         self.reception
             .entry(from)
