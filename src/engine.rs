@@ -27,13 +27,13 @@ use robowire_world::timeseries::{Row, Timeseries};
 pub enum Threads {
     /// All in the calling thread (sweeps, which run one run per core).
     One,
-    /// A pool of its own with this many threads (at least 2).
-    Pool(rayon::ThreadPool),
+    /// A crew of this many threads (at least 2), the calling thread one of them.
+    Pool(crate::crew::Crew),
 }
 
 impl Threads {
     /// `n` threads: 0 means one per core; 1 means the calling thread alone.
-    pub fn new(n: usize) -> Result<Threads, rayon::ThreadPoolBuildError> {
+    pub fn new(n: usize) -> std::io::Result<Threads> {
         let n = if n == 0 {
             std::thread::available_parallelism().map_or(1, |c| c.get())
         } else {
@@ -42,11 +42,7 @@ impl Threads {
         if n <= 1 {
             return Ok(Threads::One);
         }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .thread_name(|i| format!("engine-{i}"))
-            .build()?;
-        Ok(Threads::Pool(pool))
+        Ok(Threads::Pool(crate::crew::Crew::new(n)?))
     }
 
     /// The threads for a tick of `steps` agents' steps: the calling thread alone for one,
@@ -63,7 +59,7 @@ impl Threads {
     pub fn count(&self) -> usize {
         match self {
             Threads::One => 1,
-            Threads::Pool(p) => p.current_num_threads(),
+            Threads::Pool(p) => p.count(),
         }
     }
 }
@@ -232,7 +228,9 @@ struct Engine {
 /// 2). The first [`Chooser::TRIAL`] ticks of every [`Chooser::PERIOD`] try the two ways in
 /// turn, [`Chooser::BLOCK`] ticks at a time, and are timed but for each block's first tick
 /// (which wakes the pool's threads or finds the agents' memory in the other core's cache); the
-/// rest of the period takes the pool if its ticks took at least 10 % less in all. In turns,
+/// rest of the period takes the pool if its median tick took at least 10 % less (a sum let one
+/// slow tick decide: 8 robots, whose ticks take about 10 µs, went to the pool in periods where
+/// it halved the rate, after one calling-thread tick took 80 µs; medians, 2026-12-24). In turns,
 /// both ways see the same stretch of the run (its first ticks are cheap, later ones not),
 /// which trials of one way after the other did not: with 4 ticks of each in every 1024, 64
 /// `frontier` robots on the default floor stepped in one thread at 165 000 agent-steps/s where
@@ -242,9 +240,9 @@ struct Engine {
 #[derive(Debug, Default)]
 struct Chooser {
     tick: u64,
-    /// Seconds of this period's timed ticks: in one thread, in the pool.
-    serial: f64,
-    parallel: f64,
+    /// Seconds of each of this period's timed ticks: in one thread, in the pool.
+    serial: Vec<f64>,
+    parallel: Vec<f64>,
     /// The pool was faster in the last trial.
     pool: bool,
 }
@@ -273,19 +271,26 @@ impl Chooser {
     /// A tick's steps went to the pool or not, and took `seconds` if it was timed.
     fn record(&mut self, parallel: bool, seconds: Option<f64>) {
         if self.tick.is_multiple_of(Self::PERIOD) {
-            (self.serial, self.parallel) = (0.0, 0.0);
+            self.serial.clear();
+            self.parallel.clear();
         }
         if let Some(t) = seconds {
-            *(if parallel {
-                &mut self.parallel
+            if parallel {
+                self.parallel.push(t);
             } else {
-                &mut self.serial
-            }) += t;
+                self.serial.push(t);
+            }
         }
         self.tick += 1;
         if self.tick % Self::PERIOD == Self::TRIAL {
-            // Clearly faster only: a trial of a few ticks is noisy.
-            self.pool = self.parallel < 0.9 * self.serial;
+            // Clearly faster only, tick by tick: a trial of a few ticks is noisy, and one slow
+            // tick (a helper thread woken from its sleep takes milliseconds on a virtual
+            // machine) would outweigh the rest of a sum.
+            let median = |v: &mut Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                v.get(v.len() / 2).copied().unwrap_or(f64::INFINITY)
+            };
+            self.pool = median(&mut self.parallel) < 0.9 * median(&mut self.serial);
         }
     }
 }
@@ -295,7 +300,8 @@ impl Engine {
         let world = World::new(grid.clone(), &WorldConfig::from_scenario(s))?;
         let key = crate::fl::fresh_key();
         let test = crate::fl::test_set(s, grid);
-        let broker = Broker::with_fusion(s, grid, key, test);
+        let mut broker = Broker::with_fusion(s, grid, key, test);
+        broker.hand_decoded();
         let agents = (0..s.agents)
             .map(|i| {
                 let mut c = AgentConfig::from_scenario(s, AgentId(i));
@@ -397,8 +403,7 @@ impl Engine {
         // a system call.
         let started = self.chooser.trial().then(std::time::Instant::now);
         let steps = if parallel {
-            use rayon::prelude::*;
-            pool.install(|| work.into_par_iter().map(step).collect())
+            pool.map(work, step)
         } else {
             work.into_iter().map(step).collect()
         };

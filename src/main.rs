@@ -9,6 +9,7 @@
 
 mod bench;
 mod cmd;
+mod crew;
 mod engine;
 mod figure;
 mod fl;

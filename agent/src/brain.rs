@@ -354,7 +354,7 @@ impl Agent {
     fn hear(&mut self, now: Tick, inbox: &Inbox) {
         let share = self.share();
         for d in &inbox.frames {
-            let f = match codec::decode_frame(&d.bytes) {
+            let f = match d.frame() {
                 Ok(f) if f.header.sender == d.from && f.within_bounds() => f,
                 Ok(_) | Err(_) => {
                     self.stats.frames_rejected += 1;

@@ -6,11 +6,9 @@ use crate::links::Links;
 use crate::medium::{Link, Medium};
 use robowire_proto::agent_to_broker::AgentStep;
 use robowire_proto::broker_to_agent::{Delivered, Inbox};
-use robowire_proto::broker_to_world::{
-    DropReason, FlTick, FrameKind, KindCount, MediumDone, MediumTotals, Taken,
-};
+use robowire_proto::broker_to_world::{DropReason, FrameKind, KindCount, MediumDone, MediumTotals};
 use robowire_proto::codec;
-use robowire_proto::frame::{FrameBody, RelayItem, Relayed};
+use robowire_proto::frame::{FrameBody, RadioFrame, RelayItem, Relayed};
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::{AgentId, Tick, CENTER};
 use robowire_proto::world_to_broker::TickStart;
@@ -88,6 +86,8 @@ pub struct Broker {
     vfl: Option<(crate::fusion::vertical::VerticalCenter, Vec<Pos>)>,
     /// Exchange frames in flight to that center: the tick they arrive → (sender, frame).
     to_vfl: BTreeMap<Tick, Vec<(AgentId, robowire_proto::vertical::VflFrame)>>,
+    /// Deliveries carry the frame as decoded here ([`Broker::hand_decoded`]).
+    hand_decoded: bool,
 }
 
 impl Broker {
@@ -212,7 +212,15 @@ impl Broker {
             links: Links::default(),
             vfl: None,
             to_vfl: BTreeMap::new(),
+            hand_decoded: false,
         }
+    }
+
+    /// Deliveries carry each frame as this broker decoded it when aired, so that receivers in
+    /// this process do not decode the same bytes again (the in-process engine; over iceoryx2
+    /// only the bytes travel, and this would be wasted work).
+    pub fn hand_decoded(&mut self) {
+        self.hand_decoded = true;
     }
 
     /// Totals so far.
@@ -306,6 +314,10 @@ impl Broker {
             .ok()
             .filter(|f| f.header.sender == from && f.within_bounds());
         let valid = decoded.as_ref().is_some_and(|f| !fl::only_center(&f.body));
+        // What every receiver would decode the bytes to, decoded here once.
+        let heard = (self.hand_decoded && valid)
+            .then(|| decoded.clone().map(std::sync::Arc::new))
+            .flatten();
         let kind = fl::kind_of(decoded.as_ref().map(|f| &f.body), valid);
         count_kind(&mut tally.fl.kinds, kind, frame.len());
         if matches!(
@@ -361,13 +373,32 @@ impl Broker {
             pos: from_pos,
             nonce,
         };
+        self.air_to_all(start, sender, (frame, valid, heard), due, tally);
+    }
+
+    /// `frame` from `sender` to every other live agent the medium lets it reach, with the
+    /// frame decoded (`heard`) when the broker hands that out; `valid`: it decoded as a frame
+    /// that may be aired at all (else every receiver counts it malformed).
+    fn air_to_all(
+        &mut self,
+        start: &TickStart,
+        sender: Sender,
+        (frame, valid, heard): (&[u8], bool, Option<std::sync::Arc<RadioFrame>>),
+        due: Tick,
+        tally: &mut Tally,
+    ) {
         let medium = &mut self.medium;
         let pending = &mut self.pending;
         let links = &mut self.links;
+        let bytes: std::sync::Arc<[u8]> = frame.into();
         broadcast(start, sender, frame, valid, (tally, links), |link| {
             let verdict = medium.judge(link);
             if verdict.is_ok() {
-                queue_delivery(pending, due, link.to, link.from, frame);
+                let d = match &heard {
+                    Some(f) => Delivered::decoded(sender.id, bytes.clone(), f.clone()),
+                    None => Delivered::new(sender.id, bytes.clone()),
+                };
+                queue_delivery(pending, due, link.to, d);
             }
             verdict
         });
@@ -394,39 +425,6 @@ impl Broker {
                 (*a, Inbox { tick: next, frames })
             })
             .collect()
-    }
-}
-
-/// What one tick put on the air, counted as it goes.
-#[derive(Default)]
-struct Tally {
-    sent: u32,
-    delivered: u32,
-    bytes: u64,
-    dropped: BTreeMap<DropReason, u32>,
-    fl: FlTick,
-}
-
-impl Tally {
-    /// The world's `MediumDone(t)`: the steps taken and the counts.
-    fn done(self, t: Tick, taken: &[(AgentId, &AgentStep)]) -> MediumDone {
-        MediumDone {
-            tick: t,
-            taken: taken
-                .iter()
-                .map(|(a, s)| Taken {
-                    agent: *a,
-                    action: s.action,
-                    mode: s.mode,
-                    offsets_known: s.offsets_known,
-                })
-                .collect(),
-            frames_sent: self.sent,
-            frames_delivered: self.delivered,
-            frames_dropped: self.dropped.into_iter().collect(),
-            bytes_sent: self.bytes,
-            fl: self.fl,
-        }
     }
 }
 
@@ -524,18 +522,14 @@ fn queue_delivery(
     pending: &mut BTreeMap<Tick, BTreeMap<AgentId, Vec<Delivered>>>,
     due: Tick,
     to: AgentId,
-    from: AgentId,
-    bytes: &[u8],
+    d: Delivered,
 ) {
     pending
         .entry(due)
         .or_default()
         .entry(to)
         .or_default()
-        .push(Delivered {
-            from,
-            bytes: bytes.to_vec(),
-        });
+        .push(d);
 }
 
 /// Counts one aired frame of `kind`, one entry per kind.
@@ -589,6 +583,8 @@ pub fn access_point(grid: &robowire_proto::map::Grid) -> Pos {
 }
 
 mod fl;
+mod tally;
+use tally::Tally;
 #[cfg(test)]
 mod tests;
 mod vfl;

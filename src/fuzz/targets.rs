@@ -336,9 +336,9 @@ fn split_frames(bytes: &[u8]) -> Vec<Delivered> {
     starts.push(bytes.len());
     starts
         .windows(2)
-        .map(|w| Delivered {
-            from: AgentId(bytes.get(w[0].saturating_sub(1)).copied().unwrap_or(1) as u16 % 4),
-            bytes: bytes[w[0]..w[1]].to_vec(),
+        .map(|w| {
+            let from = bytes.get(w[0].saturating_sub(1)).copied().unwrap_or(1) as u16 % 4;
+            Delivered::new(AgentId(from), bytes[w[0]..w[1]].into())
         })
         .collect()
 }
@@ -439,9 +439,13 @@ fn run_seeds(target: Target) -> Vec<Vec<u8>> {
             out.extend(step.frames.iter().cloned());
             out.extend(step.frames.iter().flat_map(|f| beacon_twins(f)));
         }
-        (Target::Hearing, Message::Inbox(inbox)) if !inbox.frames.is_empty() => {
-            out.push(inbox.frames.iter().flat_map(|d| d.bytes.clone()).collect())
-        }
+        (Target::Hearing, Message::Inbox(inbox)) if !inbox.frames.is_empty() => out.push(
+            inbox
+                .frames
+                .iter()
+                .flat_map(|d| d.bytes.iter().copied())
+                .collect(),
+        ),
         (Target::Hearing, Message::Step(step)) if !step.frames.is_empty() => {
             out.push(step.frames.concat())
         }

@@ -4,6 +4,7 @@
 
 use super::{count_kind, queue_delivery, Broker, Tally};
 use crate::medium::Link;
+use robowire_proto::broker_to_agent::Delivered;
 use robowire_proto::broker_to_world::FrameKind;
 use robowire_proto::codec;
 use robowire_proto::frame::{FrameBody, FrameHeader, RadioFrame};
@@ -154,6 +155,7 @@ impl Broker {
         due: Tick,
         tally: &mut Tally,
     ) {
+        let shared: std::sync::Arc<[u8]> = global.into();
         for (k, to) in start.live.iter().enumerate() {
             let mut link = Link {
                 from: CENTER,
@@ -171,7 +173,8 @@ impl Broker {
             match verdict {
                 Ok(()) => {
                     tally.delivered += 1;
-                    queue_delivery(&mut self.pending, due, *to, CENTER, global);
+                    let d = Delivered::new(CENTER, shared.clone());
+                    queue_delivery(&mut self.pending, due, *to, d);
                 }
                 Err(reason) => *tally.dropped.entry(reason).or_default() += 1,
             }

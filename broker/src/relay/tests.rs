@@ -1,5 +1,6 @@
 use super::*;
 use crate::medium::Ideal;
+use robowire_proto::broker_to_world::Taken;
 use robowire_proto::frame::{Beacon, FrameHeader, RadioFrame};
 use robowire_proto::geom::Action;
 
