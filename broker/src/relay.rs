@@ -11,7 +11,7 @@ use robowire_proto::codec;
 use robowire_proto::frame::{FrameBody, RadioFrame, RelayItem, Relayed};
 use robowire_proto::geom::Pos;
 use robowire_proto::ids::{AgentId, Tick, CENTER};
-use robowire_proto::world_to_broker::TickStart;
+use robowire_proto::world_to_broker::{Roster, TickStart};
 use std::collections::{BTreeMap, VecDeque};
 
 /// What the broker publishes when it closes a tick.
@@ -65,8 +65,8 @@ pub struct Broker {
     timing: Timing,
     /// Frames waiting for airtime, per sender.
     queues: BTreeMap<AgentId, VecDeque<Vec<u8>>>,
-    /// Frames in flight: the tick they are read at → (receiver → frames).
-    pending: BTreeMap<Tick, BTreeMap<AgentId, Vec<Delivered>>>,
+    /// Frames in flight: the tick they are read at → each receiver's frames (by agent index).
+    pending: BTreeMap<Tick, Vec<Vec<Delivered>>>,
     totals: MediumTotals,
     /// The fusion center (`--fl fedavg`) and the access points' cells.
     fusion: Option<(crate::fusion::Fusion, Vec<Pos>)>,
@@ -88,6 +88,8 @@ pub struct Broker {
     to_vfl: BTreeMap<Tick, Vec<(AgentId, robowire_proto::vertical::VflFrame)>>,
     /// Deliveries carry the frame as decoded here ([`Broker::hand_decoded`]).
     hand_decoded: bool,
+    /// The live agents of the tick being closed.
+    roster: Roster,
 }
 
 impl Broker {
@@ -213,6 +215,7 @@ impl Broker {
             vfl: None,
             to_vfl: BTreeMap::new(),
             hand_decoded: false,
+            roster: Roster::default(),
         }
     }
 
@@ -244,7 +247,8 @@ impl Broker {
     /// The phases: enqueue, air, fusion, hand out.
     pub fn step(&mut self, start: &TickStart, steps: &[(AgentId, AgentStep)]) -> Closed {
         let t = start.tick;
-        let taken = taken_steps(start, steps);
+        self.roster = Roster::of(start);
+        let taken = taken_steps(start, &self.roster, steps);
         let due = Tick(t.0 + self.timing.latency);
         let mut tally = Tally::default();
         self.enqueue(t, &taken, &mut tally);
@@ -286,7 +290,7 @@ impl Broker {
             .queues
             .keys()
             .copied()
-            .filter(|a| start.live.contains(a))
+            .filter(|a| self.roster.is_live(*a))
             .collect();
         for from in senders {
             let q = self.queues.get_mut(&from).expect("listed");
@@ -309,7 +313,7 @@ impl Broker {
         due: Tick,
         tally: &mut Tally,
     ) {
-        let from_pos = start.pose_of(from).expect("live agents have poses");
+        let from_pos = self.roster.pose_of(from).expect("live agents have poses");
         let decoded = codec::decode_frame(frame)
             .ok()
             .filter(|f| f.header.sender == from && f.within_bounds());
@@ -408,20 +412,31 @@ impl Broker {
     /// receiver that is not live are dropped with its inbox.
     fn hand_out(&mut self, start: &TickStart) -> Vec<(AgentId, Inbox)> {
         let next = start.tick.next();
-        let mut due_now: BTreeMap<AgentId, Vec<Delivered>> = BTreeMap::new();
+        let mut due_now: Vec<Vec<Delivered>> = Vec::new();
         while let Some(entry) = self.pending.first_entry() {
             if *entry.key() > next {
                 break;
             }
-            for (to, frames) in entry.remove() {
-                due_now.entry(to).or_default().extend(frames);
+            for (i, frames) in entry.remove().into_iter().enumerate() {
+                if frames.is_empty() {
+                    continue;
+                }
+                match due_now.get_mut(i) {
+                    Some(d) if !d.is_empty() => d.extend(frames),
+                    Some(d) => *d = frames,
+                    None => {
+                        due_now.resize_with(i, Vec::new);
+                        due_now.push(frames);
+                    }
+                }
             }
         }
         start
             .live
             .iter()
             .map(|a| {
-                let frames = due_now.remove(a).unwrap_or_default();
+                let frames = due_now.get_mut(a.index()).map(std::mem::take);
+                let frames = frames.unwrap_or_default();
                 (*a, Inbox { tick: next, frames })
             })
             .collect()
@@ -441,12 +456,13 @@ struct Sender {
 /// ascending by agent.
 fn taken_steps<'a>(
     start: &TickStart,
+    roster: &Roster,
     steps: &'a [(AgentId, AgentStep)],
 ) -> Vec<(AgentId, &'a AgentStep)> {
     let t = start.tick;
     let mut taken: Vec<(AgentId, &AgentStep)> = steps
         .iter()
-        .filter(|(a, s)| s.tick == t && start.live.contains(a))
+        .filter(|(a, s)| s.tick == t && roster.is_live(*a))
         .map(|(a, s)| (*a, s))
         .collect();
     taken.sort_by_key(|(a, _)| *a);
@@ -519,17 +535,16 @@ fn broadcast(
 
 /// Puts a copy of `bytes` from `from` in `to`'s inbox of tick `due`.
 fn queue_delivery(
-    pending: &mut BTreeMap<Tick, BTreeMap<AgentId, Vec<Delivered>>>,
+    pending: &mut BTreeMap<Tick, Vec<Vec<Delivered>>>,
     due: Tick,
     to: AgentId,
     d: Delivered,
 ) {
-    pending
-        .entry(due)
-        .or_default()
-        .entry(to)
-        .or_default()
-        .push(d);
+    let bags = pending.entry(due).or_default();
+    if bags.len() <= to.index() {
+        bags.resize_with(to.index() + 1, Vec::new);
+    }
+    bags[to.index()].push(d);
 }
 
 /// Counts one aired frame of `kind`, one entry per kind.
@@ -545,44 +560,9 @@ fn count_kind(kinds: &mut Vec<(FrameKind, KindCount)>, kind: FrameKind, bytes: u
     }
 }
 
-/// The access points' cells: the scenario's `fl.access_points`, each checked to be a free
-/// cell of the floor (the error names the entry), or when it lists none the one of
-/// [`access_point`].
-pub fn access_points(
-    grid: &robowire_proto::map::Grid,
-    fl: &robowire_proto::scenario::FlConfig,
-) -> Result<Vec<Pos>, String> {
-    if fl.access_points.is_empty() {
-        return Ok(vec![access_point(grid)]);
-    }
-    fl.access_points
-        .iter()
-        .enumerate()
-        .map(|(i, [x, y])| {
-            let p = Pos::new(*x, *y);
-            if grid.is_free(p) {
-                Ok(p)
-            } else {
-                Err(format!(
-                    "fl.access_points[{i}] = [{x}, {y}] is not a free cell of the map"
-                ))
-            }
-        })
-        .collect()
-}
-
-/// The default access point's cell: the free cell nearest the floor's centre (ties: the first
-/// in row order).
-pub fn access_point(grid: &robowire_proto::map::Grid) -> Pos {
-    let c = Pos::new(grid.width() as i32 / 2, grid.height() as i32 / 2);
-    (0..grid.len())
-        .map(|i| grid.pos(i))
-        .filter(|p| grid.is_free(*p))
-        .min_by_key(|p| p.manhattan(c))
-        .expect("a floor has a free cell")
-}
-
+mod access;
 mod fl;
+pub use access::{access_point, access_points};
 mod tally;
 use tally::Tally;
 #[cfg(test)]

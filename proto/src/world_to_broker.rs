@@ -28,3 +28,68 @@ impl TickStart {
             .map(|i| self.poses[i])
     }
 }
+
+/// A [`TickStart`]'s live agents indexed by id: whether an agent takes part and its pose, each
+/// in constant time (the start's lists are searched once, when the roster is made). For an
+/// agent listed twice the first entry counts, as in [`TickStart::pose_of`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Roster {
+    /// Agent index → its place in `live` (`u32::MAX`: not live).
+    place: Vec<u32>,
+    poses: Vec<Pos>,
+}
+
+impl Roster {
+    /// The roster of `start`.
+    pub fn of(start: &TickStart) -> Roster {
+        let len = start.live.iter().map(|a| a.index() + 1).max().unwrap_or(0);
+        let mut place = vec![u32::MAX; len];
+        for (k, a) in start.live.iter().enumerate().rev() {
+            place[a.index()] = k as u32;
+        }
+        Roster {
+            place,
+            poses: start.poses.clone(),
+        }
+    }
+
+    /// True if `agent` takes part.
+    pub fn is_live(&self, agent: AgentId) -> bool {
+        self.place
+            .get(agent.index())
+            .is_some_and(|k| *k != u32::MAX)
+    }
+
+    /// The true pose of `agent`, if it takes part.
+    pub fn pose_of(&self, agent: AgentId) -> Option<Pos> {
+        let k = *self.place.get(agent.index()).filter(|k| **k != u32::MAX)?;
+        self.poses.get(k as usize).copied()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_roster_answers_as_the_lists_do() {
+        let start = TickStart {
+            tick: Tick(3),
+            live: vec![AgentId(4), AgentId(1), AgentId(4)],
+            poses: vec![Pos::new(1, 2), Pos::new(3, 4), Pos::new(5, 6)],
+            deadline_ms: 10,
+        };
+        let sut = Roster::of(&start);
+        for a in 0..7 {
+            let a = AgentId(a);
+            assert_eq!(sut.is_live(a), start.live.contains(&a), "{a:?}");
+            assert_eq!(sut.pose_of(a), start.pose_of(a), "{a:?}");
+        }
+        assert_eq!(
+            sut.pose_of(AgentId(4)),
+            Some(Pos::new(1, 2)),
+            "the first entry counts"
+        );
+        assert!(!Roster::default().is_live(AgentId(0)));
+    }
+}

@@ -14,7 +14,8 @@ use robowire_proto::world_to_agent::Blocker;
 /// 4. a move into a cell whose robot does not leave it is blocked by that robot.
 ///
 /// Moves along a chain or around a cycle of three or more robots all succeed. Returns each
-/// robot's blocker (`None` for a robot that moves or stays by choice).
+/// robot's blocker (`None` for a robot that moves or stays by choice). Each rule looks robots
+/// up by cell in a sorted index, so a tick costs O(n log n) per pass of rule 4, not O(n²).
 pub fn resolve_moves(
     grid: &Grid,
     pos: &[Pos],
@@ -31,33 +32,47 @@ pub fn resolve_moves(
             blocked[i] = Some(Blocker::Obstacle);
         }
     }
+    // Rule 2: of the robots still moving into a cell, the lowest id is the first listed.
+    let wanted = ByCell::of(
+        (0..n)
+            .filter(|&i| moving(i, &blocked))
+            .map(|i| (target[i], i)),
+    );
     for i in 0..n {
         if !moving(i, &blocked) {
             continue;
         }
-        if let Some(w) = (0..i).find(|&j| moving(j, &blocked) && target[j] == target[i]) {
-            blocked[i] = Some(Blocker::Robot(AgentId(w as u16)));
+        match wanted.at(target[i]).next() {
+            Some(w) if w != i => blocked[i] = Some(Blocker::Robot(AgentId(w as u16))),
+            _ => {}
         }
     }
+    // Rule 3, pair by pair in the order (i, j > i).
+    let leaving = ByCell::of(
+        (0..n)
+            .filter(|&j| moves[j] != Action::Stay)
+            .map(|j| (pos[j], j)),
+    );
     for i in 0..n {
-        for j in i + 1..n {
-            if moves[i] != Action::Stay
-                && moves[j] != Action::Stay
-                && target[i] == pos[j]
-                && target[j] == pos[i]
-            {
+        if moves[i] == Action::Stay {
+            continue;
+        }
+        for j in leaving.at(target[i]).filter(|&j| j > i) {
+            if target[j] == pos[i] {
                 blocked[i] = Some(Blocker::Robot(AgentId(j as u16)));
                 blocked[j] = Some(Blocker::Robot(AgentId(i as u16)));
             }
         }
     }
+    // Rule 4 until nothing changes; the first robot present at the cell is the one asked.
+    let standing = ByCell::of((0..n).filter(|&j| present[j]).map(|j| (pos[j], j)));
     loop {
         let mut changed = false;
         for i in 0..n {
             if !moving(i, &blocked) {
                 continue;
             }
-            if let Some(j) = (0..n).find(|&j| j != i && present[j] && pos[j] == target[i]) {
+            if let Some(j) = standing.at(target[i]).find(|&j| j != i) {
                 if !moving(j, &blocked) {
                     blocked[i] = Some(Blocker::Robot(AgentId(j as u16)));
                     changed = true;
@@ -67,6 +82,27 @@ pub fn resolve_moves(
         if !changed {
             return blocked;
         }
+    }
+}
+
+/// Robots by cell: `(cell, robot)` pairs sorted, so the robots at one cell come out in
+/// ascending order.
+struct ByCell(Vec<(Pos, usize)>);
+
+impl ByCell {
+    fn of(pairs: impl Iterator<Item = (Pos, usize)>) -> Self {
+        let mut v: Vec<(Pos, usize)> = pairs.collect();
+        v.sort_unstable();
+        ByCell(v)
+    }
+
+    /// The robots at `p`, ascending.
+    fn at(&self, p: Pos) -> impl Iterator<Item = usize> + '_ {
+        let start = self.0.partition_point(|(q, _)| *q < p);
+        self.0[start..]
+            .iter()
+            .take_while(move |(q, _)| *q == p)
+            .map(|(_, i)| *i)
     }
 }
 
@@ -159,6 +195,79 @@ mod tests {
             vec![None, None, None],
             "a robot off the floor blocks no one"
         );
+    }
+
+    /// The rules as first written, comparing every pair of robots: the reference the indexed
+    /// version must match.
+    fn quadratic(
+        grid: &Grid,
+        pos: &[Pos],
+        present: &[bool],
+        moves: &[Action],
+    ) -> Vec<Option<Blocker>> {
+        let n = pos.len();
+        let mut blocked: Vec<Option<Blocker>> = vec![None; n];
+        let target: Vec<Pos> = (0..n).map(|i| pos[i].step(moves[i])).collect();
+        let moving = |i: usize, b: &[Option<Blocker>]| moves[i] != Action::Stay && b[i].is_none();
+        for i in 0..n {
+            if moves[i] != Action::Stay && !grid.is_free(target[i]) {
+                blocked[i] = Some(Blocker::Obstacle);
+            }
+        }
+        for i in 0..n {
+            if moving(i, &blocked) {
+                if let Some(w) = (0..i).find(|&j| moving(j, &blocked) && target[j] == target[i]) {
+                    blocked[i] = Some(Blocker::Robot(AgentId(w as u16)));
+                }
+            }
+        }
+        for i in 0..n {
+            for j in i + 1..n {
+                let both = moves[i] != Action::Stay && moves[j] != Action::Stay;
+                if both && target[i] == pos[j] && target[j] == pos[i] {
+                    blocked[i] = Some(Blocker::Robot(AgentId(j as u16)));
+                    blocked[j] = Some(Blocker::Robot(AgentId(i as u16)));
+                }
+            }
+        }
+        loop {
+            let mut changed = false;
+            for i in 0..n {
+                if !moving(i, &blocked) {
+                    continue;
+                }
+                if let Some(j) = (0..n).find(|&j| j != i && present[j] && pos[j] == target[i]) {
+                    if !moving(j, &blocked) {
+                        blocked[i] = Some(Blocker::Robot(AgentId(j as u16)));
+                        changed = true;
+                    }
+                }
+            }
+            if !changed {
+                return blocked;
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// Crowds on a small floor with a pillar (robots may share a cell when some are off
+        /// the floor): the indexed rules give every robot the blocker the pairwise ones do.
+        #[test]
+        fn the_indexed_rules_match_the_pairwise_ones(
+            robots in proptest::collection::vec((0..5i32, 0..4i32, 0..5u8, 0..4u8), 0..24)
+        ) {
+            let g = Grid::from_rows(&[".....", ".@...", "...@.", "....."]).unwrap();
+            let pos: Vec<Pos> = robots.iter().map(|r| Pos::new(r.0, r.1)).collect();
+            let present: Vec<bool> = robots.iter().map(|r| r.3 != 0).collect();
+            let moves: Vec<Action> = robots
+                .iter()
+                .map(|r| [Action::Stay, Action::Forward, Action::Back, Action::Left, Action::Right][r.2 as usize])
+                .collect();
+            proptest::prop_assert_eq!(
+                resolve_moves(&g, &pos, &present, &moves),
+                quadratic(&g, &pos, &present, &moves)
+            );
+        }
     }
 
     #[test]
