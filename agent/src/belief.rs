@@ -42,6 +42,16 @@ struct Cell {
     from: u16,
 }
 
+/// Makes `c` known free, believed dirty by `prior` if it was unknown; returns what it was.
+fn free_cell(c: &mut Cell, prior: f32) -> Known {
+    let was = c.known;
+    if was == Known::Unknown {
+        c.dirty_log_odds = prior;
+    }
+    c.known = Known::Free;
+    was
+}
+
 impl Cell {
     /// See [`Belief::believed_dirty`].
     fn believed_dirty(&self) -> bool {
@@ -214,14 +224,12 @@ impl Belief {
     /// Records a cell known free (believed dirty by the prior if it was unknown).
     pub fn mark_free(&mut self, p: Pos) {
         let prior = self.prior;
-        let was = self.edit(p, |c| {
-            let was = c.known;
-            if was == Known::Unknown {
-                c.dirty_log_odds = prior;
-            }
-            c.known = Known::Free;
-            was
-        });
+        let was = self.edit(p, |c| free_cell(c, prior));
+        self.became_free(p, was);
+    }
+
+    /// The counts, stamps and news of `p` made known free, when it was `was` before.
+    fn became_free(&mut self, p: Pos, was: Known) {
         if was != Known::Free {
             let was_blocked = was == Known::Obstacle;
             self.rect.extend(p);
@@ -344,13 +352,20 @@ impl Belief {
     /// Records that the agent stood on `p` for a tick and so cleaned it; `scrubbed`: the world
     /// said it removed dirt there (the cell was dirty until then).
     pub fn mark_cleaned(&mut self, p: Pos, scrubbed: bool) {
-        self.sensed(p, Known::Free);
-        let first = self.edit(p, |c| {
-            let first = !c.visited;
-            c.visited = true;
-            c.dirty_log_odds = f32::NEG_INFINITY;
-            first
-        });
+        // As `sensed(p, Free)` and then the cleaning, in one edit of the cell.
+        self.grow_to(p);
+        let i = self.index(p).expect("grown");
+        let before = self.cells[i];
+        self.contradicts(before, Known::Free);
+        let c = &mut self.cells[i];
+        let was = free_cell(c, self.prior);
+        c.from = 0;
+        let first = !c.visited;
+        c.visited = true;
+        c.dirty_log_odds = f32::NEG_INFINITY;
+        let after = *c;
+        self.derived.changed(i, &before, &after);
+        self.became_free(p, was);
         if first {
             // Called with the next tick's outcome, before that tick's observation: `now` is
             // still the tick it stood here, so the cell is clean from `now + 1`.
@@ -411,19 +426,21 @@ impl Belief {
     /// within two readings' worth of evidence so a cell read dirty long ago can be seen cleaned
     /// by a peer after a few clean readings. With exact readings (`pe = 0`) the last reading wins.
     pub fn read(&mut self, p: Pos, dirty: bool) {
-        self.sensed(p, Known::Free);
-        let w = self.weight;
-        let prior = self.prior;
-        let now = self.now;
-        let first_clean = self.edit(p, |c| {
-            if dirty {
-                c.read_dirty = c.read_dirty.max(now.saturating_add(1));
-            }
-            let first = !c.read;
-            c.read = true;
-            if c.visited {
-                return false;
-            }
+        // As `sensed(p, Free)` and then the reading, in one edit of the cell.
+        self.grow_to(p);
+        let i = self.index(p).expect("grown");
+        let before = self.cells[i];
+        self.contradicts(before, Known::Free);
+        let (w, prior, now) = (self.weight, self.prior, self.now);
+        let c = &mut self.cells[i];
+        let was = free_cell(c, prior);
+        c.from = 0;
+        if dirty {
+            c.read_dirty = c.read_dirty.max(now.saturating_add(1));
+        }
+        let first = !c.read;
+        c.read = true;
+        let first_clean = !c.visited && {
             if w.is_infinite() {
                 c.dirty_log_odds = if dirty { prior } else { f32::NEG_INFINITY };
             } else {
@@ -432,7 +449,10 @@ impl Belief {
                 c.dirty_log_odds = v.clamp(-bound, bound);
             }
             first && !dirty
-        });
+        };
+        let after = *c;
+        self.derived.changed(i, &before, &after);
+        self.became_free(p, was);
         if first_clean {
             self.found_clean.push((p, now as u64));
         }

@@ -37,15 +37,20 @@ fn untag(t: u16) -> Option<AgentId> {
 }
 
 impl Belief {
-    /// This agent sensed `p` as `k` (free or blocked): a merged fact that says otherwise
-    /// names its peer in [`Belief::take_contradicted`]; the cell is its own from now on.
-    pub(super) fn sensed(&mut self, p: Pos, k: Known) {
-        let c = self.cell(p);
+    /// A cell that was `c` sensed as `k`: if a peer's merged fact said otherwise, its peer
+    /// joins [`Belief::take_contradicted`].
+    pub(super) fn contradicts(&mut self, c: Cell, k: Known) {
         if c.known != Known::Unknown && c.known != k {
             if let Some(peer) = untag(c.from) {
                 self.contradicted.push(peer);
             }
         }
+    }
+
+    /// This agent sensed `p` as `k` (free or blocked): a merged fact that says otherwise
+    /// names its peer in [`Belief::take_contradicted`]; the cell is its own from now on.
+    pub(super) fn sensed(&mut self, p: Pos, k: Known) {
+        self.contradicts(self.cell(p), k);
         if k == Known::Free {
             self.mark_free(p);
         }
