@@ -354,7 +354,7 @@ impl Agent {
     fn hear(&mut self, now: Tick, inbox: &Inbox) {
         let share = self.share();
         for d in &inbox.frames {
-            let f = match d.frame() {
+            let f = match d.frame_ref() {
                 Ok(f) if f.header.sender == d.from && f.within_bounds() => f,
                 Ok(_) | Err(_) => {
                     self.stats.frames_rejected += 1;
@@ -363,21 +363,21 @@ impl Agent {
             };
             self.stats.frames_received += 1;
             let sent = f.header.tick;
-            match f.body {
+            match &f.body {
                 FrameBody::Map(m) if share => {
-                    self.stats.map_frames_missed += self.team.hear_map(d.from, &m, sent);
+                    self.stats.map_frames_missed += self.team.hear_map(d.from, m, sent);
                 }
                 FrameBody::Map(_) => {}
                 FrameBody::Update(u) => {
-                    self.learner.relay.hear_update(now.0, d.from, 0, &u);
+                    self.learner.relay.hear_update(now.0, d.from, 0, u);
                 }
                 FrameBody::Global(g) => {
-                    if self.learner.adopt(now, 0, &g) {
+                    if self.learner.adopt(now, 0, g) {
                         self.stats.globals_adopted += 1;
                     }
                 }
                 FrameBody::Relay(r) => self.hear_relayed(now, r),
-                FrameBody::Gossip(g) => self.learner.hear_gossip(d.from, &g),
+                FrameBody::Gossip(g) => self.learner.hear_gossip(d.from, g),
                 FrameBody::Beacon(b) => {
                     let stats = &mut self.stats;
                     self.team.hear_beacon(d.from, sent, b, now, share, stats);
@@ -385,27 +385,27 @@ impl Agent {
                 FrameBody::Tracked(t) => {
                     let stats = &mut self.stats;
                     self.team
-                        .hear_beacon(d.from, sent, t.beacon, now, share, stats);
+                        .hear_beacon(d.from, sent, &t.beacon, now, share, stats);
                     self.team.hear_moves(d.from, sent, (t.heading, t.moved));
                 }
                 FrameBody::Retracted(list) if share => {
                     let (b, stats) = (&mut self.belief, &mut self.stats);
-                    self.team.hear_retractions(d.from, &list, now, b, stats);
+                    self.team.hear_retractions(d.from, list, now, b, stats);
                 }
                 FrameBody::Retracted(_) => {}
-                FrameBody::Vertical(v) => self.learner.hear_vertical(now.0, d.from, &v),
+                FrameBody::Vertical(v) => self.learner.hear_vertical(now.0, d.from, v),
             }
         }
     }
 
     /// A frame a peer relayed: an update to carry on, or a global model to take and carry on.
-    fn hear_relayed(&mut self, now: Tick, r: robowire_proto::frame::Relayed) {
-        match r.item {
+    fn hear_relayed(&mut self, now: Tick, r: &robowire_proto::frame::Relayed) {
+        match &r.item {
             robowire_proto::frame::RelayItem::Update(u) => {
-                self.learner.relay.hear_update(now.0, r.origin, r.hops, &u);
+                self.learner.relay.hear_update(now.0, r.origin, r.hops, u);
             }
             robowire_proto::frame::RelayItem::Global(g) => {
-                if self.learner.adopt(now, r.hops, &g) {
+                if self.learner.adopt(now, r.hops, g) {
                     self.stats.globals_adopted += 1;
                 }
             }

@@ -54,9 +54,15 @@ impl Delivered {
     /// The frame the bytes hold: [`codec::decode_frame`]'s answer, without decoding again
     /// what the broker decoded.
     pub fn frame(&self) -> Result<RadioFrame, DecodeError> {
+        self.frame_ref().map(std::borrow::Cow::into_owned)
+    }
+
+    /// [`Delivered::frame`], borrowed from the broker's decoding when there is one (nothing
+    /// copied), else decoded now.
+    pub fn frame_ref(&self) -> Result<std::borrow::Cow<'_, RadioFrame>, DecodeError> {
         match &self.decoded {
-            Some(f) => Ok(RadioFrame::clone(f)),
-            None => codec::decode_frame(&self.bytes),
+            Some(f) => Ok(std::borrow::Cow::Borrowed(f)),
+            None => codec::decode_frame(&self.bytes).map(std::borrow::Cow::Owned),
         }
     }
 }

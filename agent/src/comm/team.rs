@@ -157,7 +157,7 @@ impl Team {
         &mut self,
         from: AgentId,
         sent: Tick,
-        beacon: Beacon,
+        beacon: &Beacon,
         now: Tick,
         share: bool,
         stats: &mut AgentStats,
@@ -165,7 +165,7 @@ impl Team {
         if !share {
             return;
         }
-        for (peer, how) in self.align.heard(self.me, from, sent, &beacon) {
+        for (peer, how) in self.align.heard(self.me, from, sent, beacon) {
             let at = self.align.found_at(peer).unwrap_or(now);
             self.log_found(peer, how, at, stats);
         }
@@ -178,7 +178,7 @@ impl Team {
             from,
             PeerSeen {
                 tick: sent,
-                beacon,
+                beacon: beacon.clone(),
                 moves,
             },
         );

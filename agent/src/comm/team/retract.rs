@@ -107,7 +107,7 @@ mod tests {
         team.hear_beacon(
             B,
             Tick(3),
-            beacon(vec![(C, Pos::new(3, 3))]),
+            &beacon(vec![(C, Pos::new(3, 3))]),
             Tick(3),
             true,
             &mut stats,
@@ -240,7 +240,7 @@ mod tests {
         let mut db = Belief::new(0.0);
         assert!(d.align.matched(Tick(1), A, Pos::new(10, 0)));
         let listed = vec![(B, Pos::new(0, 1)), (C, Pos::new(3, 4))];
-        d.hear_beacon(A, Tick(3), beacon(listed), Tick(3), true, &mut stats);
+        d.hear_beacon(A, Tick(3), &beacon(listed), Tick(3), true, &mut stats);
         d.hear_map(C, &delta(vec![(Pos::new(0, 0), CellFact::Free)]), Tick(3));
         let mut dstats = AgentStats::default();
         d.merge_into(&mut db, Tick(4), &mut dstats);
