@@ -115,6 +115,8 @@ pub struct World {
     robots: Vec<Robot>,
     /// The live robots by cell, rebuilt whenever one moves, dies or comes back.
     occupancy: occupancy::Occupancy,
+    /// Move resolution's tables, kept from tick to tick.
+    resolver: crate::moves::Resolver,
     tick: Tick,
     seed: u64,
     pe: f64,
@@ -271,6 +273,7 @@ impl World {
                 })
                 .collect(),
             occupancy: occupancy::Occupancy::default(),
+            resolver: crate::moves::Resolver::default(),
             tick: Tick(1),
             seed: cfg.seed,
             pe: cfg.pe,
@@ -483,7 +486,7 @@ impl World {
     fn apply_moves(&mut self, t: Tick, moves: &[Action], late: &[bool], cleaning: &Cleaning) {
         let pos: Vec<Pos> = self.robots.iter().map(|r| r.pos).collect();
         let present: Vec<bool> = self.robots.iter().map(|r| r.alive).collect();
-        let blockers = crate::moves::resolve_moves(&self.grid, &pos, &present, moves);
+        let blockers = self.resolver.resolve(&self.grid, &pos, &present, moves);
         for i in 0..self.robots.len() {
             if !self.robots[i].alive {
                 continue;
