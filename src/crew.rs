@@ -7,7 +7,7 @@
 //! tick paid a wake-up: with a rayon pool two threads stepped 64 robots no faster than one.
 //! The crew's threads instead stay awake between batches (a few rounds spinning, then
 //! yielding the processor between looks, for up to [`AWAKE`]; then they sleep until the next
-//! batch wakes them), and the calling thread takes jobs too. Jobs are handed out one at a time from a shared counter, results go back
+//! batch wakes them), and the calling thread takes jobs too. Jobs are handed out a few at a time ([`chunk_of`]) from a shared counter, results go back
 //! to their job's place: the output does not depend on which thread ran what.
 
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
@@ -44,6 +44,14 @@ fn await_awake(ready: impl Fn() -> bool, budget: Option<std::time::Duration>) ->
     }
 }
 
+/// Jobs a thread draws at a time from a batch of `len` over `threads`: about eight draws per
+/// thread, so that the threads' counter and their results' neighbouring slots change hands
+/// across cores a few times a batch rather than at every job, while the last draws still even
+/// out the threads' loads.
+fn chunk_of(len: usize, threads: usize) -> usize {
+    (len / (8 * threads.max(1))).max(1)
+}
+
 /// What a batch asks of each thread: run job `i` for every `i` it draws.
 type Task<'a> = dyn Fn(usize) + Sync + 'a;
 
@@ -56,6 +64,8 @@ struct Shared {
     /// Jobs of the batch, and the next one to draw.
     len: AtomicUsize,
     next: AtomicUsize,
+    /// Jobs drawn at a time ([`chunk_of`]).
+    chunk: AtomicUsize,
     /// Threads of the crew done with the batch.
     done: AtomicUsize,
     /// A job panicked in a crew thread.
@@ -69,12 +79,15 @@ impl Shared {
     /// Draws and runs jobs of the batch until none is left.
     fn work(&self, task: &Task<'_>) {
         let len = self.len.load(Ordering::Acquire);
+        let chunk = self.chunk.load(Ordering::Acquire).max(1);
         loop {
-            let i = self.next.fetch_add(1, Ordering::AcqRel);
+            let i = self.next.fetch_add(chunk, Ordering::AcqRel);
             if i >= len {
                 return;
             }
-            task(i);
+            for j in i..len.min(i + chunk) {
+                task(j);
+            }
         }
     }
 
@@ -144,6 +157,7 @@ impl Crew {
             task: Mutex::new(None),
             len: AtomicUsize::new(0),
             next: AtomicUsize::new(0),
+            chunk: AtomicUsize::new(1),
             done: AtomicUsize::new(0),
             panicked: AtomicBool::new(false),
             stop: AtomicBool::new(false),
@@ -202,6 +216,8 @@ impl Crew {
         let forever = unsafe { std::mem::transmute::<&Task<'_>, &'static Task<'static>>(task) };
         *s.task.lock().expect("no thread panics holding it") = Some(forever);
         s.len.store(len, Ordering::Release);
+        s.chunk
+            .store(chunk_of(len, self.count()), Ordering::Release);
         s.next.store(0, Ordering::Release);
         s.done.store(0, Ordering::Release);
         s.batch.fetch_add(1, Ordering::SeqCst);
@@ -284,6 +300,15 @@ mod tests {
         }
         assert!(asleep());
         assert_eq!(crew.map(vec![1, 2, 3], |x| x * 2), vec![2, 4, 6]);
+    }
+
+    #[test]
+    fn a_thread_draws_about_an_eighth_of_its_share_at_a_time() {
+        assert_eq!(chunk_of(64, 2), 4);
+        assert_eq!(chunk_of(256, 2), 16);
+        assert_eq!(chunk_of(15, 2), 1, "at least one");
+        assert_eq!(chunk_of(0, 2), 1);
+        assert_eq!(chunk_of(80, 0), 10, "no thread counts as one");
     }
 
     #[test]
