@@ -84,6 +84,23 @@ fn bad_flags_exit_non_zero_naming_the_value() {
     );
 }
 
+/// A bench told of floors that are not there says so before it measures anything (the rows
+/// would take minutes, and be lost).
+#[test]
+fn a_bench_with_missing_sharing_floors_fails_before_measuring() {
+    let o = robowire(&[
+        "bench",
+        "--sharing-maps",
+        "/no/such/floors",
+        "--repeat",
+        "1",
+    ]);
+    assert!(!o.status.success(), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("/no/such/floors"), "{err}");
+    assert!(!err.contains("frontier: done"), "measured first:\n{err}");
+}
+
 #[test]
 fn bad_scenario_files_name_file_line_and_value() {
     let dir = TempDir::new("scen");

@@ -264,6 +264,8 @@ impl BenchCmd {
             self.repeat
         );
         let only = self.only_sharing || self.only_hosts;
+        // The floors first: a bad --sharing-maps is told before minutes of measuring.
+        let floors = self.sharing_floors()?;
         let (rows, large) = if only {
             (Vec::new(), None)
         } else {
@@ -284,17 +286,9 @@ impl BenchCmd {
                 median(v.iter().map(|x| x.1).collect()),
             )
         };
-        let default_maps = [PathBuf::from("maps/corpus")];
-        let sharing = if self.only_hosts {
-            Vec::new()
-        } else if self.sharing_maps == default_maps && !default_maps[0].is_dir() {
-            eprintln!("  sharing: no maps/corpus here, skipped (give --sharing-maps)");
-            Vec::new()
-        } else {
-            sharing::measure(
-                &crate::cmd::floors::expand(&self.sharing_maps)?,
-                self.repeat,
-            )?
+        let sharing = match floors {
+            Some(floors) => sharing::measure(&floors, self.repeat)?,
+            None => Vec::new(),
         };
         let hosts = (!self.only_sharing && !self.no_hosts)
             .then(|| hosts::row(self.repeat))
@@ -318,6 +312,20 @@ impl BenchCmd {
 
     /// Per agent count: the barriers once, then a row per workload beside them; then the
     /// large row.
+    /// The floors of the sharing rows (`--sharing-maps`), each checked; none with
+    /// `--only-hosts`, or when the default `maps/corpus` is not here.
+    fn sharing_floors(&self) -> Result<Option<Vec<PathBuf>>> {
+        let default_maps = [PathBuf::from("maps/corpus")];
+        if self.only_hosts {
+            return Ok(None);
+        }
+        if self.sharing_maps == default_maps && !default_maps[0].is_dir() {
+            eprintln!("  sharing: no maps/corpus here, skipped (give --sharing-maps)");
+            return Ok(None);
+        }
+        Ok(Some(crate::cmd::floors::expand(&self.sharing_maps)?))
+    }
+
     fn runtime_rows(&self) -> Result<(Vec<runtime::Row>, Option<runtime::LargeRow>)> {
         let all = crate::engine::Threads::new(0)?;
         let mut rows = Vec::new();
