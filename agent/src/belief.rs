@@ -228,6 +228,24 @@ impl Belief {
         self.became_free(p, was);
     }
 
+    /// `sensed(p, Free)` and then `f` on the cell, in one edit of it (one grow, one index, one
+    /// derived update: the updates compose), with the same facts, counts and news in the same
+    /// order as the two edits.
+    fn sense_free<R>(&mut self, p: Pos, f: impl FnOnce(&mut Cell) -> R) -> R {
+        self.grow_to(p);
+        let i = self.index(p).expect("grown");
+        let before = self.cells[i];
+        self.contradicts(before, Known::Free);
+        let c = &mut self.cells[i];
+        let was = free_cell(c, self.prior);
+        c.from = 0;
+        let r = f(c);
+        let after = *c;
+        self.derived.changed(i, &before, &after);
+        self.became_free(p, was);
+        r
+    }
+
     /// The counts, stamps and news of `p` made known free, when it was `was` before.
     fn became_free(&mut self, p: Pos, was: Known) {
         if was != Known::Free {
@@ -352,20 +370,12 @@ impl Belief {
     /// Records that the agent stood on `p` for a tick and so cleaned it; `scrubbed`: the world
     /// said it removed dirt there (the cell was dirty until then).
     pub fn mark_cleaned(&mut self, p: Pos, scrubbed: bool) {
-        // As `sensed(p, Free)` and then the cleaning, in one edit of the cell.
-        self.grow_to(p);
-        let i = self.index(p).expect("grown");
-        let before = self.cells[i];
-        self.contradicts(before, Known::Free);
-        let c = &mut self.cells[i];
-        let was = free_cell(c, self.prior);
-        c.from = 0;
-        let first = !c.visited;
-        c.visited = true;
-        c.dirty_log_odds = f32::NEG_INFINITY;
-        let after = *c;
-        self.derived.changed(i, &before, &after);
-        self.became_free(p, was);
+        let first = self.sense_free(p, |c| {
+            let first = !c.visited;
+            c.visited = true;
+            c.dirty_log_odds = f32::NEG_INFINITY;
+            first
+        });
         if first {
             // Called with the next tick's outcome, before that tick's observation: `now` is
             // still the tick it stood here, so the cell is clean from `now + 1`.
@@ -426,21 +436,16 @@ impl Belief {
     /// within two readings' worth of evidence so a cell read dirty long ago can be seen cleaned
     /// by a peer after a few clean readings. With exact readings (`pe = 0`) the last reading wins.
     pub fn read(&mut self, p: Pos, dirty: bool) {
-        // As `sensed(p, Free)` and then the reading, in one edit of the cell.
-        self.grow_to(p);
-        let i = self.index(p).expect("grown");
-        let before = self.cells[i];
-        self.contradicts(before, Known::Free);
         let (w, prior, now) = (self.weight, self.prior, self.now);
-        let c = &mut self.cells[i];
-        let was = free_cell(c, prior);
-        c.from = 0;
-        if dirty {
-            c.read_dirty = c.read_dirty.max(now.saturating_add(1));
-        }
-        let first = !c.read;
-        c.read = true;
-        let first_clean = !c.visited && {
+        let first_clean = self.sense_free(p, |c| {
+            if dirty {
+                c.read_dirty = c.read_dirty.max(now.saturating_add(1));
+            }
+            let first = !c.read;
+            c.read = true;
+            if c.visited {
+                return false;
+            }
             if w.is_infinite() {
                 c.dirty_log_odds = if dirty { prior } else { f32::NEG_INFINITY };
             } else {
@@ -449,10 +454,7 @@ impl Belief {
                 c.dirty_log_odds = v.clamp(-bound, bound);
             }
             first && !dirty
-        };
-        let after = *c;
-        self.derived.changed(i, &before, &after);
-        self.became_free(p, was);
+        });
         if first_clean {
             self.found_clean.push((p, now as u64));
         }

@@ -421,13 +421,11 @@ impl Broker {
                 if frames.is_empty() {
                     continue;
                 }
-                match due_now.get_mut(i) {
-                    Some(d) if !d.is_empty() => d.extend(frames),
-                    Some(d) => *d = frames,
-                    None => {
-                        due_now.resize_with(i, Vec::new);
-                        due_now.push(frames);
-                    }
+                let d = bag(&mut due_now, i);
+                if d.is_empty() {
+                    *d = frames;
+                } else {
+                    d.extend(frames);
                 }
             }
         }
@@ -540,11 +538,15 @@ fn queue_delivery(
     to: AgentId,
     d: Delivered,
 ) {
-    let bags = pending.entry(due).or_default();
-    if bags.len() <= to.index() {
-        bags.resize_with(to.index() + 1, Vec::new);
+    bag(pending.entry(due).or_default(), to.index()).push(d);
+}
+
+/// The frames of the agent of index `i` among one tick's `bags` (by agent index).
+fn bag(bags: &mut Vec<Vec<Delivered>>, i: usize) -> &mut Vec<Delivered> {
+    if bags.len() <= i {
+        bags.resize_with(i + 1, Vec::new);
     }
-    bags[to.index()].push(d);
+    &mut bags[i]
 }
 
 /// Counts one aired frame of `kind`, one entry per kind.

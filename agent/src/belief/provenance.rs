@@ -50,13 +50,13 @@ impl Belief {
     /// This agent sensed `p` as `k` (free or blocked): a merged fact that says otherwise
     /// names its peer in [`Belief::take_contradicted`]; the cell is its own from now on.
     pub(super) fn sensed(&mut self, p: Pos, k: Known) {
-        self.contradicts(self.cell(p), k);
         if k == Known::Free {
-            self.mark_free(p);
+            return self.sense_free(p, |_| ());
         }
+        self.contradicts(self.cell(p), k);
         self.edit(p, |c| {
             c.from = 0;
-            c.unsure &= k == Known::Free;
+            c.unsure = false;
         });
     }
 
