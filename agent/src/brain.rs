@@ -354,8 +354,9 @@ impl Agent {
     fn hear(&mut self, now: Tick, inbox: &Inbox) {
         let share = self.share();
         for d in &inbox.frames {
+            let from = d.from();
             let f = match d.frame_ref() {
-                Ok(f) if f.header.sender == d.from && f.within_bounds() => f,
+                Ok(f) if f.header.sender == from && f.within_bounds() => f,
                 Ok(_) | Err(_) => {
                     self.stats.frames_rejected += 1;
                     continue;
@@ -365,11 +366,11 @@ impl Agent {
             let sent = f.header.tick;
             match &f.body {
                 FrameBody::Map(m) if share => {
-                    self.stats.map_frames_missed += self.team.hear_map(d.from, m, sent);
+                    self.stats.map_frames_missed += self.team.hear_map(from, m, sent);
                 }
                 FrameBody::Map(_) => {}
                 FrameBody::Update(u) => {
-                    self.learner.relay.hear_update(now.0, d.from, 0, u);
+                    self.learner.relay.hear_update(now.0, from, 0, u);
                 }
                 FrameBody::Global(g) => {
                     if self.learner.adopt(now, 0, g) {
@@ -377,23 +378,23 @@ impl Agent {
                     }
                 }
                 FrameBody::Relay(r) => self.hear_relayed(now, r),
-                FrameBody::Gossip(g) => self.learner.hear_gossip(d.from, g),
+                FrameBody::Gossip(g) => self.learner.hear_gossip(from, g),
                 FrameBody::Beacon(b) => {
                     let stats = &mut self.stats;
-                    self.team.hear_beacon(d.from, sent, b, now, share, stats);
+                    self.team.hear_beacon(from, sent, b, now, share, stats);
                 }
                 FrameBody::Tracked(t) => {
                     let stats = &mut self.stats;
                     self.team
-                        .hear_beacon(d.from, sent, &t.beacon, now, share, stats);
-                    self.team.hear_moves(d.from, sent, (t.heading, t.moved));
+                        .hear_beacon(from, sent, &t.beacon, now, share, stats);
+                    self.team.hear_moves(from, sent, (t.heading, t.moved));
                 }
                 FrameBody::Retracted(list) if share => {
                     let (b, stats) = (&mut self.belief, &mut self.stats);
-                    self.team.hear_retractions(d.from, list, now, b, stats);
+                    self.team.hear_retractions(from, list, now, b, stats);
                 }
                 FrameBody::Retracted(_) => {}
-                FrameBody::Vertical(v) => self.learner.hear_vertical(now.0, d.from, v),
+                FrameBody::Vertical(v) => self.learner.hear_vertical(now.0, from, v),
             }
         }
     }

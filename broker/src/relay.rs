@@ -320,7 +320,7 @@ impl Broker {
         let valid = decoded.as_ref().is_some_and(|f| !fl::only_center(&f.body));
         // What every receiver would decode the bytes to, decoded here once.
         let heard = (self.hand_decoded && valid)
-            .then(|| decoded.clone().map(std::sync::Arc::new))
+            .then(|| decoded.clone())
             .flatten();
         let kind = fl::kind_of(decoded.as_ref().map(|f| &f.body), valid);
         count_kind(&mut tally.fl.kinds, kind, frame.len());
@@ -387,22 +387,22 @@ impl Broker {
         &mut self,
         start: &TickStart,
         sender: Sender,
-        (frame, valid, heard): (&[u8], bool, Option<std::sync::Arc<RadioFrame>>),
+        (frame, valid, heard): (&[u8], bool, Option<RadioFrame>),
         due: Tick,
         tally: &mut Tally,
     ) {
         let medium = &mut self.medium;
-        let pending = &mut self.pending;
+        let bags = self.pending.entry(due).or_default();
         let links = &mut self.links;
-        let bytes: std::sync::Arc<[u8]> = frame.into();
+        // One airing, shared by every receiver.
+        let d = match heard {
+            Some(f) => Delivered::decoded(sender.id, frame, f),
+            None => Delivered::new(sender.id, frame),
+        };
         broadcast(start, sender, frame, valid, (tally, links), |link| {
             let verdict = medium.judge(link);
             if verdict.is_ok() {
-                let d = match &heard {
-                    Some(f) => Delivered::decoded(sender.id, bytes.clone(), f.clone()),
-                    None => Delivered::new(sender.id, bytes.clone()),
-                };
-                queue_delivery(pending, due, link.to, d);
+                bag(bags, link.to.index()).push(d.clone());
             }
             verdict
         });

@@ -278,7 +278,9 @@ impl Session {
         let mut decoded = false;
         if let Some(bytes) = input {
             let frames = split_frames(bytes);
-            decoded = frames.iter().any(|d| codec::decode_frame(&d.bytes).is_ok());
+            decoded = frames
+                .iter()
+                .any(|d| codec::decode_frame(d.bytes()).is_ok());
             self.inboxes[0] = Inbox { tick: t, frames };
         }
         let start = TickStart {
@@ -338,7 +340,7 @@ fn split_frames(bytes: &[u8]) -> Vec<Delivered> {
         .windows(2)
         .map(|w| {
             let from = bytes.get(w[0].saturating_sub(1)).copied().unwrap_or(1) as u16 % 4;
-            Delivered::new(AgentId(from), bytes[w[0]..w[1]].into())
+            Delivered::new(AgentId(from), &bytes[w[0]..w[1]])
         })
         .collect()
 }
@@ -443,7 +445,7 @@ fn run_seeds(target: Target) -> Vec<Vec<u8>> {
             inbox
                 .frames
                 .iter()
-                .flat_map(|d| d.bytes.iter().copied())
+                .flat_map(|d| d.bytes().iter().copied())
                 .collect(),
         ),
         (Target::Hearing, Message::Step(step)) if !step.frames.is_empty() => {
@@ -507,7 +509,7 @@ mod tests {
         let m = robowire_proto::frame::FRAME_MAGIC;
         let input = [&b"xy"[..], &m, b"ab", &m, b"c"].concat();
         let frames = split_frames(&input);
-        let bytes: Vec<&[u8]> = frames.iter().map(|d| &d.bytes[..]).collect();
+        let bytes: Vec<&[u8]> = frames.iter().map(|d| d.bytes()).collect();
         assert_eq!(
             bytes,
             vec![
@@ -516,7 +518,7 @@ mod tests {
                 &[&m[..], b"c"].concat()
             ]
         );
-        assert!(frames.iter().all(|d| d.from.0 < 4));
-        assert!(split_frames(&[]).iter().all(|d| d.bytes.is_empty()));
+        assert!(frames.iter().all(|d| d.from().0 < 4));
+        assert!(split_frames(&[]).iter().all(|d| d.bytes().is_empty()));
     }
 }

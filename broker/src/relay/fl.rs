@@ -155,7 +155,7 @@ impl Broker {
         due: Tick,
         tally: &mut Tally,
     ) {
-        let shared: std::sync::Arc<[u8]> = global.into();
+        let shared = Delivered::new(CENTER, global);
         for (k, to) in start.live.iter().enumerate() {
             let mut link = Link {
                 from: CENTER,
@@ -173,8 +173,7 @@ impl Broker {
             match verdict {
                 Ok(()) => {
                     tally.delivered += 1;
-                    let d = Delivered::new(CENTER, shared.clone());
-                    queue_delivery(&mut self.pending, due, *to, d);
+                    queue_delivery(&mut self.pending, due, *to, shared.clone());
                 }
                 Err(reason) => *tally.dropped.entry(reason).or_default() += 1,
             }

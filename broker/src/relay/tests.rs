@@ -251,8 +251,8 @@ fn updates_go_to_the_center_only_a_forged_global_is_dropped_and_the_global_reach
     assert_eq!((r.round, r.aggregated), (1, 1));
     for (a, inbox) in &c.inboxes {
         assert_eq!(inbox.frames.len(), 1, "agent {a} gets the global model");
-        assert_eq!(inbox.frames[0].from, CENTER);
-        let f = codec::decode_frame(&inbox.frames[0].bytes).unwrap();
+        assert_eq!(inbox.frames[0].from(), CENTER);
+        let f = codec::decode_frame(inbox.frames[0].bytes()).unwrap();
         assert!(matches!(
             f.body,
             FrameBody::Global(GlobalModel { round: 1, .. })
