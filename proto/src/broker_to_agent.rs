@@ -12,8 +12,11 @@ use std::sync::Arc;
 #[derive(Clone, Debug)]
 pub struct Delivered(Arc<Airing>);
 
-/// One airing of a frame, as its receivers share it.
+/// One airing of a frame, as its receivers share it. Aligned to a cache line of its own, so
+/// that the reference counts before it (which receivers on other cores change as they drop
+/// their handles) do not share a line with what the receivers read.
 #[derive(Debug)]
+#[repr(align(64))]
 struct Airing {
     /// The agent that sent it.
     from: AgentId,
