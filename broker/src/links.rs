@@ -63,10 +63,17 @@ fn of_slot(s: usize) -> AgentId {
 }
 
 impl Links {
+    /// Makes room for `needed` slots (the common case, room enough, inlined).
+    #[inline]
     fn grow(&mut self, needed: usize) {
-        if needed <= self.slots {
-            return;
+        if needed > self.slots {
+            self.grow_to(needed);
         }
+    }
+
+    /// Grows the table to at least `needed` slots, keeping every count.
+    #[cold]
+    fn grow_to(&mut self, needed: usize) {
         let n = needed.max(2 * self.slots);
         let mut cells = vec![LinkCount::default(); n * n];
         for f in 0..self.slots {

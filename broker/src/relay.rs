@@ -292,10 +292,24 @@ impl Broker {
             .copied()
             .filter(|a| self.roster.is_live(*a))
             .collect();
-        for from in senders {
-            let q = self.queues.get_mut(&from).expect("listed");
-            let aired = take_airtime(q, self.timing.airtime);
-            for (nonce, frame) in aired.iter().enumerate() {
+        let aired: Vec<(AgentId, Vec<Vec<u8>>)> = senders
+            .into_iter()
+            .map(|from| {
+                let q = self.queues.get_mut(&from).expect("listed");
+                (from, take_airtime(q, self.timing.airtime))
+            })
+            .collect();
+        // Room in every receiver's bag for every frame aired now, made once rather than
+        // grown frame by frame as a beacon tick's deliveries come in.
+        let frames: usize = aired.iter().map(|(_, a)| a.len()).sum();
+        if frames > 1 {
+            let bags = self.pending.entry(due).or_default();
+            for a in &start.live {
+                bag(bags, a.index()).reserve(frames);
+            }
+        }
+        for (from, frames) in aired {
+            for (nonce, frame) in frames.iter().enumerate() {
                 self.air_frame(start, from, nonce as u64, frame, due, tally);
             }
         }
