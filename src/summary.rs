@@ -538,7 +538,7 @@ impl Summary {
             .unwrap_or(0);
         let warning = if unknown > 0 {
             format!(
-                "warning     the fusion center refused {unknown} updates trained from global versions it never made: it restarted without its model, so its versions began again and the robots' newer ones did not count\n"
+                "warning     the fusion center refused {unknown} updates trained from global versions newer than its own: a robot lied about the version it trained from, or the broker came back from a checkpoint older than the versions the robots held (one it could neither replace nor remove)\n"
             )
         } else {
             String::new()

@@ -96,6 +96,7 @@ impl Broker {
             _ => return Err("the checkpoint's vertical center does not fit the run's".into()),
         }
         self.set_aired_rounds(cp.aired_rounds.clone());
+        self.mark_begun();
         Ok(())
     }
 }
@@ -205,5 +206,36 @@ mod tests {
             BrokerCheckpoint::decode(b"RWCK\x12\x00").is_err(),
             "a robot's is not the broker's"
         );
+    }
+
+    /// A broker whose first tick is the run's first begins as it is; one whose first tick
+    /// comes later, with no checkpoint taken up, came back without its state, and its center
+    /// starts afresh (versions from 16 × 60 = 960); one that took up a checkpoint goes on
+    /// from the checkpoint's versions.
+    #[test]
+    fn a_broker_back_without_its_checkpoint_starts_its_center_afresh() {
+        let start = |t| robowire_proto::world_to_broker::TickStart {
+            tick: Tick(t),
+            live: vec![AgentId(0)],
+            poses: vec![robowire_proto::geom::Pos::new(1, 1)],
+            deadline_ms: 100,
+        };
+        let version = |b: &Broker| b.fusion_center().unwrap().version();
+        let mut first = broker();
+        first.step(&start(1), &[]);
+        first.step(&start(60), &[]);
+        assert_eq!(version(&first), 0);
+        let mut back = broker();
+        back.step(&start(60), &[]);
+        assert_eq!(version(&back), 960);
+        let dim = broker().fusion_center().unwrap().global().weights().len();
+        let mut src = broker();
+        let f = src.fusion_center_mut().unwrap();
+        f.resume(&state(dim)).unwrap();
+        let cp = src.checkpoint(Tick(50), 7, 8);
+        let mut restored = broker();
+        restored.restore(&cp, 7, 8).unwrap();
+        restored.step(&start(60), &[]);
+        assert_eq!(version(&restored), 2);
     }
 }

@@ -71,6 +71,13 @@ impl Saver {
         let bytes = core.checkpoint(t, self.scenario, self.run).encode();
         if let Err(e) = robowire_proto::files::write_atomic(&self.path, bytes) {
             warn!(path = %self.path.display(), error = %e, "checkpoint_not_written");
+            if new_version {
+                // The one on disk lacks a version the robots will hold: a restart taking it
+                // up would make another model under that number. Without it, the center
+                // starts afresh, numbering its versions above every earlier one.
+                let gone = std::fs::remove_file(&self.path);
+                warn!(path = %self.path.display(), removed = gone.is_ok(), "checkpoint_stale");
+            }
         }
     }
 
@@ -202,10 +209,7 @@ fn main(
             return Ok(());
         }
         ticks.read_steps(ports)?;
-        if ticks.close_if_due(ports, core, &mut follower, watch)? {
-            if let Some(sv) = saver {
-                sv.after(core, ticks.closed);
-            }
+        if ticks.close_if_due(ports, core, (&mut follower, saver), watch)? {
             continue;
         }
         let timeout = match &ticks.open {
@@ -286,13 +290,16 @@ impl Ticks {
     }
 
     /// Closes the open tick once every live agent has stepped or its deadline passed: runs
-    /// the core, publishes every inbox, then `MediumDone`, and wakes the world. Returns whether
-    /// it closed one.
+    /// the core, writes the checkpoint when one is due, publishes every inbox, then
+    /// `MediumDone`, and wakes the world. Returns whether it closed one. The checkpoint goes
+    /// first: a process killed between the two would otherwise have sent robots a global
+    /// version its checkpoint lacks, and once restarted it would make a different model under
+    /// the same number, against which FedBuff measures their updates.
     fn close_if_due(
         &mut self,
         ports: &mut Ports,
         core: &mut Broker,
-        follower: &mut Follower,
+        (follower, saver): (&mut Follower, Option<&Saver>),
         watch: &mut Option<&mut Watch<'_>>,
     ) -> Result<bool, BrokerNodeError> {
         let Some(o) = &self.open else {
@@ -322,6 +329,9 @@ impl Ticks {
             warn!(tick = t.0, have, live, "deadline_passed");
         }
         let mut out = core.step(&o.start, &arrived);
+        if let Some(sv) = saver {
+            sv.after(core, t);
+        }
         let fates = std::mem::take(&mut out.fates);
         for (a, inbox) in out.inboxes {
             let env = follower.envelope(t, Message::Inbox(inbox));

@@ -90,6 +90,9 @@ pub struct Broker {
     hand_decoded: bool,
     /// The live agents of the tick being closed.
     roster: Roster,
+    /// It has closed a tick or taken up a checkpoint: its state is the run's, not a fresh
+    /// start's.
+    begun: bool,
 }
 
 impl Broker {
@@ -216,6 +219,7 @@ impl Broker {
             to_vfl: BTreeMap::new(),
             hand_decoded: false,
             roster: Roster::default(),
+            begun: false,
         }
     }
 
@@ -247,6 +251,7 @@ impl Broker {
     /// The phases: enqueue, air, fusion, hand out.
     pub fn step(&mut self, start: &TickStart, steps: &[(AgentId, AgentStep)]) -> Closed {
         let t = start.tick;
+        self.begin(t);
         self.roster = Roster::of(start);
         let taken = taken_steps(start, &self.roster, steps);
         let due = Tick(t.0 + self.timing.latency);
@@ -577,6 +582,7 @@ fn count_kind(kinds: &mut Vec<(FrameKind, KindCount)>, kind: FrameKind, bytes: u
 }
 
 mod access;
+mod afresh;
 mod fl;
 pub use access::{access_point, access_points};
 mod tally;

@@ -31,6 +31,9 @@ impl fmt::Display for AgentId {
 pub struct Tick(pub u64);
 
 impl Tick {
+    /// The tick a run begins at (the world's first).
+    pub const FIRST: Tick = Tick(1);
+
     /// The tick after this one.
     pub fn next(self) -> Tick {
         Tick(self.0 + 1)

@@ -274,7 +274,7 @@ impl World {
                 .collect(),
             occupancy: occupancy::Occupancy::default(),
             resolver: crate::moves::Resolver::default(),
-            tick: Tick(1),
+            tick: Tick::FIRST,
             seed: cfg.seed,
             pe: cfg.pe,
             max_ticks: cfg.max_ticks,

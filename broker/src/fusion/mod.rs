@@ -62,6 +62,11 @@ pub struct Outgoing {
     pub aggregated_from: Vec<AgentId>,
 }
 
+/// How many version numbers a center started afresh leaves per tick before its start
+/// ([`Fusion::start_afresh`]): any number above 2 keeps its versions above every earlier
+/// incarnation's; 16 leaves room, and `max_ticks` (at most 10⁸) × 16 fits a `u32`.
+pub const AFRESH_VERSIONS_PER_TICK: u32 = 16;
+
 /// The fusion center's state.
 pub struct Fusion {
     cfg: FlConfig,
@@ -155,6 +160,31 @@ impl Fusion {
         }
     }
 
+    /// Started without its state at `tick` (its process came back with no checkpoint to take
+    /// up). `async`: the robots may hold versions an earlier incarnation of the center made,
+    /// which this one never saw, and would take none of this one's of the same or a lower
+    /// number as new, so every update of theirs would be refused as of an unknown version for
+    /// the rest of the run. It numbers its versions on from `tick` ×
+    /// [`AFRESH_VERSIONS_PER_TICK`] (16). A center makes at most one version a tick, so every
+    /// version made by the end of tick t is at most 16 · t: the first center starts from 0 at
+    /// tick 1 and has made at most t − 1 by then; one started afresh at T starts from 16 · T
+    /// and has made at most 16 · T + (t − T) ≤ 16 · t (none in its first tick: updates
+    /// trained from its model come later); one restored from a checkpoint of tick c goes on
+    /// from at most 16 · c. So this center's versions lie above every version made before
+    /// its start but the same-numbered prior of a center started afresh in the same tick,
+    /// which holds the same weights. The robots take its model as new; an update trained from
+    /// an earlier incarnation's version is refused as stale (it is not among this one's).
+    /// `sync` names its versions by the round, which the tick gives: nothing to do.
+    pub fn start_afresh(&mut self, tick: u64) {
+        if self.cfg.schedule != Schedule::Async {
+            return;
+        }
+        let v = tick.saturating_mul(AFRESH_VERSIONS_PER_TICK as u64);
+        self.version = u32::try_from(v).unwrap_or(u32::MAX);
+        self.past = BTreeMap::from([(self.version, self.full())]);
+        tracing::info!(tick, version = self.version, "fusion_center_afresh");
+    }
+
     /// The round open at `tick` (updates of round r are sent from tick r · round).
     fn round_of(&self, tick: u64) -> u32 {
         (tick / self.cfg.round as u64) as u32
@@ -205,6 +235,9 @@ impl Fusion {
             Schedule::Async if self.version - u.base > self.cfg.staleness => {
                 return Err(Rejection::Stale)
             }
+            // Within the bound but not a version this center made: one from before it started
+            // afresh ([`Fusion::start_afresh`]).
+            Schedule::Async if !self.past.contains_key(&u.base) => return Err(Rejection::Stale),
             _ => {}
         }
         if u.weights.len() != self.dim() {

@@ -336,3 +336,52 @@ fn with_scaffold_the_controls_follow_the_weights_and_are_averaged_alike() {
     again.resume(&sut.state()).unwrap();
     assert_eq!(again.full(), sut.full());
 }
+
+/// A center that came back without its state at tick 50 numbers its versions from
+/// 50 × 16 = 800, above the 3 the robots hold from the one before; their updates trained from
+/// those are refused as stale (not unknown), its model goes out as new, and updates trained
+/// from it are taken and folded (FedBuff, against its own version 800).
+#[test]
+fn a_center_started_afresh_numbers_its_versions_above_every_earlier_one() {
+    let w = [0.5, 0.0, 0.0, 0.0];
+    let mut before = async_center();
+    for v in 0..3u32 {
+        for a in [4u16, 5] {
+            before
+                .receive(10, AgentId(a), &based(a, v + 1, v, 1, w))
+                .unwrap();
+        }
+        before.tick(10 + v as u64).unwrap();
+    }
+    assert_eq!(before.version(), 3);
+    let mut sut = async_center();
+    sut.start_afresh(50);
+    assert_eq!(sut.version(), 800);
+    for base in [2, 3] {
+        assert_eq!(
+            sut.receive(50, AgentId(0), &based(0, 5, base, 1, w)),
+            Err(Rejection::Stale),
+            "base {base}: a version of the center before"
+        );
+    }
+    let out = sut.tick(50).expect("it heard robots: its model goes out");
+    assert_eq!(out.global.round, 800);
+    assert!(out.global.round > before.version());
+    for a in [0u16, 1] {
+        assert_eq!(sut.receive(52, AgentId(a), &based(a, 6, 800, 1, w)), Ok(()));
+    }
+    // FedBuff from the zero model of version 800: each update's change is (0.5, 0, 0, 0),
+    // equal weights: the mean change, (0.5, 0, 0, 0).
+    let g = sut.tick(52).expect("a full buffer").global;
+    assert_eq!(g.round, 801);
+    assert_eq!(g.weights.values(), vec![0.5, 0.0, 0.0, 0.0]);
+    assert_eq!(sut.rejected.get(&Rejection::UnknownVersion), None);
+}
+
+/// `sync` names its versions by the round: starting afresh changes nothing.
+#[test]
+fn a_sync_center_started_afresh_keeps_its_rounds() {
+    let mut sut = center();
+    sut.start_afresh(50);
+    assert_eq!(sut.version(), 0);
+}

@@ -53,7 +53,8 @@ fn step(t: u64, frames: Vec<Vec<u8>>) -> AgentStep {
 const KEY: [u8; robowire_proto::learning::KEY_LEN] = [5; robowire_proto::learning::KEY_LEN];
 
 /// A broker with a fusion center over the ideal medium on a one-row hall, the default
-/// scenario with federated learning as `edit` sets it, and one test sample.
+/// scenario with federated learning as `edit` sets it, and one test sample; in the run since
+/// its first tick (the tests step it from later ticks on).
 fn with_center(edit: impl FnOnce(&mut robowire_proto::scenario::Scenario)) -> Broker {
     use robowire_proto::scenario::{FlMode, MediumKind, Scenario};
     let grid = robowire_proto::map::Grid::from_rows(&["@@@@@@", "@....@", "@@@@@@"]).unwrap();
@@ -65,7 +66,9 @@ fn with_center(edit: impl FnOnce(&mut robowire_proto::scenario::Scenario)) -> Br
         x: vec![0.5; robowire_proto::learning::FEATURES],
         y: 1,
     }];
-    Broker::with_fusion(&s, &grid, KEY, test)
+    let mut b = Broker::with_fusion(&s, &grid, KEY, test);
+    b.mark_begun();
+    b
 }
 
 #[test]
