@@ -410,6 +410,20 @@ impl Belief {
         std::mem::take(&mut self.changes)
     }
 
+    /// Hands back the list [`Belief::take_changes`] gave, once read, to record the next
+    /// changes in (its room kept: a tick's few changes need no allocation).
+    pub fn recycle_changes(&mut self, mut used: Vec<(Pos, robowire_proto::frame::CellFact)>) {
+        if self.changes.is_empty() && used.capacity() > self.changes.capacity() {
+            used.clear();
+            self.changes = used;
+        }
+    }
+
+    /// Forgets the changes recorded (nobody reads them without sharing), keeping their room.
+    pub fn clear_changes(&mut self) {
+        self.changes.clear();
+    }
+
     /// Every fact this agent knows, for a keyframe.
     pub fn all_facts(&self) -> Vec<(Pos, robowire_proto::frame::CellFact)> {
         use robowire_proto::frame::CellFact;

@@ -474,8 +474,9 @@ impl Agent {
             for m in bodies {
                 frames.push(self.frame(now, FrameBody::Map(m)));
             }
+            self.belief.recycle_changes(changes);
         } else {
-            self.belief.take_changes();
+            self.belief.clear_changes();
             if self.cfg.beacon_period > 0 && now.0.is_multiple_of(self.cfg.beacon_period as u64) {
                 let beacon = Beacon {
                     pos: self.pos,

@@ -301,7 +301,8 @@ impl Grassfire {
         let Some(mut d) = self.distance(goal) else {
             return Vec::new();
         };
-        let mut path = vec![goal];
+        let mut path = Vec::with_capacity(d as usize + 1);
+        path.push(goal);
         let mut at = goal;
         let mut options = Vec::with_capacity(4);
         while d > 0 {
