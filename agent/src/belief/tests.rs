@@ -295,3 +295,21 @@ fn the_known_cells_take_a_new_name_when_a_cell_is_learned_or_forgotten_and_only_
         "a forgotten cell is never sensed again"
     );
 }
+
+/// A list of changes handed back or cleared records only what comes after: a reused list
+/// never brings back facts already taken.
+#[test]
+fn changes_handed_back_or_cleared_start_empty() {
+    use robowire_proto::frame::CellFact;
+    let mut sut = Belief::new(0.0);
+    sut.read(Pos::new(0, 0), true);
+    let first = sut.take_changes();
+    assert_eq!(first, vec![(Pos::new(0, 0), CellFact::Free)]);
+    sut.recycle_changes(first);
+    sut.read(Pos::new(1, 0), true);
+    assert_eq!(sut.take_changes(), vec![(Pos::new(1, 0), CellFact::Free)]);
+    sut.read(Pos::new(2, 0), true);
+    sut.clear_changes();
+    sut.read(Pos::new(3, 0), true);
+    assert_eq!(sut.take_changes(), vec![(Pos::new(3, 0), CellFact::Free)]);
+}
