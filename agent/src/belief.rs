@@ -393,37 +393,6 @@ impl Belief {
             .map(|(from, scrubbed)| (u64::from(*from), *scrubbed))
     }
 
-    /// Forgets the changes recorded after the first `len` (facts merged from peers are not
-    /// this agent's news to send).
-    pub fn truncate_changes(&mut self, len: usize) {
-        self.changes.truncate(len);
-    }
-
-    /// How many changes are recorded.
-    pub fn changes_len(&self) -> usize {
-        self.changes.len()
-    }
-
-    /// The facts learned since the last call (new free cells, new obstacles, cells cleaned by
-    /// this agent), oldest first.
-    pub fn take_changes(&mut self) -> Vec<(Pos, robowire_proto::frame::CellFact)> {
-        std::mem::take(&mut self.changes)
-    }
-
-    /// Hands back the list [`Belief::take_changes`] gave, once read, to record the next
-    /// changes in (its room kept: a tick's few changes need no allocation).
-    pub fn recycle_changes(&mut self, mut used: Vec<(Pos, robowire_proto::frame::CellFact)>) {
-        if self.changes.is_empty() && used.capacity() > self.changes.capacity() {
-            used.clear();
-            self.changes = used;
-        }
-    }
-
-    /// Forgets the changes recorded (nobody reads them without sharing), keeping their room.
-    pub fn clear_changes(&mut self) {
-        self.changes.clear();
-    }
-
     /// Every fact this agent knows, for a keyframe.
     pub fn all_facts(&self) -> Vec<(Pos, robowire_proto::frame::CellFact)> {
         use robowire_proto::frame::CellFact;
@@ -582,6 +551,7 @@ impl Belief {
     }
 }
 
+mod changes;
 pub mod derived;
 pub mod provenance;
 mod stamp;

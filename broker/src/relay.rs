@@ -291,18 +291,12 @@ impl Broker {
 
     /// Each live sender airs what its budget allows, oldest first; every aired frame is judged.
     fn air(&mut self, start: &TickStart, due: Tick, tally: &mut Tally) {
-        let senders: Vec<AgentId> = self
+        let (roster, airtime) = (&self.roster, self.timing.airtime);
+        let aired: Vec<(AgentId, Vec<Vec<u8>>)> = self
             .queues
-            .keys()
-            .copied()
-            .filter(|a| self.roster.is_live(*a))
-            .collect();
-        let aired: Vec<(AgentId, Vec<Vec<u8>>)> = senders
-            .into_iter()
-            .map(|from| {
-                let q = self.queues.get_mut(&from).expect("listed");
-                (from, take_airtime(q, self.timing.airtime))
-            })
+            .iter_mut()
+            .filter(|(a, _)| roster.is_live(**a))
+            .map(|(a, q)| (*a, take_airtime(q, airtime)))
             .collect();
         // Room in every receiver's bag for every frame aired now, made once rather than
         // grown frame by frame as a beacon tick's deliveries come in.
