@@ -13,7 +13,7 @@ use robowire_proto::transport::{
 };
 use robowire_proto::world_to_agent::Observation;
 use std::collections::BTreeMap;
-use tracing::{debug, info, info_span, warn};
+use tracing::{debug, debug_span, info, info_span, warn};
 
 use robowire_proto::services::{HELLO_EVERY, POLL};
 
@@ -217,7 +217,9 @@ impl Shell {
             warn!(tick = t.0, fault = f.fault.name(), "fault_injected");
             f.strike();
         }
-        let _span = info_span!("tick", tick = t.0).entered();
+        // Debug level: a span at the default level cost an agent process as much as its
+        // robot's step; every warning inside carries its tick.
+        let _span = debug_span!("tick", tick = t.0).entered();
         let inbox_t = self.inboxes.remove(&t).unwrap_or(Inbox {
             tick: t,
             frames: Vec::new(),

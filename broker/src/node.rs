@@ -15,7 +15,7 @@ use robowire_proto::transport::{
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
-use tracing::{debug, info, info_span, warn};
+use tracing::{debug, debug_span, info, warn};
 
 use robowire_proto::services::POLL;
 
@@ -70,13 +70,18 @@ impl Saver {
         self.saved_version.set(version);
         let bytes = core.checkpoint(t, self.scenario, self.run).encode();
         if let Err(e) = robowire_proto::files::write_atomic(&self.path, bytes) {
-            warn!(path = %self.path.display(), error = %e, "checkpoint_not_written");
+            warn!(tick = t.0, path = %self.path.display(), error = %e, "checkpoint_not_written");
             if new_version {
                 // The one on disk lacks a version the robots will hold: a restart taking it
                 // up would make another model under that number. Without it, the center
                 // starts afresh, numbering its versions above every earlier one.
                 let gone = std::fs::remove_file(&self.path);
-                warn!(path = %self.path.display(), removed = gone.is_ok(), "checkpoint_stale");
+                warn!(
+                    tick = t.0,
+                    path = %self.path.display(),
+                    removed = gone.is_ok(),
+                    "checkpoint_stale"
+                );
             }
         }
     }
@@ -318,7 +323,9 @@ impl Ticks {
         if have < live && o.since.elapsed() < deadline {
             return Ok(false);
         }
-        let _span = info_span!("tick", tick = t.0).entered();
+        // Debug level: a span at the default level cost an agent process as much as its
+        // robot's step; every warning inside carries its tick.
+        let _span = debug_span!("tick", tick = t.0).entered();
         let arrived: Vec<(AgentId, AgentStep)> = self
             .steps
             .remove(&t)
@@ -337,7 +344,7 @@ impl Ticks {
             let env = follower.envelope(t, Message::Inbox(inbox));
             if let Some(outlet) = ports.inboxes.get_mut(a.index()) {
                 if let Err(e) = outlet.send(&env) {
-                    warn!(agent = a.0, error = %e, "inbox_not_sent");
+                    warn!(agent = a.0, tick = t.0, error = %e, "inbox_not_sent");
                 }
             }
         }

@@ -29,7 +29,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::io::Write;
 use std::time::{Duration, Instant};
 use thiserror::Error;
-use tracing::{debug, info, info_span, warn};
+use tracing::{debug, debug_span, info, warn};
 
 pub use robowire_proto::services::POLL;
 
@@ -268,7 +268,9 @@ impl Run<'_> {
             *wall = started.elapsed().as_secs_f64();
             let t = self.world.tick();
             let report = {
-                let _span = info_span!("tick", tick = t.0).entered();
+                // Debug level: a span at the default level cost an agent process as much as its
+                // robot's step; every warning inside carries its tick.
+                let _span = debug_span!("tick", tick = t.0).entered();
                 self.play(sleeper, t)?
             };
             debug!(
@@ -457,7 +459,7 @@ impl Run<'_> {
             let env = self.envelope(t, Message::Observation(obs));
             Self::send_logged(&mut self.ports.observations[a.index()], &env);
             if let Err(e) = self.ports.agent_wake[a.index()].ring() {
-                warn!(agent = a.0, error = %e, "ring_failed");
+                warn!(agent = a.0, tick = t.0, error = %e, "ring_failed");
             }
         }
         let actions = self.collect(sleeper, t, with_broker, &mut live)?;
