@@ -66,6 +66,9 @@ pub fn serve(
     let n = s.agents as usize;
     let id = cfg.id;
     let _agent_span = info_span!("agent", agent_id = id.0).entered();
+    if let Err(e) = robowire_proto::transport::run_as_batch() {
+        warn!(error = %e, "batch_scheduling_refused");
+    }
     let ep = Endpoint::create(&cfg.domain, &services::agent_node(id))?;
     let mut agent_cfg = AgentConfig::from_scenario(s, id);
     agent_cfg.keys = cfg.keys;

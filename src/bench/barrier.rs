@@ -286,6 +286,8 @@ fn close(t: u64, inboxes: &mut [Outlet], to_world: &mut Outlet, world_wake: &Rin
 
 /// One agent side.
 pub fn agent(domain: &Domain, agents: usize, id: AgentId) -> Result<()> {
+    // Scheduled as a real agent process is.
+    robowire_proto::transport::run_as_batch()?;
     let ep = Endpoint::create(domain, &services::agent_node(id))?;
     let obs = ep.inlet(&services::observations(id), Shape::one_to_one())?;
     let inbox = ep.inlet(&services::inbox(id), Shape::one_to_one())?;

@@ -173,6 +173,8 @@ pub fn broker(dir: &Path, agents: usize) -> Result<()> {
 
 /// One agent side.
 pub fn agent(dir: &Path, id: AgentId) -> Result<()> {
+    // Scheduled as a real agent process is.
+    robowire_proto::transport::run_as_batch()?;
     let sock = bind(dir, &format!("agent-{id}"))?;
     let (mut out, mut inb) = (Vec::new(), vec![0u8; 65536]);
     let me = Origin::Agent(id);

@@ -31,7 +31,7 @@ pub use domain::{Domain, Removed, MAX_DOMAIN_LEN, ROOT_BASE};
 pub use endpoint::{state_of, Endpoint, Inlet, Outlet, PeerState, Shape};
 pub use follower::{Follower, FollowerError};
 pub use lock::{lock_dir, DomainLock, LockError};
-pub use process::ProcessMark;
+pub use process::{run_as_batch, ProcessMark};
 use thiserror::Error;
 pub use wake::{
     termination_requested, Bell, Ipc, Ringer, Sleeper, Wake, TIMER_EVENT, TIMER_PERIOD,

@@ -9,6 +9,21 @@
 //! from a later one that was given the same pid; a zombie (dead, not yet reaped by its parent)
 //! counts as dead.
 
+/// Makes the calling thread, and every thread it starts afterwards, a batch thread
+/// (`SCHED_BATCH`): one that, woken, never preempts the thread running on its core but waits
+/// for that one's turn to end. An agent process runs so: the world wakes every agent of a tick
+/// one after the other, and a woken agent that preempted it would hold up the wake-ups of all
+/// the agents after it for the length of its step. Any process may choose it (no privilege).
+pub fn run_as_batch() -> std::io::Result<()> {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: a system call on the calling thread (pid 0) with a valid parameter.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_BATCH, &param) } == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
 /// A peer process as first seen: its pid and its start time (in clock ticks since boot).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ProcessMark {
@@ -80,6 +95,22 @@ impl ProcessMark {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_batch_thread_and_the_threads_it_starts_are_batch_threads() {
+        // SAFETY: a query about the calling thread.
+        let policy = || unsafe { libc::sched_getscheduler(0) };
+        let (mine, child) = std::thread::spawn(move || {
+            run_as_batch().unwrap();
+            let child = std::thread::spawn(policy).join().unwrap();
+            (policy(), child)
+        })
+        .join()
+        .unwrap();
+        assert_eq!(mine, libc::SCHED_BATCH);
+        assert_eq!(child, libc::SCHED_BATCH);
+        assert_eq!(policy(), libc::SCHED_OTHER, "only the thread that asked");
+    }
 
     // A real line from /proc/<pid>/stat, with a command name holding a space and a ')'.
     const LINE: &str = "4242 (robo wire) x) S 1 4242 4242 0 -1 4194560 1052 0 0 0 3 1 0 0 20 0 \
