@@ -310,8 +310,6 @@ impl BenchCmd {
         Ok(std::process::ExitCode::SUCCESS)
     }
 
-    /// Per agent count: the barriers once, then a row per workload beside them; then the
-    /// large row.
     /// The floors of the sharing rows (`--sharing-maps`), each checked; none with
     /// `--only-hosts`, or when the default `maps/corpus` is not here.
     fn sharing_floors(&self) -> Result<Option<Vec<PathBuf>>> {
@@ -326,18 +324,26 @@ impl BenchCmd {
         Ok(Some(crate::cmd::floors::expand(&self.sharing_maps)?))
     }
 
+    /// Per agent count, `repeat` repetitions of the barriers and every workload back to back,
+    /// a row per workload from them; then the large row.
     fn runtime_rows(&self) -> Result<(Vec<runtime::Row>, Option<runtime::LargeRow>)> {
         let all = crate::engine::Threads::new(0)?;
         let mut rows = Vec::new();
         for &n in &self.agents {
-            let (mut br, mut sr) = (Vec::new(), Vec::new());
+            // Each repetition: the barriers, then every workload, back to back.
+            let mut barriers = Vec::new();
+            let mut reps = vec![Vec::new(); self.workloads.len()];
             for _ in 0..self.repeat {
-                br.push(barrier_rate(n, self.barrier_ticks)?);
-                sr.push(socket_rate(n, self.barrier_ticks)?);
+                barriers.push((
+                    barrier_rate(n, self.barrier_ticks)?,
+                    socket_rate(n, self.barrier_ticks)?,
+                ));
+                for (k, &w) in self.workloads.iter().enumerate() {
+                    reps[k].push(runtime::rep(w, n, &all)?);
+                }
             }
-            let barriers = (median(br), median(sr));
-            for &w in &self.workloads {
-                rows.push(runtime::row(w, n, self.repeat, barriers, &all)?);
+            for (k, &w) in self.workloads.iter().enumerate() {
+                rows.push(runtime::row(w, n, &reps[k], &barriers));
                 eprintln!("  N = {n}, {}: done", w.name());
             }
         }

@@ -89,6 +89,12 @@ pub struct Row {
     pub socket_barrier_ticks_per_s: f64,
     /// min(bare barrier, cores × in-process one-thread rate).
     pub ideal_ticks_per_s: f64,
+    /// Full runtime / ideal bound: the median of each repetition's ratio.
+    pub full_over_ideal: f64,
+    /// Full runtime / bare barrier over iceoryx2: the median of each repetition's ratio.
+    pub full_over_bare: f64,
+    /// Bare barrier over iceoryx2 / over sockets: the median of each repetition's ratio.
+    pub iceoryx2_over_sockets: f64,
     /// Ticks the run played.
     pub run_ticks: u64,
     /// Peak RSS of the world process, KiB.
@@ -201,48 +207,64 @@ fn most(
         .unwrap_or(0)
 }
 
-/// The row of `workload` with `n` agents, each run `repeat` times (medians), beside the
-/// barrier figures measured in the same bench run.
-pub fn row(
-    workload: Workload,
-    n: usize,
-    repeat: usize,
-    barriers: (f64, f64),
-    all: &Threads,
-) -> Result<Row> {
+/// One repetition of a row: the full runtime as processes and in-process, measured right
+/// after that repetition's barriers.
+#[derive(Clone, Debug)]
+pub struct Rep {
+    process: f64,
+    in_process: f64,
+    all_cores: f64,
+    ticks: u64,
+    procs: Vec<ProcessRecord>,
+}
+
+/// One repetition of `workload` with `n` agents.
+pub fn rep(workload: Workload, n: usize, all: &Threads) -> Result<Rep> {
     let s = workload.scenario(n)?;
-    let (mut pr, mut ir, mut ar) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut ticks, mut procs) = (0, Vec::new());
-    for _ in 0..repeat {
-        let (p, t, ps) = as_processes(&s)?;
-        (ticks, procs) = (t, ps);
-        pr.push(p);
-        ir.push(rate(&engine::run(&s, Grid::default_floor(), |_| {})?));
-        ar.push(rate(&engine::run_on(
-            &s,
-            Grid::default_floor(),
-            all,
-            |_| {},
-        )?));
-    }
+    let (process, ticks, procs) = as_processes(&s)?;
+    Ok(Rep {
+        process,
+        in_process: rate(&engine::run(&s, Grid::default_floor(), |_| {})?),
+        all_cores: rate(&engine::run_on(&s, Grid::default_floor(), all, |_| {})?),
+        ticks,
+        procs,
+    })
+}
+
+/// The row of `workload` with `n` agents from its repetitions, each beside the barrier figures
+/// (iceoryx2, sockets) measured just before it: rates are medians over the repetitions, the
+/// ratios medians of each repetition's ratio (so that the machine's drift over a bench run,
+/// up to 2× within the hour here, does not set a rate of one minute against one of another).
+pub fn row(workload: Workload, n: usize, reps: &[Rep], barriers: &[(f64, f64)]) -> Row {
     let cores = crate::summary::Machine::here().cores.max(1) as f64;
-    let in_process = median(ir);
-    Ok(Row {
+    let ideal = |r: &Rep, b: f64| b.min(cores * r.in_process);
+    let pairs = || reps.iter().zip(barriers);
+    let of = |f: fn(&Rep) -> f64| median(reps.iter().map(f).collect());
+    let (barrier, sockets) = (
+        median(barriers.iter().map(|b| b.0).collect()),
+        median(barriers.iter().map(|b| b.1).collect()),
+    );
+    let in_process = of(|r| r.in_process);
+    let procs = reps.last().map(|r| r.procs.clone()).unwrap_or_default();
+    Row {
         workload,
         agents: n,
-        process_ticks_per_s: median(pr),
+        process_ticks_per_s: of(|r| r.process),
         in_process_ticks_per_s: in_process,
-        in_process_all_cores_ticks_per_s: median(ar),
-        barrier_ticks_per_s: barriers.0,
-        socket_barrier_ticks_per_s: barriers.1,
-        ideal_ticks_per_s: barriers.0.min(cores * in_process),
-        run_ticks: ticks,
+        in_process_all_cores_ticks_per_s: of(|r| r.all_cores),
+        barrier_ticks_per_s: barrier,
+        socket_barrier_ticks_per_s: sockets,
+        ideal_ticks_per_s: barrier.min(cores * in_process),
+        full_over_ideal: median(pairs().map(|(r, b)| r.process / ideal(r, b.0)).collect()),
+        full_over_bare: median(pairs().map(|(r, b)| r.process / b.0).collect()),
+        iceoryx2_over_sockets: median(barriers.iter().map(|b| b.0 / b.1).collect()),
+        run_ticks: reps.last().map_or(0, |r| r.ticks),
         peak_rss_kib_world: rss_of(&procs, |n| n == "world"),
         peak_rss_kib_broker: rss_of(&procs, |n| n == "broker"),
         peak_rss_kib_agent_max: rss_of(&procs, |n| n.starts_with("agent-")),
         rss_anon_kib_agent_max: most(&procs, |n| n.starts_with("agent-"), |p| p.rss_anon_kib),
         rss_file_kib_agent_max: most(&procs, |n| n.starts_with("agent-"), |p| p.rss_file_kib),
-    })
+    }
 }
 
 /// The large row: [`LARGE_AGENTS`] `frontier` robots without radio on the 256 x 256 scale
@@ -299,9 +321,9 @@ pub fn render(rows: &[Row], large: Option<&LargeRow>) -> String {
             r.barrier_ticks_per_s,
             r.socket_barrier_ticks_per_s,
             r.ideal_ticks_per_s,
-            100.0 * r.process_ticks_per_s / r.ideal_ticks_per_s,
-            100.0 * r.process_ticks_per_s / r.barrier_ticks_per_s,
-            r.barrier_ticks_per_s / r.socket_barrier_ticks_per_s,
+            100.0 * r.full_over_ideal,
+            100.0 * r.full_over_bare,
+            r.iceoryx2_over_sockets,
             r.in_process_all_cores_ticks_per_s * r.agents as f64,
             r.run_ticks,
             mib(r.peak_rss_kib_world),
@@ -341,6 +363,36 @@ pub fn render(rows: &[Row], large: Option<&LargeRow>) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn rep(process: f64, in_process: f64) -> Rep {
+        Rep {
+            process,
+            in_process,
+            all_cores: in_process,
+            ticks: 10,
+            procs: Vec::new(),
+        }
+    }
+
+    /// A ratio pairs each repetition with the barriers measured just before it: a machine that
+    /// sped up between repetitions does not set a slow minute's rate against a fast one's.
+    #[test]
+    fn a_rows_ratios_are_medians_of_each_repetitions_ratio() {
+        let reps = [rep(100.0, 1e9), rep(290.0, 1e9), rep(310.0, 1e9)];
+        let barriers = [(200.0, 100.0), (580.0, 290.0), (320.0, 400.0)];
+        let r = row(Workload::Frontier, 8, &reps, &barriers);
+        assert_eq!(r.process_ticks_per_s, 290.0);
+        assert_eq!(r.barrier_ticks_per_s, 320.0);
+        assert_eq!(r.full_over_ideal, 0.5, "0.5, 0.5 and 0.97; not 290 / 320");
+        assert_eq!(r.full_over_bare, 0.5);
+        assert_eq!(r.iceoryx2_over_sockets, 2.0, "2, 2 and 0.8");
+        // Where cores × the one-thread rate is below the barrier, it is the bound.
+        let cores = crate::summary::Machine::here().cores.max(1) as f64;
+        let slow = [rep(10.0 * cores, 40.0)];
+        let r = row(Workload::Frontier, 8, &slow, &[(1e9, 1.0)]);
+        assert_eq!(r.ideal_ticks_per_s, 40.0 * cores);
+        assert_eq!(r.full_over_ideal, 0.25);
+    }
 
     #[test]
     fn the_rss_slope_is_the_least_squares_line() {
