@@ -84,6 +84,21 @@ fn bad_flags_exit_non_zero_naming_the_value() {
     );
 }
 
+/// A bench asked for no repetition, no tick or no agent says which flag, before it measures
+/// (a median of nothing panicked).
+#[test]
+fn a_bench_with_nothing_to_measure_names_the_flag() {
+    for (flag, value, named) in [
+        ("--repeat", "0", "'0'"),
+        ("--barrier-ticks", "0", "'0'"),
+        ("--pingpong-iters", "0", "'0'"),
+        ("--agents", "8,0", "'0'"),
+        ("--agents", "2000", "'2000'"),
+    ] {
+        fails_naming(&["bench", flag, value], &[flag, named]);
+    }
+}
+
 /// A bench told of floors that are not there says so before it measures anything (the rows
 /// would take minutes, and be lost).
 #[test]

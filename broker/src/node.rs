@@ -323,8 +323,8 @@ impl Ticks {
         if have < live && o.since.elapsed() < deadline {
             return Ok(false);
         }
-        // Debug level: a span at the default level cost an agent process as much as its
-        // robot's step; every warning inside carries its tick.
+        // Debug level: a span a tick at the default level cost an agent process as much as
+        // its robot's step; every warning inside carries its tick.
         let _span = debug_span!("tick", tick = t.0).entered();
         let arrived: Vec<(AgentId, AgentStep)> = self
             .steps

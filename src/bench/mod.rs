@@ -23,7 +23,8 @@ use std::time::Duration;
 #[derive(Args, Debug)]
 pub struct BenchCmd {
     /// Agent counts to measure, comma-separated
-    #[arg(long, default_value = "1,8,32,64,128", value_delimiter = ',')]
+    #[arg(long, default_value = "1,8,32,64,128", value_delimiter = ',',
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1024))]
     agents: Vec<usize>,
     /// Workloads of the runtime rows, comma-separated: frontier (the default floor without
     /// radio) and default (the embedded default scenario, at most 300 ticks)
@@ -36,13 +37,13 @@ pub struct BenchCmd {
     #[arg(long)]
     no_hosts: bool,
     /// Ticks of each bare-barrier measurement
-    #[arg(long, default_value_t = 5000)]
+    #[arg(long, default_value_t = 5000, value_parser = clap::builder::RangedU64ValueParser::<u64>::new().range(1..))]
     barrier_ticks: u64,
     /// Round trips of each ping-pong measurement
-    #[arg(long, default_value_t = 20000)]
+    #[arg(long, default_value_t = 20000, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pingpong_iters: usize,
     /// Repetitions of each measurement; the median is reported
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     repeat: usize,
     /// Also write the figures as JSON to this file
     #[arg(long, value_name = "FILE")]

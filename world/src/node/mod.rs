@@ -268,8 +268,8 @@ impl Run<'_> {
             *wall = started.elapsed().as_secs_f64();
             let t = self.world.tick();
             let report = {
-                // Debug level: a span at the default level cost an agent process as much as its
-                // robot's step; every warning inside carries its tick.
+                // Debug level: a span a tick at the default level cost an agent process as much as
+                // its robot's step; every warning inside carries its tick.
                 let _span = debug_span!("tick", tick = t.0).entered();
                 self.play(sleeper, t)?
             };
