@@ -253,6 +253,11 @@ mod tests {
             r#"{"tick":1,"frames":[{"from":2,"bytes":[1,300]}]}"#
         )
         .is_err());
+        let twice = r#"{"tick":1,"frames":[{"from":2,"from":3,"bytes":[]}]}"#;
+        let e = serde_json::from_str::<Inbox>(twice)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("duplicate field `from`"), "{e}");
     }
 
     /// An inbox read off the wire holds its frames in one block, each with its own sender and

@@ -142,7 +142,8 @@ impl<'de> Visitor<'de> for OneSeed<'_> {
                     map.next_value_seed(Append(&mut *self.0))?;
                     bytes = true;
                 }
-                "from" | "bytes" => return Err(A::Error::custom(format!("duplicate `{key}`"))),
+                "from" => return Err(A::Error::duplicate_field("from")),
+                "bytes" => return Err(A::Error::duplicate_field("bytes")),
                 other => return Err(A::Error::unknown_field(other, FIELDS)),
             }
         }
