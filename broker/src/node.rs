@@ -45,6 +45,9 @@ pub struct BrokerNodeConfig {
     /// Resume from this checkpoint file if it exists, and write it (atomically) after every
     /// this many ticks (what `run --restart` asks).
     pub checkpoint: Option<(std::path::PathBuf, u64)>,
+    /// How long to poll for the next tick or its steps before blocking
+    /// ([`robowire_proto::transport::Spin`]).
+    pub spin: std::time::Duration,
 }
 
 /// Where and how often the broker writes its checkpoint, and what names its run.
@@ -184,7 +187,7 @@ pub fn serve(
             &ep,
             &mut ports,
             &mut core,
-            (follower, sleeper),
+            (follower, sleeper, cfg.spin),
             &mut watch,
             cfg.fault,
             saver.as_ref(),
@@ -197,7 +200,7 @@ fn main(
     ep: &Endpoint,
     ports: &mut Ports,
     core: &mut Broker,
-    (mut follower, sleeper): (Follower, &Sleeper<'_>),
+    (mut follower, sleeper, spin): (Follower, &Sleeper<'_>, std::time::Duration),
     watch: &mut Option<&mut Watch<'_>>,
     fault: Option<robowire_proto::fault::FaultAt>,
     saver: Option<&Saver>,
@@ -206,6 +209,7 @@ fn main(
         fault,
         ..Ticks::default()
     };
+    let mut spin = robowire_proto::transport::Spin::new(spin);
     loop {
         follower.hello(&mut ports.to_world, &ports.world_wake);
         // The world's word first: it is published before any step of its tick.
@@ -215,6 +219,10 @@ fn main(
         }
         ticks.read_steps(ports)?;
         if ticks.close_if_due(ports, core, (&mut follower, saver), watch)? {
+            spin.restart();
+            continue;
+        }
+        if ticks.closed > Tick(0) && spin.again() {
             continue;
         }
         let timeout = match &ticks.open {

@@ -18,6 +18,14 @@ pub const POLL: Duration = Duration::from_millis(20);
 /// and paces its hellos; a 20 ms timer in each of 128 agents woke them 6 400 times a second,
 /// about one wake-up in six of a run at 250 ticks/s.
 pub const AGENT_TIMER: Duration = Duration::from_millis(100);
+/// The default spin budget, in µs, of the world and the broker ([`crate::transport::Spin`]):
+/// after handing a tick's work on, each polls (yielding the CPU to whoever can run) this long
+/// before it blocks. Blocking costs more than the wait it saves when the CPU the answer will
+/// come from, or its own, goes idle meanwhile: the wake-up then has to bring an idle CPU back
+/// (on a virtual machine, an exit to the hypervisor), tens of µs, as long as a whole step of
+/// an 8-robot tick. Half a millisecond covers the waits of the ticks of up to 32 robots on 2
+/// cores (see docs/tuning.md for the budgets measured); a longer wait blocks after it.
+pub const SPIN_US: u64 = 500;
 /// How often a process says hello while it waits to be taken into the run.
 pub const HELLO_EVERY: Duration = Duration::from_millis(100);
 /// How often an idle broker or agent checks that the world is still there.

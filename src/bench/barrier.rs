@@ -14,7 +14,7 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::services;
 use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
 use robowire_proto::transport::{
-    Countdown, Domain, Endpoint, Inlet, Outlet, Ringer, Shape, Sleeper, Wake,
+    Countdown, Domain, Endpoint, Inlet, Outlet, Ringer, Shape, Sleeper, Spin, Wake,
 };
 use robowire_proto::world_to_agent::{Neighbour, Observation};
 use robowire_proto::world_to_broker::TickStart;
@@ -22,12 +22,15 @@ use std::time::{Duration, Instant};
 
 const POLL: Duration = Duration::from_millis(20);
 
-fn env(from: Origin, tick: u64, body: Message) -> Envelope {
+/// An envelope from this process. The pid is read once, as the runtime's nodes do: glibc does
+/// not cache `getpid`, and a system call per message would weigh on the barrier's floor.
+pub fn env(from: Origin, tick: u64, body: Message) -> Envelope {
+    static PID: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
     Envelope {
         from,
         tick: Tick(tick),
         seq: 0,
-        pid: std::process::id(),
+        pid: *PID.get_or_init(std::process::id),
         host: 0,
         body,
     }
@@ -66,7 +69,7 @@ pub fn dummy_observation(t: u64) -> Observation {
 }
 
 /// The world side: plays `ticks` ticks and returns the tick rate.
-pub fn world(domain: &Domain, agents: usize, ticks: u64) -> Result<f64> {
+pub fn world(domain: &Domain, agents: usize, ticks: u64, spin: Duration) -> Result<f64> {
     let ep = Endpoint::create(domain, services::WORLD_NODE)?;
     let ids = || (0..agents as u16).map(AgentId);
     let mut w = BareWorld {
@@ -81,6 +84,7 @@ pub fn world(domain: &Domain, agents: usize, ticks: u64) -> Result<f64> {
         from_broker: ep.inlet(services::BROKER_TO_WORLD, Shape::one_to_one())?,
         broker_wake: ep.ringer(services::BROKER_WAKE, wake_peers(agents))?,
         steps: ep.inlet(services::STEPS, Shape::many_to_few(agents))?,
+        spin: Spin::new(spin),
     };
     let bell = ep.bell(services::WORLD_WAKE, wake_peers(agents))?;
     bell.with_sleeper(|sleeper| -> Result<f64> {
@@ -104,6 +108,7 @@ struct BareWorld {
     to_broker: Outlet,
     from_broker: Inlet,
     broker_wake: Ringer,
+    spin: Spin,
 }
 
 impl BareWorld {
@@ -160,6 +165,7 @@ impl BareWorld {
             o.send(&env(Origin::World, t, m))?;
             r.ring()?;
         }
+        self.spin.restart();
         loop {
             // The world reads (and drops) the steps, as the real one does every tick, so its
             // queue never fills.
@@ -174,6 +180,9 @@ impl BareWorld {
                         return Ok(());
                     }
                 }
+            }
+            if self.spin.again() {
+                continue;
             }
             if sleeper.sleep(POLL)? == Wake::Terminate {
                 bail!("terminated");
@@ -196,7 +205,7 @@ impl BareWorld {
 }
 
 /// The broker side.
-pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
+pub fn broker(domain: &Domain, agents: usize, spin: Duration) -> Result<()> {
     let ep = Endpoint::create(domain, services::BROKER_NODE)?;
     let from_world = ep.inlet(services::WORLD_TO_BROKER, Shape::one_to_one())?;
     let mut to_world = ep.outlet(services::BROKER_TO_WORLD, Shape::one_to_one())?;
@@ -213,6 +222,7 @@ pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
         let mut ahead = 0usize;
         let mut joined = false;
         let mut last_hello = Instant::now() - Duration::from_secs(1);
+        let mut spin = Spin::new(spin);
         loop {
             if !joined && last_hello.elapsed() > Duration::from_millis(100) {
                 last_hello = Instant::now();
@@ -260,6 +270,11 @@ pub fn broker(domain: &Domain, agents: usize) -> Result<()> {
             if current > 0 && got == agents {
                 close(current, &mut inboxes, &mut to_world, &world_wake)?;
                 got = 0;
+                // As the real broker: it polls for the next tick before it blocks.
+                spin.restart();
+                continue;
+            }
+            if joined && spin.again() {
                 continue;
             }
             if sleeper.sleep(POLL)? == Wake::Terminate {

@@ -129,7 +129,8 @@ fn one_run(s: &Scenario, remote: u16) -> Result<(f64, u64, Vec<f64>, Option<RttR
     };
     let other = (remote > 0).then(|| other_host(&dir, Duration::from_secs(300)));
     let log = Some("info,robowire_world::node=debug");
-    let r = super::runtime::launched(s, (&dir, &name), args.check(s.agents, &name)?, log);
+    let spin = robowire_proto::services::SPIN_US;
+    let r = super::runtime::launched(s, (&dir, &name), args.check(s.agents, &name)?, log, spin);
     if let Some(t) = other {
         t.join()
             .map_err(|_| anyhow::anyhow!("the other host's thread panicked"))??;

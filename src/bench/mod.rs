@@ -42,6 +42,11 @@ pub struct BenchCmd {
     /// Round trips of each ping-pong measurement
     #[arg(long, default_value_t = 20000, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pingpong_iters: usize,
+    /// Microseconds the world and the broker poll before they block, in the runtime rows and
+    /// the iceoryx2 barrier (as `robowire run --spin-us`), 0..=100000
+    #[arg(long, value_name = "US", default_value_t = robowire_proto::services::SPIN_US,
+          value_parser = clap::value_parser!(u64).range(0..=100_000))]
+    spin_us: u64,
     /// Repetitions of each measurement; the median is reported
     #[arg(long, default_value_t = 3, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     repeat: usize,
@@ -85,6 +90,8 @@ pub struct BenchNodeCmd {
     cpu: Option<usize>,
     #[arg(long, default_value_t = 10000)]
     iters: usize,
+    #[arg(long, default_value_t = 0)]
+    spin_us: u64,
 }
 
 impl BenchNodeCmd {
@@ -96,9 +103,13 @@ impl BenchNodeCmd {
         let domain =
             || Domain::new(&self.domain).with_context(|| format!("--domain {}", self.domain));
         let dir = || self.dir.clone().context("--dir is needed");
+        let spin = Duration::from_micros(self.spin_us);
         match self.role.as_str() {
-            "barrier-world" => println!("{}", barrier::world(&domain()?, self.agents, self.ticks)?),
-            "barrier-broker" => barrier::broker(&domain()?, self.agents)?,
+            "barrier-world" => println!(
+                "{}",
+                barrier::world(&domain()?, self.agents, self.ticks, spin)?
+            ),
+            "barrier-broker" => barrier::broker(&domain()?, self.agents, spin)?,
             "barrier-agent" => barrier::agent(&domain()?, self.agents, AgentId(self.id))?,
             "socket-world" => println!("{}", sockets::world(&dir()?, self.agents, self.ticks)?),
             "socket-broker" => sockets::broker(&dir()?, self.agents)?,
@@ -158,7 +169,7 @@ fn measure(sides: Vec<Vec<String>>, main: Vec<String>) -> Result<String> {
 
 use runtime::median;
 
-fn barrier_rate(agents: usize, ticks: u64) -> Result<f64> {
+fn barrier_rate(agents: usize, ticks: u64, spin_us: u64) -> Result<f64> {
     let d = Domain::new(&Domain::unique_name("bar"))?;
     let common = |role: &str| {
         vec![
@@ -169,14 +180,16 @@ fn barrier_rate(agents: usize, ticks: u64) -> Result<f64> {
             s(agents),
         ]
     };
-    let mut sides = vec![common("barrier-broker")];
+    let mut broker = common("barrier-broker");
+    broker.extend([s("--spin-us"), s(spin_us)]);
+    let mut sides = vec![broker];
     for i in 0..agents {
         let mut a = common("barrier-agent");
         a.extend([s("--id"), s(i)]);
         sides.push(a);
     }
     let mut main = common("barrier-world");
-    main.extend([s("--ticks"), s(ticks)]);
+    main.extend([s("--ticks"), s(ticks), s("--spin-us"), s(spin_us)]);
     let r = measure(sides, main);
     let _ = d.remove_leftovers();
     Ok(r?.parse()?)
@@ -336,11 +349,11 @@ impl BenchCmd {
             let mut reps = vec![Vec::new(); self.workloads.len()];
             for _ in 0..self.repeat {
                 barriers.push((
-                    barrier_rate(n, self.barrier_ticks)?,
+                    barrier_rate(n, self.barrier_ticks, self.spin_us)?,
                     socket_rate(n, self.barrier_ticks)?,
                 ));
                 for (k, &w) in self.workloads.iter().enumerate() {
-                    reps[k].push(runtime::rep(w, n, &all)?);
+                    reps[k].push(runtime::rep(w, n, &all, self.spin_us)?);
                 }
             }
             for (k, &w) in self.workloads.iter().enumerate() {

@@ -154,6 +154,7 @@ pub fn launched(
     (dir, name): (&std::path::Path, &str),
     remote: Option<launcher::Remote>,
     world_log: Option<&str>,
+    spin_us: u64,
 ) -> Result<WorldResult> {
     let finished = launcher::launch(
         &Launch {
@@ -168,6 +169,7 @@ pub fn launched(
             remote,
             world_log,
             record_every: None,
+            spin_us,
         },
         |_| {},
     )?;
@@ -180,9 +182,9 @@ pub fn launched(
 }
 
 /// One run as processes: its tick rate, ticks and the processes' records.
-fn as_processes(s: &Scenario) -> Result<(f64, u64, Vec<ProcessRecord>)> {
+fn as_processes(s: &Scenario, spin_us: u64) -> Result<(f64, u64, Vec<ProcessRecord>)> {
     let (dir, name) = bench_dir(s, "bnc")?;
-    let r = launched(s, (&dir, &name), None, None)?;
+    let r = launched(s, (&dir, &name), None, None, spin_us)?;
     let procs: Vec<ProcessRecord> =
         serde_json::from_str(&std::fs::read_to_string(dir.join("processes.json"))?)?;
     let _ = std::fs::remove_dir_all(&dir);
@@ -219,9 +221,9 @@ pub struct Rep {
 }
 
 /// One repetition of `workload` with `n` agents.
-pub fn rep(workload: Workload, n: usize, all: &Threads) -> Result<Rep> {
+pub fn rep(workload: Workload, n: usize, all: &Threads, spin_us: u64) -> Result<Rep> {
     let s = workload.scenario(n)?;
-    let (process, ticks, procs) = as_processes(&s)?;
+    let (process, ticks, procs) = as_processes(&s, spin_us)?;
     Ok(Rep {
         process,
         in_process: rate(&engine::run(&s, Grid::default_floor(), |_| {})?),

@@ -32,17 +32,7 @@ fn send(
     t: u64,
     body: Message,
 ) -> Result<()> {
-    codec::encode(
-        &Envelope {
-            from,
-            tick: Tick(t),
-            seq: 0,
-            pid: std::process::id(),
-            host: 0,
-            body,
-        },
-        buf,
-    );
+    codec::encode(&super::barrier::env(from, t, body), buf);
     // The receiver may not be bound yet during start-up: retry briefly.
     for _ in 0..2000 {
         if sock.send_to(buf, to).is_ok() {

@@ -46,6 +46,11 @@ pub struct ProcessArgs {
     #[arg(long, value_name = "S", default_value_t = 30,
           value_parser = clap::value_parser!(u64).range(1..=3600))]
     pub startup_timeout_s: u64,
+    /// Microseconds the world and the broker poll for a tick's answers, yielding the CPU,
+    /// before they block (0: block at once), 0..=100000
+    #[arg(long, value_name = "US", default_value_t = robowire_proto::services::SPIN_US,
+          value_parser = clap::value_parser!(u64).range(0..=100_000))]
+    pub spin_us: u64,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
 }
@@ -149,6 +154,7 @@ impl WorldCmd {
             startup_timeout: Duration::from_secs(self.common.startup_timeout_s),
             without_broker: self.without_broker,
             progress_every: (self.progress_ms > 0).then(|| Duration::from_millis(self.progress_ms)),
+            spin: Duration::from_micros(self.common.spin_us),
         };
         let mut sink = crate::record::Sink::open(self.common.record_file("world").as_deref())?;
         let on = sink.is_on();
@@ -283,6 +289,7 @@ impl BrokerCmd {
                 startup_timeout: Duration::from_secs(self.common.startup_timeout_s),
                 fault: fault_at(self.sigkill_at_tick, Fault::Kill),
                 checkpoint: self.checkpoint.map(|p| (p, self.checkpoint_every)),
+                spin: Duration::from_micros(self.common.spin_us),
             },
             watch,
         );

@@ -52,6 +52,11 @@ pub struct RunCmd {
     /// backoff, an agent resuming from its checkpoint (written every 50 ticks)
     #[arg(long, value_name = "POLICY", default_value = "never", value_parser = parse_restart)]
     restart: RestartPolicy,
+    /// Microseconds the world and the broker poll for a tick's answers, yielding the CPU,
+    /// before they block (0: block at once), 0..=100000
+    #[arg(long, value_name = "US", default_value_t = robowire_proto::services::SPIN_US,
+          value_parser = clap::value_parser!(u64).range(0..=100_000))]
+    spin_us: u64,
     /// Seconds the world waits for every process to join, 1..=3600
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..=3600))]
     startup_timeout_s: u64,
@@ -288,6 +293,7 @@ impl RunCmd {
                     r
                 }),
                 world_log: None,
+                spin_us: self.spin_us,
             },
             |p| console.update(p.tick, p.coverage, p.live),
         )?;

@@ -12,6 +12,8 @@ pub(super) fn common_args(l: &Launch<'_>, log: &str) -> Vec<String> {
         l.domain.name().to_string(),
         "--log".into(),
         l.run_dir.join(log).display().to_string(),
+        "--spin-us".into(),
+        l.spin_us.to_string(),
     ];
     let name = log.trim_end_matches(".jsonl");
     // A fault strikes inside its process at exactly its tick (the earliest, if several).

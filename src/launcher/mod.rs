@@ -58,6 +58,8 @@ pub struct Launch<'a> {
     pub remote: Option<Remote>,
     /// The world's `RUST_LOG` filter, if not the default (the bench reads its per-tick lines).
     pub world_log: Option<&'a str>,
+    /// `--spin-us` of the world and the broker.
+    pub spin_us: u64,
 }
 
 /// The part of `run.mcap` process `name` (`world`, `broker`, `agent-<i>`) records.

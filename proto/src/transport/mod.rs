@@ -34,7 +34,7 @@ pub use lock::{lock_dir, DomainLock, LockError};
 pub use process::{run_as_batch, ProcessMark};
 use thiserror::Error;
 pub use wake::{
-    termination_requested, Bell, Ipc, Ringer, Sleeper, Wake, TIMER_EVENT, TIMER_PERIOD,
+    termination_requested, Bell, Ipc, Ringer, Sleeper, Spin, Wake, TIMER_EVENT, TIMER_PERIOD,
 };
 
 /// A failure of the transport, with the service or node it concerns.

@@ -239,3 +239,57 @@ impl Ringer {
             })
     }
 }
+
+/// Polling before blocking, for a process on a tick's critical path: while the budget since
+/// the last [`Spin::restart`] lasts, [`Spin::again`] yields the CPU once (to any runnable
+/// process, such as an agent) and says to look again instead of sleeping.
+#[derive(Clone, Copy, Debug)]
+pub struct Spin {
+    budget: Duration,
+    since: std::time::Instant,
+}
+
+impl Spin {
+    /// A spin of at most `budget` per restart (zero: never).
+    pub fn new(budget: Duration) -> Spin {
+        Spin {
+            budget,
+            since: std::time::Instant::now(),
+        }
+    }
+
+    /// Starts the budget again: the process just handed work on and waits for the answer.
+    pub fn restart(&mut self) {
+        self.since = std::time::Instant::now();
+    }
+
+    /// True (after one `sched_yield`) while the budget lasts; then false: block.
+    pub fn again(&self) -> bool {
+        if self.budget.is_zero() || self.since.elapsed() >= self.budget {
+            return false;
+        }
+        std::thread::yield_now();
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Spin;
+    use std::time::{Duration, Instant};
+
+    #[test]
+    fn a_spin_polls_until_its_budget_is_spent_and_again_after_a_restart() {
+        assert!(!Spin::new(Duration::ZERO).again(), "zero: block at once");
+        let mut s = Spin::new(Duration::from_millis(20));
+        let t = Instant::now();
+        let mut looks = 0;
+        while s.again() {
+            looks += 1;
+        }
+        assert!(looks > 0 && t.elapsed() >= Duration::from_millis(20));
+        assert!(!s.again(), "spent");
+        s.restart();
+        assert!(s.again(), "a restart gives the whole budget back");
+    }
+}

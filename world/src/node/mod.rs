@@ -22,7 +22,7 @@ use robowire_proto::services;
 use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
 use robowire_proto::transport::{
     state_of, Countdown, Domain, Endpoint, Inlet, Outlet, PeerState, ProcessMark, Ringer, Shape,
-    Sleeper, TransportError, Wake,
+    Sleeper, Spin, TransportError, Wake,
 };
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::{BTreeMap, BTreeSet};
@@ -50,6 +50,8 @@ pub struct WorldNodeConfig {
     pub progress_every: Option<Duration>,
     /// The floor.
     pub grid: Grid,
+    /// How long to poll for a tick's answers before blocking ([`Spin`]).
+    pub spin: Duration,
 }
 
 /// Why the world process failed.
@@ -142,6 +144,8 @@ struct Run<'a> {
     /// Live agents whose process was replaced by a new one during the tick.
     replaced: BTreeSet<AgentId>,
     last_peer_check: Instant,
+    /// Polls before blocking while a tick's answers are due.
+    spin: Spin,
     /// The broker's `MediumDone` of the tick being played.
     last_done: Option<MediumDone>,
     /// Every tick's row so far.
@@ -205,6 +209,7 @@ pub fn serve<'a>(
         broker_mark: None,
         replaced: BTreeSet::new(),
         last_peer_check: Instant::now(),
+        spin: Spin::new(cfg.spin),
         last_done: None,
         series: Timeseries::default(),
         paths: Paths::default(),
@@ -516,6 +521,7 @@ impl Run<'_> {
         let broker_deadline = started + Duration::from_millis(2 * deadline_ms);
         let own_deadline = started + Duration::from_millis(deadline_ms);
         let mut actions: BTreeMap<AgentId, Command> = BTreeMap::new();
+        self.spin.restart();
         loop {
             if self.broker_alive && with_broker {
                 let mut done = None;
@@ -546,6 +552,9 @@ impl Run<'_> {
                 && (actions.len() == live.len() || Instant::now() >= own_deadline)
             {
                 return Ok(actions);
+            }
+            if self.spin.again() {
+                continue;
             }
             if sleeper.sleep(POLL)? == Wake::Terminate {
                 return Err(WorldNodeError::Terminated(t.0));
