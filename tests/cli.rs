@@ -94,8 +94,22 @@ fn a_bench_with_nothing_to_measure_names_the_flag() {
         ("--pingpong-iters", "0", "'0'"),
         ("--agents", "8,0", "'0'"),
         ("--agents", "2000", "'2000'"),
+        ("--spin-us", "100001", "'100001'"),
     ] {
         fails_naming(&["bench", flag, value], &[flag, named]);
+    }
+}
+
+/// A spin budget out of range is refused by every command that takes one, naming the flag.
+#[test]
+fn a_spin_budget_out_of_range_names_the_flag() {
+    for cmd in ["run", "world", "broker"] {
+        let mut args = vec![cmd, "--spin-us", "100001"];
+        if cmd != "run" {
+            args.extend(["--domain", "d"]);
+        }
+        fails_naming(&args, &["--spin-us", "'100001'"]);
+        fails_naming(&[cmd, "--spin-us=-1"], &["--spin-us", "'-1'"]);
     }
 }
 
