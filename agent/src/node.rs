@@ -9,13 +9,11 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
 use robowire_proto::transport::{
-    Countdown, Domain, Endpoint, Follower, Inlet, Outlet, Ringer, Shape,
+    Countdown, Domain, Endpoint, Follower, GateWait, Inlet, Outlet, Ringer, Shape,
 };
 use robowire_proto::world_to_agent::Observation;
 use std::collections::BTreeMap;
 use tracing::{debug, debug_span, info, info_span, warn};
-
-use robowire_proto::services::{HELLO_EVERY, POLL};
 
 /// What an agent process needs.
 #[derive(Clone, Debug)]
@@ -28,8 +26,6 @@ pub struct AgentNodeConfig {
     pub id: AgentId,
     /// Notifier bound of the world's and broker's wake-up events (must match the world's).
     pub wake_peers: usize,
-    /// Notifier bound of the agent's own wake-up event (must match the world's).
-    pub own_wake_peers: usize,
     /// How long it waits for a world to take it into a run before it gives up.
     pub startup_timeout: std::time::Duration,
     /// Fault injection: the process ends itself (abort or SIGKILL, no cleanup) on reaching
@@ -93,16 +89,16 @@ pub fn serve(
     if let Some((path, _)) = &cfg.checkpoint {
         resume(&mut shell.core, path, digest)?;
     }
-    let bell = ep
-        .bell(&services::agent_wake(id), cfg.own_wake_peers)?
-        .with_timer(services::AGENT_TIMER);
+    // The world wakes all its agents at once through the host's gate.
+    let mut gate = GateWait::new(&cfg.domain);
     if let Some(f) = cfg.fault.filter(|f| f.tick == 0) {
         // Tick 0 is start-up: the process dies with its services open, before its hello.
         warn!(fault = f.fault.name(), "fault_injected_in_start_up");
         f.strike();
     }
-    bell.with_sleeper(|sleeper| loop {
+    loop {
         shell.follower.hello(&mut shell.steps, &shell.world_wake);
+        let seen = gate.look();
         match shell.read_observations()? {
             Read::Shutdown(reason) => {
                 shell.shut_down(&reason, cfg.samples_out.as_deref());
@@ -131,14 +127,12 @@ pub fn serve(
             }
             Read::Observation(_) | Read::Nothing => {}
         }
-        let timeout = if shell.follower.joined() {
-            POLL
-        } else {
-            HELLO_EVERY.min(POLL * 5)
-        };
+        // An agent's waits have no deadline of their own (the world and the broker keep the
+        // tick's): the timeout only bounds what a lost wake-up costs and paces the hellos.
+        let wake = gate.wait(seen, services::AGENT_TIMER)?;
         let last = shell.last_tick.0;
-        shell.follower.sleep(&ep, sleeper, timeout, last)?;
-    })?
+        shell.follower.woke(&ep, wake, last)?;
+    }
 }
 
 /// The agent process's ports and state.

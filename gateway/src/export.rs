@@ -11,8 +11,8 @@
 use crate::route::{check, Drop, Kind, Service};
 use crate::GatewayError;
 use robowire_proto::ids::AgentId;
-use robowire_proto::services::{self, AGENT_WAKE_PEERS};
-use robowire_proto::transport::{Domain, Endpoint, Inlet, Shape, Wake};
+use robowire_proto::services;
+use robowire_proto::transport::{Domain, Endpoint, GateWait, Inlet, Shape, Wake};
 use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc, RwLock};
@@ -174,35 +174,35 @@ fn put(ctx: &Ctx, publisher: &zenoh::pubsub::Publisher<'static>, bytes: Vec<u8>)
     }
 }
 
-/// Hub: a remote agent's inbox and observations, woken by the agent's wake-up.
+/// Hub: a remote agent's inbox and observations, woken by the world's gate as the agent
+/// would be.
 fn agent(a: AgentId, ctx: &Ctx, stop: &AtomicBool, ready: &Ready) -> Result<(), GatewayError> {
     let ep = Endpoint::join(&ctx.domain, &format!("gateway.out-{a}"))?;
     let inbox = ep.inlet(&services::inbox(a), Shape::one_to_one())?;
     let obs = ep.inlet(&services::observations(a), Shape::one_to_one())?;
-    let bell = ep.bell(&services::agent_wake(a), AGENT_WAKE_PEERS)?;
+    let mut gate = GateWait::new(&ctx.domain);
     let to_inbox = publisher(ctx, Service::Inbox(a))?;
     let to_obs = publisher(ctx, Service::Observations(a))?;
-    bell.with_sleeper(|sleeper| {
-        let _ = ready.send(Ok(()));
-        let (mut inboxes, mut observations) = (Vec::new(), Vec::new());
-        while !stop.load(Ordering::Relaxed) {
-            // Inbox, observations, inbox again: an observation is published after its tick's
-            // inbox, so every inbox that precedes a drained observation goes out before it.
-            drain(ctx, &inbox, Service::Inbox(a), &mut inboxes);
-            drain(ctx, &obs, Service::Observations(a), &mut observations);
-            drain(ctx, &inbox, Service::Inbox(a), &mut inboxes);
-            for (_, _, b) in inboxes.drain(..) {
-                put(ctx, &to_inbox, b);
-            }
-            for (_, _, b) in observations.drain(..) {
-                put(ctx, &to_obs, b);
-            }
-            if sleeper.sleep(services::POLL)? == Wake::Terminate {
-                break;
-            }
+    let _ = ready.send(Ok(()));
+    let (mut inboxes, mut observations) = (Vec::new(), Vec::new());
+    while !stop.load(Ordering::Relaxed) {
+        let seen = gate.look();
+        // Inbox, observations, inbox again: an observation is published after its tick's
+        // inbox, so every inbox that precedes a drained observation goes out before it.
+        drain(ctx, &inbox, Service::Inbox(a), &mut inboxes);
+        drain(ctx, &obs, Service::Observations(a), &mut observations);
+        drain(ctx, &inbox, Service::Inbox(a), &mut inboxes);
+        for (_, _, b) in inboxes.drain(..) {
+            put(ctx, &to_inbox, b);
         }
-        Ok(())
-    })?
+        for (_, _, b) in observations.drain(..) {
+            put(ctx, &to_obs, b);
+        }
+        if gate.wait(seen, services::POLL)? == Wake::Terminate {
+            break;
+        }
+    }
+    Ok(())
 }
 
 /// Spoke: the local agents' steps and hellos, woken by the broker's wake-up.

@@ -11,8 +11,8 @@ use crate::export::Counters;
 use crate::route::{check, Drop, Kind, Service};
 use crate::GatewayError;
 use robowire_proto::ids::AgentId;
-use robowire_proto::services::{self, AGENT_WAKE_PEERS};
-use robowire_proto::transport::{Countdown, Domain, Endpoint, Outlet, Ringer, Shape};
+use robowire_proto::services;
+use robowire_proto::transport::{Countdown, Domain, Endpoint, Gate, Outlet, Ringer, Shape};
 use std::cell::RefCell;
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -35,8 +35,10 @@ struct Ports {
     ep: Endpoint,
     /// Hub: one publisher of steps per remote agent (each with its own queue at the world).
     steps: BTreeMap<AgentId, Outlet>,
-    /// Spoke: observations and inbox publishers and the wake-up of each local agent.
-    agents: BTreeMap<AgentId, (Outlet, Outlet, Ringer)>,
+    /// Spoke: observations and inbox publishers of each local agent.
+    agents: BTreeMap<AgentId, (Outlet, Outlet)>,
+    /// Spoke: the host's gate, which the local agents wait on (the shell creates it).
+    gate: Option<Gate>,
     world_wake: Option<Ringer>,
     broker_wake: Option<Ringer>,
     countdown: Option<Countdown>,
@@ -90,7 +92,7 @@ impl Inbound {
                     let broker = self.broker_here.load(Ordering::Relaxed);
                     ports.step((&self.domain, broker), a, kind, bytes)
                 }
-                _ => ports.for_agent(a, kind, bytes),
+                _ => ports.for_agent(&self.domain, a, kind, bytes),
             }
         });
         match result {
@@ -112,6 +114,7 @@ impl Ports {
             world_wake: None,
             broker_wake: None,
             countdown: None,
+            gate: None,
         }
     }
 
@@ -156,24 +159,35 @@ impl Ports {
     }
 
     /// Spoke: the world's observation or the broker's inbox for a local agent; an observation
-    /// (or a shutdown) wakes the agent.
-    fn for_agent(&mut self, a: AgentId, kind: Kind, bytes: &[u8]) -> Result<(), GatewayError> {
+    /// (or a shutdown) opens the host's gate, which wakes the agents.
+    fn for_agent(
+        &mut self,
+        d: &Domain,
+        a: AgentId,
+        kind: Kind,
+        bytes: &[u8],
+    ) -> Result<(), GatewayError> {
         if let std::collections::btree_map::Entry::Vacant(e) = self.agents.entry(a) {
             let obs = self
                 .ep
                 .outlet(&services::observations(a), Shape::one_to_one())?;
             let inbox = self.ep.outlet(&services::inbox(a), Shape::one_to_one())?;
-            let wake = self.ep.ringer(&services::agent_wake(a), AGENT_WAKE_PEERS)?;
-            e.insert((obs, inbox, wake));
+            e.insert((obs, inbox));
         }
-        let Some((obs, inbox, wake)) = self.agents.get_mut(&a) else {
+        let Some((obs, inbox)) = self.agents.get_mut(&a) else {
             return Ok(());
         };
         match kind {
             Kind::Inbox(_) => drop(inbox.send_raw(bytes)?),
             _ => {
                 obs.send_raw(bytes)?;
-                wake.ring()?;
+                if self.gate.is_none() {
+                    self.gate = Gate::open(d).ok();
+                }
+                // No gate yet: the agents look again at their next timeout.
+                if let Some(g) = &self.gate {
+                    g.open_all()?;
+                }
             }
         }
         Ok(())

@@ -37,6 +37,8 @@ struct Shell {
     inbound: Arc<Inbound>,
     proxies_made: u64,
     world_seen: bool,
+    /// Spoke: the gate this host's agents wait on, which a local world would have made.
+    gate: Option<transport::Gate>,
 }
 
 /// Runs the gateway until `stop` is set, a termination signal arrives, or (with `once`) the
@@ -93,6 +95,7 @@ pub fn serve(cfg: &GatewayConfig, stop: &AtomicBool) -> Result<GatewayStats, Gat
         }),
         proxies_made: 0,
         world_seen: false,
+        gate: None,
     };
     shell.run(&rx, stop);
     probe_stop.store(true, Ordering::Relaxed);
@@ -212,6 +215,13 @@ impl Shell {
             exports.insert("relay".into(), Export::Relay);
         }
         self.keep_exports(&exports);
+        // Spoke: the local agents wait on the host's gate, which no world here creates.
+        if !self.table.hub() && !plan.imports.is_empty() && self.gate.is_none() {
+            match transport::Gate::create(&self.cfg.domain) {
+                Ok(g) => self.gate = Some(g),
+                Err(e) => warn!(error = %e, "gateway_gate_failed"),
+            }
+        }
         let broker = self.table.broker_here();
         self.inbound.broker_here.store(broker, Ordering::Relaxed);
         // Hub: a remote agent is served once its export runs. Spoke: once its keys are

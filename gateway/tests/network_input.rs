@@ -8,7 +8,7 @@ use robowire_proto::agent_to_broker::{AgentStep, Hello};
 use robowire_proto::codec::{self, Envelope, Message, Origin};
 use robowire_proto::geom::Action;
 use robowire_proto::ids::{AgentId, Tick};
-use robowire_proto::services::{self, AGENT_WAKE_PEERS};
+use robowire_proto::services;
 use robowire_proto::transport::{Domain, Endpoint, Shape};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -132,7 +132,7 @@ fn bad_bytes_from_the_network_are_counted_and_dropped_and_never_reach_a_robot() 
     let steps = world.inlet(services::STEPS, Shape::many_to_few(4)).unwrap();
     let _obs = world.outlet(&services::observations(AgentId(1)), Shape::one_to_one());
     let _inbox = world.outlet(&services::inbox(AgentId(1)), Shape::one_to_one());
-    let _wake = world.ringer(&services::agent_wake(AgentId(1)), AGENT_WAKE_PEERS);
+    let _gate = robowire_proto::transport::Gate::create(&domain.0).unwrap();
     let _world_wake = world.bell(services::WORLD_WAKE, 16).unwrap();
     let cfg = GatewayConfig {
         domain: domain.0.clone(),

@@ -8,14 +8,11 @@ pub fn wake_peers(agents: usize) -> usize {
     2 * agents + 8
 }
 
-/// Notifier bound of an agent's wake-up event.
-pub const AGENT_WAKE_PEERS: usize = 6;
-
 /// How often a waiting process re-checks its subscribers and (when a tick drags) its peers.
 pub const POLL: Duration = Duration::from_millis(20);
-/// How often an agent's bell timer rings. An agent's waits have no deadline of their own (the
-/// world and the broker keep the tick's), so its timer only bounds what a lost wake-up costs
-/// and paces its hellos; a 20 ms timer in each of 128 agents woke them 6 400 times a second,
+/// The longest an agent waits on its host's gate. An agent's waits have no deadline of their
+/// own (the world and the broker keep the tick's), so this only bounds what a lost wake-up
+/// costs and paces its hellos; 20 ms in each of 128 agents woke them 6 400 times a second,
 /// about one wake-up in six of a run at 250 ticks/s.
 pub const AGENT_TIMER: Duration = Duration::from_millis(100);
 /// The default spin budget, in µs, of the world and the broker ([`crate::transport::Spin`]):
@@ -50,11 +47,6 @@ pub fn observations(agent: AgentId) -> String {
 /// Broker → agent: `Inbox` (pub/sub).
 pub fn inbox(agent: AgentId) -> String {
     format!("robowire/agent/{agent}/inbox")
-}
-
-/// Wakes one agent (event).
-pub fn agent_wake(agent: AgentId) -> String {
-    format!("robowire/agent/{agent}/wake")
 }
 
 /// The node name of the world process.

@@ -1,5 +1,6 @@
 //! The bare lockstep barrier: the same processes, services, messages and wake-ups as a real
-//! run — world → `TickStart` + `Observation` + ring each agent; agent → `AgentStep` + ring the
+//! run — world → `TickStart` + an `Observation` to each agent + one opening of the agents'
+//! gate; agent → `AgentStep` + ring the
 //! broker; broker → `Inbox` for each agent + `MediumDone` + ring the world — but no work: no
 //! world model, no planning, no channel model. Its tick rate is the floor the protocol can
 //! reach on this machine.
@@ -12,9 +13,9 @@ use robowire_proto::codec::{Envelope, Message, Origin};
 use robowire_proto::geom::{Action, Pos};
 use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::services;
-use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
+use robowire_proto::services::wake_peers;
 use robowire_proto::transport::{
-    Countdown, Domain, Endpoint, Inlet, Outlet, Ringer, Shape, Sleeper, Spin, Wake,
+    Countdown, Domain, Endpoint, Gate, GateWait, Inlet, Outlet, Ringer, Shape, Sleeper, Spin, Wake,
 };
 use robowire_proto::world_to_agent::{Neighbour, Observation};
 use robowire_proto::world_to_broker::TickStart;
@@ -77,9 +78,7 @@ pub fn world(domain: &Domain, agents: usize, ticks: u64, spin: Duration) -> Resu
         obs: ids()
             .map(|a| ep.outlet(&services::observations(a), Shape::one_to_one()))
             .collect::<Result<_, _>>()?,
-        rings: ids()
-            .map(|a| ep.ringer(&services::agent_wake(a), AGENT_WAKE_PEERS))
-            .collect::<Result<_, _>>()?,
+        gate: Gate::create(domain)?,
         to_broker: ep.outlet(services::WORLD_TO_BROKER, Shape::one_to_one())?,
         from_broker: ep.inlet(services::BROKER_TO_WORLD, Shape::one_to_one())?,
         broker_wake: ep.ringer(services::BROKER_WAKE, wake_peers(agents))?,
@@ -103,7 +102,7 @@ pub fn world(domain: &Domain, agents: usize, ticks: u64, spin: Duration) -> Resu
 struct BareWorld {
     countdown: Countdown,
     obs: Vec<Outlet>,
-    rings: Vec<Ringer>,
+    gate: Gate,
     steps: Inlet,
     to_broker: Outlet,
     from_broker: Inlet,
@@ -160,11 +159,11 @@ impl BareWorld {
         self.countdown.arm(t, agents as u32);
         self.to_broker
             .send(&env(Origin::World, t, Message::TickStart(start)))?;
-        for (o, r) in self.obs.iter_mut().zip(&self.rings) {
+        for o in self.obs.iter_mut() {
             let m = Message::Observation(dummy_observation(t));
             o.send(&env(Origin::World, t, m))?;
-            r.ring()?;
         }
+        self.gate.open_all()?;
         self.spin.restart();
         loop {
             // The world reads (and drops) the steps, as the real one does every tick, so its
@@ -195,10 +194,10 @@ impl BareWorld {
         let bye = Message::Shutdown {
             reason: "bench over".into(),
         };
-        for (o, r) in self.obs.iter_mut().zip(&self.rings) {
+        for o in self.obs.iter_mut() {
             let _ = o.send(&env(Origin::World, 0, bye.clone()));
-            let _ = r.ring();
         }
+        let _ = self.gate.open_all();
         let _ = self.to_broker.send(&env(Origin::World, 0, bye));
         let _ = self.broker_wake.ring();
     }
@@ -309,62 +308,62 @@ pub fn agent(domain: &Domain, agents: usize, id: AgentId) -> Result<()> {
     let mut steps = ep.outlet(services::STEPS, Shape::many_to_few(agents))?;
     let broker_wake = ep.ringer(services::BROKER_WAKE, wake_peers(agents))?;
     let world_wake = ep.ringer(services::WORLD_WAKE, wake_peers(agents))?;
-    let bell = ep.bell(&services::agent_wake(id), AGENT_WAKE_PEERS)?;
     let me = Origin::Agent(id);
-    bell.with_sleeper(|sleeper| -> Result<()> {
-        let mut countdown = None;
-        let mut joined = false;
-        let mut last_hello = Instant::now() - Duration::from_secs(1);
-        loop {
-            if !joined && last_hello.elapsed() > Duration::from_millis(100) {
-                last_hello = Instant::now();
-                // Not there yet, or busy: the next hello tries again.
-                let _ = steps.send(&env(
-                    me,
-                    0,
-                    Message::Hello(Hello {
-                        scenario: String::new(),
-                    }),
-                ));
-                world_wake.ring()?;
-            }
-            let mut latest = None;
-            while let Some(m) = obs.receive()? {
-                match m {
-                    Ok(Envelope {
-                        body: Message::Observation(o),
-                        ..
-                    }) => latest = Some(o.tick),
-                    Ok(Envelope {
-                        body: Message::Shutdown { .. },
-                        ..
-                    }) => return Ok(()),
-                    _ => {}
-                }
-            }
-            if let Some(t) = latest {
-                joined = true;
-                if countdown.is_none() {
-                    countdown = Some(Countdown::open(domain)?);
-                }
-                while inbox.receive()?.is_some() {}
-                let step = AgentStep {
-                    tick: t,
-                    action: Action::Stay,
-                    frames: Vec::new(),
-                    mode: None,
-                    offsets_known: 0,
-                };
-                steps.send(&env(me, t.0, Message::Step(step)))?;
-                // The broker is woken once a tick, by the step that completes it.
-                if countdown.as_ref().is_some_and(|c| c.count_off(t.0, 1)) {
-                    broker_wake.ring()?;
-                }
-                continue;
-            }
-            if sleeper.sleep(POLL)? == Wake::Terminate {
-                return Ok(());
+    let mut countdown = None;
+    let mut gate = GateWait::new(domain);
+    let mut joined = false;
+    let mut last_hello = Instant::now() - Duration::from_secs(1);
+    loop {
+        if !joined && last_hello.elapsed() > Duration::from_millis(100) {
+            last_hello = Instant::now();
+            // Not there yet, or busy: the next hello tries again.
+            let _ = steps.send(&env(
+                me,
+                0,
+                Message::Hello(Hello {
+                    scenario: String::new(),
+                }),
+            ));
+            world_wake.ring()?;
+        }
+        let seen = gate.look();
+        let mut latest = None;
+        while let Some(m) = obs.receive()? {
+            match m {
+                Ok(Envelope {
+                    body: Message::Observation(o),
+                    ..
+                }) => latest = Some(o.tick),
+                Ok(Envelope {
+                    body: Message::Shutdown { .. },
+                    ..
+                }) => return Ok(()),
+                _ => {}
             }
         }
-    })?
+        if let Some(t) = latest {
+            joined = true;
+            if countdown.is_none() {
+                countdown = Some(Countdown::open(domain)?);
+            }
+            while inbox.receive()?.is_some() {}
+            let step = AgentStep {
+                tick: t,
+                action: Action::Stay,
+                frames: Vec::new(),
+                mode: None,
+                offsets_known: 0,
+            };
+            steps.send(&env(me, t.0, Message::Step(step)))?;
+            // The broker is woken once a tick, by the step that completes it.
+            if countdown.as_ref().is_some_and(|c| c.count_off(t.0, 1)) {
+                broker_wake.ring()?;
+            }
+            continue;
+        }
+        let wake = gate.wait(seen, POLL)?;
+        if wake == Wake::Terminate {
+            return Ok(());
+        }
+    }
 }

@@ -8,7 +8,7 @@ use robowire_agent::node::{self as agent_node, AgentNodeConfig};
 use robowire_broker::node::{self as broker_node, BrokerNodeConfig};
 use robowire_proto::fault::{Fault, FaultAt};
 use robowire_proto::ids::AgentId;
-use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
+use robowire_proto::services::wake_peers;
 use robowire_proto::transport::Domain;
 use robowire_world::node::{self as world_node, WorldNodeConfig};
 use std::path::PathBuf;
@@ -389,7 +389,6 @@ impl AgentCmd {
                 domain,
                 id: AgentId(self.id),
                 wake_peers,
-                own_wake_peers: AGENT_WAKE_PEERS,
                 startup_timeout: Duration::from_secs(self.common.startup_timeout_s),
                 fault: fault_at(self.crash_at_tick, Fault::Abort)
                     .or(fault_at(self.sigkill_at_tick, Fault::Kill)),

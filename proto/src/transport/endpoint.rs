@@ -242,7 +242,6 @@ impl Endpoint {
             service: service.to_string(),
             peers,
             node: self.node.name().to_string(),
-            period: TIMER_PERIOD,
         })
     }
 

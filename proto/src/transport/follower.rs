@@ -147,7 +147,14 @@ impl Follower {
         timeout: Duration,
         last_tick: u64,
     ) -> Result<(), FollowerError> {
-        match sleeper.sleep(timeout)? {
+        let wake = sleeper.sleep(timeout)?;
+        self.woke(ep, wake, last_tick)
+    }
+
+    /// What [`Follower::sleep`] does once its wait ended with `wake`, for a process that waits
+    /// on something other than a bell (an agent on its host's [`super::Gate`]).
+    pub fn woke(&mut self, ep: &Endpoint, wake: Wake, last_tick: u64) -> Result<(), FollowerError> {
+        match wake {
             Wake::Terminate => Err(FollowerError::Terminated),
             Wake::Notified => Ok(()),
             Wake::Timeout => {

@@ -21,6 +21,7 @@ mod countdown;
 mod domain;
 mod endpoint;
 mod follower;
+mod gate;
 mod lock;
 mod process;
 #[cfg(test)]
@@ -30,6 +31,7 @@ pub use countdown::Countdown;
 pub use domain::{Domain, Removed, MAX_DOMAIN_LEN, ROOT_BASE};
 pub use endpoint::{state_of, Endpoint, Inlet, Outlet, PeerState, Shape};
 pub use follower::{Follower, FollowerError};
+pub use gate::{Gate, GateWait};
 pub use lock::{lock_dir, DomainLock, LockError};
 pub use process::{run_as_batch, ProcessMark};
 use thiserror::Error;

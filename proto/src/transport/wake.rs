@@ -57,7 +57,7 @@ mod fast_ipc {
     impl iceoryx2::service::internal::ServiceInternal<Ipc> for Ipc {}
 }
 
-/// How often a bell's timer rings unless [`Bell::with_timer`] says otherwise: the longest any
+/// How often a bell's timer rings: the longest any
 /// [`Sleeper::sleep`] blocks.
 pub const TIMER_PERIOD: Duration = Duration::from_millis(20);
 
@@ -88,7 +88,6 @@ pub struct Bell {
     pub(super) service: String,
     pub(super) peers: usize,
     pub(super) node: String,
-    pub(super) period: Duration,
 }
 
 impl std::fmt::Debug for Bell {
@@ -102,17 +101,9 @@ impl std::fmt::Debug for Bell {
 }
 
 impl Bell {
-    /// The same bell with its timer ringing every `period` (at least 1 ms) instead of
-    /// [`TIMER_PERIOD`]: for a process whose waits need no deadline of their own, a lost
-    /// wake-up may cost that long, and the timer wakes it less often.
-    pub fn with_timer(mut self, period: Duration) -> Bell {
-        self.period = period.max(Duration::from_millis(1));
-        self
-    }
-
     /// Runs `body` with a [`Sleeper`] that blocks on this bell. A timer thread (with a node of
-    /// its own, `<node>.timer`) rings the bell every period ([`TIMER_PERIOD`] unless
-    /// [`Bell::with_timer`] set another) while `body` runs, so no sleep blocks longer.
+    /// its own, `<node>.timer`) rings the bell every [`TIMER_PERIOD`] while `body` runs, so no
+    /// sleep blocks longer.
     pub fn with_sleeper<R>(
         &self,
         body: impl FnOnce(&Sleeper<'_>) -> R,
@@ -124,7 +115,6 @@ impl Bell {
             let domain = self.domain.clone();
             let service = self.service.clone();
             let peers = self.peers;
-            let period = self.period;
             let name = format!("{}.timer", self.node);
             std::thread::Builder::new()
                 .name("bell-timer".into())
@@ -145,7 +135,7 @@ impl Bell {
                         }
                     };
                     while !stop.load(Ordering::Relaxed) {
-                        std::thread::sleep(period);
+                        std::thread::sleep(TIMER_PERIOD);
                         let _ = ringer
                             .notifier
                             .notify_with_custom_event_id(EventId::new(TIMER_EVENT));

@@ -19,10 +19,10 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::map::Grid;
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
-use robowire_proto::services::{wake_peers, AGENT_WAKE_PEERS};
+use robowire_proto::services::wake_peers;
 use robowire_proto::transport::{
-    state_of, Countdown, Domain, Endpoint, Inlet, Outlet, PeerState, ProcessMark, Ringer, Shape,
-    Sleeper, Spin, TransportError, Wake,
+    state_of, Countdown, Domain, Endpoint, Gate, Inlet, Outlet, PeerState, ProcessMark, Ringer,
+    Shape, Sleeper, Spin, TransportError, Wake,
 };
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::{BTreeMap, BTreeSet};
@@ -103,7 +103,8 @@ struct Ports {
     /// The steps of the tick still to come: the step that completes it wakes the broker.
     countdown: Countdown,
     observations: Vec<Outlet>,
-    agent_wake: Vec<Ringer>,
+    /// Opened once a tick, when every observation is out: it wakes all the agents at once.
+    gate: Gate,
     steps: Inlet,
     to_broker: Outlet,
     from_broker: Inlet,
@@ -178,9 +179,7 @@ pub fn serve<'a>(
         observations: ids()
             .map(|a| ep.outlet(&services::observations(a), Shape::one_to_one()))
             .collect::<Result<_, _>>()?,
-        agent_wake: ids()
-            .map(|a| ep.ringer(&services::agent_wake(a), AGENT_WAKE_PEERS))
-            .collect::<Result<_, _>>()?,
+        gate: Gate::create(&cfg.domain)?,
         to_broker: ep.outlet(services::WORLD_TO_BROKER, Shape::one_to_one())?,
         from_broker: ep.inlet(services::BROKER_TO_WORLD, Shape::one_to_one())?,
         broker_wake: ep.ringer(services::BROKER_WAKE, wake_peers(n))?,
@@ -463,9 +462,11 @@ impl Run<'_> {
             let obs = self.world.observe(*a, with_broker);
             let env = self.envelope(t, Message::Observation(obs));
             Self::send_logged(&mut self.ports.observations[a.index()], &env);
-            if let Err(e) = self.ports.agent_wake[a.index()].ring() {
-                warn!(agent = a.0, tick = t.0, error = %e, "ring_failed");
-            }
+        }
+        // One wake-up for all: an agent woken one by one would compete for the CPU with the
+        // world still writing the others' observations.
+        if let Err(e) = self.ports.gate.open_all() {
+            warn!(tick = t.0, error = %e, "ring_failed");
         }
         let actions = self.collect(sleeper, t, with_broker, &mut live)?;
         if !with_broker || !self.broker_alive {
@@ -580,8 +581,8 @@ impl Run<'_> {
                 },
             );
             let _ = self.ports.observations[a].send(&env);
-            let _ = self.ports.agent_wake[a].ring();
         }
+        let _ = self.ports.gate.open_all();
         let env = self.envelope(
             t,
             Message::Shutdown {
