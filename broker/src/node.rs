@@ -10,7 +10,7 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
 use robowire_proto::transport::{
-    Domain, Endpoint, Follower, Inlet, Outlet, Ringer, Shape, Sleeper,
+    Domain, Endpoint, Follower, Inlet, Outlet, Ringer, Shape, Sleeper, Spin,
 };
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::BTreeMap;
@@ -209,20 +209,32 @@ fn main(
         fault,
         ..Ticks::default()
     };
-    let mut spin = robowire_proto::transport::Spin::new(spin);
+    // Two waits, each polled while it ends within the budget: for the world's next tick
+    // (its observations), and for the agents' steps.
+    let (mut next, mut stepping) = (Spin::new(spin), Spin::new(spin));
     loop {
         follower.hello(&mut ports.to_world, &ports.world_wake);
+        let was_open = ticks.open.is_some();
         // The world's word first: it is published before any step of its tick.
         if let Some(reason) = ticks.read_world(ports, &mut follower)? {
             info!(%reason, frames = core.totals().frames_sent, "broker_shutdown");
             return Ok(());
         }
+        if !was_open && ticks.open.is_some() {
+            next.finish();
+            stepping.restart();
+        }
         ticks.read_steps(ports)?;
         if ticks.close_if_due(ports, core, (&mut follower, saver), watch)? {
-            spin.restart();
+            stepping.finish();
+            next.restart();
             continue;
         }
-        if ticks.closed > Tick(0) && spin.again() {
+        let poll = match ticks.open {
+            Some(_) => stepping.again(),
+            None => ticks.closed > Tick(0) && next.again(),
+        };
+        if poll {
             continue;
         }
         let timeout = match &ticks.open {

@@ -176,6 +176,7 @@ impl BareWorld {
                 }) = m
                 {
                     if d.tick == Tick(t) {
+                        self.spin.finish();
                         return Ok(());
                     }
                 }
@@ -221,7 +222,8 @@ pub fn broker(domain: &Domain, agents: usize, spin: Duration) -> Result<()> {
         let mut ahead = 0usize;
         let mut joined = false;
         let mut last_hello = Instant::now() - Duration::from_secs(1);
-        let mut spin = Spin::new(spin);
+        let (mut next, mut stepping) = (Spin::new(spin), Spin::new(spin));
+        let mut open = false;
         loop {
             if !joined && last_hello.elapsed() > Duration::from_millis(100) {
                 last_hello = Instant::now();
@@ -245,6 +247,9 @@ pub fn broker(domain: &Domain, agents: usize, spin: Duration) -> Result<()> {
                         current = s.tick.0;
                         got = ahead;
                         ahead = 0;
+                        open = true;
+                        next.finish();
+                        stepping.restart();
                     }
                     Ok(Envelope {
                         body: Message::Shutdown { .. },
@@ -269,11 +274,19 @@ pub fn broker(domain: &Domain, agents: usize, spin: Duration) -> Result<()> {
             if current > 0 && got == agents {
                 close(current, &mut inboxes, &mut to_world, &world_wake)?;
                 got = 0;
-                // As the real broker: it polls for the next tick before it blocks.
-                spin.restart();
+                // As the real broker: it polls for the next tick, and for the steps, while
+                // each wait ends within the budget.
+                open = false;
+                stepping.finish();
+                next.restart();
                 continue;
             }
-            if joined && spin.again() {
+            let poll = if open {
+                stepping.again()
+            } else {
+                joined && next.again()
+            };
+            if poll {
                 continue;
             }
             if sleeper.sleep(POLL)? == Wake::Terminate {

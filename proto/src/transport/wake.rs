@@ -232,11 +232,16 @@ impl Ringer {
 
 /// Polling before blocking, for a process on a tick's critical path: while the budget since
 /// the last [`Spin::restart`] lasts, [`Spin::again`] yields the CPU once (to any runnable
-/// process, such as an agent) and says to look again instead of sleeping.
+/// process, such as an agent) and says to look again instead of sleeping. Polling pays only
+/// for a wait short enough to end within the budget: a longer one means the agents keep every
+/// core busy, where a poll would only take turns from them and end in a block anyway. So a
+/// wait that took longer than the budget last time ([`Spin::finish`]) is not polled at all
+/// the next time; ticks are alike from one to the next.
 #[derive(Clone, Copy, Debug)]
 pub struct Spin {
     budget: Duration,
     since: std::time::Instant,
+    last: Duration,
 }
 
 impl Spin {
@@ -245,6 +250,7 @@ impl Spin {
         Spin {
             budget,
             since: std::time::Instant::now(),
+            last: Duration::ZERO,
         }
     }
 
@@ -253,9 +259,15 @@ impl Spin {
         self.since = std::time::Instant::now();
     }
 
-    /// True (after one `sched_yield`) while the budget lasts; then false: block.
+    /// The answer came: how long this wait took decides whether the next one is polled.
+    pub fn finish(&mut self) {
+        self.last = self.since.elapsed();
+    }
+
+    /// True (after one `sched_yield`) while the budget lasts and the last wait fitted in it;
+    /// then false: block.
     pub fn again(&self) -> bool {
-        if self.budget.is_zero() || self.since.elapsed() >= self.budget {
+        if self.budget.is_zero() || self.last > self.budget || self.since.elapsed() >= self.budget {
             return false;
         }
         std::thread::yield_now();
@@ -281,5 +293,18 @@ mod tests {
         assert!(!s.again(), "spent");
         s.restart();
         assert!(s.again(), "a restart gives the whole budget back");
+    }
+
+    #[test]
+    fn a_wait_longer_than_the_budget_is_not_polled_the_next_time() {
+        let mut s = Spin::new(Duration::from_millis(5));
+        s.restart();
+        std::thread::sleep(Duration::from_millis(8));
+        s.finish();
+        s.restart();
+        assert!(!s.again(), "the last wait took 8 ms: block at once");
+        s.finish();
+        s.restart();
+        assert!(s.again(), "this one ended at once: poll again");
     }
 }

@@ -469,6 +469,7 @@ impl Run<'_> {
             warn!(tick = t.0, error = %e, "ring_failed");
         }
         let actions = self.collect(sleeper, t, with_broker, &mut live)?;
+        self.spin.finish();
         if !with_broker || !self.broker_alive {
             self.brokerless_ticks += 1;
         }
