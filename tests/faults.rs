@@ -532,3 +532,45 @@ fn a_restarted_broker_takes_up_the_vertical_split_model_and_its_version() {
     );
     assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
 }
+
+#[test]
+fn a_broker_killed_before_its_first_checkpoint_comes_back_afresh_above_every_version() {
+    // Killed on reaching tick 1, before closing it: its first checkpoint is written when tick 1
+    // closes, so the restarted process has no state to take up. Its async center numbers its
+    // versions from 16 x its first tick, above any version a robot may hold, so the robots
+    // take its models as new and their updates are averaged again.
+    let dir = TempDir::new("afresh");
+    let d = TestDomain::new("afresh");
+    let args = ["--restart", "on-failure:1", "--kill", "broker@1"];
+    let (o, out) = run_in(&dir, "r", Some(&d), &args);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let s = summary(&out);
+    assert_eq!(s["broker_rejoined"], 1);
+    let log = std::fs::read_to_string(out.join("broker.jsonl")).unwrap();
+    assert!(
+        !log.contains("\"checkpoint_restored\""),
+        "nothing to restore"
+    );
+    let afresh: serde_json::Value = log
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|v| v["fields"]["message"] == "fusion_center_afresh")
+        .expect("the center said it started afresh");
+    let tick = afresh["fields"]["tick"].as_u64().unwrap();
+    let first = afresh["fields"]["version"].as_u64().unwrap();
+    assert!(tick > 1, "it came back during the run");
+    assert_eq!(first, 16 * tick);
+    let fl = &s["fl"];
+    let versions: Vec<u64> = fl["history"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| h["round"].as_u64().unwrap())
+        .collect();
+    assert!(versions.len() >= 5, "{versions:?}");
+    assert!(versions[0] > first, "{versions:?}");
+    assert!(versions.windows(2).all(|w| w[1] > w[0]), "{versions:?}");
+    assert_eq!(fl["updates_rejected"]["unknown_version"], 0, "{fl}");
+    assert!(fl["updates_aggregated"].as_u64().unwrap() >= 20, "{fl}");
+    assert!(d.leftovers().is_empty(), "leftovers: {:?}", d.leftovers());
+}
