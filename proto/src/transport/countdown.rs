@@ -10,11 +10,7 @@
 //! the collector's own timeout; nothing is decided from the count, only when to look.
 
 use super::{Domain, TransportError};
-use iceoryx2::prelude::*;
-use iceoryx2_bb_posix::access_mode::AccessMode;
-use iceoryx2_bb_posix::creation_mode::CreationMode;
-use iceoryx2_bb_posix::permission::Permission;
-use iceoryx2_bb_posix::shared_memory::{SharedMemory, SharedMemoryBuilder};
+use iceoryx2_bb_posix::shared_memory::SharedMemory;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The word's value: the tick's low 32 bits above the steps still to come.
@@ -54,43 +50,15 @@ impl std::fmt::Debug for Countdown {
 }
 
 impl Countdown {
-    fn name(domain: &Domain) -> Result<FileName, TransportError> {
-        let name = format!("{}countdown", domain.prefix());
-        FileName::new(name.as_bytes()).map_err(|e| TransportError::Service {
-            service: name.clone(),
-            detail: format!("bad name: {e:?}"),
-        })
-    }
-
     /// Creates the word (the world does, before any agent joins); it goes with the creator.
     pub fn create(domain: &Domain) -> Result<Countdown, TransportError> {
-        let shm = SharedMemoryBuilder::new(&Self::name(domain)?)
-            .creation_mode(CreationMode::PurgeAndCreate)
-            .size(std::mem::size_of::<AtomicU64>())
-            .permission(Permission::OWNER_READ_WRITE)
-            .zero_memory(true)
-            .create()
-            .map_err(|e| TransportError::Service {
-                service: "countdown".into(),
-                detail: format!("create: {e:?}"),
-            })?;
+        let shm = super::shm::create(domain, "countdown", std::mem::size_of::<AtomicU64>())?;
         Ok(Countdown { shm })
     }
 
     /// Opens the word the world created.
     pub fn open(domain: &Domain) -> Result<Countdown, TransportError> {
-        let shm = SharedMemoryBuilder::new(&Self::name(domain)?)
-            .open_existing(AccessMode::ReadWrite)
-            .map_err(|e| TransportError::Service {
-                service: "countdown".into(),
-                detail: format!("open: {e:?}"),
-            })?;
-        if shm.size() < std::mem::size_of::<AtomicU64>() {
-            return Err(TransportError::Service {
-                service: "countdown".into(),
-                detail: format!("{} bytes, too small", shm.size()),
-            });
-        }
+        let shm = super::shm::open(domain, "countdown", std::mem::size_of::<AtomicU64>())?;
         Ok(Countdown { shm })
     }
 

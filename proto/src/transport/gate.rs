@@ -12,11 +12,7 @@
 //! gate, only when to look.
 
 use super::{Domain, TransportError, Wake};
-use iceoryx2::prelude::*;
-use iceoryx2_bb_posix::access_mode::AccessMode;
-use iceoryx2_bb_posix::creation_mode::CreationMode;
-use iceoryx2_bb_posix::permission::Permission;
-use iceoryx2_bb_posix::shared_memory::{SharedMemory, SharedMemoryBuilder};
+use iceoryx2_bb_posix::shared_memory::SharedMemory;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
@@ -43,43 +39,17 @@ impl std::fmt::Debug for Gate {
     }
 }
 
-fn shm_error(what: &str, e: impl std::fmt::Debug) -> TransportError {
-    TransportError::Service {
-        service: "gate".into(),
-        detail: format!("{what}: {e:?}"),
-    }
-}
-
 impl Gate {
-    fn name(domain: &Domain) -> Result<FileName, TransportError> {
-        let name = format!("{}gate", domain.prefix());
-        FileName::new(name.as_bytes()).map_err(|e| shm_error("bad name", e))
-    }
-
     /// Creates the gate (the world does, and a gateway for the agents of its host); it goes
     /// with its creator.
     pub fn create(domain: &Domain) -> Result<Gate, TransportError> {
-        let shm = SharedMemoryBuilder::new(&Self::name(domain)?)
-            .creation_mode(CreationMode::PurgeAndCreate)
-            .size(std::mem::size_of::<Words>())
-            .permission(Permission::OWNER_READ_WRITE)
-            .zero_memory(true)
-            .create()
-            .map_err(|e| shm_error("create", e))?;
+        let shm = super::shm::create(domain, "gate", std::mem::size_of::<Words>())?;
         Ok(Gate { shm })
     }
 
     /// Opens the gate another process created.
     pub fn open(domain: &Domain) -> Result<Gate, TransportError> {
-        let shm = SharedMemoryBuilder::new(&Self::name(domain)?)
-            .open_existing(AccessMode::ReadWrite)
-            .map_err(|e| shm_error("open", e))?;
-        if shm.size() < std::mem::size_of::<Words>() {
-            return Err(shm_error(
-                "open",
-                format!("{} bytes, too small", shm.size()),
-            ));
-        }
+        let shm = super::shm::open(domain, "gate", std::mem::size_of::<Words>())?;
         Ok(Gate { shm })
     }
 

@@ -24,6 +24,7 @@ mod follower;
 mod gate;
 mod lock;
 mod process;
+mod shm;
 #[cfg(test)]
 mod tests;
 mod wake;
