@@ -57,8 +57,7 @@ mod fast_ipc {
     impl iceoryx2::service::internal::ServiceInternal<Ipc> for Ipc {}
 }
 
-/// How often a bell's timer rings: the longest any
-/// [`Sleeper::sleep`] blocks.
+/// How often a bell's timer rings: the longest any [`Sleeper::sleep`] blocks.
 pub const TIMER_PERIOD: Duration = Duration::from_millis(20);
 
 /// The event id of a timer's ring (real notifications use the default id 0).
