@@ -217,15 +217,10 @@ pub fn broker(domain: &Domain, agents: usize, spin: Duration) -> Result<()> {
     let steps = ep.inlet(services::STEPS, Shape::many_to_few(agents))?;
     let bell = ep.bell(services::BROKER_WAKE, wake_peers(agents))?;
     bell.with_sleeper(|sleeper| -> Result<()> {
-        let mut current = 0u64;
-        let mut got = 0usize;
-        let mut ahead = 0usize;
-        let mut joined = false;
+        let mut st = BrokerTicks::new(spin);
         let mut last_hello = Instant::now() - Duration::from_secs(1);
-        let (mut next, mut stepping) = (Spin::new(spin), Spin::new(spin));
-        let mut open = false;
         loop {
-            if !joined && last_hello.elapsed() > Duration::from_millis(100) {
+            if !st.joined && last_hello.elapsed() > Duration::from_millis(100) {
                 last_hello = Instant::now();
                 // Not there yet, or busy: the next hello tries again.
                 let _ = to_world.send(&env(
@@ -237,56 +232,16 @@ pub fn broker(domain: &Domain, agents: usize, spin: Duration) -> Result<()> {
                 ));
                 world_wake.ring()?;
             }
-            while let Some(m) = from_world.receive()? {
-                match m {
-                    Ok(Envelope {
-                        body: Message::TickStart(s),
-                        ..
-                    }) => {
-                        joined = true;
-                        current = s.tick.0;
-                        got = ahead;
-                        ahead = 0;
-                        open = true;
-                        next.finish();
-                        stepping.restart();
-                    }
-                    Ok(Envelope {
-                        body: Message::Shutdown { .. },
-                        ..
-                    }) => return Ok(()),
-                    _ => {}
-                }
+            if st.read_world(&from_world)? {
+                return Ok(());
             }
-            while let Some(m) = steps.receive()? {
-                if let Ok(Envelope {
-                    body: Message::Step(s),
-                    ..
-                }) = m
-                {
-                    if s.tick.0 == current {
-                        got += 1;
-                    } else if s.tick.0 > current {
-                        ahead += 1;
-                    }
-                }
-            }
-            if current > 0 && got == agents {
-                close(current, &mut inboxes, &mut to_world, &world_wake)?;
-                got = 0;
-                // As the real broker: it polls for the next tick, and for the steps, while
-                // each wait ends within the budget.
-                open = false;
-                stepping.finish();
-                next.restart();
+            st.read_steps(&steps)?;
+            if st.current > 0 && st.got == agents {
+                close(st.current, &mut inboxes, &mut to_world, &world_wake)?;
+                st.closed();
                 continue;
             }
-            let poll = if open {
-                stepping.again()
-            } else {
-                joined && next.again()
-            };
-            if poll {
+            if st.poll() {
                 continue;
             }
             if sleeper.sleep(POLL)? == Wake::Terminate {
@@ -294,6 +249,94 @@ pub fn broker(domain: &Domain, agents: usize, spin: Duration) -> Result<()> {
             }
         }
     })?
+}
+
+/// What the bare broker knows of the ticks: the one open, the steps in for it and for the
+/// next, and its two polled waits (as the real broker's).
+struct BrokerTicks {
+    current: u64,
+    got: usize,
+    ahead: usize,
+    joined: bool,
+    open: bool,
+    next: Spin,
+    stepping: Spin,
+}
+
+impl BrokerTicks {
+    fn new(spin: Duration) -> BrokerTicks {
+        BrokerTicks {
+            current: 0,
+            got: 0,
+            ahead: 0,
+            joined: false,
+            open: false,
+            next: Spin::new(spin),
+            stepping: Spin::new(spin),
+        }
+    }
+
+    /// Reads the world's messages: a tick start opens its tick; true on a shutdown.
+    fn read_world(&mut self, from_world: &Inlet) -> Result<bool> {
+        while let Some(m) = from_world.receive()? {
+            match m {
+                Ok(Envelope {
+                    body: Message::TickStart(s),
+                    ..
+                }) => {
+                    self.joined = true;
+                    self.current = s.tick.0;
+                    self.got = self.ahead;
+                    self.ahead = 0;
+                    self.open = true;
+                    self.next.finish();
+                    self.stepping.restart();
+                }
+                Ok(Envelope {
+                    body: Message::Shutdown { .. },
+                    ..
+                }) => return Ok(true),
+                _ => {}
+            }
+        }
+        Ok(false)
+    }
+
+    /// Counts the steps of the open tick, and those of the next that came early.
+    fn read_steps(&mut self, steps: &Inlet) -> Result<()> {
+        while let Some(m) = steps.receive()? {
+            if let Ok(Envelope {
+                body: Message::Step(s),
+                ..
+            }) = m
+            {
+                if s.tick.0 == self.current {
+                    self.got += 1;
+                } else if s.tick.0 > self.current {
+                    self.ahead += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The open tick is closed. As the real broker, it polls for the next tick, and for the
+    /// steps, while each wait ends within the budget.
+    fn closed(&mut self) {
+        self.got = 0;
+        self.open = false;
+        self.stepping.finish();
+        self.next.restart();
+    }
+
+    /// Whether to look again at once instead of sleeping.
+    fn poll(&mut self) -> bool {
+        if self.open {
+            self.stepping.again()
+        } else {
+            self.joined && self.next.again()
+        }
+    }
 }
 
 /// Closes tick `t` as the broker does: an empty inbox to every agent, `MediumDone` to the world.

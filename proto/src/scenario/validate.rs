@@ -138,6 +138,27 @@ impl Scenario {
                 "must not exceed the agents",
             ));
         }
+        self.validate_training()?;
+        if f.access_points.len() > 64 {
+            return Err(bad(
+                "fl.access_points",
+                format!("{} cells", f.access_points.len()),
+                "must list at most 64 cells",
+            ));
+        }
+        if !(f.norm_bound > 0.0 && f.norm_bound.is_finite()) {
+            return Err(bad(
+                "fl.norm_bound",
+                f.norm_bound,
+                "must be positive and finite",
+            ));
+        }
+        self.validate_correction()
+    }
+
+    /// The `[fl]` table's training parameters.
+    fn validate_training(&self) -> Result<(), FieldError> {
+        let f = &self.fl;
         if !(f.lr > 0.0 && f.lr.is_finite()) {
             return Err(bad("fl.lr", f.lr, "must be positive"));
         }
@@ -163,21 +184,7 @@ impl Scenario {
         if !(f.server_lr > 0.0 && f.server_lr <= 1.0) {
             return Err(bad("fl.server_lr", f.server_lr, "must be within (0, 1]"));
         }
-        if f.access_points.len() > 64 {
-            return Err(bad(
-                "fl.access_points",
-                format!("{} cells", f.access_points.len()),
-                "must list at most 64 cells",
-            ));
-        }
-        if !(f.norm_bound > 0.0 && f.norm_bound.is_finite()) {
-            return Err(bad(
-                "fl.norm_bound",
-                f.norm_bound,
-                "must be positive and finite",
-            ));
-        }
-        self.validate_correction()
+        Ok(())
     }
 
     /// `fl.correction`: SCAFFOLD corrects federated averaging only.
