@@ -9,8 +9,8 @@
 //! zero (an agent that died mid-tick, before the world amended the count), costs no more than
 //! the collector's own timeout; nothing is decided from the count, only when to look.
 
+use super::shm::Shared;
 use super::{Domain, TransportError};
-use iceoryx2_bb_posix::shared_memory::SharedMemory;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The word's value: the tick's low 32 bits above the steps still to come.
@@ -35,7 +35,7 @@ pub fn count_off(word: u64, tick: u64, steps: u32) -> Option<u64> {
 
 /// The shared word of a domain's tick countdown.
 pub struct Countdown {
-    shm: SharedMemory,
+    shm: Shared<AtomicU64>,
 }
 
 impl std::fmt::Debug for Countdown {
@@ -52,20 +52,20 @@ impl std::fmt::Debug for Countdown {
 impl Countdown {
     /// Creates the word (the world does, before any agent joins); it goes with the creator.
     pub fn create(domain: &Domain) -> Result<Countdown, TransportError> {
-        let shm = super::shm::create(domain, "countdown", std::mem::size_of::<AtomicU64>())?;
-        Ok(Countdown { shm })
+        Ok(Countdown {
+            shm: Shared::create(domain, "countdown")?,
+        })
     }
 
     /// Opens the word the world created.
     pub fn open(domain: &Domain) -> Result<Countdown, TransportError> {
-        let shm = super::shm::open(domain, "countdown", std::mem::size_of::<AtomicU64>())?;
-        Ok(Countdown { shm })
+        Ok(Countdown {
+            shm: Shared::open(domain, "countdown")?,
+        })
     }
 
     fn word(&self) -> &AtomicU64 {
-        // The mapping is page-aligned, at least 8 bytes long (checked when opened) and lives
-        // as long as `self`; every process touches the word only through atomics.
-        unsafe { &*(self.shm.base_address().as_ptr() as *const AtomicU64) }
+        self.shm.get()
     }
 
     /// Arms the count for `tick`: `steps` steps to come.

@@ -11,8 +11,8 @@
 //! opener a system call it could have skipped and nothing else; nothing is decided from the
 //! gate, only when to look.
 
+use super::shm::{Shared, SharedWords};
 use super::{Domain, TransportError, Wake};
-use iceoryx2_bb_posix::shared_memory::SharedMemory;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
@@ -24,9 +24,12 @@ struct Words {
     waiters: AtomicU32,
 }
 
+// SAFETY: a `repr(C)` struct of two atomics; all zero is a valid value.
+unsafe impl SharedWords for Words {}
+
 /// A domain's agent gate (on this host).
 pub struct Gate {
-    shm: SharedMemory,
+    shm: Shared<Words>,
 }
 
 impl std::fmt::Debug for Gate {
@@ -43,20 +46,20 @@ impl Gate {
     /// Creates the gate (the world does, and a gateway for the agents of its host); it goes
     /// with its creator.
     pub fn create(domain: &Domain) -> Result<Gate, TransportError> {
-        let shm = super::shm::create(domain, "gate", std::mem::size_of::<Words>())?;
-        Ok(Gate { shm })
+        Ok(Gate {
+            shm: Shared::create(domain, "gate")?,
+        })
     }
 
     /// Opens the gate another process created.
     pub fn open(domain: &Domain) -> Result<Gate, TransportError> {
-        let shm = super::shm::open(domain, "gate", std::mem::size_of::<Words>())?;
-        Ok(Gate { shm })
+        Ok(Gate {
+            shm: Shared::open(domain, "gate")?,
+        })
     }
 
     fn words(&self) -> &Words {
-        // The mapping is page-aligned, at least as long as `Words` (checked when opened) and
-        // lives as long as `self`; every process touches the words only through atomics.
-        unsafe { &*(self.shm.base_address().as_ptr() as *const Words) }
+        self.shm.get()
     }
 
     /// The generation now: read it before looking at the subscribers, and wait on it.
