@@ -10,7 +10,7 @@ use robowire_proto::ids::{AgentId, Tick};
 use robowire_proto::scenario::Scenario;
 use robowire_proto::services;
 use robowire_proto::transport::{
-    Domain, Endpoint, Follower, Inlet, Outlet, Ringer, Shape, Sleeper, Spin,
+    Countdown, Domain, Endpoint, Follower, Inlet, Outlet, Ringer, Shape, Sleeper, Spin,
 };
 use robowire_proto::world_to_broker::TickStart;
 use std::collections::BTreeMap;
@@ -126,6 +126,9 @@ struct Ports {
     to_world: Outlet,
     inboxes: Vec<Outlet>,
     world_wake: Ringer,
+    /// The world's count of the tick's steps still to come (opened once a tick is open).
+    countdown: Option<Countdown>,
+    domain: Domain,
 }
 
 struct Open {
@@ -169,6 +172,8 @@ pub fn serve(
             .map(|a| ep.outlet(&services::inbox(AgentId(a)), Shape::one_to_one()))
             .collect::<Result<_, _>>()?,
         world_wake: ep.ringer(services::WORLD_WAKE, cfg.wake_peers)?,
+        countdown: None,
+        domain: cfg.domain.clone(),
         steps: ep.inlet(services::STEPS, Shape::many_to_few(n))?,
     };
     if let Some(f) = cfg.fault.filter(|f| f.tick == 0) {
@@ -212,6 +217,8 @@ fn main(
     // Two waits, each polled while it ends within the budget: for the world's next tick
     // (its observations), and for the agents' steps.
     let (mut next, mut stepping) = (Spin::new(spin), Spin::new(spin));
+    // This look follows a poll, not a wake-up.
+    let mut polled = false;
     loop {
         follower.hello(&mut ports.to_world, &ports.world_wake);
         let was_open = ticks.open.is_some();
@@ -223,18 +230,31 @@ fn main(
         if !was_open && ticks.open.is_some() {
             next.finish();
             stepping.restart();
+            if ports.countdown.is_none() {
+                ports.countdown = Countdown::open(&ports.domain).ok();
+            }
         }
-        ticks.read_steps(ports)?;
-        if ticks.close_if_due(ports, core, (&mut follower, saver), watch)? {
-            stepping.finish();
-            next.restart();
-            continue;
+        // Polling for the next tick, or while the count says steps are still to come, the
+        // steps' subscriber (whose every look reads each agent's queue) is left alone, and so
+        // is the tick, which nothing new can close: no step comes before its tick's start,
+        // the last step rings anyway, and the deadline is judged by the next look, which
+        // reads.
+        let skip = polled && (ticks.open.is_none() || ticks.steps_pending(ports));
+        polled = false;
+        if !skip {
+            ticks.read_steps(ports)?;
+            if ticks.close_if_due(ports, core, (&mut follower, saver), watch)? {
+                stepping.finish();
+                next.restart();
+                continue;
+            }
         }
         let poll = match ticks.open {
             Some(_) => stepping.again(),
             None => ticks.closed > Tick(0) && next.again(),
         };
         if poll {
+            polled = true;
             continue;
         }
         let timeout = match &ticks.open {
@@ -295,6 +315,19 @@ impl Ticks {
             }
         }
         Ok(None)
+    }
+
+    /// A tick is open, before its deadline, whose steps the world's count says are not all
+    /// in yet (once the deadline passed, the tick closes with the steps read).
+    fn steps_pending(&self, ports: &Ports) -> bool {
+        self.open.as_ref().is_some_and(|o| {
+            let deadline = Duration::from_millis(o.start.deadline_ms as u64);
+            o.since.elapsed() < deadline
+                && ports
+                    .countdown
+                    .as_ref()
+                    .is_some_and(|c| c.pending(o.start.tick.0))
+        })
     }
 
     /// Keeps the agents' steps for ticks not yet closed.

@@ -165,10 +165,13 @@ impl BareWorld {
         }
         self.gate.open_all()?;
         self.spin.restart();
+        let mut polled = false;
         loop {
             // The world reads (and drops) the steps, as the real one does every tick, so its
-            // queue never fills.
-            while self.steps.receive()?.is_some() {}
+            // queue never fills; as the real one, not on a poll while steps are to come.
+            if !(std::mem::take(&mut polled) && self.countdown.pending(t)) {
+                while self.steps.receive()?.is_some() {}
+            }
             while let Some(m) = self.from_broker.receive()? {
                 if let Ok(Envelope {
                     body: Message::MediumDone(d),
@@ -182,6 +185,7 @@ impl BareWorld {
                 }
             }
             if self.spin.again() {
+                polled = true;
                 continue;
             }
             if sleeper.sleep(POLL)? == Wake::Terminate {
@@ -235,13 +239,22 @@ pub fn broker(domain: &Domain, agents: usize, spin: Duration) -> Result<()> {
             if st.read_world(&from_world)? {
                 return Ok(());
             }
-            st.read_steps(&steps)?;
-            if st.current > 0 && st.got == agents {
-                close(st.current, &mut inboxes, &mut to_world, &world_wake)?;
-                st.closed();
-                continue;
+            if st.countdown.is_none() && st.joined {
+                st.countdown = Countdown::open(domain).ok();
+            }
+            // As the real broker: a poll for the next tick, or while the count says steps are
+            // to come, reads none.
+            let skip = std::mem::take(&mut st.polled) && (!st.open || st.pending());
+            if !skip {
+                st.read_steps(&steps)?;
+                if st.current > 0 && st.got == agents {
+                    close(st.current, &mut inboxes, &mut to_world, &world_wake)?;
+                    st.closed();
+                    continue;
+                }
             }
             if st.poll() {
+                st.polled = true;
                 continue;
             }
             if sleeper.sleep(POLL)? == Wake::Terminate {
@@ -261,6 +274,9 @@ struct BrokerTicks {
     open: bool,
     next: Spin,
     stepping: Spin,
+    /// This look follows a poll.
+    polled: bool,
+    countdown: Option<Countdown>,
 }
 
 impl BrokerTicks {
@@ -273,7 +289,18 @@ impl BrokerTicks {
             open: false,
             next: Spin::new(spin),
             stepping: Spin::new(spin),
+            polled: false,
+            countdown: None,
         }
+    }
+
+    /// The open tick's steps are not all in, by the world's count.
+    fn pending(&self) -> bool {
+        self.open
+            && self
+                .countdown
+                .as_ref()
+                .is_some_and(|c| c.pending(self.current))
     }
 
     /// Reads the world's messages: a tick start opens its tick; true on a shutdown.

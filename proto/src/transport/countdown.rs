@@ -89,8 +89,14 @@ impl Countdown {
         }
     }
 
+    /// Whether the word is armed for `tick` with steps still to come: a collector that polls
+    /// need not look at its subscribers yet (the last agent counts itself off only after its
+    /// step is published). False for a word of another tick, which says nothing.
+    pub fn pending(&self, tick: u64) -> bool {
+        self.remaining(tick).is_some_and(|n| n > 0)
+    }
+
     /// The steps of `tick` still to come; `None` when the word is armed for another tick.
-    #[cfg(test)]
     fn remaining(&self, tick: u64) -> Option<u32> {
         let w = self.word().load(Ordering::Acquire);
         (tick_of(w) == tick as u32).then_some(remaining_of(w))
@@ -125,8 +131,10 @@ mod tests {
         assert!(!agent.count_off(12, 1));
         assert!(!agent.count_off(11, 1), "late");
         assert_eq!(world.remaining(12), Some(2));
+        assert!(world.pending(12) && !world.pending(11), "armed for 12 only");
         assert!(!world.count_off(12, 1));
         assert!(agent.count_off(12, 1), "the last one rings");
+        assert!(!world.pending(12), "all in");
         assert!(!agent.count_off(12, 1), "nothing left to count");
         assert_eq!(agent.remaining(13), None);
         drop((world, agent));

@@ -524,13 +524,20 @@ impl Run<'_> {
         let own_deadline = started + Duration::from_millis(deadline_ms);
         let mut actions: BTreeMap<AgentId, Command> = BTreeMap::new();
         self.spin.restart();
+        // This look follows a poll, not a wake-up.
+        let mut polled = false;
         loop {
             if self.broker_alive && with_broker {
                 let mut done = None;
                 self.drain_broker(t, &mut done);
                 // Kept, not used while the broker closes the tick: should it die now, the
-                // tick closes on these without waiting out the deadline.
-                self.drain_steps(t, &mut actions, live);
+                // tick closes on these without waiting out the deadline. A poll while the
+                // count says steps are still to come leaves them queued (every look at the
+                // steps reads each agent's queue); the next look that is not a poll, or the
+                // one after the count reached zero, takes them.
+                if !(std::mem::take(&mut polled) && self.ports.countdown.pending(t.0)) {
+                    self.drain_steps(t, &mut actions, live);
+                }
                 if let Some(taken) = done {
                     return Ok(taken
                         .into_iter()
@@ -556,6 +563,7 @@ impl Run<'_> {
                 return Ok(actions);
             }
             if self.spin.again() {
+                polled = true;
                 continue;
             }
             if sleeper.sleep(POLL)? == Wake::Terminate {
