@@ -13,7 +13,6 @@
 
 use super::shm::{Shared, SharedWords};
 use super::{Domain, TransportError, Wake};
-use iceoryx2_bb_posix::signal::SignalHandler;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
@@ -102,7 +101,7 @@ impl Gate {
     /// (recorded by iceoryx2's handler, which a node of the process installed), else
     /// [`Wake::Timeout`] (a wait broken by another signal counts as one).
     pub fn wait(&self, seen: u32, timeout: Duration) -> Result<Wake, TransportError> {
-        if SignalHandler::termination_requested() {
+        if super::termination_requested() {
             return Ok(Wake::Terminate);
         }
         let w = self.words();
@@ -114,7 +113,7 @@ impl Gate {
         };
         w.waiters.fetch_sub(1, Ordering::SeqCst);
         result?;
-        Ok(if SignalHandler::termination_requested() {
+        Ok(if super::termination_requested() {
             Wake::Terminate
         } else if w.generation.load(Ordering::SeqCst) != seen {
             Wake::Notified
@@ -154,7 +153,7 @@ impl GateWait {
             (Some(g), Some(seen)) => g.wait(seen, timeout)?,
             _ => {
                 std::thread::sleep(timeout);
-                if SignalHandler::termination_requested() {
+                if super::termination_requested() {
                     Wake::Terminate
                 } else {
                     Wake::Timeout

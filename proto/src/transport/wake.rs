@@ -4,7 +4,7 @@
 use super::{Domain, Endpoint, TransportError};
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -65,8 +65,21 @@ pub const TIMER_EVENT: usize = 1;
 
 /// Whether SIGTERM or SIGINT arrived since a node of this process installed iceoryx2's
 /// handler ([`Endpoint::create`] does): for a loop that waits on something other than a bell.
+///
+/// iceoryx2's handler records the last signal and clears it when asked, so of several threads
+/// (a gateway's per-agent threads and its shell) or waits asking in turn only the first would
+/// learn of it, and the others would run on. The first `true` is therefore kept for the whole
+/// process: once asked to end, every wait of the process ends.
 pub fn termination_requested() -> bool {
-    SignalHandler::termination_requested()
+    static SEEN: AtomicBool = AtomicBool::new(false);
+    if SEEN.load(Ordering::Relaxed) {
+        return true;
+    }
+    let now = SignalHandler::termination_requested();
+    if now {
+        SEEN.store(true, Ordering::Relaxed);
+    }
+    now
 }
 
 /// What ended a [`Sleeper::sleep`].
@@ -107,7 +120,7 @@ impl Bell {
         &self,
         body: impl FnOnce(&Sleeper<'_>) -> R,
     ) -> Result<R, TransportError> {
-        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stop = Arc::new(AtomicBool::new(false));
         let (ready_tx, ready_rx) = std::sync::mpsc::channel();
         let timer = {
             let stop = stop.clone();
@@ -174,7 +187,7 @@ impl Sleeper<'_> {
     pub fn sleep(&self, timeout: Duration) -> Result<Wake, TransportError> {
         use iceoryx2::port::listener::ListenerWaitError;
         let _ = timeout;
-        if SignalHandler::termination_requested() {
+        if termination_requested() {
             return Ok(Wake::Terminate);
         }
         let mut real = false;
@@ -192,7 +205,7 @@ impl Sleeper<'_> {
             Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
             Err(e) => return Err(TransportError::Wait(format!("{e:?}"))),
         }
-        Ok(if SignalHandler::termination_requested() {
+        Ok(if termination_requested() {
             Wake::Terminate
         } else if real {
             Wake::Notified
