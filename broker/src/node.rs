@@ -136,6 +136,13 @@ struct Open {
     since: Instant,
 }
 
+impl Open {
+    /// How long the tick waits for its steps.
+    fn deadline(&self) -> Duration {
+        Duration::from_millis(self.start.deadline_ms as u64)
+    }
+}
+
 /// Runs the broker until the world says the run is over. Returns every frame's fate per link.
 /// `watch`, when given, sees each closed tick's start and every frame's fate, after the tick's
 /// messages are out (for a recording).
@@ -258,7 +265,8 @@ fn main(
             continue;
         }
         let timeout = match &ticks.open {
-            Some(o) => Duration::from_millis(o.start.deadline_ms as u64)
+            Some(o) => o
+                .deadline()
                 .saturating_sub(o.since.elapsed())
                 .clamp(Duration::from_millis(1), POLL),
             // Not yet taken into the run (at start-up, or restarted while the world plays
@@ -321,8 +329,7 @@ impl Ticks {
     /// in yet (once the deadline passed, the tick closes with the steps read).
     fn steps_pending(&self, ports: &Ports) -> bool {
         self.open.as_ref().is_some_and(|o| {
-            let deadline = Duration::from_millis(o.start.deadline_ms as u64);
-            o.since.elapsed() < deadline
+            o.since.elapsed() < o.deadline()
                 && ports
                     .countdown
                     .as_ref()
@@ -372,8 +379,7 @@ impl Ticks {
         let have = self.steps.get(&t).map_or(0, |m| {
             o.start.live.iter().filter(|a| m.contains_key(a)).count()
         });
-        let deadline = Duration::from_millis(o.start.deadline_ms as u64);
-        if have < live && o.since.elapsed() < deadline {
+        if have < live && o.since.elapsed() < o.deadline() {
             return Ok(false);
         }
         // Debug level: a span a tick at the default level cost an agent process as much as
